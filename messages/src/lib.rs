@@ -1,0 +1,172 @@
+//! Wire types, service names and QoS limits shared by every railopt process.
+//!
+//! Every process of a study talks over iceoryx2 shared-memory services under
+//! the study's own *domain* (the iceoryx2 config prefix built from the study
+//! id by [`domain_config`]), so two studies on one machine never meet.
+//!
+//! Data flow (pull model; one dispatcher, any number of workers):
+//!
+//! ```text
+//!  worker ──work (req: WorkRequest)──▶ planner ──(resp: WorkReply)──▶ worker
+//!  worker ──results (JobResult)──────▶ planner ──accepted (JobResult)──▶ fitter, analyzer
+//!  fitter ──model (ModelWire)────────▶ analyzer ──decision (DecisionWire)──▶ planner
+//!  analyzer ──complete (Completion)──▶ planner ──status (StudyStatus)──▶ everyone
+//! ```
+//!
+//! Every data service has a companion event service of the same name whose
+//! notifier the sender fires after each send, so receivers sleep in a
+//! `WaitSet` instead of polling.
+//!
+//! The cross-process type check of iceoryx2 compares only the type name,
+//! size and alignment, so every wire type carries a schema version in its
+//! `type_name` (`railopt/<Type>/v1`): a peer built with another schema
+//! version fails to open the service with [`MessageError::SchemaMismatch`].
+
+#![warn(missing_docs)]
+
+pub mod cleanup;
+pub mod qos;
+pub mod services;
+pub mod wire;
+
+pub use cleanup::{cleanup_dead_nodes, sweep_study_files};
+pub use qos::*;
+pub use services::*;
+pub use wire::*;
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::FileName;
+use iceoryx2_bb_container::semantic_string::SemanticString;
+
+/// Errors of the messaging layer.
+#[derive(Debug, thiserror::Error)]
+pub enum MessageError {
+    /// A study id that cannot name a domain.
+    #[error("invalid study id `{id}`: {reason}")]
+    InvalidStudyId {
+        /// The offending id.
+        id: String,
+        /// Why it is rejected.
+        reason: &'static str,
+    },
+    /// The service exists with another payload type: the peer speaks another
+    /// schema version (or another program entirely).
+    #[error(
+        "cannot connect to service `{service}`: the running study uses an incompatible message schema \
+         (this process speaks `{expected}`); all nodes of a study must be built from the same \
+         railopt version"
+    )]
+    SchemaMismatch {
+        /// Service name.
+        service: &'static str,
+        /// The type name this process expects.
+        expected: &'static str,
+    },
+    /// Any other failure of an iceoryx2 call.
+    #[error("{what} failed on service `{service}`: {detail}")]
+    Ipc {
+        /// The service concerned.
+        service: &'static str,
+        /// The operation that failed.
+        what: &'static str,
+        /// iceoryx2's error, as text.
+        detail: String,
+    },
+    /// A value does not fit a fixed-capacity wire field.
+    #[error("`{field}` does not fit the wire format: {reason}")]
+    Capacity {
+        /// The field.
+        field: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// A file-system failure while sweeping leftovers.
+    #[error("sweeping `{path}`: {source}")]
+    Io {
+        /// The file or directory.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+/// Longest accepted study id.
+pub const MAX_STUDY_ID_LEN: usize = 32;
+
+/// Prefix of every file a railopt domain creates (followed by the study id and `_`).
+pub const DOMAIN_PREFIX: &str = "railopt_";
+
+/// Checks a study id: 1 to [`MAX_STUDY_ID_LEN`] ASCII letters, digits or `-`.
+/// The id becomes part of file names in /dev/shm, so nothing else is allowed.
+pub fn check_study_id(id: &str) -> Result<&str, MessageError> {
+    let fail = |reason| {
+        Err(MessageError::InvalidStudyId {
+            id: id.to_owned(),
+            reason,
+        })
+    };
+    if id.is_empty() {
+        return fail("it is empty");
+    }
+    if id.len() > MAX_STUDY_ID_LEN {
+        return fail("it is longer than 32 characters");
+    }
+    if !id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+        return fail("only ASCII letters, digits and `-` are allowed");
+    }
+    Ok(id)
+}
+
+/// The iceoryx2 file prefix of a study's domain: `railopt_<id>_`.
+pub fn domain_prefix(study_id: &str) -> Result<String, MessageError> {
+    Ok(format!("{DOMAIN_PREFIX}{}_", check_study_id(study_id)?))
+}
+
+/// The iceoryx2 config of a study's domain: the default config with
+/// `global.prefix` set to [`domain_prefix`], so every service, node and
+/// shared-memory file of the study is separate from every other study.
+pub fn domain_config(study_id: &str) -> Result<Config, MessageError> {
+    let prefix = domain_prefix(study_id)?;
+    let mut config = Config::default();
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| MessageError::InvalidStudyId {
+            id: study_id.to_owned(),
+            reason: if matches!(e, iceoryx2::prelude::SemanticStringError::ExceedsMaximumLength) {
+                "the file prefix would be too long"
+            } else {
+                "it does not make a valid file name"
+            },
+        })?;
+    Ok(config)
+}
+
+/// Builds an [`MessageError::Ipc`] from any iceoryx2 error.
+pub fn ipc_error(service: &'static str, what: &'static str, error: impl std::fmt::Debug) -> MessageError {
+    MessageError::Ipc {
+        service,
+        what,
+        detail: format!("{error:?}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn study_ids_are_checked() {
+        assert!(check_study_id("abc-123").is_ok());
+        assert!(check_study_id("").is_err());
+        assert!(check_study_id("a/b").is_err());
+        assert!(check_study_id("a_b").is_err());
+        assert!(check_study_id(&"x".repeat(33)).is_err());
+        assert!(check_study_id(&"x".repeat(32)).is_ok());
+    }
+
+    #[test]
+    fn domain_config_sets_the_prefix() {
+        let config = domain_config("s1").expect("valid id");
+        assert_eq!(config.global.prefix.as_bytes(), b"railopt_s1_");
+        assert!(domain_config("bad id").is_err());
+    }
+}

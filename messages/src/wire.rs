@@ -1,0 +1,387 @@
+//! The wire types: `#[repr(C)]`, no heap, no pointers, versioned type names.
+//!
+//! Enumerations travel as `u32` codes (constants next to each field) so an
+//! unknown code from a corrupt or foreign peer is a value to reject, not
+//! undefined behaviour. Text travels in fixed-capacity `StaticString`s.
+
+use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_container::string::{StaticString, String as _};
+
+/// Capacity of error messages on the wire.
+pub const MESSAGE_CAPACITY: usize = 256;
+/// Capacity of a candidate name on the wire.
+pub const NAME_CAPACITY: usize = 32;
+/// Most candidates a decision carries.
+pub const MAX_CANDIDATES: usize = 4;
+/// Most RBF centres a model on the wire carries.
+pub const MAX_MODEL_CENTRES: usize = 512;
+/// Most input dimensions a model on the wire carries.
+pub const MAX_MODEL_DIMS: usize = 8;
+/// Most scalar metrics a model on the wire carries.
+pub const MAX_MODEL_METRICS: usize = 16;
+
+/// Fixed-capacity text for messages.
+pub type WireText = StaticString<MESSAGE_CAPACITY>;
+
+/// Puts `text` into a wire string, cutting it at the capacity (on a char
+/// boundary) rather than failing: an error message must always get through.
+pub fn wire_text<const N: usize>(text: &str) -> StaticString<N> {
+    let mut end = text.len().min(N);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    StaticString::from_bytes(&text.as_bytes()[..end]).unwrap_or_default()
+}
+
+/// Reads a wire string; invalid UTF-8 from a foreign peer becomes lossy text.
+pub fn text_of<const N: usize>(text: &StaticString<N>) -> std::string::String {
+    std::string::String::from_utf8_lossy(text.as_bytes()).into_owned()
+}
+
+/// A worker's "ready for work" request.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/WorkRequest/v1")]
+pub struct WorkRequest {
+    /// The worker's iceoryx2 node id: the lease key the planner uses to
+    /// re-queue the job when this node is found dead.
+    pub node_id: u128,
+    /// The worker's listener on the work-reply event, so the planner wakes
+    /// only this worker when it answers.
+    pub listener_id: u128,
+    /// The worker's process id (for logs).
+    pub pid: u32,
+    /// Jobs this worker finished so far (for logs).
+    pub jobs_done: u32,
+}
+
+/// What a [`WorkReply`] says.
+pub mod reply_kind {
+    /// The reply carries a job.
+    pub const JOB: u32 = 1;
+    /// No more work: the study is over; the worker exits.
+    pub const SHUTDOWN: u32 = 2;
+}
+
+/// The planner's answer to one [`WorkRequest`]: one job or "shutdown".
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/WorkReply/v1")]
+pub struct WorkReply {
+    /// One of [`reply_kind`].
+    pub kind: u32,
+    /// Stage code of the job (planner-defined, carried back for logs).
+    pub stage: u32,
+    /// Unique, deterministic job id.
+    pub job_id: u64,
+    /// The whole simulation case: a worker needs nothing else.
+    pub case: CaseWire,
+}
+
+/// Codes of the enumerations inside [`CaseWire`].
+pub mod codes {
+    /// `Load::No`, `Half`, `Full`.
+    pub const LOAD_NO: u32 = 0;
+    /// Half load.
+    pub const LOAD_HALF: u32 = 1;
+    /// Full load.
+    pub const LOAD_FULL: u32 = 2;
+    /// `ModelKind::Rigid`.
+    pub const MODEL_RIGID: u32 = 0;
+    /// `ModelKind::Flexible`.
+    pub const MODEL_FLEXIBLE: u32 = 1;
+    /// `SolverKind::Time`.
+    pub const SOLVER_TIME: u32 = 0;
+    /// `SolverKind::Freq`.
+    pub const SOLVER_FREQ: u32 = 1;
+    /// `Spectrum::GermanHigh`.
+    pub const SPECTRUM_GERMAN_HIGH: u32 = 0;
+    /// `Spectrum::GermanLow`.
+    pub const SPECTRUM_GERMAN_LOW: u32 = 1;
+    /// `RideMethod::Gb5599`.
+    pub const RIDE_GB5599: u32 = 0;
+    /// `RideMethod::Filter`.
+    pub const RIDE_FILTER: u32 = 1;
+    /// `Window::Hann`.
+    pub const WINDOW_HANN: u32 = 0;
+    /// `Window::Rect`.
+    pub const WINDOW_RECT: u32 = 1;
+}
+
+/// A complete simulation case, flattened: every field of
+/// `railopt_simulator::SimulationCase` (vehicle, suspension, condition,
+/// settings) in the units of the config. Floats first, then integers, so
+/// the layout has no padding.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/CaseWire/v1")]
+#[allow(missing_docs)] // field names mirror `SimulationCase` one to one
+pub struct CaseWire {
+    // vehicle
+    pub car_body_mass_t: f64,
+    pub car_body_pitch_inertia_t_m2: f64,
+    pub car_body_roll_inertia_t_m2: f64,
+    pub bogie_mass_t: f64,
+    pub bogie_pitch_inertia_t_m2: f64,
+    pub bogie_roll_inertia_t_m2: f64,
+    pub wheelset_mass_t: f64,
+    pub bogie_centre_distance_m: f64,
+    pub wheelbase_m: f64,
+    pub wheel_diameter_m: f64,
+    pub primary_lateral_semi_spacing_m: f64,
+    pub secondary_lateral_semi_spacing_m: f64,
+    pub contact_semi_spacing_m: f64,
+    pub sensor_lateral_offset_m: f64,
+    pub car_body_length_m: f64,
+    pub car_body_width_m: f64,
+    pub car_body_cg_height_m: f64,
+    pub secondary_height_m: f64,
+    pub mass_per_passenger_kg: f64,
+    pub bending_frequency_hz: f64,
+    pub bending_damping_ratio: f64,
+    // suspension
+    pub kpz_kn_per_m: f64,
+    pub cpz_kns_per_m: f64,
+    pub ksz_kn_per_m: f64,
+    pub csz_kns_per_m: f64,
+    // condition
+    pub speed_kmh: f64,
+    /// Curve radius; meaningful only when `has_radius` is 1.
+    pub radius_m: f64,
+    // settings.track
+    pub min_wavelength_m: f64,
+    pub max_wavelength_m: f64,
+    pub section_length_m: f64,
+    // settings.curve
+    pub design_speed_kmh: f64,
+    pub max_cant_mm: f64,
+    pub max_cant_rate_mm_per_s: f64,
+    pub tangent_length_m: f64,
+    // settings.ride
+    pub ride_window_s: f64,
+    pub ride_overlap: f64,
+    pub ride_min_frequency_hz: f64,
+    pub ride_max_frequency_hz: f64,
+    // settings
+    pub sample_rate_hz: f64,
+    pub time_step_s: f64,
+    pub warmup_s: f64,
+    // integers
+    pub track_seed: u64,
+    pub passenger_capacity: u32,
+    /// [`codes`] `LOAD_*`.
+    pub load: u32,
+    /// 1 for a curve, 0 for straight track.
+    pub has_radius: u32,
+    /// [`codes`] `MODEL_*`.
+    pub model: u32,
+    /// [`codes`] `SOLVER_*`.
+    pub solver: u32,
+    /// [`codes`] `SPECTRUM_*`.
+    pub spectrum: u32,
+    /// [`codes`] `RIDE_*`.
+    pub ride_method: u32,
+    /// [`codes`] `WINDOW_*`.
+    pub ride_window: u32,
+}
+
+/// Outcome codes of a [`JobResult`].
+pub mod status {
+    /// The simulation ran; the outputs are valid.
+    pub const OK: u32 = 0;
+    /// The job was rejected before running (non-finite, out of range,
+    /// unknown enumeration code); `message` says which field and why.
+    pub const INVALID_INPUT: u32 = 1;
+    /// The simulation itself failed; `message` says why.
+    pub const FAILED: u32 = 2;
+}
+
+/// Scalar outputs of one simulation (the ride indices and r.m.s.
+/// accelerations the study uses).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/RunOutputs/v1")]
+pub struct RunOutputs {
+    /// Ride index the study optimises (the worst of the measuring points).
+    pub w: f64,
+    /// Sperling W over the front bogie.
+    pub w_front: f64,
+    /// Sperling W over the rear bogie.
+    pub w_rear: f64,
+    /// Sperling W at the car-body centre.
+    pub w_centre: f64,
+    /// r.m.s. floor acceleration over the front bogie (m/s²).
+    pub rms_front_m_s2: f64,
+    /// r.m.s. floor acceleration at the centre (m/s²).
+    pub rms_centre_m_s2: f64,
+    /// r.m.s. floor acceleration over the rear bogie (m/s²).
+    pub rms_rear_m_s2: f64,
+}
+
+/// The result of one job, published by a worker and re-published by the
+/// planner once accepted.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/JobResult/v1")]
+pub struct JobResult {
+    /// The node that ran the job.
+    pub worker_node_id: u128,
+    /// The job id.
+    pub job_id: u64,
+    /// Wall time of the run in nanoseconds (diagnostics only; never journaled
+    /// into anything that must be reproducible).
+    pub elapsed_ns: u64,
+    /// One of [`status`].
+    pub status: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// Outputs (all zero unless `status == OK`).
+    pub outputs: RunOutputs,
+    /// Error message (empty when `status == OK`).
+    pub message: WireText,
+}
+
+/// One candidate suspension of a decision.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/CandidateWire/v1")]
+pub struct CandidateWire {
+    /// Name (`initial`, `taguchi`, `continuous`, …).
+    pub name: StaticString<NAME_CAPACITY>,
+    /// Primary stiffness (kN/m).
+    pub kpz_kn_per_m: f64,
+    /// Primary damping (kN·s/m).
+    pub cpz_kns_per_m: f64,
+    /// Secondary stiffness (kN/m).
+    pub ksz_kn_per_m: f64,
+    /// Secondary damping (kN·s/m).
+    pub csz_kns_per_m: f64,
+}
+
+/// The robust-design decision: the candidate suspensions that phase two
+/// validates on the simulator.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/DecisionWire/v1")]
+pub struct DecisionWire {
+    /// Number of valid entries in `candidates`.
+    pub len: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// The candidates; entries at and after `len` are ignored.
+    pub candidates: [CandidateWire; MAX_CANDIDATES],
+}
+
+/// Model kernels on the wire are a code; the fitter node maps them.
+/// The fitted surrogate as one fixed-capacity payload.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/ModelWire/v1")]
+pub struct ModelWire {
+    /// Kernel code (fitter-defined).
+    pub kernel: u32,
+    /// Number of input dimensions (≤ [`MAX_MODEL_DIMS`]).
+    pub dims: u32,
+    /// Number of centres (≤ [`MAX_MODEL_CENTRES`]).
+    pub n_centres: u32,
+    /// Number of valid metrics (≤ [`MAX_MODEL_METRICS`]).
+    pub n_metrics: u32,
+    /// Kernel shape parameter.
+    pub shape: f64,
+    /// Scaling of each input: offset.
+    pub scale_offset: [f64; MAX_MODEL_DIMS],
+    /// Scaling of each input: factor.
+    pub scale_factor: [f64; MAX_MODEL_DIMS],
+    /// Output scaling: offset and factor.
+    pub output_scale: [f64; 2],
+    /// Centres, row-major, `dims` values per centre.
+    pub centres: [f64; MAX_MODEL_CENTRES * MAX_MODEL_DIMS],
+    /// One weight per centre.
+    pub weights: [f64; MAX_MODEL_CENTRES],
+    /// Polynomial tail (constant + linear terms), `dims + 1` valid values.
+    pub poly: [f64; MAX_MODEL_DIMS + 1],
+    /// Fit metrics (fitter-defined order).
+    pub metrics: [f64; MAX_MODEL_METRICS],
+    /// 1 if the model is valid; 0 if the fit failed (`message` says why).
+    pub ok: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// Error message when `ok == 0`.
+    pub message: WireText,
+}
+
+/// The analyzer's "report written" signal to the planner.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/Completion/v1")]
+pub struct Completion {
+    /// 1 if the study succeeded.
+    pub ok: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// What went wrong (empty on success).
+    pub message: WireText,
+}
+
+/// States of a [`StudyStatus`].
+pub mod study_state {
+    /// Jobs are being run.
+    pub const RUNNING: u32 = 1;
+    /// The report is written; every node exits 0.
+    pub const FINISHED: u32 = 2;
+    /// The study failed (or was interrupted); every node exits.
+    pub const FAILED: u32 = 3;
+}
+
+/// The planner's progress broadcast (latest wins).
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/StudyStatus/v1")]
+pub struct StudyStatus {
+    /// Jobs accepted so far (both phases, replayed ones included).
+    pub done: u64,
+    /// Jobs known so far (phase two adds its jobs once decided).
+    pub total: u64,
+    /// Jobs replayed from a journal on resume.
+    pub replayed: u64,
+    /// Jobs re-queued after their worker died.
+    pub requeued: u64,
+    /// Duplicate results dropped.
+    pub duplicates: u64,
+    /// 1 or 2.
+    pub phase: u32,
+    /// One of [`study_state`].
+    pub state: u32,
+    /// Why the study failed (empty otherwise).
+    pub message: WireText,
+}
+
+impl Default for StudyStatus {
+    fn default() -> Self {
+        Self {
+            done: 0,
+            total: 0,
+            replayed: 0,
+            requeued: 0,
+            duplicates: 0,
+            phase: 1,
+            state: study_state::RUNNING,
+            message: WireText::default(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wire_text_cuts_on_char_boundaries() {
+        let long = "é".repeat(200); // 400 bytes
+        let text: WireText = wire_text(&long);
+        let back = text_of(&text);
+        assert!(back.len() <= MESSAGE_CAPACITY);
+        assert!(back.chars().all(|c| c == 'é'));
+        assert_eq!(back.chars().count(), MESSAGE_CAPACITY / 2);
+    }
+}

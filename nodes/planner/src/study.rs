@@ -1,0 +1,1074 @@
+//! The study: its config, and the plan of simulations it implies.
+//!
+//! A study follows the paper's workflow (training design → surrogate →
+//! crossed robust design → validation) and adds the checks the paper lacks:
+//! hold-out simulations, a truth check of the whole crossed design on the
+//! simulator, a second validation set, noise sweeps and a continuous
+//! optimum. [`StudyConfig::check`] validates everything once and returns a
+//! [`StudyPlan`]; every node of a study builds the same plan from the same
+//! config, so a job id means the same simulation everywhere and no plan
+//! needs to travel between processes.
+//!
+//! Jobs come in two phases. Phase one needs nothing but the config. Phase
+//! two simulates the parameters the analysis chose, so it exists only once
+//! the [`Decision`] is known; its ids continue after phase one's.
+
+use std::collections::BTreeSet;
+
+use railopt_fitter::FitOptions;
+use railopt_simulator::{
+    Load, RunCondition, SimSettings, SimulationCase, SolverKind, Suspension, VehicleParams,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::design::{CrossedDesign, Design, Factor, Level};
+use crate::error::DoeError;
+
+/// The embedded default study (Tables 1, 2 and 4 of the paper).
+const DEFAULT_TOML: &str = include_str!("../default-study.toml");
+
+/// Most candidates a decision may name (best run, main-effects optimum,
+/// continuous optimum, and one spare).
+pub const MAX_CANDIDATES: usize = 4;
+
+/// Names of the surrogate's input dimensions, in order.
+pub const SURROGATE_FACTORS: [&str; 7] = ["kpz", "cpz", "ksz", "csz", "speed", "load", "radius"];
+
+/// Why a study config was rejected.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The TOML text does not parse into a study config.
+    #[error("study config does not parse: {reason}")]
+    Parse {
+        /// What the TOML parser said.
+        reason: String,
+    },
+    /// A field holds a value the study cannot use.
+    #[error("study config field `{field}`: {reason}")]
+    InvalidField {
+        /// Dotted path of the field.
+        field: String,
+        /// Why it is wrong.
+        reason: String,
+    },
+    /// The simulation settings or vehicle are invalid.
+    #[error("study config: {0}")]
+    Simulation(#[from] railopt_simulator::SimError),
+    /// A design could not be built.
+    #[error("study config design: {0}")]
+    Design(#[from] DoeError),
+    /// A decision does not fit the plan.
+    #[error("decision rejected: {reason}")]
+    Decision {
+        /// Why.
+        reason: String,
+    },
+}
+
+fn invalid(field: &str, reason: impl Into<String>) -> StudyError {
+    StudyError::InvalidField {
+        field: field.to_owned(),
+        reason: reason.into(),
+    }
+}
+
+/// Name of the study.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudyInfo {
+    /// A short name, shown in the report.
+    pub name: String,
+}
+
+impl Default for StudyInfo {
+    fn default() -> Self {
+        Self {
+            name: "paper-default".to_owned(),
+        }
+    }
+}
+
+/// How far the training design reaches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrainingSpan {
+    /// The levels written in `[training]` (the paper's ±20 %).
+    Table,
+    /// Three levels per numeric factor spanning the robust-design levels
+    /// (min, middle, max), so the crossed design never extrapolates.
+    RobustBox,
+}
+
+/// Stage 1: the simulations the surrogate is fitted to, and its hold-out set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Orthogonal array of the training design.
+    pub array: String,
+    /// Which levels the training design uses.
+    pub span: TrainingSpan,
+    /// Primary stiffness levels (kN/m).
+    pub kpz_kn_per_m: Vec<f64>,
+    /// Primary damping levels (kN·s/m).
+    pub cpz_kns_per_m: Vec<f64>,
+    /// Secondary stiffness levels (kN/m).
+    pub ksz_kn_per_m: Vec<f64>,
+    /// Secondary damping levels (kN·s/m).
+    pub csz_kns_per_m: Vec<f64>,
+    /// Speed levels (km/h).
+    pub speed_kmh: Vec<f64>,
+    /// Load levels.
+    pub load: Vec<Load>,
+    /// Curve-radius levels (m).
+    pub radius_m: Vec<f64>,
+    /// Hold-out simulations (maximin Latin hypercube in the training box).
+    pub holdout_runs: usize,
+    /// Seed of the hold-out hypercube.
+    pub holdout_seed: u64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self {
+            array: "L27".to_owned(),
+            span: TrainingSpan::Table,
+            kpz_kn_per_m: vec![800.0, 1000.0, 1200.0],
+            cpz_kns_per_m: vec![20.0, 25.0, 30.0],
+            ksz_kn_per_m: vec![123.2, 154.0, 184.8],
+            csz_kns_per_m: vec![32.0, 40.0, 48.0],
+            speed_kmh: vec![200.0, 250.0, 300.0],
+            load: vec![Load::No, Load::Half, Load::Full],
+            radius_m: vec![6000.0, 7000.0, 8000.0],
+            holdout_runs: 20,
+            holdout_seed: 7,
+        }
+    }
+}
+
+/// Signal-to-noise goal of the robust design.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SnGoal {
+    /// Smaller is better (the ride index W).
+    Smaller,
+    /// Larger is better.
+    Larger,
+    /// Nominal is best.
+    Nominal,
+}
+
+/// Stage 3: the crossed (inner × outer) robust design.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobustConfig {
+    /// Orthogonal array of the inner (control-factor) design.
+    pub inner_array: String,
+    /// Orthogonal array of the outer (noise-factor) design.
+    pub outer_array: String,
+    /// Primary stiffness levels (kN/m).
+    pub kpz_kn_per_m: Vec<f64>,
+    /// Primary damping levels (kN·s/m).
+    pub cpz_kns_per_m: Vec<f64>,
+    /// Secondary stiffness levels (kN/m).
+    pub ksz_kn_per_m: Vec<f64>,
+    /// Secondary damping levels (kN·s/m).
+    pub csz_kns_per_m: Vec<f64>,
+    /// Speed levels (km/h).
+    pub speed_kmh: Vec<f64>,
+    /// Load levels.
+    pub load: Vec<Load>,
+    /// Curve-radius levels (m).
+    pub radius_m: Vec<f64>,
+    /// Signal-to-noise goal.
+    pub goal: SnGoal,
+    /// ANOVA: effects contributing less than this share (%) are pooled
+    /// into the error term.
+    pub pool_below_percent: f64,
+    /// Simulate every combination of the crossed design too.
+    pub truth_check: bool,
+}
+
+impl Default for RobustConfig {
+    fn default() -> Self {
+        Self {
+            inner_array: "L16(4^5)".to_owned(),
+            outer_array: "L16(4^5)".to_owned(),
+            kpz_kn_per_m: vec![700.0, 900.0, 1100.0, 1300.0],
+            cpz_kns_per_m: vec![17.5, 22.5, 27.5, 32.5],
+            ksz_kn_per_m: vec![107.8, 138.6, 169.4, 200.2],
+            csz_kns_per_m: vec![28.0, 34.0, 46.0, 52.0],
+            speed_kmh: vec![180.0, 220.0, 260.0, 300.0],
+            load: vec![Load::No, Load::Half, Load::Full],
+            radius_m: vec![6000.0, 7000.0, 8000.0, 9000.0],
+            goal: SnGoal::Smaller,
+            pool_below_percent: 5.0,
+            truth_check: true,
+        }
+    }
+}
+
+/// Stage 6: the second validation set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValidationConfig {
+    /// Running conditions of the second set (a maximin Latin hypercube over
+    /// the robust-design noise box); 0 leaves the set out.
+    pub extra_conditions: usize,
+    /// Seed of that hypercube.
+    pub extra_seed: u64,
+}
+
+impl Default for ValidationConfig {
+    fn default() -> Self {
+        Self {
+            extra_conditions: 16,
+            extra_seed: 11,
+        }
+    }
+}
+
+/// Stage 7: one-at-a-time noise sweeps around a base condition.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SweepConfig {
+    /// Base speed (km/h).
+    pub base_speed_kmh: f64,
+    /// Base load.
+    pub base_load: Load,
+    /// Base radius (m).
+    pub base_radius_m: f64,
+    /// Speeds of the speed sweep (km/h).
+    pub speed_kmh: Vec<f64>,
+    /// Radii of the radius sweep (m).
+    pub radius_m: Vec<f64>,
+    /// Loads of the load sweep.
+    pub load: Vec<Load>,
+}
+
+impl Default for SweepConfig {
+    fn default() -> Self {
+        Self {
+            base_speed_kmh: 260.0,
+            base_load: Load::Full,
+            base_radius_m: 8000.0,
+            speed_kmh: vec![180.0, 200.0, 220.0, 240.0, 260.0, 280.0, 300.0],
+            radius_m: vec![6000.0, 6500.0, 7000.0, 7500.0, 8000.0, 8500.0, 9000.0],
+            load: vec![Load::No, Load::Half, Load::Full],
+        }
+    }
+}
+
+/// Stage 8: the continuous robust optimum on the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContinuousConfig {
+    /// Whether to search at all.
+    pub enabled: bool,
+    /// Starting points of the multi-start search.
+    pub starts: usize,
+    /// Seed of the starting points.
+    pub seed: u64,
+}
+
+impl Default for ContinuousConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            starts: 8,
+            seed: 3,
+        }
+    }
+}
+
+/// A whole study as written in its TOML config.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudyConfig {
+    /// Name.
+    pub study: StudyInfo,
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// Solver, track, curve and ride-index settings shared by every run.
+    pub settings: SimSettings,
+    /// The suspension the study starts from (Table 1).
+    pub initial: Suspension,
+    /// Training design and hold-out set.
+    pub training: TrainingConfig,
+    /// Crossed robust design.
+    pub robust: RobustConfig,
+    /// Surrogate options.
+    pub surrogate: FitOptions,
+    /// Second validation set.
+    pub validation: ValidationConfig,
+    /// Noise sweeps.
+    pub sweeps: SweepConfig,
+    /// Continuous optimum.
+    pub continuous: ContinuousConfig,
+}
+
+impl StudyConfig {
+    /// The embedded default study, as TOML.
+    pub fn default_toml() -> &'static str {
+        DEFAULT_TOML
+    }
+
+    /// Parses a study config; missing sections and fields take the defaults.
+    pub fn from_toml(text: &str) -> Result<Self, StudyError> {
+        toml::from_str(text).map_err(|error| StudyError::Parse {
+            reason: error.to_string(),
+        })
+    }
+
+    /// The config as TOML.
+    pub fn to_toml(&self) -> Result<String, StudyError> {
+        toml::to_string(self).map_err(|error| StudyError::Parse {
+            reason: error.to_string(),
+        })
+    }
+
+    /// Validates the whole config and builds the plan. Nothing runs before
+    /// this succeeds.
+    pub fn check(&self) -> Result<StudyPlan, StudyError> {
+        StudyPlan::new(self.clone())
+    }
+}
+
+/// Which parameter set a validation job simulates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ParamSet {
+    /// The study's initial suspension (Table 1).
+    Initial,
+    /// Candidate `k` of the decision.
+    Candidate(usize),
+}
+
+/// Which noise factor a sweep varies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepVariable {
+    /// Running speed.
+    Speed,
+    /// Curve radius.
+    Radius,
+    /// Passenger load.
+    Load,
+}
+
+impl SweepVariable {
+    /// All variables, in report order.
+    pub const ALL: [SweepVariable; 3] = [Self::Speed, Self::Radius, Self::Load];
+}
+
+/// What a job is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "stage")]
+pub enum Stage {
+    /// Run `run` of the training design.
+    Training {
+        /// Run index (0-based).
+        run: usize,
+    },
+    /// Point `run` of the hold-out hypercube.
+    Holdout {
+        /// Point index (0-based).
+        run: usize,
+    },
+    /// Inner run `inner` at outer run `outer` of the crossed design.
+    Truth {
+        /// Inner run (0-based).
+        inner: usize,
+        /// Outer run (0-based).
+        outer: usize,
+    },
+    /// A parameter set at outer-design condition `condition`.
+    Validation {
+        /// Parameter set.
+        set: ParamSet,
+        /// Outer run (0-based).
+        condition: usize,
+    },
+    /// A parameter set at condition `condition` of the second validation set.
+    Extra {
+        /// Parameter set.
+        set: ParamSet,
+        /// Condition index (0-based).
+        condition: usize,
+    },
+    /// A parameter set at point `index` of a noise sweep.
+    Sweep {
+        /// Parameter set.
+        set: ParamSet,
+        /// Swept variable.
+        variable: SweepVariable,
+        /// Point of the sweep (0-based).
+        index: usize,
+    },
+}
+
+/// One simulation to run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Unique, deterministic id within the study.
+    pub id: u64,
+    /// What the job is for.
+    pub stage: Stage,
+    /// The complete simulation request.
+    pub case: SimulationCase,
+}
+
+/// A parameter set the analysis proposes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Short name, e.g. "best-run" or "main-effects".
+    pub name: String,
+    /// The suspension.
+    pub suspension: Suspension,
+}
+
+/// The robust-design decision: the candidates phase two validates.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// Candidates, at most [`MAX_CANDIDATES`].
+    pub candidates: Vec<Candidate>,
+}
+
+/// A validated study and the designs it implies.
+#[derive(Clone, Debug)]
+pub struct StudyPlan {
+    /// The validated config.
+    pub config: StudyConfig,
+    training: Design,
+    holdout: Vec<Vec<f64>>,
+    crossed: CrossedDesign,
+    extra_conditions: Vec<RunCondition>,
+    phase_one: Vec<Job>,
+}
+
+fn check_levels(field: &str, levels: &[f64], positive: bool) -> Result<(), StudyError> {
+    if levels.is_empty() {
+        return Err(invalid(field, "needs at least one level"));
+    }
+    for &value in levels {
+        if !value.is_finite() {
+            return Err(invalid(field, format!("level {value} is not finite")));
+        }
+        if positive && value <= 0.0 {
+            return Err(invalid(field, format!("level {value} must be positive")));
+        }
+    }
+    let distinct: BTreeSet<u64> = levels.iter().map(|value| value.to_bits()).collect();
+    if distinct.len() != levels.len() {
+        return Err(invalid(field, "levels must be distinct"));
+    }
+    Ok(())
+}
+
+fn check_loads(field: &str, loads: &[Load]) -> Result<(), StudyError> {
+    if loads.is_empty() {
+        return Err(invalid(field, "needs at least one level"));
+    }
+    let distinct: BTreeSet<&str> = loads.iter().map(|load| load.name()).collect();
+    if distinct.len() != loads.len() {
+        return Err(invalid(field, "levels must be distinct"));
+    }
+    Ok(())
+}
+
+fn numeric_factor(name: &str, unit: &str, levels: &[f64]) -> Factor {
+    Factor {
+        name: name.to_owned(),
+        unit: unit.to_owned(),
+        levels: levels
+            .iter()
+            .map(|&value| Level { value, label: None })
+            .collect(),
+    }
+}
+
+fn load_factor(levels: &[Load]) -> Factor {
+    Factor {
+        name: "load".to_owned(),
+        unit: "share of capacity".to_owned(),
+        levels: levels
+            .iter()
+            .map(|load| Level {
+                value: load.fraction(),
+                label: Some(load.name().to_owned()),
+            })
+            .collect(),
+    }
+}
+
+fn load_from_share(share: f64) -> Load {
+    // Load levels are categorical in the simulator; a continuous share (from
+    // a hypercube) maps to the nearest of the three.
+    if share < 0.25 {
+        Load::No
+    } else if share < 0.75 {
+        Load::Half
+    } else {
+        Load::Full
+    }
+}
+
+fn span_levels(levels: &[f64]) -> Vec<f64> {
+    let (lo, hi) = min_max(levels);
+    vec![lo, 0.5 * (lo + hi), hi]
+}
+
+fn min_max(levels: &[f64]) -> (f64, f64) {
+    levels
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &value| {
+            (lo.min(value), hi.max(value))
+        })
+}
+
+fn load_box(levels: &[Load]) -> (f64, f64) {
+    let shares: Vec<f64> = levels.iter().map(|load| load.fraction()).collect();
+    min_max(&shares)
+}
+
+impl StudyPlan {
+    fn new(config: StudyConfig) -> Result<Self, StudyError> {
+        let t = &config.training;
+        let r = &config.robust;
+        check_levels("training.kpz_kn_per_m", &t.kpz_kn_per_m, true)?;
+        check_levels("training.cpz_kns_per_m", &t.cpz_kns_per_m, true)?;
+        check_levels("training.ksz_kn_per_m", &t.ksz_kn_per_m, true)?;
+        check_levels("training.csz_kns_per_m", &t.csz_kns_per_m, true)?;
+        check_levels("training.speed_kmh", &t.speed_kmh, true)?;
+        check_levels("training.radius_m", &t.radius_m, true)?;
+        check_loads("training.load", &t.load)?;
+        check_levels("robust.kpz_kn_per_m", &r.kpz_kn_per_m, true)?;
+        check_levels("robust.cpz_kns_per_m", &r.cpz_kns_per_m, true)?;
+        check_levels("robust.ksz_kn_per_m", &r.ksz_kn_per_m, true)?;
+        check_levels("robust.csz_kns_per_m", &r.csz_kns_per_m, true)?;
+        check_levels("robust.speed_kmh", &r.speed_kmh, true)?;
+        check_levels("robust.radius_m", &r.radius_m, true)?;
+        check_loads("robust.load", &r.load)?;
+        if !(r.pool_below_percent.is_finite() && (0.0..100.0).contains(&r.pool_below_percent)) {
+            return Err(invalid(
+                "robust.pool_below_percent",
+                "must be a share in [0, 100)",
+            ));
+        }
+        if config.settings.solver == SolverKind::Freq {
+            return Err(invalid(
+                "settings.solver",
+                "the frequency-domain solver handles straight track only, and every run of a study is in a curve; use \"time\"",
+            ));
+        }
+        if t.holdout_runs == 1 {
+            return Err(invalid(
+                "training.holdout_runs",
+                "a hold-out set needs 0 or at least 2 points",
+            ));
+        }
+        check_levels(
+            "sweeps.base_speed_kmh",
+            &[config.sweeps.base_speed_kmh],
+            true,
+        )?;
+        check_levels("sweeps.base_radius_m", &[config.sweeps.base_radius_m], true)?;
+        if !config.sweeps.speed_kmh.is_empty() {
+            check_levels("sweeps.speed_kmh", &config.sweeps.speed_kmh, true)?;
+        }
+        if !config.sweeps.radius_m.is_empty() {
+            check_levels("sweeps.radius_m", &config.sweeps.radius_m, true)?;
+        }
+        if config.continuous.enabled && config.continuous.starts == 0 {
+            return Err(invalid(
+                "continuous.starts",
+                "needs at least one starting point",
+            ));
+        }
+
+        // One full check of a representative case catches bad vehicle or
+        // settings values before anything runs; every job reuses them.
+        let probe = SimulationCase {
+            vehicle: config.vehicle.clone(),
+            suspension: config.initial,
+            condition: RunCondition {
+                speed_kmh: config.sweeps.base_speed_kmh,
+                load: config.sweeps.base_load,
+                radius_m: Some(config.sweeps.base_radius_m),
+            },
+            settings: config.settings.clone(),
+        };
+        probe.check()?;
+
+        let training_factors = Self::training_factors(&config);
+        let training = Design::new(training_factors, Some(&t.array))?;
+        let inner = Design::new(
+            vec![
+                numeric_factor("kpz", "kN/m", &r.kpz_kn_per_m),
+                numeric_factor("cpz", "kN·s/m", &r.cpz_kns_per_m),
+                numeric_factor("ksz", "kN/m", &r.ksz_kn_per_m),
+                numeric_factor("csz", "kN·s/m", &r.csz_kns_per_m),
+            ],
+            Some(&r.inner_array),
+        )?;
+        let outer = Design::new(
+            vec![
+                load_factor(&r.load),
+                numeric_factor("speed", "km/h", &r.speed_kmh),
+                numeric_factor("radius", "m", &r.radius_m),
+            ],
+            Some(&r.outer_array),
+        )?;
+        let crossed = CrossedDesign { inner, outer };
+
+        let holdout = if t.holdout_runs == 0 {
+            Vec::new()
+        } else {
+            crate::lhs::maximin_lhs(t.holdout_runs, SURROGATE_FACTORS.len(), t.holdout_seed, 64)?
+        };
+        let extra_conditions = if config.validation.extra_conditions == 0 {
+            Vec::new()
+        } else {
+            let unit = crate::lhs::maximin_lhs(
+                config.validation.extra_conditions,
+                3,
+                config.validation.extra_seed,
+                64,
+            )?;
+            let (s_lo, s_hi) = min_max(&r.speed_kmh);
+            let (l_lo, l_hi) = load_box(&r.load);
+            let (r_lo, r_hi) = min_max(&r.radius_m);
+            unit.iter()
+                .map(|u| RunCondition {
+                    speed_kmh: s_lo + u[0] * (s_hi - s_lo),
+                    load: load_from_share(l_lo + u[1] * (l_hi - l_lo)),
+                    radius_m: Some(r_lo + u[2] * (r_hi - r_lo)),
+                })
+                .collect()
+        };
+
+        let mut plan = Self {
+            config,
+            training,
+            holdout,
+            crossed,
+            extra_conditions,
+            phase_one: Vec::new(),
+        };
+        plan.phase_one = plan.build_phase_one();
+        Ok(plan)
+    }
+
+    fn training_factors(config: &StudyConfig) -> Vec<Factor> {
+        let t = &config.training;
+        let r = &config.robust;
+        let numeric = |table: &[f64], robust: &[f64]| match t.span {
+            TrainingSpan::Table => table.to_vec(),
+            TrainingSpan::RobustBox => span_levels(robust),
+        };
+        let loads = match t.span {
+            TrainingSpan::Table => t.load.clone(),
+            TrainingSpan::RobustBox => r.load.clone(),
+        };
+        vec![
+            numeric_factor(
+                "kpz",
+                "kN/m",
+                &numeric(&t.kpz_kn_per_m, &r.kpz_kn_per_m),
+            ),
+            numeric_factor(
+                "cpz",
+                "kN·s/m",
+                &numeric(&t.cpz_kns_per_m, &r.cpz_kns_per_m),
+            ),
+            numeric_factor(
+                "ksz",
+                "kN/m",
+                &numeric(&t.ksz_kn_per_m, &r.ksz_kn_per_m),
+            ),
+            numeric_factor(
+                "csz",
+                "kN·s/m",
+                &numeric(&t.csz_kns_per_m, &r.csz_kns_per_m),
+            ),
+            numeric_factor("speed", "km/h", &numeric(&t.speed_kmh, &r.speed_kmh)),
+            load_factor(&loads),
+            numeric_factor("radius", "m", &numeric(&t.radius_m, &r.radius_m)),
+        ]
+    }
+
+    /// The simulation of `suspension` at `condition` with the study's
+    /// vehicle and settings.
+    pub fn case(&self, suspension: Suspension, condition: RunCondition) -> SimulationCase {
+        SimulationCase {
+            vehicle: self.config.vehicle.clone(),
+            suspension,
+            condition,
+            settings: self.config.settings.clone(),
+        }
+    }
+
+    /// The suspension and condition of a surrogate point
+    /// `[kpz, cpz, ksz, csz, speed, load share, radius]`.
+    pub fn point_case(&self, point: &[f64]) -> (Suspension, RunCondition) {
+        let get = |k: usize| point.get(k).copied().unwrap_or(f64::NAN);
+        (
+            Suspension {
+                kpz_kn_per_m: get(0),
+                cpz_kns_per_m: get(1),
+                ksz_kn_per_m: get(2),
+                csz_kns_per_m: get(3),
+            },
+            RunCondition {
+                speed_kmh: get(4),
+                load: load_from_share(get(5)),
+                radius_m: Some(get(6)),
+            },
+        )
+    }
+
+    /// The surrogate input of a simulation:
+    /// `[kpz, cpz, ksz, csz, speed, load share, radius]` (see
+    /// [`SURROGATE_FACTORS`]).
+    pub fn surrogate_point(&self, case: &SimulationCase) -> Vec<f64> {
+        let s = &case.suspension;
+        let c = &case.condition;
+        vec![
+            s.kpz_kn_per_m,
+            s.cpz_kns_per_m,
+            s.ksz_kn_per_m,
+            s.csz_kns_per_m,
+            c.speed_kmh,
+            c.load.fraction(),
+            c.radius_m.unwrap_or(f64::INFINITY),
+        ]
+    }
+
+    /// The training design.
+    pub fn training_design(&self) -> &Design {
+        &self.training
+    }
+
+    /// The crossed robust design.
+    pub fn crossed_design(&self) -> &CrossedDesign {
+        &self.crossed
+    }
+
+    /// The box the surrogate is trained on, per surrogate dimension: the
+    /// extreme levels of the training design.
+    pub fn training_box(&self) -> Vec<(f64, f64)> {
+        self.training
+            .factors()
+            .iter()
+            .map(|factor| {
+                let values: Vec<f64> = factor.levels.iter().map(|level| level.value).collect();
+                min_max(&values)
+            })
+            .collect()
+    }
+
+    /// The box of the robust design, per surrogate dimension.
+    pub fn robust_box(&self) -> Vec<(f64, f64)> {
+        let r = &self.config.robust;
+        vec![
+            min_max(&r.kpz_kn_per_m),
+            min_max(&r.cpz_kns_per_m),
+            min_max(&r.ksz_kn_per_m),
+            min_max(&r.csz_kns_per_m),
+            min_max(&r.speed_kmh),
+            load_box(&r.load),
+            min_max(&r.radius_m),
+        ]
+    }
+
+    /// The suspension of inner run `run` of the crossed design.
+    pub fn inner_suspension(&self, run: usize) -> Suspension {
+        let values = self.crossed.inner.values(run);
+        let get = |k: usize| values.get(k).copied().unwrap_or(f64::NAN);
+        Suspension {
+            kpz_kn_per_m: get(0),
+            cpz_kns_per_m: get(1),
+            ksz_kn_per_m: get(2),
+            csz_kns_per_m: get(3),
+        }
+    }
+
+    /// The suspension at 0-based levels of the four control factors of the
+    /// crossed design (which need not be a run of the inner array).
+    pub fn suspension_at_levels(&self, levels: &[usize]) -> Result<Suspension, StudyError> {
+        let r = &self.config.robust;
+        let pick = |field: &str, values: &[f64], k: usize| {
+            levels
+                .get(k)
+                .and_then(|&level| values.get(level).copied())
+                .ok_or_else(|| StudyError::Decision {
+                    reason: format!("level index out of range for {field}"),
+                })
+        };
+        Ok(Suspension {
+            kpz_kn_per_m: pick("kpz", &r.kpz_kn_per_m, 0)?,
+            cpz_kns_per_m: pick("cpz", &r.cpz_kns_per_m, 1)?,
+            ksz_kn_per_m: pick("ksz", &r.ksz_kn_per_m, 2)?,
+            csz_kns_per_m: pick("csz", &r.csz_kns_per_m, 3)?,
+        })
+    }
+
+    /// The running conditions of the outer array, in run order (S1..S16 of
+    /// the paper's Table 7).
+    pub fn outer_conditions(&self) -> Vec<RunCondition> {
+        let loads = &self.config.robust.load;
+        (0..self.crossed.outer.runs().len())
+            .map(|run| {
+                let codes = &self.crossed.outer.runs()[run];
+                let values = self.crossed.outer.values(run);
+                let load = codes
+                    .first()
+                    .and_then(|&code| loads.get(code))
+                    .copied()
+                    .unwrap_or(Load::No);
+                RunCondition {
+                    speed_kmh: values.get(1).copied().unwrap_or(f64::NAN),
+                    load,
+                    radius_m: Some(values.get(2).copied().unwrap_or(f64::NAN)),
+                }
+            })
+            .collect()
+    }
+
+    /// The second validation set.
+    pub fn extra_conditions(&self) -> &[RunCondition] {
+        &self.extra_conditions
+    }
+
+    /// The points of the hold-out set, as surrogate inputs.
+    pub fn holdout_points(&self) -> Vec<Vec<f64>> {
+        let bounds = self.training_box();
+        self.holdout
+            .iter()
+            .map(|unit| {
+                let mut point: Vec<f64> = unit
+                    .iter()
+                    .zip(&bounds)
+                    .map(|(u, (lo, hi))| lo + u * (hi - lo))
+                    .collect();
+                // The simulator knows three loads; snap the share so the
+                // surrogate sees the load that was simulated.
+                if let Some(share) = point.get_mut(5) {
+                    *share = load_from_share(*share).fraction();
+                }
+                point
+            })
+            .collect()
+    }
+
+    /// The running conditions of a noise sweep, in sweep order.
+    pub fn sweep_conditions(&self, variable: SweepVariable) -> Vec<RunCondition> {
+        let s = &self.config.sweeps;
+        let base = RunCondition {
+            speed_kmh: s.base_speed_kmh,
+            load: s.base_load,
+            radius_m: Some(s.base_radius_m),
+        };
+        match variable {
+            SweepVariable::Speed => s
+                .speed_kmh
+                .iter()
+                .map(|&speed_kmh| RunCondition { speed_kmh, ..base })
+                .collect(),
+            SweepVariable::Radius => s
+                .radius_m
+                .iter()
+                .map(|&radius| RunCondition {
+                    radius_m: Some(radius),
+                    ..base
+                })
+                .collect(),
+            SweepVariable::Load => s
+                .load
+                .iter()
+                .map(|&load| RunCondition { load, ..base })
+                .collect(),
+        }
+    }
+
+    fn build_phase_one(&self) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        let mut push = |stage: Stage, case: SimulationCase| {
+            let id = jobs.len() as u64;
+            jobs.push(Job { id, stage, case });
+        };
+        for run in 0..self.training.runs().len() {
+            let point = self.training.values(run);
+            let (suspension, condition) = self.point_case(&point);
+            // The design's load value is the share; take the labelled level.
+            let condition = RunCondition {
+                load: self.training_load(run).unwrap_or(condition.load),
+                ..condition
+            };
+            push(Stage::Training { run }, self.case(suspension, condition));
+        }
+        for (run, point) in self.holdout_points().iter().enumerate() {
+            let (suspension, condition) = self.point_case(point);
+            push(Stage::Holdout { run }, self.case(suspension, condition));
+        }
+        let outer = self.outer_conditions();
+        if self.config.robust.truth_check {
+            for inner in 0..self.crossed.inner.runs().len() {
+                let suspension = self.inner_suspension(inner);
+                for (k, condition) in outer.iter().enumerate() {
+                    push(
+                        Stage::Truth { inner, outer: k },
+                        self.case(suspension, *condition),
+                    );
+                }
+            }
+        }
+        for job in self.validation_jobs(ParamSet::Initial, self.config.initial) {
+            push(job.0, job.1);
+        }
+        jobs
+    }
+
+    fn training_load(&self, run: usize) -> Option<Load> {
+        let code = *self.training.runs().get(run)?.get(5)?;
+        let loads = match self.config.training.span {
+            TrainingSpan::Table => &self.config.training.load,
+            TrainingSpan::RobustBox => &self.config.robust.load,
+        };
+        loads.get(code).copied()
+    }
+
+    fn validation_jobs(&self, set: ParamSet, suspension: Suspension) -> Vec<(Stage, SimulationCase)> {
+        let mut jobs = Vec::new();
+        for (condition, run) in self.outer_conditions().into_iter().enumerate() {
+            jobs.push((
+                Stage::Validation { set, condition },
+                self.case(suspension, run),
+            ));
+        }
+        for (condition, run) in self.extra_conditions.iter().enumerate() {
+            jobs.push((Stage::Extra { set, condition }, self.case(suspension, *run)));
+        }
+        for variable in SweepVariable::ALL {
+            for (index, run) in self.sweep_conditions(variable).into_iter().enumerate() {
+                jobs.push((
+                    Stage::Sweep {
+                        set,
+                        variable,
+                        index,
+                    },
+                    self.case(suspension, run),
+                ));
+            }
+        }
+        jobs
+    }
+
+    /// Jobs that need nothing but the config: training, hold-out, truth
+    /// check and the initial suspension's validation runs.
+    pub fn phase_one(&self) -> Vec<Job> {
+        self.phase_one.clone()
+    }
+
+    /// Jobs that validate the decision's candidates. Ids continue after
+    /// phase one's, in candidate order.
+    pub fn phase_two(&self, decision: &Decision) -> Result<Vec<Job>, StudyError> {
+        if decision.candidates.is_empty() || decision.candidates.len() > MAX_CANDIDATES {
+            return Err(StudyError::Decision {
+                reason: format!(
+                    "needs 1 to {MAX_CANDIDATES} candidates, got {}",
+                    decision.candidates.len()
+                ),
+            });
+        }
+        let mut jobs = Vec::new();
+        let mut id = self.phase_one.len() as u64;
+        for (k, candidate) in decision.candidates.iter().enumerate() {
+            let s = candidate.suspension;
+            for value in [
+                s.kpz_kn_per_m,
+                s.cpz_kns_per_m,
+                s.ksz_kn_per_m,
+                s.csz_kns_per_m,
+            ] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(StudyError::Decision {
+                        reason: format!(
+                            "candidate `{}` has a non-positive or non-finite parameter",
+                            candidate.name
+                        ),
+                    });
+                }
+            }
+            for (stage, case) in self.validation_jobs(ParamSet::Candidate(k), s) {
+                jobs.push(Job { id, stage, case });
+                id += 1;
+            }
+        }
+        Ok(jobs)
+    }
+
+    /// Number of phase-two jobs per candidate.
+    pub fn jobs_per_candidate(&self) -> usize {
+        self.validation_jobs(ParamSet::Initial, self.config.initial)
+            .len()
+    }
+
+    /// Ids of the training jobs, in design order.
+    pub fn fit_job_ids(&self) -> Vec<u64> {
+        self.ids_where(|stage| matches!(stage, Stage::Training { .. }))
+    }
+
+    /// Ids of the hold-out jobs, in hypercube order.
+    pub fn holdout_job_ids(&self) -> Vec<u64> {
+        self.ids_where(|stage| matches!(stage, Stage::Holdout { .. }))
+    }
+
+    fn ids_where(&self, keep: impl Fn(&Stage) -> bool) -> Vec<u64> {
+        self.phase_one
+            .iter()
+            .filter(|job| keep(&job.stage))
+            .map(|job| job.id)
+            .collect()
+    }
+
+    /// The phase-one job with this id.
+    pub fn job(&self, id: u64) -> Option<&Job> {
+        usize::try_from(id)
+            .ok()
+            .and_then(|index| self.phase_one.get(index))
+    }
+}
+
+/// The ride figures of one finished simulation: what a worker sends back,
+/// the planner journals and the analysis uses.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RideFigures {
+    /// Sperling W of the run: the larger of front and rear.
+    pub w: f64,
+    /// W above the front bogie centre, 1 m off the centreline.
+    pub w_front: f64,
+    /// W above the rear bogie centre, 1 m off the centreline.
+    pub w_rear: f64,
+    /// W at the car centre.
+    pub w_centre: f64,
+    /// RMS vertical floor acceleration above the front bogie (m/s²).
+    pub rms_front_m_s2: f64,
+    /// RMS vertical floor acceleration at the car centre (m/s²).
+    pub rms_centre_m_s2: f64,
+    /// RMS vertical floor acceleration above the rear bogie (m/s²).
+    pub rms_rear_m_s2: f64,
+}
+
+impl From<&railopt_simulator::RunOutput> for RideFigures {
+    fn from(output: &railopt_simulator::RunOutput) -> Self {
+        Self {
+            w: output.w,
+            w_front: output.w_front,
+            w_rear: output.w_rear,
+            w_centre: output.w_centre,
+            rms_front_m_s2: output.rms_front_m_s2,
+            rms_centre_m_s2: output.rms_centre_m_s2,
+            rms_rear_m_s2: output.rms_rear_m_s2,
+        }
+    }
+}

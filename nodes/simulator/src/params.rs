@@ -1,0 +1,392 @@
+//! Inputs of a simulation, as a user or a study config writes them.
+//!
+//! Units follow the paper's Table 1 (t, t·m², m, kN/m, kN·s/m) so a config
+//! reads like the vehicle data sheet; the solvers convert to SI once, in
+//! [`SimulationCase::check`](crate::SimulationCase::check). Every default
+//! that the paper does not give is a typical value for a CRH380/Velaro-class
+//! intermediate car and says so next to it.
+
+use serde::{Deserialize, Serialize};
+
+/// The vehicle: masses, inertias and geometry (Table 1 of the paper plus the
+/// values a roll model and the GB 5599 measuring points need).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleParams {
+    /// Empty car-body mass (Table 1: 32.5 t).
+    pub car_body_mass_t: f64,
+    /// Empty car-body pitch inertia about its centre of mass (Table 1: 1500.8 t·m²).
+    pub car_body_pitch_inertia_t_m2: f64,
+    /// Empty car-body roll inertia. Not in the paper; typical for a 25 m,
+    /// 3.3 m wide car body of this mass (≈ m (w² + h²)/12 plus equipment).
+    pub car_body_roll_inertia_t_m2: f64,
+    /// Bogie-frame mass (Table 1: 2.56 t).
+    pub bogie_mass_t: f64,
+    /// Bogie-frame pitch inertia (Table 1: 1.405 t·m²).
+    pub bogie_pitch_inertia_t_m2: f64,
+    /// Bogie-frame roll inertia. Not in the paper; typical 1.5–3 t·m².
+    pub bogie_roll_inertia_t_m2: f64,
+    /// Wheelset mass (Table 1: 2.08 t). Wheelsets follow the rails, so this
+    /// mass adds no degree of freedom; it is kept for static loads.
+    pub wheelset_mass_t: f64,
+    /// Full distance between bogie centres, 2 l_c. Table 1 prints "half
+    /// distance 17500 mm", but the car-body inertia and comparable cars
+    /// show it is the full distance (l_c = 8.75 m).
+    pub bogie_centre_distance_m: f64,
+    /// Bogie wheelbase, 2 l_t (Table 1: 2.5 m).
+    pub wheelbase_m: f64,
+    /// Wheel rolling-circle diameter (Table 1: 0.86 m).
+    pub wheel_diameter_m: f64,
+    /// Lateral half-spacing of the primary springs (axle boxes). Not in the
+    /// paper; typical 1.0 m.
+    pub primary_lateral_semi_spacing_m: f64,
+    /// Lateral half-spacing of the air springs and vertical secondary
+    /// dampers. Not in the paper; typical 1.0 m.
+    pub secondary_lateral_semi_spacing_m: f64,
+    /// Half the distance between the wheel–rail contact points, b in the
+    /// cross-level spectrum (0.75 m for standard gauge).
+    pub contact_semi_spacing_m: f64,
+    /// Lateral offset of the GB 5599 floor measuring points from the
+    /// centreline (1 m).
+    pub sensor_lateral_offset_m: f64,
+    /// Car-body length, for the bending-mode shape and the passenger
+    /// inertia. Not in the paper; 25 m.
+    pub car_body_length_m: f64,
+    /// Car-body width, for the passenger roll inertia. Not in the paper; 3.3 m.
+    pub car_body_width_m: f64,
+    /// Height of the car-body centre of mass above the rail top. Not in the
+    /// paper; typical 1.8 m. Sets the roll moment of the unbalanced lateral
+    /// acceleration in curves.
+    pub car_body_cg_height_m: f64,
+    /// Height of the air-spring top (the secondary roll centre) above rail.
+    /// Not in the paper; typical 1.0 m.
+    pub secondary_height_m: f64,
+    /// Seats of the car at full load. Not in the paper; 85 for a
+    /// second-class intermediate car of this class.
+    pub passenger_capacity: u32,
+    /// Mass per passenger including luggage (80 kg, a common design value).
+    pub mass_per_passenger_kg: f64,
+    /// First vertical bending frequency of the car body (model `flexible`).
+    /// Typically 8–12 Hz on such cars; 10 Hz.
+    pub bending_frequency_hz: f64,
+    /// Modal damping ratio of the bending mode (model `flexible`); 2 %.
+    pub bending_damping_ratio: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            car_body_mass_t: 32.5,
+            car_body_pitch_inertia_t_m2: 1500.8,
+            car_body_roll_inertia_t_m2: 75.0,
+            bogie_mass_t: 2.56,
+            bogie_pitch_inertia_t_m2: 1.405,
+            bogie_roll_inertia_t_m2: 1.6,
+            wheelset_mass_t: 2.08,
+            bogie_centre_distance_m: 17.5,
+            wheelbase_m: 2.5,
+            wheel_diameter_m: 0.86,
+            primary_lateral_semi_spacing_m: 1.0,
+            secondary_lateral_semi_spacing_m: 1.0,
+            contact_semi_spacing_m: 0.75,
+            sensor_lateral_offset_m: 1.0,
+            car_body_length_m: 25.0,
+            car_body_width_m: 3.3,
+            car_body_cg_height_m: 1.8,
+            secondary_height_m: 1.0,
+            passenger_capacity: 85,
+            mass_per_passenger_kg: 80.0,
+            bending_frequency_hz: 10.0,
+            bending_damping_ratio: 0.02,
+        }
+    }
+}
+
+/// The four design parameters of the study (the paper's controllable
+/// factors). Primary values are per axle box (four per bogie), secondary
+/// values per air spring / vertical damper (two per bogie): the only
+/// reading of Table 1 that gives plausible natural frequencies.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Suspension {
+    /// Primary vertical stiffness per axle box (Table 1: 1000 kN/m).
+    pub kpz_kn_per_m: f64,
+    /// Primary vertical damping per axle box (Table 1: 25 kN·s/m).
+    pub cpz_kns_per_m: f64,
+    /// Secondary vertical stiffness per air spring (Table 1: 154 kN/m).
+    pub ksz_kn_per_m: f64,
+    /// Secondary vertical damping per damper (Table 1: 40 kN·s/m).
+    pub csz_kns_per_m: f64,
+}
+
+impl Default for Suspension {
+    fn default() -> Self {
+        Self {
+            kpz_kn_per_m: 1000.0,
+            cpz_kns_per_m: 25.0,
+            ksz_kn_per_m: 154.0,
+            csz_kns_per_m: 40.0,
+        }
+    }
+}
+
+/// Passenger load: a share of [`VehicleParams::passenger_capacity`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Load {
+    /// Empty car.
+    No,
+    /// Half the seats taken.
+    Half,
+    /// Every seat taken.
+    Full,
+}
+
+impl Load {
+    /// Share of the passenger capacity on board.
+    pub fn fraction(self) -> f64 {
+        match self {
+            Load::No => 0.0,
+            Load::Half => 0.5,
+            Load::Full => 1.0,
+        }
+    }
+
+    /// The name used on command lines and in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Load::No => "no",
+            Load::Half => "half",
+            Load::Full => "full",
+        }
+    }
+}
+
+impl std::str::FromStr for Load {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text {
+            "no" => Ok(Load::No),
+            "half" => Ok(Load::Half),
+            "full" => Ok(Load::Full),
+            other => Err(format!("unknown load `{other}` (expected no, half or full)")),
+        }
+    }
+}
+
+/// Which car-body model the solvers build.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// Rigid car body and bogies: bounce, pitch and roll of each (9 DOF).
+    Rigid,
+    /// `Rigid` plus the car body's first vertical bending mode.
+    Flexible,
+}
+
+/// Which solver computes the response.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverKind {
+    /// Fixed-step time integration; handles curve geometry.
+    Time,
+    /// Exact periodic steady state, harmonic by harmonic; straight track only.
+    Freq,
+}
+
+/// Track irregularity spectrum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Spectrum {
+    /// German high-interference spectrum (A_v = 1.080e-6 m·rad).
+    GermanHigh,
+    /// German low-interference spectrum (A_v = 4.032e-7 m·rad).
+    GermanLow,
+}
+
+/// Ride-index method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RideMethod {
+    /// GB 5599 spectral method: per-bin Sperling values combined by the 10th power.
+    Gb5599,
+    /// Time-domain B weighting, W_z = 4.42 a_w^0.3.
+    Filter,
+}
+
+/// Spectral window of the GB 5599 method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Window {
+    /// Hann window with amplitude correction.
+    Hann,
+    /// Rectangular window.
+    Rect,
+}
+
+/// Random track: spectrum, wavelength band, length and seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackSettings {
+    /// Irregularity spectrum.
+    pub spectrum: Spectrum,
+    /// Shortest wavelength in the band (m).
+    pub min_wavelength_m: f64,
+    /// Longest wavelength in the band (m).
+    pub max_wavelength_m: f64,
+    /// Length of the simulated section (m). The straight-track profile is
+    /// periodic with this length, so its harmonics lie on the grid
+    /// Ω_k = 2πk / length.
+    pub section_length_m: f64,
+    /// Seed of the random phases. The same seed gives the same track at
+    /// every design point (common random numbers).
+    pub seed: u64,
+}
+
+impl Default for TrackSettings {
+    fn default() -> Self {
+        Self {
+            spectrum: Spectrum::GermanHigh,
+            min_wavelength_m: 1.0,
+            max_wavelength_m: 80.0,
+            section_length_m: 2000.0,
+            seed: 1,
+        }
+    }
+}
+
+/// How a curve of radius R is laid out and canted.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CurveSettings {
+    /// Speed for which the cant is designed (equilibrium cant
+    /// h = 11.8 v² / R, h in mm, v in km/h, R in m).
+    pub design_speed_kmh: f64,
+    /// Cap on the cant (175 mm on Chinese high-speed lines).
+    pub max_cant_mm: f64,
+    /// Limit on the rate of cant change at the design speed; the transition
+    /// length is h · v_design / rate.
+    pub max_cant_rate_mm_per_s: f64,
+    /// Tangent track between the start of the section and the transition.
+    pub tangent_length_m: f64,
+    /// Apply the quasi-static roll moment of the unbalanced lateral
+    /// acceleration to the car body (see [`crate::curve`]).
+    pub unbalanced_roll_moment: bool,
+}
+
+impl Default for CurveSettings {
+    fn default() -> Self {
+        Self {
+            design_speed_kmh: 300.0,
+            max_cant_mm: 175.0,
+            max_cant_rate_mm_per_s: 28.0,
+            tangent_length_m: 200.0,
+            unbalanced_roll_moment: true,
+        }
+    }
+}
+
+/// How the ride index is computed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RideSettings {
+    /// Spectral (GB 5599) or filter method.
+    pub method: RideMethod,
+    /// Spectral window.
+    pub window: Window,
+    /// Window length (5 s per GB/T 5599-2019 practice).
+    pub window_s: f64,
+    /// Overlap between consecutive windows, as a share (0.5).
+    pub overlap: f64,
+    /// Lowest frequency counted (0.5 Hz).
+    pub min_frequency_hz: f64,
+    /// Highest frequency counted (40 Hz).
+    pub max_frequency_hz: f64,
+}
+
+impl Default for RideSettings {
+    fn default() -> Self {
+        Self {
+            method: RideMethod::Gb5599,
+            window: Window::Hann,
+            window_s: 5.0,
+            overlap: 0.5,
+            min_frequency_hz: 0.5,
+            max_frequency_hz: 40.0,
+        }
+    }
+}
+
+/// Everything about a run that is not the vehicle or the running condition.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    /// Car-body model.
+    pub model: ModelKind,
+    /// Solver.
+    pub solver: SolverKind,
+    /// Random track.
+    pub track: TrackSettings,
+    /// Curve layout and cant rules.
+    pub curve: CurveSettings,
+    /// Ride index.
+    pub ride: RideSettings,
+    /// Rate of the recorded floor accelerations (Hz).
+    pub sample_rate_hz: f64,
+    /// Integration step of the time-domain solver (s).
+    pub time_step_s: f64,
+    /// Simulated time before recording starts, so that the start-up
+    /// transient has died out (s).
+    pub warmup_s: f64,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            model: ModelKind::Rigid,
+            solver: SolverKind::Time,
+            track: TrackSettings::default(),
+            curve: CurveSettings::default(),
+            ride: RideSettings::default(),
+            sample_rate_hz: 200.0,
+            time_step_s: 0.001,
+            warmup_s: 10.0,
+        }
+    }
+}
+
+/// One running condition: the paper's noise factors.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunCondition {
+    /// Running speed (km/h).
+    pub speed_kmh: f64,
+    /// Passenger load.
+    pub load: Load,
+    /// Curve radius (m); `None` is straight track.
+    pub radius_m: Option<f64>,
+}
+
+impl Default for RunCondition {
+    fn default() -> Self {
+        Self {
+            speed_kmh: 300.0,
+            load: Load::No,
+            radius_m: None,
+        }
+    }
+}
+
+/// A complete, not yet validated simulation request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationCase {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// The design parameters.
+    pub suspension: Suspension,
+    /// The running condition.
+    pub condition: RunCondition,
+    /// Solver, track and ride-index settings.
+    pub settings: SimSettings,
+}

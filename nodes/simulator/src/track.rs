@@ -1,0 +1,285 @@
+//! Random track irregularities: German spectra and their realisation as a
+//! sum of harmonics.
+//!
+//! Spectra (Ω in rad/m, S one-sided in m²/(rad/m), σ² = ∫S dΩ), as in the
+//! checked reference (the widely cited German set):
+//! * vertical profile `S_v = A_v Ω_c² / [(Ω² + Ω_r²)(Ω² + Ω_c²)]`
+//! * alignment `S_a = A_a Ω_c² / [(Ω² + Ω_r²)(Ω² + Ω_c²)]` (not used by the
+//!   vertical model; provided for completeness)
+//! * cross-level angle `S_c = (A_v/b²) Ω_c² Ω² / [(Ω² + Ω_r²)(Ω² + Ω_c²)(Ω² + Ω_s²)]`
+//!   with Ω_c = 0.8246, Ω_r = 0.0206, Ω_s = 0.438 rad/m, b = 0.75 m.
+//!
+//! Realisation: the section of length L is periodic, harmonics sit on the
+//! grid `Ω_k = 2πk/L` for every k with `2π/λ_max ≤ Ω_k ≤ 2π/λ_min`, with
+//! amplitude `a_k = √(2 S(Ω_k) ΔΩ)`, `ΔΩ = 2π/L`, and a uniform random
+//! phase. Realised variance is therefore `Σ S(Ω_k) ΔΩ ≈ ∫S dΩ` over the band.
+//! Profile and cross-level angle use two independent phase sets: streams 0
+//! and 1 of a `ChaCha8Rng` seeded with the track seed, so the same seed gives
+//! the same track everywhere (common random numbers).
+//!
+//! Rails: `z_L = z_v + b φ_c`, `z_R = z_v − b φ_c` (left rail first; y points
+//! to the left as in [`crate::vehicle`]).
+
+use num_complex::Complex64;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use realfft::RealFftPlanner;
+
+use crate::error::SimError;
+use crate::params::{Spectrum, TrackSettings};
+use crate::vehicle::{non_negative, positive};
+
+/// Ω_c of the German spectra (rad/m).
+pub const OMEGA_C: f64 = 0.8246;
+/// Ω_r of the German spectra (rad/m).
+pub const OMEGA_R: f64 = 0.0206;
+/// Ω_s of the German cross-level spectrum (rad/m).
+pub const OMEGA_S: f64 = 0.438;
+
+/// Largest number of harmonics or track points a realisation may hold.
+pub const MAX_POINTS: u64 = 50_000_000;
+
+/// Roughness coefficients (A_v, A_a) in m·rad.
+pub fn coefficients(spectrum: Spectrum) -> (f64, f64) {
+    match spectrum {
+        Spectrum::GermanHigh => (1.080e-6, 6.125e-7),
+        Spectrum::GermanLow => (4.032e-7, 2.119e-7),
+    }
+}
+
+/// Vertical-profile PSD S_v(Ω), m²/(rad/m).
+pub fn vertical_psd(spectrum: Spectrum, omega: f64) -> f64 {
+    let (a_v, _) = coefficients(spectrum);
+    let w2 = omega * omega;
+    a_v * OMEGA_C * OMEGA_C / ((w2 + OMEGA_R * OMEGA_R) * (w2 + OMEGA_C * OMEGA_C))
+}
+
+/// Alignment PSD S_a(Ω), m²/(rad/m).
+pub fn alignment_psd(spectrum: Spectrum, omega: f64) -> f64 {
+    let (_, a_a) = coefficients(spectrum);
+    let w2 = omega * omega;
+    a_a * OMEGA_C * OMEGA_C / ((w2 + OMEGA_R * OMEGA_R) * (w2 + OMEGA_C * OMEGA_C))
+}
+
+/// Cross-level angle PSD S_c(Ω), rad²/(rad/m), b the contact semi-spacing.
+pub fn cross_level_psd(spectrum: Spectrum, omega: f64, b: f64) -> f64 {
+    let (a_v, _) = coefficients(spectrum);
+    let w2 = omega * omega;
+    a_v / (b * b) * OMEGA_C * OMEGA_C * w2
+        / ((w2 + OMEGA_R * OMEGA_R) * (w2 + OMEGA_C * OMEGA_C) * (w2 + OMEGA_S * OMEGA_S))
+}
+
+/// Validates track settings; `prefix` is the dotted path of the settings
+/// (`"settings.track"` inside a case).
+pub fn validate(settings: &TrackSettings, prefix: &str) -> Result<(), SimError> {
+    let f = |name: &str| format!("{prefix}.{name}");
+    let min = positive(&f("min_wavelength_m"), settings.min_wavelength_m)?;
+    let max = positive(&f("max_wavelength_m"), settings.max_wavelength_m)?;
+    let length = positive(&f("section_length_m"), settings.section_length_m)?;
+    if max <= min {
+        return Err(SimError::invalid(
+            f("max_wavelength_m"),
+            max,
+            "must exceed the shortest wavelength",
+        ));
+    }
+    if length < max {
+        return Err(SimError::invalid(
+            f("section_length_m"),
+            length,
+            "must be at least the longest wavelength",
+        ));
+    }
+    let harmonics = length / min;
+    if harmonics > MAX_POINTS as f64 {
+        return Err(SimError::TooLarge {
+            what: "track harmonics",
+            count: harmonics as u64,
+            limit: MAX_POINTS,
+        });
+    }
+    let (first, last) = band(settings);
+    if first > last {
+        return Err(SimError::invalid(
+            f("section_length_m"),
+            length,
+            "leaves no harmonic of the section inside the wavelength band",
+        ));
+    }
+    Ok(())
+}
+
+/// First and last harmonic index inside the band.
+fn band(settings: &TrackSettings) -> (usize, usize) {
+    let l = settings.section_length_m;
+    // A hair of tolerance keeps band edges that fall on the grid inside.
+    let first = (l / settings.max_wavelength_m - 1e-9).ceil().max(1.0) as usize;
+    let last = (l / settings.min_wavelength_m + 1e-9).floor() as usize;
+    (first, last)
+}
+
+/// The harmonics of one realisation: `z(s) = Re Σ Z_k e^{iΩ_k s}`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Harmonics {
+    /// Section length L (m), the period of the profile.
+    pub section_length_m: f64,
+    /// Index k of the first harmonic (Ω_k = 2πk/L); the others follow.
+    pub first_k: usize,
+    /// Complex amplitudes of the left rail.
+    pub left: Vec<Complex64>,
+    /// Complex amplitudes of the right rail.
+    pub right: Vec<Complex64>,
+}
+
+impl Harmonics {
+    /// Draws the realisation for checked `settings` (see the module doc).
+    pub fn new(settings: &TrackSettings, b: f64) -> Result<Self, SimError> {
+        validate(settings, "track")?;
+        positive("contact_semi_spacing_m", b)?;
+        let (first, last) = band(settings);
+        let l = settings.section_length_m;
+        let d_omega = 2.0 * std::f64::consts::PI / l;
+        let mut profile_rng = ChaCha8Rng::seed_from_u64(settings.seed);
+        profile_rng.set_stream(0);
+        let mut cross_rng = ChaCha8Rng::seed_from_u64(settings.seed);
+        cross_rng.set_stream(1);
+        let count = last + 1 - first;
+        let mut left = Vec::with_capacity(count);
+        let mut right = Vec::with_capacity(count);
+        for k in first..=last {
+            let omega = k as f64 * d_omega;
+            let a_v = (2.0 * vertical_psd(settings.spectrum, omega) * d_omega).sqrt();
+            let a_c = (2.0 * cross_level_psd(settings.spectrum, omega, b) * d_omega).sqrt();
+            let phase_v: f64 = profile_rng.random::<f64>() * std::f64::consts::TAU;
+            let phase_c: f64 = cross_rng.random::<f64>() * std::f64::consts::TAU;
+            let zv = Complex64::from_polar(a_v, phase_v);
+            let zc = Complex64::from_polar(a_c * b, phase_c);
+            left.push(zv + zc);
+            right.push(zv - zc);
+        }
+        Ok(Self {
+            section_length_m: l,
+            first_k: first,
+            left,
+            right,
+        })
+    }
+
+    /// Index of the last harmonic.
+    pub fn last_k(&self) -> usize {
+        self.first_k + self.left.len() - 1
+    }
+
+    /// Spatial frequency of harmonic number `i` (0-based within the band).
+    pub fn omega(&self, i: usize) -> f64 {
+        (self.first_k + i) as f64 * std::f64::consts::TAU / self.section_length_m
+    }
+
+    /// Samples one period on `n` equally spaced points (step L/n) with the
+    /// exact slope dz/ds: returns `[left, right, left_slope, right_slope]`.
+    /// `n` must exceed twice the last harmonic index.
+    pub fn sample_grid(&self, n: usize) -> Result<[Vec<f64>; 4], SimError> {
+        if n <= 2 * self.last_k() {
+            return Err(SimError::Numerical {
+                stage: "track grid coarser than the shortest wavelength",
+            });
+        }
+        let mut planner = RealFftPlanner::<f64>::new();
+        let inverse = planner.plan_fft_inverse(n);
+        let mut out: [Vec<f64>; 4] = Default::default();
+        for (slot, (rail, slope)) in [
+            (&self.left, false),
+            (&self.right, false),
+            (&self.left, true),
+            (&self.right, true),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mut spectrum = inverse.make_input_vec();
+            for (i, z) in rail.iter().enumerate() {
+                let factor = if slope {
+                    Complex64::new(0.0, self.omega(i))
+                } else {
+                    Complex64::new(1.0, 0.0)
+                };
+                spectrum[self.first_k + i] = 0.5 * z * factor;
+            }
+            let mut signal = inverse.make_output_vec();
+            inverse
+                .process(&mut spectrum, &mut signal)
+                .map_err(|_| SimError::Numerical {
+                    stage: "inverse FFT of the track",
+                })?;
+            out[slot] = signal;
+        }
+        Ok(out)
+    }
+}
+
+/// A sampled track: left and right rail vertical irregularity.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Track {
+    /// Positions along the track (m), from 0 in steps of `step_m`, below the
+    /// section length.
+    pub position_m: Vec<f64>,
+    /// Left rail height (m).
+    pub left_m: Vec<f64>,
+    /// Right rail height (m).
+    pub right_m: Vec<f64>,
+}
+
+/// Generates one section of track sampled every `step_m` metres.
+/// When the section holds a whole number of steps fine enough for the
+/// shortest wavelength this is an inverse FFT; otherwise the harmonics are
+/// summed directly at each position (same values, slower).
+pub fn generate(
+    settings: &TrackSettings,
+    contact_semi_spacing_m: f64,
+    step_m: f64,
+) -> Result<Track, SimError> {
+    let step = positive("step_m", step_m)?;
+    non_negative("contact_semi_spacing_m", contact_semi_spacing_m)?;
+    let harmonics = Harmonics::new(settings, contact_semi_spacing_m)?;
+    let l = settings.section_length_m;
+    let ratio = l / step;
+    if ratio > MAX_POINTS as f64 {
+        return Err(SimError::TooLarge {
+            what: "track points",
+            count: ratio as u64,
+            limit: MAX_POINTS,
+        });
+    }
+    let whole = ratio.round();
+    if (ratio - whole).abs() < 1e-9 * ratio.max(1.0) && whole as usize > 2 * harmonics.last_k() {
+        let n = whole as usize;
+        let [left, right, _, _] = harmonics.sample_grid(n)?;
+        let position_m = (0..n).map(|m| m as f64 * step).collect();
+        return Ok(Track {
+            position_m,
+            left_m: left,
+            right_m: right,
+        });
+    }
+    let n = (ratio - 1e-9).ceil().max(1.0) as usize;
+    let mut position_m = Vec::with_capacity(n);
+    let mut left_m = Vec::with_capacity(n);
+    let mut right_m = Vec::with_capacity(n);
+    for m in 0..n {
+        let s = m as f64 * step;
+        let (mut zl, mut zr) = (0.0, 0.0);
+        for i in 0..harmonics.left.len() {
+            let e = Complex64::from_polar(1.0, harmonics.omega(i) * s);
+            zl += (harmonics.left[i] * e).re;
+            zr += (harmonics.right[i] * e).re;
+        }
+        position_m.push(s);
+        left_m.push(zl);
+        right_m.push(zr);
+    }
+    Ok(Track {
+        position_m,
+        left_m,
+        right_m,
+    })
+}
