@@ -1,1 +1,7 @@
-//! tests
+//! Cross-crate tests of the node set: the whole pipeline in one process
+//! (nodes as threads, each test in its own iceoryx2 domain) and the real
+//! binaries as separate processes.
+
+mod common;
+mod pipeline;
+mod process;

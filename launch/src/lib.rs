@@ -4,3 +4,4 @@
 //! reads and writes files, and starts and supervises the node processes.
 
 pub mod cmd;
+pub mod launcher;

@@ -140,6 +140,14 @@ pub fn domain_config(study_id: &str) -> Result<Config, MessageError> {
     Ok(config)
 }
 
+/// A `map_err` adapter: `.map_err(fail(SERVICE, "sending"))`.
+pub fn fail<E: std::fmt::Debug>(
+    service: &'static str,
+    what: &'static str,
+) -> impl FnOnce(E) -> MessageError {
+    move |error| ipc_error(service, what, error)
+}
+
 /// Builds an [`MessageError::Ipc`] from any iceoryx2 error.
 pub fn ipc_error(service: &'static str, what: &'static str, error: impl std::fmt::Debug) -> MessageError {
     MessageError::Ipc {

@@ -13,24 +13,23 @@ pub const MESSAGE_CAPACITY: usize = 256;
 pub const NAME_CAPACITY: usize = 32;
 /// Most candidates a decision carries.
 pub const MAX_CANDIDATES: usize = 4;
-/// Most RBF centres a model on the wire carries.
-pub const MAX_MODEL_CENTRES: usize = 512;
-/// Most input dimensions a model on the wire carries.
-pub const MAX_MODEL_DIMS: usize = 8;
-/// Most scalar metrics a model on the wire carries.
-pub const MAX_MODEL_METRICS: usize = 16;
+/// Capacity of an encoded surrogate model: room for 512 centres in
+/// 8 dimensions with their metrics (about 150 KiB of JSON).
+pub const MAX_MODEL_BYTES: usize = 256 * 1024;
 
 /// Fixed-capacity text for messages.
 pub type WireText = StaticString<MESSAGE_CAPACITY>;
 
-/// Puts `text` into a wire string, cutting it at the capacity (on a char
-/// boundary) rather than failing: an error message must always get through.
+/// Puts `text` into a wire string. `StaticString` holds ASCII only, so every
+/// other character (and NUL) becomes `?`, and the text is cut at the
+/// capacity rather than failing: an error message must always get through.
 pub fn wire_text<const N: usize>(text: &str) -> StaticString<N> {
-    let mut end = text.len().min(N);
-    while !text.is_char_boundary(end) {
-        end -= 1;
-    }
-    StaticString::from_bytes(&text.as_bytes()[..end]).unwrap_or_default()
+    let bytes: Vec<u8> = text
+        .chars()
+        .map(|c| if c.is_ascii() && c != '\0' { c as u8 } else { b'?' })
+        .take(N)
+        .collect();
+    StaticString::from_bytes(&bytes).unwrap_or_default()
 }
 
 /// Reads a wire string; invalid UTF-8 from a foreign peer becomes lossy text.
@@ -183,6 +182,8 @@ pub struct CaseWire {
     pub ride_method: u32,
     /// [`codes`] `WINDOW_*`.
     pub ride_window: u32,
+    /// 1 to apply the unbalanced-acceleration roll moment in curves.
+    pub unbalanced_roll_moment: u32,
 }
 
 /// Outcome codes of a [`JobResult`].
@@ -272,42 +273,23 @@ pub struct DecisionWire {
     pub candidates: [CandidateWire; MAX_CANDIDATES],
 }
 
-/// Model kernels on the wire are a code; the fitter node maps them.
-/// The fitted surrogate as one fixed-capacity payload.
+/// The fitted surrogate as one fixed-capacity payload: the model
+/// (kernel, shape, scaling box, centres, weights, tail, metrics) as JSON
+/// with round-trip floats, so the analyzer rebuilds it bit for bit. A model
+/// whose encoding exceeds [`MAX_MODEL_BYTES`] is rejected by the fitter
+/// with an error instead of being cut.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
 #[type_name("railopt/ModelWire/v1")]
 pub struct ModelWire {
-    /// Kernel code (fitter-defined).
-    pub kernel: u32,
-    /// Number of input dimensions (≤ [`MAX_MODEL_DIMS`]).
-    pub dims: u32,
-    /// Number of centres (≤ [`MAX_MODEL_CENTRES`]).
-    pub n_centres: u32,
-    /// Number of valid metrics (≤ [`MAX_MODEL_METRICS`]).
-    pub n_metrics: u32,
-    /// Kernel shape parameter.
-    pub shape: f64,
-    /// Scaling of each input: offset.
-    pub scale_offset: [f64; MAX_MODEL_DIMS],
-    /// Scaling of each input: factor.
-    pub scale_factor: [f64; MAX_MODEL_DIMS],
-    /// Output scaling: offset and factor.
-    pub output_scale: [f64; 2],
-    /// Centres, row-major, `dims` values per centre.
-    pub centres: [f64; MAX_MODEL_CENTRES * MAX_MODEL_DIMS],
-    /// One weight per centre.
-    pub weights: [f64; MAX_MODEL_CENTRES],
-    /// Polynomial tail (constant + linear terms), `dims + 1` valid values.
-    pub poly: [f64; MAX_MODEL_DIMS + 1],
-    /// Fit metrics (fitter-defined order).
-    pub metrics: [f64; MAX_MODEL_METRICS],
     /// 1 if the model is valid; 0 if the fit failed (`message` says why).
     pub ok: u32,
-    /// Padding made explicit.
-    pub reserved: u32,
-    /// Error message when `ok == 0`.
+    /// Valid bytes in `bytes`.
+    pub len: u32,
+    /// Why the fit failed (empty on success).
     pub message: WireText,
+    /// The encoded model.
+    pub bytes: [u8; MAX_MODEL_BYTES],
 }
 
 /// The analyzer's "report written" signal to the planner.
@@ -376,12 +358,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn wire_text_cuts_on_char_boundaries() {
-        let long = "é".repeat(200); // 400 bytes
+    fn wire_text_replaces_non_ascii_and_truncates() {
+        let text: WireText = wire_text("W = 2.5 ± 0.1");
+        assert_eq!(text_of(&text), "W = 2.5 ? 0.1");
+        let long = "é".repeat(300);
         let text: WireText = wire_text(&long);
-        let back = text_of(&text);
-        assert!(back.len() <= MESSAGE_CAPACITY);
-        assert!(back.chars().all(|c| c == 'é'));
-        assert_eq!(back.chars().count(), MESSAGE_CAPACITY / 2);
+        assert_eq!(text_of(&text), "?".repeat(MESSAGE_CAPACITY));
     }
 }

@@ -1,10 +1,222 @@
-//! `railopt simulate`.
+//! `railopt simulate`: one run of the vehicle over the track, printing its
+//! Sperling ride index (text or `--json`), optionally writing the recorded
+//! floor accelerations as CSV.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use railopt_simulator::{Load, ModelKind, RunOutput, SimulationCase, SolverKind};
+use serde::Serialize;
 
 /// Arguments of `railopt simulate`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Primary vertical stiffness per axle box (kN/m; Table 1: 1000).
+    #[arg(long, value_name = "KN_PER_M", allow_hyphen_values = true)]
+    pub kpz: Option<f64>,
+    /// Primary vertical damping per axle box (kN·s/m; Table 1: 25).
+    #[arg(long, value_name = "KNS_PER_M", allow_hyphen_values = true)]
+    pub cpz: Option<f64>,
+    /// Secondary vertical stiffness per air spring (kN/m; Table 1: 154).
+    #[arg(long, value_name = "KN_PER_M", allow_hyphen_values = true)]
+    pub ksz: Option<f64>,
+    /// Secondary vertical damping per damper (kN·s/m; Table 1: 40).
+    #[arg(long, value_name = "KNS_PER_M", allow_hyphen_values = true)]
+    pub csz: Option<f64>,
+    /// Running speed (km/h; default 300).
+    #[arg(long, value_name = "KMH", allow_hyphen_values = true)]
+    pub speed: Option<f64>,
+    /// Passenger load: no, half or full (default no).
+    #[arg(long, value_name = "no|half|full")]
+    pub load: Option<Load>,
+    /// Curve radius (m); the section runs tangent → transition → curve.
+    #[arg(
+        long,
+        value_name = "M",
+        conflicts_with = "straight",
+        allow_hyphen_values = true
+    )]
+    pub radius: Option<f64>,
+    /// Straight track (the default).
+    #[arg(long)]
+    pub straight: bool,
+    /// Solver: time or freq (default time; freq needs straight track).
+    #[arg(long, value_name = "time|freq", value_parser = parse_solver)]
+    pub solver: Option<SolverKind>,
+    /// Car-body model: rigid or flexible (default rigid).
+    #[arg(long, value_name = "rigid|flexible", value_parser = parse_model)]
+    pub model: Option<ModelKind>,
+    /// Seed of the track irregularity phases (default 1).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// A TOML simulation case (vehicle, suspension, condition, settings);
+    /// the flags above override it.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Write time and floor accelerations as CSV
+    /// (`time_s,front_m_s2,centre_m_s2,rear_m_s2`).
+    #[arg(long, value_name = "FILE.csv")]
+    pub write_history: Option<PathBuf>,
+}
+
+/// Parses `time|freq`.
+pub fn parse_solver(text: &str) -> Result<SolverKind, String> {
+    match text {
+        "time" => Ok(SolverKind::Time),
+        "freq" => Ok(SolverKind::Freq),
+        other => Err(format!("unknown solver `{other}` (expected time or freq)")),
+    }
+}
+
+/// Parses `rigid|flexible`.
+pub fn parse_model(text: &str) -> Result<ModelKind, String> {
+    match text {
+        "rigid" => Ok(ModelKind::Rigid),
+        "flexible" => Ok(ModelKind::Flexible),
+        other => Err(format!(
+            "unknown model `{other}` (expected rigid or flexible)"
+        )),
+    }
+}
+
+/// The JSON printed by `--json`.
+#[derive(Serialize)]
+struct Report<'a> {
+    #[serde(flatten)]
+    output: &'a RunOutput,
+    speed_kmh: f64,
+    load: Load,
+    radius_m: Option<f64>,
+    solver: SolverKind,
+    model: ModelKind,
+    seed: u64,
+}
+
+/// Builds the case from the config file and the flags.
+fn case_from(args: &Args) -> anyhow::Result<SimulationCase> {
+    let mut case = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            toml::from_str::<SimulationCase>(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message()))?
+        }
+        None => SimulationCase::default(),
+    };
+    let s = &mut case.suspension;
+    if let Some(v) = args.kpz {
+        s.kpz_kn_per_m = v;
+    }
+    if let Some(v) = args.cpz {
+        s.cpz_kns_per_m = v;
+    }
+    if let Some(v) = args.ksz {
+        s.ksz_kn_per_m = v;
+    }
+    if let Some(v) = args.csz {
+        s.csz_kns_per_m = v;
+    }
+    if let Some(v) = args.speed {
+        case.condition.speed_kmh = v;
+    }
+    if let Some(v) = args.load {
+        case.condition.load = v;
+    }
+    if args.straight {
+        case.condition.radius_m = None;
+    }
+    if let Some(r) = args.radius {
+        case.condition.radius_m = Some(r);
+    }
+    if let Some(v) = args.solver {
+        case.settings.solver = v;
+    }
+    if let Some(v) = args.model {
+        case.settings.model = v;
+    }
+    if let Some(v) = args.seed {
+        case.settings.track.seed = v;
+    }
+    Ok(case)
+}
 
 /// Runs `railopt simulate`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`railopt simulate` is not available yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let case = case_from(&args)?;
+    let checked = case.check()?;
+    let output = match &args.write_history {
+        Some(path) => {
+            let (output, history) = checked.run_with_history()?;
+            let mut text = String::from("time_s,front_m_s2,centre_m_s2,rear_m_s2\n");
+            for i in 0..history.time_s.len() {
+                text.push_str(&format!(
+                    "{},{},{},{}\n",
+                    history.time_s[i],
+                    history.front_m_s2[i],
+                    history.centre_m_s2[i],
+                    history.rear_m_s2[i]
+                ));
+            }
+            write_atomic(path, text.as_bytes())?;
+            output
+        }
+        None => checked.run()?,
+    };
+    let mut stdout = std::io::stdout().lock();
+    if args.json {
+        let report = Report {
+            output: &output,
+            speed_kmh: case.condition.speed_kmh,
+            load: case.condition.load,
+            radius_m: case.condition.radius_m,
+            solver: case.settings.solver,
+            model: case.settings.model,
+            seed: case.settings.track.seed,
+        };
+        writeln!(stdout, "{}", serde_json::to_string(&report)?)?;
+    } else {
+        writeln!(
+            stdout,
+            "W = {:.4}  (front {:.4}, rear {:.4}, centre {:.4})",
+            output.w, output.w_front, output.w_rear, output.w_centre
+        )?;
+        writeln!(
+            stdout,
+            "RMS floor acceleration (m/s²): front {:.4}, centre {:.4}, rear {:.4}",
+            output.rms_front_m_s2, output.rms_centre_m_s2, output.rms_rear_m_s2
+        )?;
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory
+/// and a rename, so that a failure never leaves a partial file behind.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} is not a file name", path.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> std::io::Result<()> {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(error) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(error).with_context(|| format!("cannot write {}", path.display()));
+    }
+    Ok(())
 }

@@ -1,1 +1,29 @@
-//! placeholder
+//! railopt-analyzer: Taguchi statistics of the crossed design, validation
+//! figures and rank agreement (the report and the analyzer node come later).
+//!
+//! The science modules are pure: they take plain level codes and numbers, no
+//! files, no processes. They follow the study's S/N of eq. (4) and the
+//! Minitab conventions users expect (response tables, ANOVA with pooling), and
+//! report both the best inner run (the study's choice, T9) and the
+//! main-effects optimum (which may be no run of the array).
+
+pub mod anova;
+pub mod error;
+pub mod node;
+pub mod plot;
+pub mod rank;
+pub mod sn;
+pub mod taguchi;
+pub mod validation;
+
+pub use anova::{Anova, AnovaRow, ErrorRow, TotalRow, anova};
+pub use error::AnalysisError;
+pub use sn::{Goal, mean_std, sn_ratio};
+pub use taguchi::{
+    FactorEffect, InnerArray, Optimum, ResponseTable, RunSummary, TaguchiAnalysis, analyze,
+    noise_anova, predict_at, response_table,
+};
+pub use validation::{Comparison, compare};
+
+#[cfg(test)]
+mod tests;

@@ -102,7 +102,9 @@ pub enum FitError {
         max_condition: f64,
     },
     /// No candidate shape parameter gave a usable system.
-    #[error("no shape parameter in [{min}, {max}] gives a usable system (all singular or too ill-conditioned)")]
+    #[error(
+        "no shape parameter in [{min}, {max}] gives a usable system (all singular or too ill-conditioned)"
+    )]
     NoValidShape {
         /// Lower end of the search range.
         min: f64,

@@ -167,7 +167,9 @@ impl Shape {
         if c.is_finite() && c > 0.0 {
             Ok(Shape::Fixed(c))
         } else {
-            Err(format!("shape parameter must be a finite number > 0, got {c}"))
+            Err(format!(
+                "shape parameter must be a finite number > 0, got {c}"
+            ))
         }
     }
 }

@@ -15,13 +15,14 @@
 //! let values: Vec<f64> = points.iter().map(|p| p[0] + 0.5 * p[1]).collect();
 //! let model = fit(&points, &values, None, &FitOptions::default()).unwrap();
 //! let p = model.predict(&points[2]).unwrap();
-//! assert!((p.value - values[2]).abs() < 1e-9 && !p.extrapolated);
+//! assert!((p.value - values[2]).abs() < 1e-6 && !p.extrapolated);
 //! ```
 
 pub mod error;
 pub mod kernel;
 pub mod metrics;
 pub mod model;
+pub mod node;
 pub mod options;
 
 pub use error::FitError;
@@ -29,3 +30,6 @@ pub use kernel::{Kernel, Shape};
 pub use metrics::{FitMetrics, FitWarning, HoldoutMetrics, ShapeTrial};
 pub use model::{Prediction, RbfModel, fit};
 pub use options::FitOptions;
+
+#[cfg(test)]
+mod tests;

@@ -276,7 +276,10 @@ impl TrainingData {
                         return Err(invalid("a training point lies outside the bounds"));
                     }
                 }
-                (b.iter().map(|b| b.0).collect(), b.iter().map(|b| b.1).collect())
+                (
+                    b.iter().map(|b| b.0).collect(),
+                    b.iter().map(|b| b.1).collect(),
+                )
             }
         };
 
@@ -337,9 +340,18 @@ fn norm1(m: &DMatrix<f64>) -> f64 {
 }
 
 /// Builds and solves the (bordered) system at shape c, with Rippa's residuals.
-fn solve(data: &TrainingData, kernel: Kernel, c: f64, max_condition: f64) -> Result<Solved, FitError> {
+fn solve(
+    data: &TrainingData,
+    kernel: Kernel,
+    c: f64,
+    max_condition: f64,
+) -> Result<Solved, FitError> {
     let n = data.n();
-    let t = if kernel.has_tail() { data.dims() + 1 } else { 0 };
+    let t = if kernel.has_tail() {
+        data.dims() + 1
+    } else {
+        0
+    };
     let size = n + t;
     let mut a = DMatrix::zeros(size, size);
     for i in 0..n {
@@ -417,7 +429,7 @@ fn search_shape(
 ) -> Result<(f64, Vec<ShapeTrial>, bool), FitError> {
     let kernel = options.kernel;
     let mut trials = Vec::new();
-    let mut score = |c: f64, trials: &mut Vec<ShapeTrial>| -> f64 {
+    let score = |c: f64, trials: &mut Vec<ShapeTrial>| -> f64 {
         match solve(data, kernel, c, options.max_condition) {
             Ok(s) => {
                 let r = rmse(&s.loo);
@@ -449,11 +461,15 @@ fn search_shape(
         .map(|i| lo + (hi - lo) * i as f64 / (m - 1) as f64)
         .collect();
     let scores: Vec<f64> = grid.iter().map(|&g| score(g.exp(), &mut trials)).collect();
-    let (best, best_score) = scores
-        .iter()
-        .copied()
-        .enumerate()
-        .fold((0, f64::INFINITY), |acc, (i, s)| if s < acc.1 { (i, s) } else { acc });
+    let (best, best_score) =
+        scores
+            .iter()
+            .copied()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |acc, (i, s)| if s < acc.1 { (i, s) } else { acc },
+            );
     if !best_score.is_finite() {
         return Err(FitError::NoValidShape {
             min: options.shape_min,
@@ -663,8 +679,14 @@ impl RbfModel {
             ));
         }
         for j in 0..d {
-            if !(self.lower[j].is_finite() && self.upper[j].is_finite() && self.lower[j] < self.upper[j]) {
-                return bad(format!("box [{}, {}] in dimension {j}", self.lower[j], self.upper[j]));
+            if !(self.lower[j].is_finite()
+                && self.upper[j].is_finite()
+                && self.lower[j] < self.upper[j])
+            {
+                return bad(format!(
+                    "box [{}, {}] in dimension {j}",
+                    self.lower[j], self.upper[j]
+                ));
             }
         }
         if self.centres.len() != self.weights.len() || self.centres.is_empty() {

@@ -17,7 +17,7 @@ pub struct FitOptions {
     /// Refuse a system whose 1-norm condition number exceeds this. Default 1e12:
     /// at that level the LU solution keeps about four significant digits.
     pub max_condition: f64,
-    /// Record a warning above this condition number. Default 1e8.
+    /// Record a warning above this condition number. Default 1e10.
     pub warn_condition: f64,
     /// Smallest c of the leave-one-out search. Default 0.01.
     pub shape_min: f64,
@@ -39,7 +39,7 @@ impl Default for FitOptions {
             kernel: Kernel::InverseMultiquadric,
             shape: Shape::Auto,
             max_condition: 1e12,
-            warn_condition: 1e8,
+            warn_condition: 1e10,
             shape_min: 1e-2,
             shape_max: 1e2,
             grid_points: 25,

@@ -618,7 +618,7 @@ impl StudyPlan {
             ],
             Some(&r.outer_array),
         )?;
-        let crossed = CrossedDesign { inner, outer };
+        let crossed = CrossedDesign::new(inner, outer)?;
 
         let holdout = if t.holdout_runs == 0 {
             Vec::new()
@@ -670,21 +670,13 @@ impl StudyPlan {
             TrainingSpan::RobustBox => r.load.clone(),
         };
         vec![
-            numeric_factor(
-                "kpz",
-                "kN/m",
-                &numeric(&t.kpz_kn_per_m, &r.kpz_kn_per_m),
-            ),
+            numeric_factor("kpz", "kN/m", &numeric(&t.kpz_kn_per_m, &r.kpz_kn_per_m)),
             numeric_factor(
                 "cpz",
                 "kN·s/m",
                 &numeric(&t.cpz_kns_per_m, &r.cpz_kns_per_m),
             ),
-            numeric_factor(
-                "ksz",
-                "kN/m",
-                &numeric(&t.ksz_kn_per_m, &r.ksz_kn_per_m),
-            ),
+            numeric_factor("ksz", "kN/m", &numeric(&t.ksz_kn_per_m, &r.ksz_kn_per_m)),
             numeric_factor(
                 "csz",
                 "kN·s/m",
@@ -937,7 +929,11 @@ impl StudyPlan {
         loads.get(code).copied()
     }
 
-    fn validation_jobs(&self, set: ParamSet, suspension: Suspension) -> Vec<(Stage, SimulationCase)> {
+    fn validation_jobs(
+        &self,
+        set: ParamSet,
+        suspension: Suspension,
+    ) -> Vec<(Stage, SimulationCase)> {
         let mut jobs = Vec::new();
         for (condition, run) in self.outer_conditions().into_iter().enumerate() {
             jobs.push((
@@ -1070,5 +1066,195 @@ impl From<&railopt_simulator::RunOutput> for RideFigures {
             rms_centre_m_s2: output.rms_centre_m_s2,
             rms_rear_m_s2: output.rms_rear_m_s2,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn default_plan() -> StudyPlan {
+        StudyConfig::from_toml(StudyConfig::default_toml())
+            .and_then(|config| config.check())
+            .expect("the embedded default study is valid")
+    }
+
+    #[test]
+    fn embedded_toml_is_the_rust_default() {
+        let parsed = StudyConfig::from_toml(StudyConfig::default_toml()).unwrap();
+        assert_eq!(parsed, StudyConfig::default());
+        let round_trip = StudyConfig::from_toml(&parsed.to_toml().unwrap()).unwrap();
+        assert_eq!(round_trip, parsed);
+    }
+
+    #[test]
+    fn empty_config_takes_every_default() {
+        assert_eq!(StudyConfig::from_toml("").unwrap(), StudyConfig::default());
+    }
+
+    #[test]
+    fn default_plan_has_the_expected_stages() {
+        let plan = default_plan();
+        let jobs = plan.phase_one();
+        let count = |keep: fn(&Stage) -> bool| jobs.iter().filter(|job| keep(&job.stage)).count();
+        assert_eq!(count(|s| matches!(s, Stage::Training { .. })), 27);
+        assert_eq!(count(|s| matches!(s, Stage::Holdout { .. })), 20);
+        assert_eq!(count(|s| matches!(s, Stage::Truth { .. })), 16 * 16);
+        assert_eq!(count(|s| matches!(s, Stage::Validation { .. })), 16);
+        assert_eq!(count(|s| matches!(s, Stage::Extra { .. })), 16);
+        assert_eq!(count(|s| matches!(s, Stage::Sweep { .. })), 7 + 7 + 3);
+        for (k, job) in jobs.iter().enumerate() {
+            assert_eq!(job.id, k as u64, "ids are the job's position");
+            assert_eq!(plan.job(job.id), Some(job));
+        }
+    }
+
+    #[test]
+    fn phase_two_ids_continue_after_phase_one() {
+        let plan = default_plan();
+        let decision = Decision {
+            candidates: vec![
+                Candidate {
+                    name: "a".into(),
+                    suspension: plan.inner_suspension(0),
+                },
+                Candidate {
+                    name: "b".into(),
+                    suspension: plan.inner_suspension(1),
+                },
+            ],
+        };
+        let two = plan.phase_two(&decision).unwrap();
+        assert_eq!(two.len(), 2 * plan.jobs_per_candidate());
+        let first = plan.phase_one().len() as u64;
+        for (k, job) in two.iter().enumerate() {
+            assert_eq!(job.id, first + k as u64);
+        }
+        assert_eq!(plan.phase_two(&decision).unwrap(), two, "deterministic");
+        assert!(plan.phase_two(&Decision::default()).is_err());
+    }
+
+    #[test]
+    fn training_runs_are_the_papers_table_3() {
+        let tables: serde_json::Value = serde_json::from_str(include_str!(
+            "../../analyzer/tests/data/paper-tables.json"
+        ))
+        .unwrap();
+        let levels = &tables["table2_training_levels"]["levels"];
+        let rows = tables["table3_L27_samples"]["rows"].as_array().unwrap();
+        let plan = default_plan();
+        let jobs = plan.phase_one();
+        for (run, row) in rows.iter().enumerate() {
+            let code = |k: usize| row[k].as_u64().unwrap() as usize - 1;
+            let value = |k: usize| levels[k][code(k)].as_f64().unwrap();
+            let case = &jobs[run].case;
+            assert_eq!(case.suspension.kpz_kn_per_m, value(0), "run T{}", run + 1);
+            assert_eq!(case.suspension.cpz_kns_per_m, value(1), "run T{}", run + 1);
+            assert_eq!(case.suspension.ksz_kn_per_m, value(2), "run T{}", run + 1);
+            assert_eq!(case.suspension.csz_kns_per_m, value(3), "run T{}", run + 1);
+            assert_eq!(case.condition.speed_kmh, value(4), "run T{}", run + 1);
+            let load = levels[5][code(5)].as_str().unwrap();
+            assert_eq!(case.condition.load.name(), load, "run T{}", run + 1);
+            assert_eq!(
+                case.condition.radius_m,
+                Some(1000.0 * value(6)),
+                "run T{}",
+                run + 1
+            );
+        }
+    }
+
+    #[test]
+    fn outer_conditions_balance_load_against_radius() {
+        // The paper's printed outer array does not; ours must.
+        let plan = default_plan();
+        let outer = plan.outer_conditions();
+        assert_eq!(outer.len(), 16);
+        let mut pairs = std::collections::BTreeMap::new();
+        for c in &outer {
+            *pairs
+                .entry((c.load.name(), c.radius_m.unwrap().to_bits()))
+                .or_insert(0) += 1;
+        }
+        // Load has a dummy level: the repeated level pairs twice as often
+        // with each radius as the others.
+        let counts: BTreeSet<i32> = pairs.values().copied().collect();
+        assert_eq!(pairs.len(), 3 * 4);
+        assert!(counts.len() <= 2, "{pairs:?}");
+        for radius in [6000.0f64, 7000.0, 8000.0, 9000.0] {
+            let per_radius: i32 = pairs
+                .iter()
+                .filter(|((_, r), _)| *r == radius.to_bits())
+                .map(|(_, n)| n)
+                .sum();
+            assert_eq!(per_radius, 4);
+        }
+    }
+
+    #[test]
+    fn default_training_box_is_narrower_than_the_robust_box() {
+        let plan = default_plan();
+        let training = plan.training_box();
+        let robust = plan.robust_box();
+        assert_eq!(training[0], (800.0, 1200.0));
+        assert_eq!(robust[0], (700.0, 1300.0));
+        assert!(training[4].0 > robust[4].0, "speed 200 > 180");
+    }
+
+    #[test]
+    fn robust_box_span_covers_the_robust_design() {
+        let mut config = StudyConfig::default();
+        config.training.span = TrainingSpan::RobustBox;
+        let plan = config.check().unwrap();
+        assert_eq!(plan.training_box(), plan.robust_box());
+    }
+
+    #[test]
+    fn holdout_points_lie_in_the_training_box() {
+        let plan = default_plan();
+        let bounds = plan.training_box();
+        for point in plan.holdout_points() {
+            for (value, (lo, hi)) in point.iter().zip(&bounds) {
+                assert!(lo <= value && value <= hi, "{value} outside {lo}..{hi}");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let cases = [
+            ("[training]\nkpz_kn_per_m = [800.0, -1.0, 1200.0]", "training.kpz_kn_per_m"),
+            ("[robust]\nspeed_kmh = []", "robust.speed_kmh"),
+            ("[robust]\nradius_m = [6000.0, 6000.0, 7000.0, 8000.0]", "robust.radius_m"),
+            ("[settings]\nsolver = \"freq\"", "settings.solver"),
+            ("[robust]\npool_below_percent = 120.0", "robust.pool_below_percent"),
+        ];
+        for (text, field) in cases {
+            let error = StudyConfig::from_toml(text).and_then(|c| c.check()).unwrap_err();
+            assert!(
+                error.to_string().contains(field),
+                "`{text}` gave `{error}`, which does not name {field}"
+            );
+        }
+    }
+
+    #[test]
+    fn bad_vehicle_is_rejected_before_anything_runs() {
+        let error = StudyConfig::from_toml("[vehicle]\ncar_body_mass_t = 0.0")
+            .and_then(|c| c.check())
+            .unwrap_err();
+        assert!(error.to_string().contains("car_body_mass_t"), "{error}");
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_syntax_are_parse_errors() {
+        assert!(matches!(
+            StudyConfig::from_toml("[training]\nkpzz = 3"),
+            Err(StudyError::Parse { .. })
+        ));
+        assert!(matches!(
+            StudyConfig::from_toml("[training"),
+            Err(StudyError::Parse { .. })
+        ));
     }
 }

@@ -52,7 +52,10 @@ impl CurveGeometry {
         let radius = positive("condition.radius_m", radius_m)?;
         let v_design = positive(&f("design_speed_kmh"), settings.design_speed_kmh)?;
         let max_cant = non_negative(&f("max_cant_mm"), settings.max_cant_mm)?;
-        let rate = positive(&f("max_cant_rate_mm_per_s"), settings.max_cant_rate_mm_per_s)?;
+        let rate = positive(
+            &f("max_cant_rate_mm_per_s"),
+            settings.max_cant_rate_mm_per_s,
+        )?;
         let tangent = non_negative(&f("tangent_length_m"), settings.tangent_length_m)?;
         let cant_mm = (11.8 * v_design * v_design / radius).min(max_cant);
         let transition = cant_mm * (v_design / 3.6) / rate;

@@ -1,1 +1,34 @@
-//! placeholder
+//! Vertical running-stability simulator of a high-speed rail vehicle.
+//!
+//! Replaces the SIMPACK model of the study ("Robust optimization of
+//! high-speed rail vehicle suspension parameters based on vertical running
+//! stability", section "Construction of dynamic simulation model"): a car
+//! body on two bogies (Table 1 of the paper), excited by German track
+//! irregularities, judged by the Sperling index of GB 5599.
+//!
+//! * [`params`]: inputs as a config writes them (data-sheet units);
+//! * [`vehicle`]: validation, SI conversion, M, C, K and the rail inputs;
+//! * [`track`]: German spectra and their periodic realisation;
+//! * [`curve`]: tangent–transition–curve geometry with cant;
+//! * [`solver`]: exact harmonic solve and exact-discretisation time stepping;
+//! * [`ride`]: Sperling W, spectral and filter methods;
+//! * [`run`]: a checked case, its run and the frequency response.
+//!
+//! The science modules are pure: no files, no printing, no IPC. The worker
+//! node (`node`, behind the default feature `node`) is the only part that
+//! talks to other processes; `--no-default-features` builds the pure library.
+
+pub mod curve;
+pub mod error;
+#[cfg(feature = "node")]
+pub mod node;
+pub mod params;
+pub mod ride;
+pub mod run;
+pub mod solver;
+pub mod track;
+pub mod vehicle;
+
+pub use error::SimError;
+pub use params::*;
+pub use run::{CheckedCase, Frf, History, RunOutput, frf};

@@ -169,7 +169,9 @@ impl std::str::FromStr for Load {
             "no" => Ok(Load::No),
             "half" => Ok(Load::Half),
             "full" => Ok(Load::Full),
-            other => Err(format!("unknown load `{other}` (expected no, half or full)")),
+            other => Err(format!(
+                "unknown load `{other}` (expected no, half or full)"
+            )),
         }
     }
 }

@@ -158,7 +158,10 @@ impl CheckedVehicle {
         let centre_distance = p("bogie_centre_distance_m", v.bogie_centre_distance_m)?;
         let wheelbase = p("wheelbase_m", v.wheelbase_m)?;
         p("wheel_diameter_m", v.wheel_diameter_m)?;
-        let d_p = p("primary_lateral_semi_spacing_m", v.primary_lateral_semi_spacing_m)?;
+        let d_p = p(
+            "primary_lateral_semi_spacing_m",
+            v.primary_lateral_semi_spacing_m,
+        )?;
         let d_s = p(
             "secondary_lateral_semi_spacing_m",
             v.secondary_lateral_semi_spacing_m,
@@ -394,7 +397,9 @@ impl Model {
         // M is diagonal and positive: M^{-1/2} K M^{-1/2} is symmetric.
         let n = self.dofs();
         let inv_sqrt: Vec<f64> = (0..n).map(|i| 1.0 / self.mass[(i, i)].sqrt()).collect();
-        let sym = DMatrix::from_fn(n, n, |i, j| self.stiffness[(i, j)] * inv_sqrt[i] * inv_sqrt[j]);
+        let sym = DMatrix::from_fn(n, n, |i, j| {
+            self.stiffness[(i, j)] * inv_sqrt[i] * inv_sqrt[j]
+        });
         let eig = nalgebra::SymmetricEigen::new(sym);
         let mut f: Vec<f64> = eig
             .eigenvalues

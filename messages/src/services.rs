@@ -1,0 +1,244 @@
+//! Service names and the one place where each service is opened with its
+//! limits. Every node opens with `open_or_create` and identical QoS, so the
+//! start order of the processes does not matter; a peer with another schema
+//! version gets [`MessageError::SchemaMismatch`].
+
+use core::fmt::Debug;
+
+use iceoryx2::node::Node;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::{BackpressureStrategy, ServiceName, ZeroCopySend};
+use iceoryx2::service::Service;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::builder::request_response::{
+    RequestResponseOpenError, RequestResponseOpenOrCreateError,
+};
+use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe, request_response};
+
+use crate::qos::*;
+use crate::wire::*;
+use crate::{MessageError, ipc_error};
+
+/// Work request-response: workers ask, the planner answers with one job.
+pub const WORK: &str = "railopt/work";
+/// Companion event of [`WORK`]: a worker fires it after sending a request.
+pub const WORK_EVENT: &str = "railopt/work";
+/// Event the planner fires at one worker's listener when it answered it.
+pub const WORK_REPLY_EVENT: &str = "railopt/work-reply";
+/// Results pub/sub: workers → planner.
+pub const RESULTS: &str = "railopt/results";
+/// Accepted results pub/sub: planner → fitter, analyzer (de-duplicated).
+pub const ACCEPTED: &str = "railopt/accepted";
+/// Surrogate model pub/sub: fitter → analyzer.
+pub const MODEL: &str = "railopt/model";
+/// Decision pub/sub: analyzer → planner.
+pub const DECISION: &str = "railopt/decision";
+/// Completion pub/sub: analyzer → planner.
+pub const COMPLETE: &str = "railopt/complete";
+/// Study status pub/sub: planner → everyone.
+pub const STATUS: &str = "railopt/status";
+
+/// Limits of one publish-subscribe service.
+#[derive(Debug, Clone, Copy)]
+pub struct PubSubSpec {
+    /// Service name.
+    pub name: &'static str,
+    /// Most publishers.
+    pub max_publishers: usize,
+    /// Most subscribers.
+    pub max_subscribers: usize,
+    /// Buffer per subscriber (per publisher connection).
+    pub buffer: usize,
+    /// Samples kept for late subscribers.
+    pub history: usize,
+    /// Whether a full buffer overwrites its oldest sample. Off wherever a
+    /// lost sample is a lost result.
+    pub safe_overflow: bool,
+}
+
+/// [`RESULTS`]: workers → planner; never drops.
+pub const RESULTS_SPEC: PubSubSpec = PubSubSpec {
+    name: RESULTS,
+    max_publishers: RESULTS_MAX_PUBLISHERS,
+    max_subscribers: RESULTS_MAX_SUBSCRIBERS,
+    buffer: RESULT_BUFFER,
+    history: 0,
+    safe_overflow: false,
+};
+/// [`ACCEPTED`]: planner → fitter, analyzer; never drops.
+pub const ACCEPTED_SPEC: PubSubSpec = PubSubSpec {
+    name: ACCEPTED,
+    max_publishers: ACCEPTED_MAX_PUBLISHERS,
+    max_subscribers: ACCEPTED_MAX_SUBSCRIBERS,
+    buffer: ACCEPTED_BUFFER,
+    history: 0,
+    safe_overflow: false,
+};
+/// [`MODEL`]: fitter → analyzer, history 1 for late subscribers.
+pub const MODEL_SPEC: PubSubSpec = PubSubSpec {
+    name: MODEL,
+    max_publishers: MODEL_MAX_PUBLISHERS,
+    max_subscribers: MODEL_MAX_SUBSCRIBERS,
+    buffer: MODEL_BUFFER,
+    history: MODEL_HISTORY,
+    safe_overflow: false,
+};
+/// [`DECISION`]: analyzer → planner.
+pub const DECISION_SPEC: PubSubSpec = PubSubSpec {
+    name: DECISION,
+    max_publishers: DECISION_MAX_PUBLISHERS,
+    max_subscribers: DECISION_MAX_SUBSCRIBERS,
+    buffer: DECISION_BUFFER,
+    history: DECISION_HISTORY,
+    safe_overflow: false,
+};
+/// [`COMPLETE`]: analyzer → planner.
+pub const COMPLETE_SPEC: PubSubSpec = PubSubSpec {
+    name: COMPLETE,
+    max_publishers: COMPLETE_MAX_PUBLISHERS,
+    max_subscribers: COMPLETE_MAX_SUBSCRIBERS,
+    buffer: COMPLETE_BUFFER,
+    history: COMPLETE_BUFFER,
+    safe_overflow: false,
+};
+/// [`STATUS`]: planner → everyone; latest wins (safe overflow on).
+pub const STATUS_SPEC: PubSubSpec = PubSubSpec {
+    name: STATUS,
+    max_publishers: STATUS_MAX_PUBLISHERS,
+    max_subscribers: STATUS_MAX_SUBSCRIBERS,
+    buffer: STATUS_BUFFER,
+    history: STATUS_HISTORY,
+    safe_overflow: true,
+};
+
+/// Event ids used on the companion event services.
+pub mod event_id {
+    /// A data sample was sent.
+    pub const SENT: usize = 1;
+    /// A worker sent a work request.
+    pub const REQUEST: usize = 2;
+    /// A reply to a work request was sent.
+    pub const REPLY: usize = 3;
+}
+
+fn service_name(name: &'static str) -> Result<ServiceName, MessageError> {
+    ServiceName::new(name).map_err(|e| ipc_error(name, "naming the service", e))
+}
+
+/// Opens (or creates) a publish-subscribe service with the limits of `spec`.
+pub fn open_pubsub<S: Service, T: Debug + ZeroCopySend>(
+    node: &Node<S>,
+    spec: &PubSubSpec,
+) -> Result<publish_subscribe::PortFactory<S, T, ()>, MessageError> {
+    node.service_builder(&service_name(spec.name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(spec.max_publishers)
+        .max_subscribers(spec.max_subscribers)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(spec.buffer)
+        .history_size(spec.history)
+        .enable_safe_overflow(spec.safe_overflow)
+        .open_or_create()
+        .map_err(|e| match e {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleTypes,
+            ) => MessageError::SchemaMismatch {
+                service: spec.name,
+                expected: type_name_of::<T>(),
+            },
+            other => ipc_error(spec.name, "opening", other),
+        })
+}
+
+/// A publisher that never drops: blocking backpressure.
+pub fn blocking_publisher<S: Service, T: Debug + ZeroCopySend>(
+    factory: &publish_subscribe::PortFactory<S, T, ()>,
+    name: &'static str,
+) -> Result<Publisher<S, T, ()>, MessageError> {
+    factory
+        .publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .create()
+        .map_err(|e| ipc_error(name, "creating a publisher", e))
+}
+
+/// Request-response factory type of the work service.
+pub type WorkFactory<S> = request_response::PortFactory<S, WorkRequest, (), WorkReply, ()>;
+
+/// Opens (or creates) the work request-response service.
+pub fn open_work<S: Service>(node: &Node<S>) -> Result<WorkFactory<S>, MessageError> {
+    node.service_builder(&service_name(WORK)?)
+        .request_response::<WorkRequest, WorkReply>()
+        .max_servers(WORK_MAX_SERVERS)
+        .max_clients(WORK_MAX_CLIENTS)
+        .max_nodes(MAX_NODES)
+        .max_active_requests_per_client(MAX_ACTIVE_REQUESTS_PER_CLIENT)
+        .max_response_buffer_size(WORK_RESPONSE_BUFFER)
+        .enable_safe_overflow_for_requests(false)
+        .enable_safe_overflow_for_responses(false)
+        .open_or_create()
+        .map_err(|e| match e {
+            RequestResponseOpenOrCreateError::RequestResponseOpenError(
+                RequestResponseOpenError::IncompatibleRequestOrResponseType,
+            ) => MessageError::SchemaMismatch {
+                service: WORK,
+                expected: type_name_of::<WorkReply>(),
+            },
+            other => ipc_error(WORK, "opening", other),
+        })
+}
+
+/// Opens (or creates) an event service with the study's limits.
+pub fn open_event<S: Service>(
+    node: &Node<S>,
+    name: &'static str,
+) -> Result<event_factory::PortFactory<S>, MessageError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(EVENT_MAX_NOTIFIERS)
+        .max_listeners(EVENT_MAX_LISTENERS)
+        .max_nodes(MAX_NODES)
+        .event_id_max_value(EVENT_ID_MAX)
+        .open_or_create()
+        .map_err(|e| match e {
+            EventOpenOrCreateError::EventOpenError(EventOpenError::IncompatibleMessagingPattern) => {
+                ipc_error(name, "opening (a service of another pattern has this name)", e)
+            }
+            other => ipc_error(name, "opening", other),
+        })
+}
+
+/// The versioned type name a wire type declares.
+pub fn type_name_of<T: ZeroCopySend>() -> &'static str {
+    // The trait only marks this unsafe because *overriding* it wrongly breaks
+    // the cross-process type check; the derive sets it from `#[type_name]`.
+    #[allow(unsafe_code)]
+    unsafe {
+        <T as ZeroCopySend>::type_name()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_wire_type_names_its_schema_version() {
+        let names = [
+            type_name_of::<WorkRequest>(),
+            type_name_of::<WorkReply>(),
+            type_name_of::<JobResult>(),
+            type_name_of::<DecisionWire>(),
+            type_name_of::<ModelWire>(),
+            type_name_of::<Completion>(),
+            type_name_of::<StudyStatus>(),
+            type_name_of::<CaseWire>(),
+        ];
+        for name in names {
+            assert!(name.starts_with("railopt/") && name.ends_with("/v1"), "{name}");
+        }
+    }
+}

@@ -1,0 +1,260 @@
+//! The analyzer node: turns the surrogate into a decision and, once every
+//! job of both phases has arrived, into the report.
+//!
+//! 1. Waits for the model (history 1 on `model`, so it may start late).
+//! 2. Calls the analysis' `decide` and publishes the decision to the
+//!    planner, which queues phase two.
+//! 3. Collects the accepted results of every job of both phases (keyed by
+//!    job id, first copy wins; the planner already de-duplicates).
+//! 4. Calls `finish` (the report) with the results in job-id order and
+//!    publishes the completion, after which the planner ends the study.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeBuilder;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{
+    CallbackProgression, EventId, NodeName, SynchronousMultiplexing, WaitSetBuilder,
+};
+use iceoryx2::service::Service;
+use iceoryx2::waitset::WaitSetRunResult;
+use railopt_fitter::RbfModel;
+use railopt_fitter::node::decode_model;
+use railopt_messages::{
+    self as msg, Completion, DecisionWire, JobResult, MessageError, ModelWire, StudyStatus,
+    event_id, fail, study_state, text_of, wire_text,
+};
+use railopt_planner::node::decision_wire;
+use railopt_planner::study::{Candidate, Decision, StudyPlan};
+
+/// What the analyzer node asks of the analysis.
+pub trait StudyAnalysis {
+    /// Jobs of phase one.
+    fn phase_one_ids(&self) -> Vec<u64>;
+    /// The decision on the model, and the ids of the phase-two jobs it implies.
+    fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String>;
+    /// Everything arrived: write the report.
+    fn finish(&mut self, model: &RbfModel, results: &BTreeMap<u64, JobResult>) -> Result<(), String>;
+}
+
+/// Stand-in analysis until the full study analysis is wired in: it
+/// "decides" for the initial suspension (so phase two validates the
+/// starting point) and writes no report. Clearly not the robust design.
+#[derive(Debug, Clone)]
+pub struct InitialOnly<'a> {
+    /// The study.
+    pub plan: &'a StudyPlan,
+}
+
+impl StudyAnalysis for InitialOnly<'_> {
+    fn phase_one_ids(&self) -> Vec<u64> {
+        self.plan.phase_one().iter().map(|job| job.id).collect()
+    }
+    fn decide(&mut self, _model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String> {
+        let decision = Decision {
+            candidates: vec![Candidate {
+                name: "initial".into(),
+                suspension: self.plan.config.initial,
+            }],
+        };
+        let ids = self
+            .plan
+            .phase_two(&decision)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .map(|job| job.id)
+            .collect();
+        Ok((decision_wire(&decision).map_err(|e| e.to_string())?, ids))
+    }
+    fn finish(&mut self, _model: &RbfModel, _results: &BTreeMap<u64, JobResult>) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Analyzer failures.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalyzerError {
+    /// Messaging failed.
+    #[error(transparent)]
+    Message(#[from] MessageError),
+    /// The analysis failed.
+    #[error("{0}")]
+    Analysis(String),
+    /// The study failed elsewhere.
+    #[error("the study failed: {0}")]
+    StudyFailed(String),
+    /// SIGINT/SIGTERM.
+    #[error("interrupted by a signal")]
+    Interrupted,
+}
+
+/// Runs the analyzer in the domain of `config` until the study ends.
+/// Returns every result it used, by job id.
+pub fn run_analyzer<S: Service>(
+    config: &Config,
+    analysis: &mut dyn StudyAnalysis,
+) -> Result<BTreeMap<u64, JobResult>, AnalyzerError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("railopt-analyzer").map_err(fail("node", "naming"))?)
+        .config(config)
+        .create::<S>()
+        .map_err(fail("node", "creating the analyzer node"))?;
+    msg::cleanup_dead_nodes::<S>(config)?;
+    let accepted_sub = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?
+        .subscriber_builder()
+        .buffer_size(msg::ACCEPTED_BUFFER)
+        .create()
+        .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
+    let accepted_listener = msg::open_event(&node, msg::ACCEPTED)?
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::ACCEPTED, "creating a listener"))?;
+    let model_sub = msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?
+        .subscriber_builder()
+        .create()
+        .map_err(fail(msg::MODEL, "creating a subscriber"))?;
+    let model_listener = msg::open_event(&node, msg::MODEL)?
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::MODEL, "creating a listener"))?;
+    let status_sub = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?
+        .subscriber_builder()
+        .create()
+        .map_err(fail(msg::STATUS, "creating a subscriber"))?;
+    let status_listener = msg::open_event(&node, msg::STATUS)?
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::STATUS, "creating a listener"))?;
+    let decision_pub = msg::blocking_publisher(
+        &msg::open_pubsub::<S, DecisionWire>(&node, &msg::DECISION_SPEC)?,
+        msg::DECISION,
+    )?;
+    let decision_notifier = msg::open_event(&node, msg::DECISION)?
+        .notifier_builder()
+        .create()
+        .map_err(fail(msg::DECISION, "creating a notifier"))?;
+    let complete_pub = msg::blocking_publisher(
+        &msg::open_pubsub::<S, Completion>(&node, &msg::COMPLETE_SPEC)?,
+        msg::COMPLETE,
+    )?;
+    let complete_notifier = msg::open_event(&node, msg::COMPLETE)?
+        .notifier_builder()
+        .create()
+        .map_err(fail(msg::COMPLETE, "creating a notifier"))?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<S>()
+        .map_err(fail("waitset", "creating"))?;
+    let _a = waitset
+        .attach_notification(&accepted_listener)
+        .map_err(fail("waitset", "attaching"))?;
+    let _m = waitset
+        .attach_notification(&model_listener)
+        .map_err(fail("waitset", "attaching"))?;
+    let _s = waitset
+        .attach_notification(&status_listener)
+        .map_err(fail("waitset", "attaching"))?;
+    let _t = waitset
+        .attach_interval(msg::IDLE_CHECK_INTERVAL)
+        .map_err(fail("waitset", "attaching"))?;
+
+    let complete = |ok: bool, message: &str| -> Result<(), AnalyzerError> {
+        let receivers = complete_pub
+            .send_copy(Completion {
+                ok: u32::from(ok),
+                reserved: 0,
+                message: wire_text(message),
+            })
+            .map_err(fail(msg::COMPLETE, "publishing"))?;
+        if receivers == 0 {
+            return Err(AnalyzerError::StudyFailed(
+                "no planner received the completion".into(),
+            ));
+        }
+        complete_notifier
+            .notify_with_custom_event_id(EventId::new(event_id::SENT))
+            .map_err(fail(msg::COMPLETE, "notifying"))?;
+        Ok(())
+    };
+
+    let mut wanted: BTreeSet<u64> = analysis.phase_one_ids().into_iter().collect();
+    let mut results: BTreeMap<u64, JobResult> = BTreeMap::new();
+    let mut model: Option<RbfModel> = None;
+    let mut done = false;
+    loop {
+        let run = waitset
+            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .map_err(fail("waitset", "waiting"))?;
+        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            return Err(AnalyzerError::Interrupted);
+        }
+        for l in [&accepted_listener, &model_listener, &status_listener] {
+            l.try_wait(|_| {}).map_err(fail("listener", "draining"))?;
+        }
+        while let Some(sample) = accepted_sub
+            .receive()
+            .map_err(fail(msg::ACCEPTED, "receiving"))?
+        {
+            results.entry(sample.job_id).or_insert(*sample);
+        }
+        if model.is_none()
+            && let Some(sample) = model_sub.receive().map_err(fail(msg::MODEL, "receiving"))?
+        {
+            let fitted = match decode_model(&sample) {
+                Ok(fitted) => fitted,
+                Err(message) => {
+                    complete(false, &message)?;
+                    return Err(AnalyzerError::Analysis(message));
+                }
+            };
+            drop(sample);
+            match analysis.decide(&fitted) {
+                Ok((decision, phase_two)) => {
+                    wanted.extend(phase_two);
+                    decision_pub
+                        .send_copy(decision)
+                        .map_err(fail(msg::DECISION, "publishing"))?;
+                    decision_notifier
+                        .notify_with_custom_event_id(EventId::new(event_id::SENT))
+                        .map_err(fail(msg::DECISION, "notifying"))?;
+                }
+                Err(message) => {
+                    complete(false, &message)?;
+                    return Err(AnalyzerError::Analysis(message));
+                }
+            }
+            model = Some(fitted);
+        }
+        if !done
+            && let Some(fitted) = &model
+            && wanted.iter().all(|id| results.contains_key(id))
+        {
+            done = true;
+            let used: BTreeMap<u64, JobResult> = wanted
+                .iter()
+                .filter_map(|id| results.get(id).map(|r| (*id, *r)))
+                .collect();
+            match analysis.finish(fitted, &used) {
+                Ok(()) => complete(true, "")?,
+                Err(message) => {
+                    complete(false, &message)?;
+                    return Err(AnalyzerError::Analysis(message));
+                }
+            }
+            results = used;
+        }
+        while let Some(sample) = status_sub.receive().map_err(fail(msg::STATUS, "receiving"))? {
+            match sample.state {
+                study_state::FINISHED if done => return Ok(results),
+                study_state::FAILED => {
+                    return Err(AnalyzerError::StudyFailed(text_of(&sample.message)));
+                }
+                _ => {}
+            }
+        }
+    }
+}

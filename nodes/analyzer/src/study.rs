@@ -1,0 +1,691 @@
+//! The study's analysis: from a fitted surrogate to the robust-design
+//! decision, and from every simulation result to the figures of the report.
+//!
+//! Stage 3 ([`decide`]) evaluates the crossed design of the plan on the
+//! surrogate (the paper's Table 5), runs the Taguchi analysis, and proposes
+//! up to three candidates: the best inner run (the paper's choice), the
+//! main-effects optimum (which may be no run of the array), and a
+//! continuous optimum that maximises S/N over the whole robust-design box
+//! (stage 8). Stages 4–7 ([`assemble`]) compare the surrogate with the
+//! simulator on the same crossed design, validate the candidates against
+//! the initial suspension, and collect the sweeps. Everything is computed in
+//! job-id order, so the numbers are independent of which worker ran what.
+
+use std::collections::BTreeMap;
+
+use railopt_fitter::RbfModel;
+use railopt_planner::study::{
+    Candidate, Decision, MAX_CANDIDATES, ParamSet, RideFigures, SURROGATE_FACTORS, SnGoal, Stage,
+    StudyPlan, SweepVariable,
+};
+use railopt_planner::design::Design;
+use railopt_simulator::{RunCondition, Suspension};
+use serde::{Deserialize, Serialize};
+
+use crate::optimize::{SearchSettings, maximize};
+use crate::{
+    Anova, AnalysisError, Comparison, Goal, InnerArray, TaguchiAnalysis, analyze, compare,
+    noise_anova, rank::kendall_tau, sn_ratio,
+};
+
+/// What became of one job: its ride figures, or the worker's error message.
+pub type JobOutcome = Result<RideFigures, String>;
+
+/// The Taguchi goal of a study config.
+pub fn goal_of(goal: SnGoal) -> Goal {
+    match goal {
+        SnGoal::Smaller => Goal::Smaller,
+        SnGoal::Larger => Goal::Larger,
+        SnGoal::Nominal => Goal::Nominal,
+    }
+}
+
+/// The analysis' view of a design: 0-based level codes per run and factor,
+/// with the repeated level of each dummy-level factor.
+pub fn inner_array(design: &Design) -> InnerArray {
+    let factors = design.factors();
+    InnerArray {
+        factor_names: factors.iter().map(|factor| factor.name.clone()).collect(),
+        levels: factors.iter().map(|factor| factor.levels.len()).collect(),
+        codes: design.runs().to_vec(),
+        dummy: (0..factors.len())
+            .map(|k| {
+                design.dummy(k).and_then(|dummy| {
+                    // The level that more than one column code maps to.
+                    (0..dummy.factor_levels)
+                        .find(|level| dummy.map.iter().filter(|&&m| m == *level).count() > 1)
+                })
+            })
+            .collect(),
+    }
+}
+
+/// Where a candidate came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CandidateInfo {
+    /// Short name (also in the [`Decision`]).
+    pub name: String,
+    /// How it was chosen.
+    pub origin: String,
+    /// The suspension.
+    pub suspension: Suspension,
+    /// S/N predicted for it: by the additive main-effects model for array
+    /// levels, by the surrogate over the outer array for the continuous one.
+    pub predicted_sn: f64,
+    /// Mean W predicted likewise.
+    pub predicted_mean: f64,
+    /// 0-based levels of the control factors, when it sits on the array's levels.
+    pub levels: Option<Vec<usize>>,
+    /// Other names this candidate also answers to (a coinciding optimum).
+    pub same_as: Vec<String>,
+}
+
+/// The continuous robust optimum on the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContinuousOptimum {
+    /// Best suspension found.
+    pub suspension: Suspension,
+    /// S/N over the outer array, on the surrogate.
+    pub sn: f64,
+    /// Mean W over the outer array, on the surrogate.
+    pub mean: f64,
+    /// Surrogate evaluations of the search.
+    pub evaluations: usize,
+}
+
+/// Stage 3 (and 8): the robust design on the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustOutcome {
+    /// Surrogate W per inner run (rows) and outer run (columns).
+    pub surrogate_w: Vec<Vec<f64>>,
+    /// Crossed-design points outside the surrogate's training box.
+    pub extrapolated_points: usize,
+    /// Names of the surrogate inputs some crossed point lies outside of.
+    pub extrapolated_factors: Vec<String>,
+    /// Taguchi analysis of `surrogate_w`.
+    pub analysis: TaguchiAnalysis,
+    /// Mean surrogate W per outer run (over the inner runs).
+    pub outer_means: Vec<f64>,
+    /// ANOVA of `outer_means` over the outer array: which running condition
+    /// drives W.
+    pub noise_anova: Anova,
+    /// The continuous optimum, if searched.
+    pub continuous: Option<ContinuousOptimum>,
+    /// Where each candidate came from, in decision order.
+    pub candidates: Vec<CandidateInfo>,
+    /// The decision sent to the planner.
+    pub decision: Decision,
+}
+
+fn surrogate_w(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    suspension: Suspension,
+    conditions: &[RunCondition],
+) -> Result<Vec<(f64, Vec<usize>)>, AnalysisError> {
+    conditions
+        .iter()
+        .map(|condition| {
+            let point = plan.surrogate_point(&plan.case(suspension, *condition));
+            let prediction = model.predict(&point)?;
+            Ok((prediction.value, prediction.outside_dims))
+        })
+        .collect()
+}
+
+fn same_suspension(a: &Suspension, b: &Suspension) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
+    close(a.kpz_kn_per_m, b.kpz_kn_per_m)
+        && close(a.cpz_kns_per_m, b.cpz_kns_per_m)
+        && close(a.ksz_kn_per_m, b.ksz_kn_per_m)
+        && close(a.csz_kns_per_m, b.csz_kns_per_m)
+}
+
+fn push_candidate(candidates: &mut Vec<CandidateInfo>, info: CandidateInfo) {
+    if let Some(existing) = candidates
+        .iter_mut()
+        .find(|existing| same_suspension(&existing.suspension, &info.suspension))
+    {
+        existing.same_as.push(info.name);
+    } else if candidates.len() < MAX_CANDIDATES {
+        candidates.push(info);
+    }
+}
+
+/// Stage 3: evaluates the crossed design on the surrogate, analyses it and
+/// chooses the candidates to validate.
+pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, AnalysisError> {
+    let crossed = plan.crossed_design();
+    let outer = plan.outer_conditions();
+    let goal = goal_of(plan.config.robust.goal);
+    let mut surrogate = Vec::new();
+    let mut outside = vec![false; SURROGATE_FACTORS.len()];
+    let mut extrapolated_points = 0;
+    for run in 0..crossed.inner.runs().len() {
+        let row = surrogate_w(plan, model, plan.inner_suspension(run), &outer)?;
+        for (_, dims) in &row {
+            if !dims.is_empty() {
+                extrapolated_points += 1;
+            }
+            for &dim in dims {
+                if let Some(flag) = outside.get_mut(dim) {
+                    *flag = true;
+                }
+            }
+        }
+        surrogate.push(row.into_iter().map(|(w, _)| w).collect::<Vec<f64>>());
+    }
+    let inner = inner_array(&crossed.inner);
+    let analysis = analyze(
+        &inner,
+        &surrogate,
+        goal,
+        plan.config.robust.pool_below_percent,
+    )?;
+    let outer_means: Vec<f64> = (0..outer.len())
+        .map(|j| surrogate.iter().map(|row| row[j]).sum::<f64>() / surrogate.len() as f64)
+        .collect();
+    let noise_anova = noise_anova(&inner_array(&crossed.outer), &outer_means)?;
+
+    let mut candidates = Vec::new();
+    let best = analysis.best_run;
+    push_candidate(
+        &mut candidates,
+        CandidateInfo {
+            name: "best-run".to_owned(),
+            origin: format!(
+                "inner run T{} of the crossed design, the largest S/N (the paper's rule)",
+                best + 1
+            ),
+            suspension: plan.inner_suspension(best),
+            predicted_sn: analysis.runs[best].sn,
+            predicted_mean: analysis.runs[best].mean,
+            levels: crossed.inner.runs().get(best).cloned(),
+            same_as: Vec::new(),
+        },
+    );
+    let optimum = &analysis.main_effects_optimum;
+    let main_effects = plan
+        .suspension_at_levels(&optimum.levels)
+        .map_err(|error| AnalysisError::Study {
+            reason: error.to_string(),
+        })?;
+    push_candidate(
+        &mut candidates,
+        CandidateInfo {
+            name: "main-effects".to_owned(),
+            origin: "per factor, the level of largest mean S/N (additive model)".to_owned(),
+            suspension: main_effects,
+            predicted_sn: optimum.predicted_sn,
+            predicted_mean: optimum.predicted_mean,
+            levels: Some(optimum.levels.clone()),
+            same_as: Vec::new(),
+        },
+    );
+
+    let continuous = if plan.config.continuous.enabled {
+        let optimum = continuous_optimum(plan, model, goal, &outer)?;
+        if let Some(found) = &optimum {
+            push_candidate(
+                &mut candidates,
+                CandidateInfo {
+                    name: "continuous".to_owned(),
+                    origin: "S/N maximised on the surrogate over the whole robust-design box"
+                        .to_owned(),
+                    suspension: found.suspension,
+                    predicted_sn: found.sn,
+                    predicted_mean: found.mean,
+                    levels: None,
+                    same_as: Vec::new(),
+                },
+            );
+        }
+        optimum
+    } else {
+        None
+    };
+
+    let decision = Decision {
+        candidates: candidates
+            .iter()
+            .map(|info| Candidate {
+                name: info.name.clone(),
+                suspension: info.suspension,
+            })
+            .collect(),
+    };
+    Ok(RobustOutcome {
+        surrogate_w: surrogate,
+        extrapolated_points,
+        extrapolated_factors: SURROGATE_FACTORS
+            .iter()
+            .zip(&outside)
+            .filter(|(_, flag)| **flag)
+            .map(|(name, _)| (*name).to_owned())
+            .collect(),
+        analysis,
+        outer_means,
+        noise_anova,
+        continuous,
+        candidates,
+        decision,
+    })
+}
+
+fn continuous_optimum(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    goal: Goal,
+    outer: &[RunCondition],
+) -> Result<Option<ContinuousOptimum>, AnalysisError> {
+    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let settings = &plan.config.continuous;
+    let mut starts = vec![vec![0.5; 4]];
+    if settings.starts > 1 {
+        starts.extend(
+            railopt_planner::lhs::maximin_lhs(settings.starts - 1, 4, settings.seed, 32).map_err(
+                |error| AnalysisError::Study {
+                    reason: error.to_string(),
+                },
+            )?,
+        );
+    }
+    let objective = |x: &[f64]| {
+        let suspension = Suspension {
+            kpz_kn_per_m: x[0],
+            cpz_kns_per_m: x[1],
+            ksz_kn_per_m: x[2],
+            csz_kns_per_m: x[3],
+        };
+        surrogate_w(plan, model, suspension, outer)
+            .ok()
+            .and_then(|row| {
+                let w: Vec<f64> = row.into_iter().map(|(w, _)| w).collect();
+                sn_ratio(goal, &w).ok()
+            })
+            .unwrap_or(f64::NAN)
+    };
+    let search = SearchSettings {
+        starts,
+        iterations: 300,
+        tolerance: 1e-10,
+    };
+    let Some(found) = maximize(&bounds, &search, objective) else {
+        return Ok(None);
+    };
+    let suspension = Suspension {
+        kpz_kn_per_m: found.x[0],
+        cpz_kns_per_m: found.x[1],
+        ksz_kn_per_m: found.x[2],
+        csz_kns_per_m: found.x[3],
+    };
+    let w: Vec<f64> = surrogate_w(plan, model, suspension, outer)?
+        .into_iter()
+        .map(|(w, _)| w)
+        .collect();
+    Ok(Some(ContinuousOptimum {
+        suspension,
+        sn: sn_ratio(goal, &w)?,
+        mean: w.iter().sum::<f64>() / w.len() as f64,
+        evaluations: found.evaluations,
+    }))
+}
+
+/// One simulated sample with its surrogate inputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Job id.
+    pub job: u64,
+    /// Surrogate inputs (see [`SURROGATE_FACTORS`]).
+    pub inputs: Vec<f64>,
+    /// Ride figures of the run.
+    pub ride: RideFigures,
+}
+
+/// Stage 4: the crossed design simulated, against the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthCheck {
+    /// Simulated W per inner run and outer run.
+    pub simulated_w: Vec<Vec<f64>>,
+    /// Taguchi analysis of `simulated_w`.
+    pub analysis: TaguchiAnalysis,
+    /// RMS of surrogate − simulator over every combination.
+    pub rmse: f64,
+    /// Largest |surrogate − simulator|.
+    pub max_abs: f64,
+    /// 1 − Σe²/Σ(y − ȳ)² with the simulator as truth.
+    pub r2: f64,
+    /// Kendall's τ-b between the surrogate's and the simulator's S/N per
+    /// inner run.
+    pub kendall_tau_sn: f64,
+    /// Whether the best inner run is the same on both.
+    pub best_run_agrees: bool,
+    /// Whether the main-effects optimum is the same on both.
+    pub main_effects_agrees: bool,
+}
+
+/// W of each parameter set at a list of running conditions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConditionSet {
+    /// The running conditions.
+    pub conditions: Vec<RunCondition>,
+    /// W of the initial suspension.
+    pub initial: Vec<f64>,
+    /// W of each candidate, in decision order.
+    pub candidates: Vec<Vec<f64>>,
+    /// Initial vs each candidate.
+    pub comparisons: Vec<Comparison>,
+}
+
+/// A one-at-a-time noise sweep.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    /// Swept variable.
+    pub variable: SweepVariable,
+    /// Swept values (km/h, load share, or m).
+    pub values: Vec<f64>,
+    /// W of the initial suspension.
+    pub initial: Vec<f64>,
+    /// W of each candidate, in decision order.
+    pub candidates: Vec<Vec<f64>>,
+}
+
+/// Extrapolation of the surrogate: training box against robust box.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Extrapolation {
+    /// Names of the surrogate inputs.
+    pub factors: Vec<String>,
+    /// Training box per input.
+    pub training_box: Vec<(f64, f64)>,
+    /// Robust-design box per input.
+    pub robust_box: Vec<(f64, f64)>,
+    /// Crossed-design points outside the training box.
+    pub points_outside: usize,
+    /// Crossed-design points in all.
+    pub points_total: usize,
+    /// Inputs in which some point lies outside.
+    pub factors_outside: Vec<String>,
+}
+
+/// A job that failed on the worker.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailedJob {
+    /// Job id.
+    pub job: u64,
+    /// What it was for.
+    pub stage: Stage,
+    /// The worker's message.
+    pub reason: String,
+}
+
+/// Everything the report says, machine-readable (`results.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StudyResults {
+    /// Study name.
+    pub name: String,
+    /// Simulations run in all.
+    pub simulations: usize,
+    /// Training samples, in design order.
+    pub training: Vec<Sample>,
+    /// Hold-out samples.
+    pub holdout: Vec<Sample>,
+    /// The fitted surrogate (kernel, shape, scaling, weights, metrics).
+    pub surrogate: RbfModel,
+    /// Where the surrogate was used outside its training box.
+    pub extrapolation: Extrapolation,
+    /// Stage 3 on the surrogate.
+    pub robust: RobustOutcome,
+    /// Stage 4, when the config asks for it.
+    pub truth: Option<TruthCheck>,
+    /// Stage 6 at the outer-array conditions (the paper's Table 7).
+    pub validation: ConditionSet,
+    /// Stage 6 at the second set of conditions.
+    pub extra_validation: Option<ConditionSet>,
+    /// Stage 7.
+    pub sweeps: Vec<Sweep>,
+    /// Jobs that failed.
+    pub failures: Vec<FailedJob>,
+}
+
+struct Lookup<'a> {
+    results: &'a BTreeMap<u64, JobOutcome>,
+    failures: Vec<FailedJob>,
+}
+
+impl Lookup<'_> {
+    fn w(&mut self, job: u64, stage: Stage) -> Result<f64, AnalysisError> {
+        match self.results.get(&job) {
+            Some(Ok(ride)) => Ok(ride.w),
+            Some(Err(reason)) => {
+                self.failures.push(FailedJob {
+                    job,
+                    stage,
+                    reason: reason.clone(),
+                });
+                Ok(f64::NAN)
+            }
+            None => Err(AnalysisError::MissingResult { job }),
+        }
+    }
+}
+
+/// Surrogate samples of a list of job ids.
+pub fn samples(
+    plan: &StudyPlan,
+    ids: &[u64],
+    results: &BTreeMap<u64, JobOutcome>,
+) -> Result<Vec<Sample>, AnalysisError> {
+    ids.iter()
+        .map(|&id| {
+            let job = plan.job(id).ok_or(AnalysisError::MissingResult { job: id })?;
+            match results.get(&id) {
+                Some(Ok(ride)) => Ok(Sample {
+                    job: id,
+                    inputs: plan.surrogate_point(&job.case),
+                    ride: *ride,
+                }),
+                Some(Err(reason)) => Err(AnalysisError::FailedJob {
+                    job: id,
+                    reason: reason.clone(),
+                }),
+                None => Err(AnalysisError::MissingResult { job: id }),
+            }
+        })
+        .collect()
+}
+
+/// Stages 4–7: assembles the results of every job (both phases) with the
+/// surrogate and the decision into the report's figures.
+pub fn assemble(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    robust: &RobustOutcome,
+    results: &BTreeMap<u64, JobOutcome>,
+) -> Result<StudyResults, AnalysisError> {
+    let phase_two = plan
+        .phase_two(&robust.decision)
+        .map_err(|error| AnalysisError::Study {
+            reason: error.to_string(),
+        })?;
+    let mut lookup = Lookup {
+        results,
+        failures: Vec::new(),
+    };
+    let training = samples(plan, &plan.fit_job_ids(), results)?;
+    let holdout = samples(plan, &plan.holdout_job_ids(), results)?;
+
+    let crossed = plan.crossed_design();
+    let (inner_runs, outer_runs) = (crossed.inner.runs().len(), crossed.outer.runs().len());
+    let mut simulated = vec![vec![f64::NAN; outer_runs]; inner_runs];
+    let candidates = robust.decision.candidates.len();
+    let blank = |n: usize| ConditionSet {
+        conditions: Vec::new(),
+        initial: vec![f64::NAN; n],
+        candidates: vec![vec![f64::NAN; n]; candidates],
+        comparisons: Vec::new(),
+    };
+    let mut validation = blank(outer_runs);
+    validation.conditions = plan.outer_conditions();
+    let extra_n = plan.extra_conditions().len();
+    let mut extra = blank(extra_n);
+    extra.conditions = plan.extra_conditions().to_vec();
+    let mut sweeps: Vec<Sweep> = SweepVariable::ALL
+        .iter()
+        .map(|&variable| {
+            let conditions = plan.sweep_conditions(variable);
+            let values = conditions
+                .iter()
+                .map(|c| match variable {
+                    SweepVariable::Speed => c.speed_kmh,
+                    SweepVariable::Radius => c.radius_m.unwrap_or(f64::INFINITY),
+                    SweepVariable::Load => c.load.fraction(),
+                })
+                .collect::<Vec<f64>>();
+            let n = values.len();
+            Sweep {
+                variable,
+                values,
+                initial: vec![f64::NAN; n],
+                candidates: vec![vec![f64::NAN; n]; candidates],
+            }
+        })
+        .collect();
+
+    let mut truth_seen = false;
+    for job in plan.phase_one().iter().chain(&phase_two) {
+        let slot: Option<&mut f64> = match job.stage {
+            Stage::Training { .. } | Stage::Holdout { .. } => None,
+            Stage::Truth { inner, outer } => {
+                truth_seen = true;
+                simulated.get_mut(inner).and_then(|row| row.get_mut(outer))
+            }
+            Stage::Validation { set, condition } => set_slot(&mut validation, set, condition),
+            Stage::Extra { set, condition } => set_slot(&mut extra, set, condition),
+            Stage::Sweep {
+                set,
+                variable,
+                index,
+            } => sweeps
+                .iter_mut()
+                .find(|sweep| sweep.variable == variable)
+                .and_then(|sweep| match set {
+                    ParamSet::Initial => sweep.initial.get_mut(index),
+                    ParamSet::Candidate(k) => {
+                        sweep.candidates.get_mut(k).and_then(|row| row.get_mut(index))
+                    }
+                }),
+        };
+        if let Some(slot) = slot {
+            *slot = lookup.w(job.id, job.stage)?;
+        }
+    }
+
+    let truth = if truth_seen {
+        Some(truth_check(plan, robust, simulated)?)
+    } else {
+        None
+    };
+    fill_comparisons(&mut validation)?;
+    let extra_validation = if extra_n > 0 {
+        fill_comparisons(&mut extra)?;
+        Some(extra)
+    } else {
+        None
+    };
+    let points_total = inner_runs * outer_runs;
+    Ok(StudyResults {
+        name: plan.config.study.name.clone(),
+        simulations: plan.phase_one().len() + phase_two.len(),
+        training,
+        holdout,
+        surrogate: model.clone(),
+        extrapolation: Extrapolation {
+            factors: SURROGATE_FACTORS.iter().map(|&s| s.to_owned()).collect(),
+            training_box: plan.training_box(),
+            robust_box: plan.robust_box(),
+            points_outside: robust.extrapolated_points,
+            points_total,
+            factors_outside: robust.extrapolated_factors.clone(),
+        },
+        robust: robust.clone(),
+        truth,
+        validation,
+        extra_validation,
+        sweeps,
+        failures: lookup.failures,
+    })
+}
+
+fn set_slot(set: &mut ConditionSet, which: ParamSet, condition: usize) -> Option<&mut f64> {
+    match which {
+        ParamSet::Initial => set.initial.get_mut(condition),
+        ParamSet::Candidate(k) => set
+            .candidates
+            .get_mut(k)
+            .and_then(|row| row.get_mut(condition)),
+    }
+}
+
+fn fill_comparisons(set: &mut ConditionSet) -> Result<(), AnalysisError> {
+    set.comparisons = set
+        .candidates
+        .iter()
+        .map(|after| compare(&set.initial, after))
+        .collect::<Result<_, _>>()?;
+    Ok(())
+}
+
+fn truth_check(
+    plan: &StudyPlan,
+    robust: &RobustOutcome,
+    simulated: Vec<Vec<f64>>,
+) -> Result<TruthCheck, AnalysisError> {
+    let inner = inner_array(&plan.crossed_design().inner);
+    let analysis = analyze(
+        &inner,
+        &simulated,
+        goal_of(plan.config.robust.goal),
+        plan.config.robust.pool_below_percent,
+    )?;
+    let pairs: Vec<(f64, f64)> = robust
+        .surrogate_w
+        .iter()
+        .flatten()
+        .copied()
+        .zip(simulated.iter().flatten().copied())
+        .collect();
+    let n = pairs.len() as f64;
+    let mean_truth = pairs.iter().map(|(_, t)| t).sum::<f64>() / n;
+    let sse: f64 = pairs.iter().map(|(s, t)| (s - t).powi(2)).sum();
+    let sst: f64 = pairs.iter().map(|(_, t)| (t - mean_truth).powi(2)).sum();
+    let sn_surrogate: Vec<f64> = robust.analysis.runs.iter().map(|run| run.sn).collect();
+    let sn_simulated: Vec<f64> = analysis.runs.iter().map(|run| run.sn).collect();
+    Ok(TruthCheck {
+        rmse: (sse / n).sqrt(),
+        max_abs: pairs
+            .iter()
+            .map(|(s, t)| (s - t).abs())
+            .fold(0.0, f64::max),
+        r2: 1.0 - sse / sst,
+        kendall_tau_sn: kendall_tau(&sn_surrogate, &sn_simulated)?,
+        best_run_agrees: analysis.best_run == robust.analysis.best_run,
+        main_effects_agrees: analysis.main_effects_optimum.levels
+            == robust.analysis.main_effects_optimum.levels,
+        simulated_w: simulated,
+        analysis,
+    })
+}
+
+/// Stages 4–8 in one call, for the analyzer node: assembles the results,
+/// simulates the Fig. 8 histories and renders every report file
+/// (`report.md`, `results.json`, CSVs, SVGs). The caller writes them.
+pub fn report_files(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    robust: &RobustOutcome,
+    results: &BTreeMap<u64, JobOutcome>,
+) -> Result<Vec<crate::report::ReportFile>, AnalysisError> {
+    let assembled = assemble(plan, model, robust, results)?;
+    let histories = crate::report::histories(plan, &assembled)?;
+    crate::report::render(plan, &assembled, &histories)
+}

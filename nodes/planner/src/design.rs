@@ -1,0 +1,511 @@
+//! Factors with physical level tables, designs built on orthogonal arrays,
+//! and crossed (inner × outer) designs for Taguchi's robust design.
+//!
+//! A [`Design`] maps the 0-based codes of its array columns to the levels of
+//! its factors; each level carries a number in the factor's unit and, for
+//! categorical levels such as load "no"/"half"/"full", a label. A
+//! [`CrossedDesign`] evaluates every inner (control) run under every outer
+//! (noise) run, as in Taguchi's parameter design; the S/N ratio of an inner
+//! run is taken over its outer runs.
+//!
+//! The defaults of [`paper`] are Tables 2 and 4 of the study this project
+//! reproduces (see the module docs there for every unit choice).
+
+use serde::{Deserialize, Serialize};
+
+use crate::DoeError;
+use crate::catalogue;
+use crate::mixed::DummyLevel;
+use crate::select::{self, Assignment};
+
+/// One level of a factor: its value in the factor's unit and an optional name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Level {
+    /// Numeric value in the factor's unit (named levels carry one too).
+    pub value: f64,
+    /// Name of a categorical level, e.g. "half".
+    pub label: Option<String>,
+}
+
+impl Level {
+    /// A plain numeric level.
+    pub fn number(value: f64) -> Self {
+        Self { value, label: None }
+    }
+
+    /// A named level with its numeric value.
+    pub fn named(label: &str, value: f64) -> Self {
+        Self {
+            value,
+            label: Some(label.to_string()),
+        }
+    }
+
+    /// The label if there is one, else the number.
+    pub fn display(&self) -> String {
+        self.label
+            .clone()
+            .unwrap_or_else(|| format!("{}", self.value))
+    }
+}
+
+/// A factor: name, unit and its levels in code order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Factor {
+    /// Name used across the system ("kpz", "speed", ...).
+    pub name: String,
+    /// Unit of the level values.
+    pub unit: String,
+    /// The levels; code i means `levels[i]`.
+    pub levels: Vec<Level>,
+}
+
+impl Factor {
+    /// A factor with numeric levels.
+    pub fn numeric(name: &str, unit: &str, values: &[f64]) -> Self {
+        Self {
+            name: name.to_string(),
+            unit: unit.to_string(),
+            levels: values.iter().map(|&v| Level::number(v)).collect(),
+        }
+    }
+
+    /// A factor with named levels, each with a numeric value.
+    pub fn named(name: &str, unit: &str, levels: &[(&str, f64)]) -> Self {
+        Self {
+            name: name.to_string(),
+            unit: unit.to_string(),
+            levels: levels.iter().map(|&(l, v)| Level::named(l, v)).collect(),
+        }
+    }
+
+    /// Validates: a name, at least 2 levels, finite and distinct values.
+    pub fn check(&self) -> Result<(), DoeError> {
+        if self.name.trim().is_empty() {
+            return Err(DoeError::invalid("factor.name", "\"\"", "empty name"));
+        }
+        if self.levels.len() < 2 {
+            return Err(DoeError::invalid(
+                "factor.levels",
+                self.levels.len(),
+                format!("factor {} needs at least 2 levels", self.name),
+            ));
+        }
+        for (i, l) in self.levels.iter().enumerate() {
+            if !l.value.is_finite() {
+                return Err(DoeError::invalid(
+                    "factor.levels",
+                    l.value,
+                    format!("factor {} level {} is not finite", self.name, i + 1),
+                ));
+            }
+            if self.levels[..i].iter().any(|o| o.value == l.value) {
+                return Err(DoeError::invalid(
+                    "factor.levels",
+                    l.value,
+                    format!("factor {} repeats a level value", self.name),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The smallest and largest level value: the factor's box for space-filling
+    /// samples.
+    pub fn range(&self) -> (f64, f64) {
+        self.levels
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
+                (lo.min(l.value), hi.max(l.value))
+            })
+    }
+}
+
+/// Factors assigned to an orthogonal array, with the run table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    factors: Vec<Factor>,
+    assignment: Assignment,
+    runs: Vec<Vec<usize>>,
+}
+
+impl Design {
+    /// Builds a design on the named catalogue array (factors assigned to its
+    /// columns by [`select::assign`]) or, with `None`, on the smallest fitting
+    /// catalogue array ([`select::select`]).
+    pub fn new(factors: Vec<Factor>, array: Option<&str>) -> Result<Self, DoeError> {
+        let levels = Self::checked_levels(&factors)?;
+        let assignment = match array {
+            Some(name) => select::assign(&catalogue::get(name)?, &levels)?,
+            None => select::select(&levels)?,
+        };
+        Self::from_assignment(factors, assignment)
+    }
+
+    /// Builds a design putting factor i in column `columns[i]` of the named array.
+    pub fn with_columns(
+        factors: Vec<Factor>,
+        array: &str,
+        columns: &[usize],
+    ) -> Result<Self, DoeError> {
+        let levels = Self::checked_levels(&factors)?;
+        let assignment = select::assign_columns(&catalogue::get(array)?, &levels, columns)?;
+        Self::from_assignment(factors, assignment)
+    }
+
+    /// Builds a design from an explicit assignment (e.g. one whose dummy
+    /// levels were changed with [`Assignment::set_dummy_repeat`]).
+    pub fn from_assignment(factors: Vec<Factor>, assignment: Assignment) -> Result<Self, DoeError> {
+        let levels = Self::checked_levels(&factors)?;
+        if levels != assignment.levels {
+            return Err(DoeError::invalid(
+                "assignment",
+                format!("{:?}", assignment.levels),
+                format!("factors have levels {levels:?}"),
+            ));
+        }
+        assignment.check()?;
+        let runs = assignment.design_rows();
+        Ok(Self {
+            factors,
+            assignment,
+            runs,
+        })
+    }
+
+    fn checked_levels(factors: &[Factor]) -> Result<Vec<usize>, DoeError> {
+        if factors.is_empty() {
+            return Err(DoeError::invalid("factors", "[]", "a design needs factors"));
+        }
+        for (i, f) in factors.iter().enumerate() {
+            f.check()?;
+            if factors[..i].iter().any(|g| g.name == f.name) {
+                return Err(DoeError::invalid(
+                    "factors",
+                    &f.name,
+                    "factor names must be unique",
+                ));
+            }
+        }
+        Ok(factors.iter().map(|f| f.levels.len()).collect())
+    }
+
+    /// The factors in column order of the run table.
+    pub fn factors(&self) -> &[Factor] {
+        &self.factors
+    }
+
+    /// Index of the factor with this name.
+    pub fn factor_index(&self, name: &str) -> Option<usize> {
+        self.factors.iter().position(|f| f.name == name)
+    }
+
+    /// Runs: 0-based level index of every factor.
+    pub fn runs(&self) -> &[Vec<usize>] {
+        &self.runs
+    }
+
+    /// Number of runs.
+    pub fn run_count(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// The level values of every factor in run `run` (empty if out of range).
+    pub fn values(&self, run: usize) -> Vec<f64> {
+        self.runs.get(run).map_or_else(Vec::new, |r| {
+            r.iter()
+                .zip(&self.factors)
+                .map(|(&l, f)| f.levels[l].value)
+                .collect()
+        })
+    }
+
+    /// The levels (value and label) of every factor in run `run` (empty if out of range).
+    pub fn levels_of_run(&self, run: usize) -> Vec<&Level> {
+        self.runs.get(run).map_or_else(Vec::new, |r| {
+            r.iter()
+                .zip(&self.factors)
+                .map(|(&l, f)| &f.levels[l])
+                .collect()
+        })
+    }
+
+    /// How many runs put factor `factor` at each of its levels (unequal after a
+    /// dummy level; empty if out of range).
+    pub fn level_counts(&self, factor: usize) -> Vec<usize> {
+        let Some(f) = self.factors.get(factor) else {
+            return Vec::new();
+        };
+        let mut counts = vec![0; f.levels.len()];
+        for r in &self.runs {
+            counts[r[factor]] += 1;
+        }
+        counts
+    }
+
+    /// Degrees of freedom of a factor: its level count − 1, whatever its column.
+    pub fn degrees_of_freedom(&self, factor: usize) -> Option<usize> {
+        self.factors.get(factor).map(|f| f.levels.len() - 1)
+    }
+
+    /// The dummy-level mapping of a factor, if its column has more levels.
+    pub fn dummy(&self, factor: usize) -> Option<&DummyLevel> {
+        self.assignment.dummy.get(factor).and_then(Option::as_ref)
+    }
+
+    /// Name of the catalogue array the design uses, e.g. "L16(4^5)".
+    pub fn array_name(&self) -> &str {
+        self.assignment.array.name()
+    }
+
+    /// The column assignment.
+    pub fn assignment(&self) -> &Assignment {
+        &self.assignment
+    }
+}
+
+/// One evaluation of a crossed design: inner run × outer run (0-based).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CrossedRun {
+    /// Inner (control) run.
+    pub inner: usize,
+    /// Outer (noise) run.
+    pub outer: usize,
+}
+
+/// Taguchi's crossed array: every inner run under every outer run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrossedDesign {
+    /// Control factors.
+    pub inner: Design,
+    /// Noise factors.
+    pub outer: Design,
+}
+
+impl CrossedDesign {
+    /// Crosses two designs; their factor names must not overlap.
+    pub fn new(inner: Design, outer: Design) -> Result<Self, DoeError> {
+        if let Some(f) = inner
+            .factors()
+            .iter()
+            .find(|f| outer.factor_index(&f.name).is_some())
+        {
+            return Err(DoeError::invalid(
+                "factors",
+                &f.name,
+                "appears in both the inner and the outer design",
+            ));
+        }
+        Ok(Self { inner, outer })
+    }
+
+    /// Number of evaluations: inner runs × outer runs.
+    pub fn len(&self) -> usize {
+        self.inner.run_count() * self.outer.run_count()
+    }
+
+    /// Whether there is nothing to evaluate (never, for valid designs).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every (inner, outer) combination, inner run slowest (the order of the
+    /// cells of a Taguchi results table read row by row).
+    pub fn combinations(&self) -> impl Iterator<Item = CrossedRun> + '_ {
+        let outer = self.outer.run_count();
+        (0..self.len()).map(move |k| CrossedRun {
+            inner: k / outer,
+            outer: k % outer,
+        })
+    }
+
+    /// Inner factors followed by outer factors.
+    pub fn factors(&self) -> Vec<&Factor> {
+        self.inner
+            .factors()
+            .iter()
+            .chain(self.outer.factors())
+            .collect()
+    }
+
+    /// Values of the inner factors then the outer factors for one combination
+    /// (empty if out of range).
+    pub fn values(&self, run: CrossedRun) -> Vec<f64> {
+        if run.inner >= self.inner.run_count() || run.outer >= self.outer.run_count() {
+            return Vec::new();
+        }
+        let mut v = self.inner.values(run.inner);
+        v.extend(self.outer.values(run.outer));
+        v
+    }
+}
+
+/// The level tables and designs of the study this project reproduces.
+///
+/// * Table 2 (training design, ±20 % around the nominal suspension):
+///   kpz 800/1000/1200 kN/m, cpz 20/25/30 kN·s/m, ksz 123.2/154/184.8 kN/m,
+///   csz 32/40/48 kN·s/m, speed 200/250/300 km/h, load no/half/full,
+///   radius 6/7/8 km. The paper prints the load unit as "kg" but gives only
+///   the names; we use the share of the passenger capacity, 0, 0.5, 1.
+///   Radii are in metres (6000, 7000, 8000).
+/// * Table 4 (robust design, ±30 %): kpz 700..1300, cpz 17.5..32.5,
+///   ksz 107.8..200.2, csz 28/34/46/52 (printed so: *not* equally spaced, the
+///   middle step is 12 instead of 6; kept as printed), load no/half/full,
+///   speed 180/220/260/300 km/h, radius 6..9 km.
+/// * [`training_design`]: L27(3^13) columns 1–7, exactly the rows of Table 3.
+/// * [`crossed_design`]: inner L16(4^5) columns 1–4 (exactly Table 5's inner
+///   L16(4^4)); outer L16(4^5) with speed in column 1, radius in column 2 and
+///   load in column 3 with a dummy level: codes 1, 2, 3, 4 → no, half, full,
+///   half. "half" is repeated so that the noise sample stays centred on the
+///   nominal load (mean load share 0.5, no tilt towards an empty or a full car).
+///   The paper's printed outer array is a full speed × radius factorial with
+///   load placed by position (1, 2, 3, 1): load and radius are not orthogonal
+///   there (radius 1 and 4 always meet no load). Ours passes the
+///   proportional-frequency check for every pair.
+pub mod paper {
+    use super::{CrossedDesign, Design, Factor};
+    use crate::DoeError;
+    use crate::select;
+
+    /// The load factor: share of the passenger capacity.
+    pub fn load_factor() -> Factor {
+        Factor::named(
+            "load",
+            "share of capacity",
+            &[("no", 0.0), ("half", 0.5), ("full", 1.0)],
+        )
+    }
+
+    /// Table 2: kpz, cpz, ksz, csz, speed, load, radius (3 levels each).
+    pub fn training_factors() -> Vec<Factor> {
+        vec![
+            Factor::numeric("kpz", "kN/m", &[800.0, 1000.0, 1200.0]),
+            Factor::numeric("cpz", "kN·s/m", &[20.0, 25.0, 30.0]),
+            Factor::numeric("ksz", "kN/m", &[123.2, 154.0, 184.8]),
+            Factor::numeric("csz", "kN·s/m", &[32.0, 40.0, 48.0]),
+            Factor::numeric("speed", "km/h", &[200.0, 250.0, 300.0]),
+            load_factor(),
+            Factor::numeric("radius", "m", &[6000.0, 7000.0, 8000.0]),
+        ]
+    }
+
+    /// Table 4 control factors: kpz, cpz, ksz, csz (4 levels each).
+    pub fn robust_control_factors() -> Vec<Factor> {
+        vec![
+            Factor::numeric("kpz", "kN/m", &[700.0, 900.0, 1100.0, 1300.0]),
+            Factor::numeric("cpz", "kN·s/m", &[17.5, 22.5, 27.5, 32.5]),
+            Factor::numeric("ksz", "kN/m", &[107.8, 138.6, 169.4, 200.2]),
+            Factor::numeric("csz", "kN·s/m", &[28.0, 34.0, 46.0, 52.0]),
+        ]
+    }
+
+    /// Table 4 noise factors: load (3 levels, needs a dummy level in a
+    /// 4-level column), speed (4), radius (4).
+    pub fn robust_noise_factors() -> Vec<Factor> {
+        vec![
+            load_factor(),
+            Factor::numeric("speed", "km/h", &[180.0, 220.0, 260.0, 300.0]),
+            Factor::numeric("radius", "m", &[6000.0, 7000.0, 8000.0, 9000.0]),
+        ]
+    }
+
+    fn build_training() -> Result<Design, DoeError> {
+        Design::with_columns(training_factors(), "L27(3^13)", &[0, 1, 2, 3, 4, 5, 6])
+    }
+
+    fn build_crossed() -> Result<CrossedDesign, DoeError> {
+        let inner = Design::with_columns(robust_control_factors(), "L16(4^5)", &[0, 1, 2, 3])?;
+        let array = crate::catalogue::get("L16(4^5)")?;
+        let mut a = select::assign_columns(&array, &[3, 4, 4], &[2, 0, 1])?;
+        a.set_dummy_repeat(0, 1)?;
+        let outer = Design::from_assignment(robust_noise_factors(), a)?;
+        CrossedDesign::new(inner, outer)
+    }
+
+    /// The training design: Table 2 factors on L27(3^13) columns 1–7.
+    ///
+    /// # Panics
+    /// Never: the inputs are constants and the construction is covered by tests.
+    #[allow(clippy::expect_used)]
+    pub fn training_design() -> Design {
+        build_training().expect("the paper's training design is valid by construction")
+    }
+
+    /// The default crossed design (see the module docs).
+    ///
+    /// # Panics
+    /// Never: the inputs are constants and the construction is covered by tests.
+    #[allow(clippy::expect_used)]
+    pub fn crossed_design() -> CrossedDesign {
+        build_crossed().expect("the paper's crossed design is valid by construction")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_follow_the_level_tables() {
+        let d = paper::training_design();
+        assert_eq!(d.array_name(), "L27(3^13)");
+        assert_eq!(d.run_count(), 27);
+        // Run 1 is all level 1; run 27 of L27 columns 1–7 is 3 3 2 1 3 2 1.
+        assert_eq!(
+            d.values(0),
+            vec![800.0, 20.0, 123.2, 32.0, 200.0, 0.0, 6000.0]
+        );
+        assert_eq!(
+            d.values(26),
+            vec![1200.0, 30.0, 154.0, 32.0, 300.0, 0.5, 6000.0]
+        );
+        assert!(d.values(27).is_empty());
+        assert_eq!(d.level_counts(5), vec![9, 9, 9]);
+        assert!(d.dummy(5).is_none());
+    }
+
+    #[test]
+    fn crossed_design_has_256_combinations_and_a_half_load_dummy() {
+        let c = paper::crossed_design();
+        assert_eq!(c.len(), 256);
+        assert_eq!(c.combinations().count(), 256);
+        assert_eq!(c.inner.array_name(), "L16(4^5)");
+        let load = c.outer.factor_index("load").expect("load");
+        assert_eq!(c.outer.level_counts(load), vec![4, 8, 4]);
+        assert_eq!(c.outer.degrees_of_freedom(load), Some(2));
+        let d = c.outer.dummy(load).expect("dummy");
+        assert_eq!(d.repeated_levels(), vec![1]);
+        let mean_load: f64 = (0..16).map(|r| c.outer.values(r)[load]).sum::<f64>() / 16.0;
+        assert!((mean_load - 0.5).abs() < 1e-12);
+        let last = c.combinations().last().expect("last");
+        assert_eq!((last.inner, last.outer), (15, 15));
+        assert_eq!(c.values(last).len(), 7);
+    }
+
+    #[test]
+    fn invalid_factors_are_rejected() {
+        let one = vec![Factor::numeric("x", "m", &[1.0])];
+        assert!(Design::new(one, None).is_err());
+        let dup = vec![
+            Factor::numeric("x", "m", &[1.0, 2.0]),
+            Factor::numeric("x", "m", &[1.0, 2.0]),
+        ];
+        assert!(Design::new(dup, None).is_err());
+        let same = vec![Factor::numeric("x", "m", &[1.0, 1.0])];
+        assert!(Design::new(same, None).is_err());
+        let nan = vec![Factor::numeric("x", "m", &[1.0, f64::NAN])];
+        assert!(Design::new(nan, None).is_err());
+        let ok = vec![Factor::numeric("x", "m", &[1.0, 2.0])];
+        assert!(matches!(
+            Design::new(ok, Some("L99")),
+            Err(DoeError::UnknownArray { .. })
+        ));
+    }
+
+    #[test]
+    fn automatic_selection_for_the_paper_noise_factors_is_l16_4_5() {
+        let d = Design::new(paper::robust_noise_factors(), None).expect("design");
+        assert_eq!(d.array_name(), "L16(4^5)");
+        assert_eq!(d.level_counts(0), vec![8, 4, 4]);
+    }
+}

@@ -1,0 +1,1131 @@
+//! The planner node: conductor of a study and the only work server.
+//!
+//! * Work dispatch (pull model): idle workers' "ready" requests wait in a
+//!   queue; each is answered with exactly one job, lowest pending id first.
+//!   Each job handed out gets a lease (job → worker node id).
+//! * Liveness: every [`LEASE_SCAN_INTERVAL`](railopt_messages::LEASE_SCAN_INTERVAL)
+//!   the planner lists the domain's nodes, cleans up the dead ones, and
+//!   re-queues every job leased to a node that is no longer alive
+//!   (at-least-once delivery; results are de-duplicated by job id).
+//! * Results: each accepted result is appended to the journal
+//!   (`runs.jsonl`, flushed per line) and re-published on `accepted`
+//!   (single publisher, nothing dropped) for the fitter and analyzer.
+//! * Phases: phase one runs the jobs that do not depend on the
+//!   robust-design decision; the analyzer's decision adds phase two; the
+//!   analyzer's completion ends the study, after which every request is
+//!   answered with "shutdown".
+//! * Resume: journaled jobs are not run again; they are replayed on
+//!   `accepted` as soon as their phase is planned.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet, VecDeque};
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+use std::time::Instant;
+
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeBuilder;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::{ListenerKey, Notifier};
+use iceoryx2::prelude::{
+    CallbackProgression, EventId, NodeName, PortFactory, SynchronousMultiplexing, WaitSetBuilder,
+};
+use iceoryx2::service::Service;
+use iceoryx2::waitset::WaitSetRunResult;
+use railopt_messages::{
+    self as msg, CaseWire, Completion, DecisionWire, JobResult, MessageError, RunOutputs,
+    StudyStatus, WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, text_of,
+    wire_text,
+};
+use railopt_simulator::SimulationCase;
+use railopt_simulator::node::encode_case;
+use serde::{Deserialize, Serialize};
+
+/// One job as the dispatcher sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedJob {
+    /// Unique, deterministic id.
+    pub id: u64,
+    /// What the job is for (journaled as is).
+    pub stage: serde_json::Value,
+    /// The simulation.
+    pub case: SimulationCase,
+}
+
+/// What the dispatcher needs from a study plan.
+pub trait JobPlan {
+    /// Jobs that do not depend on the decision.
+    fn phase_one(&self) -> Vec<PlannedJob>;
+    /// Jobs that validate a decision.
+    fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String>;
+}
+
+/// Planner settings.
+#[derive(Debug, Clone, Default)]
+pub struct PlannerOptions {
+    /// Journal file (`<out>/runs.jsonl`); `None` keeps no journal.
+    pub journal: Option<PathBuf>,
+    /// Read the journal first and do not re-run what it holds.
+    pub resume: bool,
+    /// Subscribers that must be connected to `accepted` (fitter, analyzer)
+    /// before any result is accepted, so none of them misses one.
+    pub consumers: usize,
+}
+
+/// What the planner did.
+#[derive(Debug, Clone, Default)]
+pub struct PlannerSummary {
+    /// Every accepted result, by job id.
+    pub results: BTreeMap<u64, JobResult>,
+    /// Jobs re-queued after their worker died.
+    pub requeued: u64,
+    /// Duplicate results dropped.
+    pub duplicates: u64,
+    /// Jobs replayed from the journal.
+    pub replayed: u64,
+    /// Distinct workers that took at least one job.
+    pub workers: usize,
+}
+
+/// Planner failures.
+#[derive(Debug, thiserror::Error)]
+pub enum PlannerError {
+    /// Messaging failed.
+    #[error(transparent)]
+    Message(#[from] MessageError),
+    /// The journal could not be read or written.
+    #[error("journal `{path}`: {reason}")]
+    Journal {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The study failed in another node.
+    #[error("the study failed: {0}")]
+    StudyFailed(String),
+    /// SIGINT/SIGTERM.
+    #[error("interrupted by a signal; finished runs are in the journal (resume with --resume)")]
+    Interrupted,
+}
+
+/// One journal line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JournalRecord {
+    /// Job id.
+    pub job_id: u64,
+    /// Stage, as the plan names it.
+    pub stage: serde_json::Value,
+    /// Track seed (also inside `inputs`; repeated for readers of the file).
+    pub seed: u64,
+    /// The complete simulation inputs.
+    pub inputs: SimulationCase,
+    /// `ok`, `invalid-input` or `failed`.
+    pub status: String,
+    /// Error message (empty when ok).
+    #[serde(default)]
+    pub message: String,
+    /// Outputs (`None` unless ok).
+    pub outputs: Option<JournalOutputs>,
+}
+
+/// The outputs of a journaled run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)] // same fields as `RunOutputs`
+pub struct JournalOutputs {
+    pub w: f64,
+    pub w_front: f64,
+    pub w_rear: f64,
+    pub w_centre: f64,
+    pub rms_front_m_s2: f64,
+    pub rms_centre_m_s2: f64,
+    pub rms_rear_m_s2: f64,
+}
+
+impl From<RunOutputs> for JournalOutputs {
+    fn from(o: RunOutputs) -> Self {
+        Self {
+            w: o.w,
+            w_front: o.w_front,
+            w_rear: o.w_rear,
+            w_centre: o.w_centre,
+            rms_front_m_s2: o.rms_front_m_s2,
+            rms_centre_m_s2: o.rms_centre_m_s2,
+            rms_rear_m_s2: o.rms_rear_m_s2,
+        }
+    }
+}
+
+impl From<JournalOutputs> for RunOutputs {
+    fn from(o: JournalOutputs) -> Self {
+        Self {
+            w: o.w,
+            w_front: o.w_front,
+            w_rear: o.w_rear,
+            w_centre: o.w_centre,
+            rms_front_m_s2: o.rms_front_m_s2,
+            rms_centre_m_s2: o.rms_centre_m_s2,
+            rms_rear_m_s2: o.rms_rear_m_s2,
+        }
+    }
+}
+
+fn status_name(code: u32) -> &'static str {
+    match code {
+        status::OK => "ok",
+        status::INVALID_INPUT => "invalid-input",
+        _ => "failed",
+    }
+}
+
+fn status_code(name: &str) -> u32 {
+    match name {
+        "ok" => status::OK,
+        "invalid-input" => status::INVALID_INPUT,
+        _ => status::FAILED,
+    }
+}
+
+impl JournalRecord {
+    /// The journal line of an accepted result.
+    pub fn new(job: &PlannedJob, result: &JobResult) -> Self {
+        Self {
+            job_id: job.id,
+            stage: job.stage.clone(),
+            seed: job.case.settings.track.seed,
+            inputs: job.case.clone(),
+            status: status_name(result.status).into(),
+            message: text_of(&result.message),
+            outputs: (result.status == status::OK).then(|| result.outputs.into()),
+        }
+    }
+
+    /// The result this record stands for (worker and timing are not kept).
+    pub fn to_result(&self) -> JobResult {
+        JobResult {
+            worker_node_id: 0,
+            job_id: self.job_id,
+            elapsed_ns: 0,
+            status: status_code(&self.status),
+            reserved: 0,
+            outputs: self.outputs.map(Into::into).unwrap_or_default(),
+            message: wire_text(&self.message),
+        }
+    }
+}
+
+/// Reads a journal; a torn last line (the planner died mid-write) is
+/// ignored, any other bad line is an error.
+pub fn read_journal(path: &std::path::Path) -> Result<BTreeMap<u64, JournalRecord>, PlannerError> {
+    let journal_err = |reason: String| PlannerError::Journal {
+        path: path.display().to_string(),
+        reason,
+    };
+    let file = match std::fs::File::open(path) {
+        Ok(file) => file,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
+        Err(e) => return Err(journal_err(e.to_string())),
+    };
+    let lines: Vec<String> = std::io::BufReader::new(file)
+        .lines()
+        .collect::<Result<_, _>>()
+        .map_err(|e| journal_err(e.to_string()))?;
+    let mut records = BTreeMap::new();
+    let count = lines.len();
+    for (index, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<JournalRecord>(line) {
+            Ok(record) => {
+                records.insert(record.job_id, record);
+            }
+            Err(_) if index + 1 == count => {}
+            Err(e) => return Err(journal_err(format!("line {}: {e}", index + 1))),
+        }
+    }
+    Ok(records)
+}
+
+struct Journal {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+impl Journal {
+    fn open(path: &std::path::Path, resume: bool) -> Result<Self, PlannerError> {
+        let mut options = std::fs::OpenOptions::new();
+        options.create(true);
+        if resume {
+            options.append(true);
+        } else {
+            options.write(true).truncate(true);
+        }
+        let file = options.open(path).map_err(|e| PlannerError::Journal {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Ok(Self {
+            path: path.to_owned(),
+            file,
+        })
+    }
+
+    fn append(&mut self, record: &JournalRecord) -> Result<(), PlannerError> {
+        let err = |reason: String| PlannerError::Journal {
+            path: self.path.display().to_string(),
+            reason,
+        };
+        let mut line = serde_json::to_string(record).map_err(|e| err(e.to_string()))?;
+        line.push('\n');
+        self.file
+            .write_all(line.as_bytes())
+            .and_then(|()| self.file.flush())
+            .map_err(|e| err(e.to_string()))
+    }
+}
+
+type Request<S> = ActiveRequest<S, WorkRequest, (), WorkReply, ()>;
+
+struct Waiting<S: Service> {
+    request: Request<S>,
+    worker: WorkRequest,
+}
+
+/// Dispatcher state: which jobs exist, which are pending, leased, done.
+struct Book {
+    jobs: BTreeMap<u64, PlannedJob>,
+    wires: BTreeMap<u64, CaseWire>,
+    pending: BTreeSet<u64>,
+    leases: HashMap<u64, u128>,
+    done: BTreeMap<u64, JobResult>,
+}
+
+impl Book {
+    fn add(&mut self, jobs: Vec<PlannedJob>) {
+        for job in jobs {
+            self.wires.insert(job.id, encode_case(&job.case));
+            if !self.done.contains_key(&job.id) {
+                self.pending.insert(job.id);
+            }
+            self.jobs.insert(job.id, job);
+        }
+    }
+}
+
+/// Runs the planner in the domain of `config` until the analyzer reports
+/// completion (Ok), the study fails, or a signal arrives.
+pub fn run_planner<S: Service>(
+    config: &Config,
+    plan: &dyn JobPlan,
+    options: &PlannerOptions,
+) -> Result<PlannerSummary, PlannerError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("railopt-planner").map_err(fail("node", "naming"))?)
+        .config(config)
+        .create::<S>()
+        .map_err(fail("node", "creating the planner node"))?;
+    msg::cleanup_dead_nodes::<S>(config)?;
+
+    // Ports. Receivers are created before anything can be sent to them.
+    let work = msg::open_work(&node)?;
+    let server = work
+        .server_builder()
+        .create()
+        .map_err(fail(msg::WORK, "creating the server"))?;
+    let work_event = msg::open_event(&node, msg::WORK_EVENT)?;
+    let work_listener = work_event
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::WORK_EVENT, "creating a listener"))?;
+    let reply_event = msg::open_event(&node, msg::WORK_REPLY_EVENT)?;
+    let reply_notifier = reply_event
+        .notifier_builder()
+        .create()
+        .map_err(fail(msg::WORK_REPLY_EVENT, "creating a notifier"))?;
+
+    let results = msg::open_pubsub::<S, JobResult>(&node, &msg::RESULTS_SPEC)?;
+    let results_sub = results
+        .subscriber_builder()
+        .buffer_size(msg::RESULT_BUFFER)
+        .create()
+        .map_err(fail(msg::RESULTS, "creating a subscriber"))?;
+    let results_event = msg::open_event(&node, msg::RESULTS)?;
+    let results_listener = results_event
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::RESULTS, "creating a listener"))?;
+
+    let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
+    let accepted_pub = msg::blocking_publisher(&accepted, msg::ACCEPTED)?;
+    let accepted_event = msg::open_event(&node, msg::ACCEPTED)?;
+    let accepted_notifier = accepted_event
+        .notifier_builder()
+        .create()
+        .map_err(fail(msg::ACCEPTED, "creating a notifier"))?;
+
+    let decision = msg::open_pubsub::<S, DecisionWire>(&node, &msg::DECISION_SPEC)?;
+    let decision_sub = decision
+        .subscriber_builder()
+        .create()
+        .map_err(fail(msg::DECISION, "creating a subscriber"))?;
+    let decision_event = msg::open_event(&node, msg::DECISION)?;
+    let decision_listener = decision_event
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::DECISION, "creating a listener"))?;
+
+    let complete = msg::open_pubsub::<S, Completion>(&node, &msg::COMPLETE_SPEC)?;
+    let complete_sub = complete
+        .subscriber_builder()
+        .create()
+        .map_err(fail(msg::COMPLETE, "creating a subscriber"))?;
+    let complete_event = msg::open_event(&node, msg::COMPLETE)?;
+    let complete_listener = complete_event
+        .listener_builder()
+        .create()
+        .map_err(fail(msg::COMPLETE, "creating a listener"))?;
+
+    let status_service = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?;
+    let status_pub = status_service
+        .publisher_builder()
+        .create()
+        .map_err(fail(msg::STATUS, "creating a publisher"))?;
+    let status_event = msg::open_event(&node, msg::STATUS)?;
+    let status_notifier = status_event
+        .notifier_builder()
+        .create()
+        .map_err(fail(msg::STATUS, "creating a notifier"))?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<S>()
+        .map_err(fail("waitset", "creating"))?;
+    let attach = |l| {
+        waitset
+            .attach_notification(l)
+            .map_err(fail("waitset", "attaching"))
+    };
+    let _g1 = attach(&work_listener)?;
+    let _g2 = attach(&results_listener)?;
+    let _g3 = attach(&decision_listener)?;
+    let _g4 = attach(&complete_listener)?;
+    let _tick = waitset
+        .attach_interval(msg::LEASE_SCAN_INTERVAL)
+        .map_err(fail("waitset", "attaching"))?;
+
+    // Journal and resume.
+    let replay = match (&options.journal, options.resume) {
+        (Some(path), true) => read_journal(path)?,
+        _ => BTreeMap::new(),
+    };
+    let mut journal = match &options.journal {
+        Some(path) => Some(Journal::open(path, options.resume)?),
+        None => None,
+    };
+
+    let mut book = Book {
+        jobs: BTreeMap::new(),
+        wires: BTreeMap::new(),
+        pending: BTreeSet::new(),
+        leases: HashMap::new(),
+        done: BTreeMap::new(),
+    };
+    let mut summary = PlannerSummary::default();
+    let mut status_now = StudyStatus::default();
+    let mut idle: VecDeque<Waiting<S>> = VecDeque::new();
+    let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
+    let mut workers_seen: HashSet<u128> = HashSet::new();
+    let mut phase_two_planned = false;
+    let mut finished: Option<Result<(), String>> = None;
+    let mut finished_at: Option<Instant> = None;
+    let mut consumers_ready = options.consumers == 0;
+    // Replayed results wait until the consumers are connected.
+    let mut to_replay: Vec<JobResult> = Vec::new();
+
+    let queue_jobs = |book: &mut Book,
+                          jobs: Vec<PlannedJob>,
+                          to_replay: &mut Vec<JobResult>|
+     -> Result<(), PlannerError> {
+        for job in &jobs {
+            if let Some(record) = replay.get(&job.id) {
+                if record.inputs != job.case {
+                    return Err(PlannerError::Journal {
+                        path: options
+                            .journal
+                            .as_ref()
+                            .map(|p| p.display().to_string())
+                            .unwrap_or_default(),
+                        reason: format!(
+                            "job {} in the journal has other inputs than the study config plans; \
+                             resume only with the config that started the study",
+                            job.id
+                        ),
+                    });
+                }
+                let result = record.to_result();
+                book.done.insert(job.id, result);
+                to_replay.push(result);
+            }
+        }
+        book.add(jobs);
+        Ok(())
+    };
+    queue_jobs(&mut book, plan.phase_one(), &mut to_replay)?;
+    summary.replayed = to_replay.len() as u64;
+    status_now.replayed = summary.replayed;
+
+    let publish_accepted = |result: &JobResult| -> Result<(), PlannerError> {
+        let receivers = accepted_pub
+            .send_copy(*result)
+            .map_err(fail(msg::ACCEPTED, "publishing"))?;
+        if receivers < options.consumers {
+            return Err(PlannerError::StudyFailed(format!(
+                "job {}'s result reached {receivers} of {} consumers (fitter, analyzer): one of them is gone",
+                result.job_id, options.consumers
+            )));
+        }
+        accepted_notifier
+            .notify_with_custom_event_id(EventId::new(event_id::SENT))
+            .map_err(fail(msg::ACCEPTED, "notifying"))?;
+        Ok(())
+    };
+    let publish_status = |s: &StudyStatus| -> Result<(), PlannerError> {
+        status_pub
+            .send_copy(*s)
+            .map_err(fail(msg::STATUS, "publishing"))?;
+        status_notifier
+            .notify_with_custom_event_id(EventId::new(event_id::SENT))
+            .map_err(fail(msg::STATUS, "notifying"))?;
+        Ok(())
+    };
+    let wake_worker = |keys: &mut HashMap<u128, ListenerKey>,
+                       n: &Notifier<S>,
+                       listener_id: u128| {
+        let id = EventId::new(event_id::REPLY);
+        if let Some(key) = keys.get(&listener_id)
+            && n.notify_single_listener_with_custom_event_id(key, id)
+                .is_ok()
+        {
+            return;
+        }
+        // Key unknown or stale: look it up. A worker not found here still
+        // picks its reply up at its next idle tick.
+        n.for_each_listener(|monofier, details| {
+            if details.listener_id.value() == listener_id {
+                keys.insert(listener_id, monofier.listener_key());
+                let _ = n.notify_single_listener_with_custom_event_id(&monofier.listener_key(), id);
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+    };
+
+    publish_status(&status_now)?;
+    let mut last_scan = Instant::now();
+    let outcome = loop {
+        let run = waitset
+            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .map_err(fail("waitset", "waiting"))?;
+        if matches!(
+            run,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
+            break Err(PlannerError::Interrupted);
+        }
+        for l in [
+            &work_listener,
+            &results_listener,
+            &decision_listener,
+            &complete_listener,
+        ] {
+            l.try_wait(|_| {}).map_err(fail("listener", "draining"))?;
+        }
+
+        if !consumers_ready
+            && accepted.dynamic_config().number_of_subscribers() >= options.consumers
+        {
+            consumers_ready = true;
+        }
+        if consumers_ready && !to_replay.is_empty() {
+            for result in std::mem::take(&mut to_replay) {
+                publish_accepted(&result)?;
+            }
+        }
+
+        // New requests.
+        while let Some(request) = server.receive().map_err(fail(msg::WORK, "receiving"))? {
+            let worker = *request.payload();
+            idle.push_back(Waiting { request, worker });
+        }
+
+        // Results: de-duplicate, journal, re-publish.
+        if consumers_ready {
+            while let Some(sample) = results_sub
+                .receive()
+                .map_err(fail(msg::RESULTS, "receiving"))?
+            {
+                let result = *sample;
+                drop(sample);
+                let Some(job) = book.jobs.get(&result.job_id) else {
+                    // Not a job of this study (a foreign or corrupt peer).
+                    continue;
+                };
+                if book.done.contains_key(&result.job_id) {
+                    summary.duplicates += 1;
+                    continue;
+                }
+                book.leases.remove(&result.job_id);
+                book.pending.remove(&result.job_id);
+                if let Some(journal) = journal.as_mut() {
+                    journal.append(&JournalRecord::new(job, &result))?;
+                }
+                book.done.insert(result.job_id, result);
+                publish_accepted(&result)?;
+            }
+        }
+
+        // The decision adds phase two.
+        while let Some(sample) = decision_sub
+            .receive()
+            .map_err(fail(msg::DECISION, "receiving"))?
+        {
+            if !phase_two_planned {
+                let jobs = plan.phase_two(&sample).map_err(PlannerError::StudyFailed)?;
+                queue_jobs(&mut book, jobs, &mut to_replay)?;
+                summary.replayed += to_replay.len() as u64;
+                status_now.replayed = summary.replayed;
+                status_now.phase = 2;
+                phase_two_planned = true;
+                if consumers_ready {
+                    for result in std::mem::take(&mut to_replay) {
+                        publish_accepted(&result)?;
+                    }
+                }
+            }
+        }
+
+        // Completion.
+        while let Some(sample) = complete_sub
+            .receive()
+            .map_err(fail(msg::COMPLETE, "receiving"))?
+        {
+            if finished.is_none() {
+                finished = Some(if sample.ok == 1 {
+                    Ok(())
+                } else {
+                    Err(text_of(&sample.message))
+                });
+                finished_at = Some(Instant::now());
+                status_now.state = if sample.ok == 1 {
+                    study_state::FINISHED
+                } else {
+                    status_now.message = sample.message;
+                    study_state::FAILED
+                };
+                publish_status_now(&mut status_now, &book, &summary, &publish_status)?;
+            }
+        }
+
+        // Liveness scan, at most once per scan interval.
+        if last_scan.elapsed() >= msg::LEASE_SCAN_INTERVAL {
+            last_scan = Instant::now();
+            let census = msg::cleanup_dead_nodes::<S>(config)?;
+            let alive: HashSet<u128> = census.alive.into_iter().collect();
+            let lost: Vec<u64> = book
+                .leases
+                .iter()
+                .filter(|(_, node)| !alive.contains(node))
+                .map(|(job, _)| *job)
+                .collect();
+            for job in lost {
+                book.leases.remove(&job);
+                if !book.done.contains_key(&job) {
+                    book.pending.insert(job);
+                    summary.requeued += 1;
+                }
+            }
+            idle.retain(|w| alive.contains(&w.worker.node_id) && w.request.is_connected());
+            publish_status_now(&mut status_now, &book, &summary, &publish_status)?;
+        }
+
+        // Dispatch.
+        while let Some(waiting) = idle.pop_front() {
+            if !waiting.request.is_connected() {
+                continue;
+            }
+            let reply = if finished.is_some() {
+                WorkReply {
+                    kind: reply_kind::SHUTDOWN,
+                    stage: 0,
+                    job_id: 0,
+                    case: CaseWire::default(),
+                }
+            } else if consumers_ready && let Some(job_id) = book.pending.pop_first() {
+                book.leases.insert(job_id, waiting.worker.node_id);
+                workers_seen.insert(waiting.worker.node_id);
+                WorkReply {
+                    kind: reply_kind::JOB,
+                    stage: 0,
+                    job_id,
+                    case: book.wires.get(&job_id).copied().unwrap_or_default(),
+                }
+            } else {
+                idle.push_front(waiting);
+                break;
+            };
+            if waiting.request.send_copy(reply).is_err() && reply.kind == reply_kind::JOB {
+                book.leases.remove(&reply.job_id);
+                book.pending.insert(reply.job_id);
+                continue;
+            }
+            wake_worker(
+                &mut listener_keys,
+                &reply_notifier,
+                waiting.worker.listener_id,
+            );
+        }
+
+        if let Some(at) = finished_at {
+            let clients = work.dynamic_config().number_of_clients();
+            if clients == 0 || at.elapsed() > msg::SHUTDOWN_GRACE {
+                break match finished.take() {
+                    Some(Err(message)) => Err(PlannerError::StudyFailed(message)),
+                    _ => Ok(()),
+                };
+            }
+        }
+    };
+
+    // Goodbye: waiting workers get "shutdown"; everyone learns the end state.
+    if let Err(error) = &outcome {
+        status_now.state = study_state::FAILED;
+        status_now.message = wire_text(&error.to_string());
+        let _ = publish_status_now(&mut status_now, &book, &summary, &publish_status);
+    }
+    for waiting in idle.drain(..) {
+        let _ = waiting.request.send_copy(WorkReply {
+            kind: reply_kind::SHUTDOWN,
+            stage: 0,
+            job_id: 0,
+            case: CaseWire::default(),
+        });
+        wake_worker(
+            &mut listener_keys,
+            &reply_notifier,
+            waiting.worker.listener_id,
+        );
+    }
+    outcome?;
+    summary.results = book.done;
+    summary.workers = workers_seen.len();
+    Ok(summary)
+}
+
+fn publish_status_now(
+    s: &mut StudyStatus,
+    book: &Book,
+    summary: &PlannerSummary,
+    publish: &dyn Fn(&StudyStatus) -> Result<(), PlannerError>,
+) -> Result<(), PlannerError> {
+    s.done = book.done.len() as u64;
+    s.total = book.jobs.len() as u64;
+    s.requeued = summary.requeued;
+    s.duplicates = summary.duplicates;
+    publish(s)
+}
+
+fn planned(job: crate::study::Job) -> PlannedJob {
+    PlannedJob {
+        id: job.id,
+        stage: serde_json::to_value(job.stage).unwrap_or(serde_json::Value::Null),
+        case: job.case,
+    }
+}
+
+/// The decision a wire message carries.
+pub fn decision_of(wire: &DecisionWire) -> Result<crate::study::Decision, String> {
+    let len = usize::try_from(wire.len).unwrap_or(usize::MAX);
+    if len > msg::MAX_CANDIDATES {
+        return Err(format!(
+            "the decision names {len} candidates; at most {} fit the wire format",
+            msg::MAX_CANDIDATES
+        ));
+    }
+    Ok(crate::study::Decision {
+        candidates: wire.candidates[..len]
+            .iter()
+            .map(|c| crate::study::Candidate {
+                name: text_of(&c.name),
+                suspension: railopt_simulator::Suspension {
+                    kpz_kn_per_m: c.kpz_kn_per_m,
+                    cpz_kns_per_m: c.cpz_kns_per_m,
+                    ksz_kn_per_m: c.ksz_kn_per_m,
+                    csz_kns_per_m: c.csz_kns_per_m,
+                },
+            })
+            .collect(),
+    })
+}
+
+/// The wire form of a decision; more than [`msg::MAX_CANDIDATES`] is an error.
+pub fn decision_wire(decision: &crate::study::Decision) -> Result<DecisionWire, MessageError> {
+    if decision.candidates.len() > msg::MAX_CANDIDATES {
+        return Err(MessageError::Capacity {
+            field: "decision.candidates",
+            reason: format!(
+                "{} candidates, at most {}",
+                decision.candidates.len(),
+                msg::MAX_CANDIDATES
+            ),
+        });
+    }
+    let empty = msg::CandidateWire {
+        name: Default::default(),
+        kpz_kn_per_m: 0.0,
+        cpz_kns_per_m: 0.0,
+        ksz_kn_per_m: 0.0,
+        csz_kns_per_m: 0.0,
+    };
+    let mut wire = DecisionWire {
+        len: decision.candidates.len() as u32,
+        reserved: 0,
+        candidates: [empty; msg::MAX_CANDIDATES],
+    };
+    for (slot, c) in wire.candidates.iter_mut().zip(&decision.candidates) {
+        *slot = msg::CandidateWire {
+            name: wire_text(&c.name),
+            kpz_kn_per_m: c.suspension.kpz_kn_per_m,
+            cpz_kns_per_m: c.suspension.cpz_kns_per_m,
+            ksz_kn_per_m: c.suspension.ksz_kn_per_m,
+            csz_kns_per_m: c.suspension.csz_kns_per_m,
+        };
+    }
+    Ok(wire)
+}
+
+/// The fitter's task for a study: training and hold-out jobs with their
+/// surrogate inputs, the training box, the factor names and the options.
+pub fn fit_task(plan: &crate::study::StudyPlan) -> railopt_fitter::node::FitTask {
+    let points = |ids: Vec<u64>| -> Vec<(u64, Vec<f64>)> {
+        ids.into_iter()
+            .filter_map(|id| plan.job(id).map(|job| (id, plan.surrogate_point(&job.case))))
+            .collect()
+    };
+    railopt_fitter::node::FitTask {
+        fit: points(plan.fit_job_ids()),
+        holdout: points(plan.holdout_job_ids()),
+        bounds: plan.training_box(),
+        names: crate::study::SURROGATE_FACTORS
+            .iter()
+            .map(|name| (*name).to_owned())
+            .collect(),
+        options: plan.config.surrogate.clone(),
+    }
+}
+
+impl JobPlan for crate::study::StudyPlan {
+    fn phase_one(&self) -> Vec<PlannedJob> {
+        crate::study::StudyPlan::phase_one(self)
+            .into_iter()
+            .map(planned)
+            .collect()
+    }
+    fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
+        let decision = decision_of(decision)?;
+        crate::study::StudyPlan::phase_two(self, &decision)
+            .map(|jobs| jobs.into_iter().map(planned).collect())
+            .map_err(|e| e.to_string())
+    }
+}
+
+/// A fixed list of jobs with an optional second phase, for tests and
+/// benchmarks of the machinery.
+#[derive(Debug, Clone, Default)]
+pub struct FixedPlan {
+    /// Phase one.
+    pub first: Vec<PlannedJob>,
+    /// Phase two (the decision is ignored).
+    pub second: Vec<PlannedJob>,
+}
+
+impl JobPlan for FixedPlan {
+    fn phase_one(&self) -> Vec<PlannedJob> {
+        self.first.clone()
+    }
+    fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
+        Ok(self.second.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use iceoryx2::prelude::ipc;
+    use railopt_simulator::node::{WorkerOptions, WorkerStop, decode_case, run_worker};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    static DOMAIN: AtomicUsize = AtomicUsize::new(0);
+
+    fn domain() -> String {
+        format!("t{}-{}", std::process::id(), DOMAIN.fetch_add(1, Ordering::Relaxed))
+    }
+
+    /// A stand-in simulation: outputs that depend on every job differently.
+    fn fake_exec(case: &CaseWire) -> railopt_simulator::node::JobOutcome {
+        let case = decode_case(case).map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
+        if !case.suspension.kpz_kn_per_m.is_finite() {
+            return Err((status::INVALID_INPUT, "suspension.kpz_kn_per_m is not finite".into()));
+        }
+        Ok(RunOutputs {
+            w: case.suspension.kpz_kn_per_m.sqrt() + case.condition.speed_kmh / 100.0,
+            ..RunOutputs::default()
+        })
+    }
+
+    fn jobs(range: std::ops::Range<u64>) -> Vec<PlannedJob> {
+        range
+            .map(|id| {
+                let mut case = SimulationCase::default();
+                case.suspension.kpz_kn_per_m = 900.0 + id as f64;
+                PlannedJob { id, stage: serde_json::json!({"n": id}), case }
+            })
+            .collect()
+    }
+
+    /// Plays fitter + analyzer: waits for all phase-one results, decides,
+    /// waits for phase two, reports completion. Returns what it received.
+    fn consumer(config: &Config, first: usize, second: usize) -> Result<Vec<JobResult>, MessageError> {
+        let node = NodeBuilder::new().config(config).create::<ipc::Service>().map_err(fail("node", "creating"))?;
+        let accepted = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
+        let sub = accepted.subscriber_builder().create().map_err(fail(msg::ACCEPTED, "sub"))?;
+        let event = msg::open_event(&node, msg::ACCEPTED)?;
+        let listener = event.listener_builder().create().map_err(fail(msg::ACCEPTED, "listener"))?;
+        let decision = msg::open_pubsub::<ipc::Service, DecisionWire>(&node, &msg::DECISION_SPEC)?;
+        let decision_pub = msg::blocking_publisher(&decision, msg::DECISION)?;
+        let decision_notifier = msg::open_event(&node, msg::DECISION)?.notifier_builder().create().map_err(fail(msg::DECISION, "n"))?;
+        let complete = msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)?;
+        let complete_pub = msg::blocking_publisher(&complete, msg::COMPLETE)?;
+        let complete_notifier = msg::open_event(&node, msg::COMPLETE)?.notifier_builder().create().map_err(fail(msg::COMPLETE, "n"))?;
+        let mut got = Vec::new();
+        let mut decided = false;
+        loop {
+            listener.timed_wait(|_| {}, msg::IDLE_CHECK_INTERVAL).map_err(fail(msg::ACCEPTED, "wait"))?;
+            while let Some(sample) = sub.receive().map_err(fail(msg::ACCEPTED, "recv"))? {
+                got.push(*sample);
+            }
+            if !decided && got.len() >= first {
+                decided = true;
+                let empty = msg::CandidateWire { name: Default::default(), kpz_kn_per_m: 0.0, cpz_kns_per_m: 0.0, ksz_kn_per_m: 0.0, csz_kns_per_m: 0.0 };
+                decision_pub.send_copy(DecisionWire { len: 0, reserved: 0, candidates: [empty; msg::MAX_CANDIDATES] }).map_err(fail(msg::DECISION, "send"))?;
+                decision_notifier.notify().map_err(fail(msg::DECISION, "notify"))?;
+            }
+            if got.len() >= first + second {
+                complete_pub.send_copy(Completion { ok: 1, reserved: 0, message: Default::default() }).map_err(fail(msg::COMPLETE, "send"))?;
+                complete_notifier.notify().map_err(fail(msg::COMPLETE, "notify"))?;
+                return Ok(got);
+            }
+        }
+    }
+
+    struct Run {
+        planner: PlannerSummary,
+        consumer: Vec<JobResult>,
+        workers: Vec<railopt_simulator::node::WorkerSummary>,
+    }
+
+    fn run_study(plan: FixedPlan, workers: Vec<WorkerOptions>) -> Run {
+        let id = domain();
+        let config = msg::domain_config(&id).expect("domain");
+        let (first, second) = (plan.first.len(), plan.second.len());
+        let run = std::thread::scope(|scope| {
+            let planner = scope.spawn(|| {
+                run_planner::<ipc::Service>(&config, &plan, &PlannerOptions { consumers: 1, ..Default::default() })
+            });
+            let consumer = scope.spawn(|| consumer(&config, first, second));
+            let workers: Vec<_> = workers
+                .into_iter()
+                .map(|options| {
+                    let config = &config;
+                    scope.spawn(move || run_worker::<ipc::Service>(config, &options, fake_exec))
+                })
+                .collect();
+            Run {
+                planner: planner.join().expect("planner thread").expect("planner"),
+                consumer: consumer.join().expect("consumer thread").expect("consumer"),
+                workers: workers.into_iter().map(|w| w.join().expect("worker thread").expect("worker")).collect(),
+            }
+        });
+        msg::sweep_study_files(&id).expect("sweep");
+        assert_eq!(msg::cleanup::count_shm_files(&id).expect("count"), 0);
+        run
+    }
+
+    #[test]
+    fn every_job_runs_once_and_reaches_the_consumer_in_both_phases() {
+        let plan = FixedPlan { first: jobs(0..30), second: jobs(30..40) };
+        let run = run_study(plan.clone(), vec![WorkerOptions::default(), WorkerOptions::default()]);
+        let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
+        assert_eq!(run.consumer.len(), 40, "no duplicates reach the consumer");
+        assert_eq!(ids, (0..40).collect());
+        let ran: usize = run.workers.iter().map(|w| w.jobs.len()).sum();
+        assert_eq!(ran, 40);
+        assert!(run.workers.iter().all(|w| w.stop == WorkerStop::Shutdown));
+        for job in plan.first.iter().chain(&plan.second) {
+            let expected = fake_exec(&encode_case(&job.case)).expect("valid");
+            assert_eq!(run.planner.results[&job.id].outputs.w.to_bits(), expected.w.to_bits());
+        }
+    }
+
+    /// Messaging cost per job: no-op jobs through planner, one worker and a
+    /// consumer. Run with `cargo test -p railopt-planner --release -- --ignored --nocapture messaging_cost`.
+    #[test]
+    #[ignore = "measurement, not a check"]
+    fn messaging_cost_per_noop_job() {
+        for workers in [1usize, 2] {
+            let n = 5000;
+            let plan = FixedPlan { first: jobs(0..n), second: Vec::new() };
+            let started = Instant::now();
+            let run = run_study(plan, vec![WorkerOptions::default(); workers]);
+            let elapsed = started.elapsed();
+            assert_eq!(run.consumer.len(), n as usize);
+            println!(
+                "{workers} worker(s): {n} no-op jobs in {:.3} s = {:.1} us/job (request, job, result, accepted, wake-ups)",
+                elapsed.as_secs_f64(),
+                elapsed.as_secs_f64() * 1e6 / n as f64
+            );
+        }
+    }
+
+    #[test]
+    fn a_job_abandoned_by_a_vanished_worker_is_requeued_and_counted_once() {
+        let plan = FixedPlan { first: jobs(0..20), second: Vec::new() };
+        let quitter = WorkerOptions { abandon_after: Some(2), ..Default::default() };
+        let run = run_study(plan, vec![quitter, WorkerOptions::default()]);
+        assert_eq!(run.workers[0].stop, WorkerStop::Abandoned);
+        assert_eq!(run.workers[0].jobs.len(), 2);
+        assert_eq!(run.planner.requeued, 1);
+        assert_eq!(run.consumer.len(), 20);
+        let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
+        assert_eq!(ids, (0..20).collect());
+    }
+
+    #[test]
+    fn a_malformed_job_gets_an_error_result_and_the_worker_keeps_serving() {
+        let mut first = jobs(0..6);
+        first[2].case.suspension.kpz_kn_per_m = f64::NAN;
+        let run = run_study(FixedPlan { first, second: Vec::new() }, vec![WorkerOptions::default()]);
+        assert_eq!(run.workers[0].jobs.len(), 6);
+        let bad = &run.planner.results[&2];
+        assert_eq!(bad.status, status::INVALID_INPUT);
+        assert!(text_of(&bad.message).contains("kpz"));
+        assert!(run.planner.results.values().filter(|r| r.job_id != 2).all(|r| r.status == status::OK));
+    }
+
+    #[test]
+    fn a_peer_with_another_schema_version_fails_to_connect_and_says_so() {
+        use iceoryx2::prelude::ZeroCopySend;
+        // Same size and alignment as v1: only the versioned name differs,
+        // which is exactly the case the name must catch.
+        #[derive(Debug, Clone, Copy, ZeroCopySend)]
+        #[repr(C)]
+        #[type_name("railopt/JobResult/v2")]
+        struct JobResultV2 {
+            payload: [u128; core::mem::size_of::<JobResult>() / 16],
+        }
+        assert_eq!(core::mem::size_of::<JobResultV2>(), core::mem::size_of::<JobResult>());
+        assert_eq!(core::mem::align_of::<JobResultV2>(), core::mem::align_of::<JobResult>());
+        let id = domain();
+        let config = msg::domain_config(&id).expect("domain");
+        {
+            let node = NodeBuilder::new().config(&config).create::<ipc::Service>().expect("node");
+            let _v1 = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::RESULTS_SPEC).expect("v1 opens");
+            let v2 = msg::open_pubsub::<ipc::Service, JobResultV2>(&node, &msg::RESULTS_SPEC);
+            let error = v2.err().expect("v2 must not connect");
+            assert!(matches!(error, MessageError::SchemaMismatch { service: msg::RESULTS, .. }));
+            assert!(error.to_string().contains("incompatible message schema"), "{error}");
+        }
+        msg::sweep_study_files(&id).expect("sweep");
+    }
+
+    #[test]
+    fn journal_records_round_trip_bit_exactly() {
+        let job = PlannedJob {
+            id: 42,
+            stage: serde_json::json!({"stage": "training", "run": 3}),
+            case: SimulationCase::default(),
+        };
+        let result = JobResult {
+            worker_node_id: 7,
+            job_id: 42,
+            elapsed_ns: 5,
+            status: status::OK,
+            reserved: 0,
+            outputs: RunOutputs {
+                w: 2.345_678_901_234_567,
+                w_front: 0.1 + 0.2,
+                w_rear: 1e-300,
+                w_centre: f64::MIN_POSITIVE,
+                rms_front_m_s2: 1.0 / 3.0,
+                rms_centre_m_s2: 123_456.789,
+                rms_rear_m_s2: -0.0,
+            },
+            message: Default::default(),
+        };
+        let record = JournalRecord::new(&job, &result);
+        let line = serde_json::to_string(&record).expect("serialises");
+        let back: JournalRecord = serde_json::from_str(&line).expect("parses");
+        assert_eq!(back, record);
+        let again = back.to_result();
+        let (a, b) = (again.outputs, result.outputs);
+        for (x, y) in [
+            (a.w, b.w),
+            (a.w_front, b.w_front),
+            (a.w_rear, b.w_rear),
+            (a.w_centre, b.w_centre),
+            (a.rms_front_m_s2, b.rms_front_m_s2),
+            (a.rms_centre_m_s2, b.rms_centre_m_s2),
+            (a.rms_rear_m_s2, b.rms_rear_m_s2),
+        ] {
+            assert_eq!(x.to_bits(), y.to_bits());
+        }
+    }
+
+    #[test]
+    fn a_torn_last_journal_line_is_ignored() {
+        let dir = std::env::temp_dir().join(format!("railopt-journal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("runs.jsonl");
+        let job = PlannedJob {
+            id: 1,
+            stage: serde_json::Value::Null,
+            case: SimulationCase::default(),
+        };
+        let mut result =
+            JournalRecord::new(&job, &JournalRecord::new(&job, &unit_result()).to_result());
+        result.job_id = 1;
+        let line = serde_json::to_string(&result).expect("serialises");
+        std::fs::write(&path, format!("{line}\n{}", &line[..line.len() / 2])).expect("write");
+        let records = read_journal(&path).expect("reads");
+        assert_eq!(records.len(), 1);
+        std::fs::write(&path, format!("{}\n{line}\n", &line[..line.len() / 2])).expect("write");
+        assert!(read_journal(&path).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn unit_result() -> JobResult {
+        JobResult {
+            worker_node_id: 0,
+            job_id: 1,
+            elapsed_ns: 0,
+            status: status::OK,
+            reserved: 0,
+            outputs: RunOutputs::default(),
+            message: Default::default(),
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! Sperling ride index W (GB 5599), spectral and filter methods.
+//!
+//! Spectral method (GB 5599, as practised for GB/T 5599-2019): the signal is
+//! cut into windows of `window_s` with `overlap`; each window has its mean
+//! removed, is weighted (Hann `w[n] = ½(1 − cos 2πn/N)` or rectangular),
+//! transformed, and amplitude-corrected so that an on-bin sine of amplitude
+//! A shows peak amplitude A: `A_k = 2|X_k| / Σw`. Every bin with
+//! `f_min ≤ f_k ≤ f_max` contributes
+//! `W_k = 0.896 (A_k³ F(f_k) / f_k)^0.1` (A in cm/s²) and the window's index is
+//! `W = (Σ W_k¹⁰)^0.1`. The result is the largest window value.
+//!
+//! Frequency weighting F(f):
+//! * vertical: 0.325 f² (f < 5.9 Hz), 400/f² (5.9–20 Hz), 1 (f ≥ 20 Hz);
+//! * lateral: 0.8 f² (f < 5.4 Hz), 650/f² (5.4–26 Hz), 1 (f ≥ 26 Hz).
+//!
+//! Filter method (Forstberg): `W_z = 4.42 a_w^0.3`, a_w the RMS in m/s² of
+//! the signal weighted by
+//! `B(f) = 0.588 √[(1.911 f² + (0.25 f²)²) / ((1 − 0.277 f²)² + (1.563 f − 0.0368 f³)²)]`.
+//! The weighting is applied to each (rectangular, mean-removed) window in the
+//! frequency domain over the same band, which gives the same RMS as the
+//! time-domain filter by Parseval, and W is again the largest window value.
+//! B is defined for vertical motion; for the lateral direction this crate
+//! uses `B_y = B · (F_y/F_z)^{1/3}`, which carries the lateral/vertical ratio
+//! of the spectral weighting over to the filter (a documented choice, not
+//! a standard).
+
+use num_complex::Complex64;
+use realfft::RealFftPlanner;
+
+use crate::error::SimError;
+use crate::params::{RideMethod, RideSettings, Window};
+use crate::vehicle::positive;
+
+/// Direction of the acceleration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Direction {
+    /// Vertical (W_z).
+    Vertical,
+    /// Lateral (W_y).
+    Lateral,
+}
+
+/// The ride index of one signal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SperlingResult {
+    /// The largest window value.
+    pub w: f64,
+    /// W of each analysis window, in time order.
+    pub window_w: Vec<f64>,
+}
+
+/// Sperling frequency weighting F(f).
+pub fn frequency_weighting(direction: Direction, f: f64) -> f64 {
+    match direction {
+        Direction::Vertical => {
+            if f < 5.9 {
+                0.325 * f * f
+            } else if f < 20.0 {
+                400.0 / (f * f)
+            } else {
+                1.0
+            }
+        }
+        Direction::Lateral => {
+            if f < 5.4 {
+                0.8 * f * f
+            } else if f < 26.0 {
+                650.0 / (f * f)
+            } else {
+                1.0
+            }
+        }
+    }
+}
+
+/// Sperling value of one harmonic of peak amplitude `amplitude_m_s2` at `f`.
+pub fn harmonic_w(direction: Direction, amplitude_m_s2: f64, f: f64) -> f64 {
+    let a_cm = amplitude_m_s2 * 100.0;
+    0.896 * (a_cm.powi(3) * frequency_weighting(direction, f) / f).powf(0.1)
+}
+
+/// Forstberg's B weighting (vertical), and its lateral counterpart.
+pub fn b_weighting(direction: Direction, f: f64) -> f64 {
+    let f2 = f * f;
+    let num = 1.911 * f2 + (0.25 * f2).powi(2);
+    let den = (1.0 - 0.277 * f2).powi(2) + (1.563 * f - 0.0368 * f2 * f).powi(2);
+    let b = 0.588 * (num / den).sqrt();
+    match direction {
+        Direction::Vertical => b,
+        Direction::Lateral => {
+            b * (frequency_weighting(Direction::Lateral, f)
+                / frequency_weighting(Direction::Vertical, f))
+            .cbrt()
+        }
+    }
+}
+
+/// Validates ride settings; `prefix` is their dotted path.
+pub fn validate(settings: &RideSettings, prefix: &str) -> Result<(), SimError> {
+    let f = |name: &str| format!("{prefix}.{name}");
+    positive(&f("window_s"), settings.window_s)?;
+    let overlap = settings.overlap;
+    if !overlap.is_finite() || !(0.0..1.0).contains(&overlap) {
+        return Err(SimError::invalid(
+            f("overlap"),
+            overlap,
+            "must be a share in [0, 1)",
+        ));
+    }
+    let lo = positive(&f("min_frequency_hz"), settings.min_frequency_hz)?;
+    let hi = positive(&f("max_frequency_hz"), settings.max_frequency_hz)?;
+    if hi <= lo {
+        return Err(SimError::invalid(
+            f("max_frequency_hz"),
+            hi,
+            "must exceed the lowest frequency",
+        ));
+    }
+    Ok(())
+}
+
+/// Checks the signal-dependent limits: Nyquist and the window length.
+fn validate_rate(settings: &RideSettings, rate_hz: f64) -> Result<usize, SimError> {
+    positive("rate_hz", rate_hz)?;
+    if settings.max_frequency_hz > rate_hz / 2.0 {
+        return Err(SimError::invalid(
+            "rate_hz",
+            rate_hz,
+            "must be at least twice the highest frequency of the ride index",
+        ));
+    }
+    let n = (settings.window_s * rate_hz).round();
+    if n < 4.0 {
+        return Err(SimError::invalid(
+            "ride.window_s",
+            settings.window_s,
+            "holds fewer than 4 samples at this rate",
+        ));
+    }
+    if n > 1e8 {
+        return Err(SimError::TooLarge {
+            what: "window samples",
+            count: n as u64,
+            limit: 100_000_000,
+        });
+    }
+    Ok(n as usize)
+}
+
+/// Sperling index of `signal_m_s2` sampled at `rate_hz` (see the module doc).
+pub fn sperling(
+    signal_m_s2: &[f64],
+    rate_hz: f64,
+    settings: &RideSettings,
+    direction: Direction,
+) -> Result<SperlingResult, SimError> {
+    validate(settings, "ride")?;
+    let n = validate_rate(settings, rate_hz)?;
+    if let Some((index, &value)) = signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        return Err(SimError::NonFiniteSample { index, value });
+    }
+    if signal_m_s2.len() < n {
+        return Err(SimError::SignalTooShort {
+            samples: signal_m_s2.len(),
+            needed: n,
+            window_s: settings.window_s,
+        });
+    }
+    let hop = (((1.0 - settings.overlap) * n as f64).round() as usize).max(1);
+    let window: Vec<f64> = match (settings.method, settings.window) {
+        (RideMethod::Gb5599, Window::Hann) => (0..n)
+            .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
+            .collect(),
+        _ => vec![1.0; n],
+    };
+    let window_sum: f64 = window.iter().sum();
+    let df = rate_hz / n as f64;
+    // Bin weights: W_k¹⁰ = c_k A_k³ (spectral) or a_w² = Σ c_k A_k² (filter).
+    let bins: Vec<(usize, f64)> = (1..=n / 2)
+        .filter_map(|k| {
+            let f = k as f64 * df;
+            if f < settings.min_frequency_hz - 1e-9 * df
+                || f > settings.max_frequency_hz + 1e-9 * df
+            {
+                return None;
+            }
+            let c = match settings.method {
+                RideMethod::Gb5599 => {
+                    0.896f64.powi(10) * 1e6 * frequency_weighting(direction, f) / f
+                }
+                RideMethod::Filter => {
+                    // A sine of peak A has mean square A²/2; the Nyquist bin
+                    // of an even window is an alternating sequence with
+                    // mean square A².
+                    let share = if 2 * k == n { 1.0 } else { 0.5 };
+                    share * b_weighting(direction, f).powi(2)
+                }
+            };
+            Some((k, c))
+        })
+        .collect();
+
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(n);
+    let mut input = fft.make_input_vec();
+    let mut spectrum: Vec<Complex64> = fft.make_output_vec();
+    let mut window_w = Vec::new();
+    let mut start = 0;
+    while start + n <= signal_m_s2.len() {
+        let segment = &signal_m_s2[start..start + n];
+        let mean = segment.iter().sum::<f64>() / n as f64;
+        for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(&window) {
+            *slot = (x - mean) * w;
+        }
+        fft.process(&mut input, &mut spectrum)
+            .map_err(|_| SimError::Numerical {
+                stage: "FFT of a ride window",
+            })?;
+        let mut total = 0.0;
+        for &(k, c) in &bins {
+            // Bin n/2 of an even window holds the cosine's full amplitude once.
+            let scale = if 2 * k == n { 1.0 } else { 2.0 };
+            let amplitude = scale * spectrum[k].norm() / window_sum;
+            total += match settings.method {
+                RideMethod::Gb5599 => c * amplitude.powi(3),
+                RideMethod::Filter => c * amplitude * amplitude,
+            };
+        }
+        let w = match settings.method {
+            RideMethod::Gb5599 => total.powf(0.1),
+            RideMethod::Filter => 4.42 * total.sqrt().powf(0.3),
+        };
+        window_w.push(w);
+        start += hop;
+    }
+    let w = window_w.iter().copied().fold(0.0, f64::max);
+    Ok(SperlingResult { w, window_w })
+}

@@ -1,0 +1,219 @@
+//! Vehicle model and solvers against closed forms and invariants.
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use railopt_simulator::solver::{Discretised, harmonic_response};
+use railopt_simulator::vehicle::{self, BODY_ROLL, CheckedVehicle, FRONT_BOGIE, Model, REAR_BOGIE};
+use railopt_simulator::*;
+
+fn default_vehicle(load: Load) -> CheckedVehicle {
+    CheckedVehicle::new(&VehicleParams::default(), &Suspension::default(), load).expect("valid")
+}
+
+#[test]
+fn one_dof_harmonic_solve_matches_closed_form() {
+    let (m, c, k): (f64, f64, f64) = (1200.0, 900.0, 4.0e5);
+    let mm = DMatrix::from_element(1, 1, m);
+    let cc = DMatrix::from_element(1, 1, c);
+    let kk = DMatrix::from_element(1, 1, k);
+    let mut work = Vec::new();
+    for omega in [0.5, 5.0, (k / m).sqrt(), 60.0] {
+        let mut x = vec![Complex64::new(1.0, 0.0)];
+        harmonic_response(&mm, &cc, &kk, omega, &mut x, &mut work).expect("regular");
+        let exact = 1.0 / Complex64::new(k - m * omega * omega, c * omega);
+        assert!((x[0] - exact).norm() < 1e-12 * exact.norm());
+    }
+}
+
+#[test]
+fn one_dof_time_stepping_matches_free_decay_and_steady_state() {
+    let (m, c, k) = (2.0, 0.8, 200.0);
+    let mm = DMatrix::from_element(1, 1, m);
+    let cc = DMatrix::from_element(1, 1, c);
+    let kk = DMatrix::from_element(1, 1, k);
+    let dt = 0.002;
+    let disc = Discretised::new(&mm, &cc, &kk, &[0], dt).expect("discretised");
+    // Free decay from x0 = 1: exact discretisation, so round-off only.
+    let wn = (k / m).sqrt();
+    let zeta = c / (2.0 * (k * m).sqrt());
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let mut x = vec![1.0, 0.0];
+    let mut next = vec![0.0; 2];
+    for step in 1..=2000 {
+        disc.step(&x, &[0.0], &[0.0], &mut next);
+        std::mem::swap(&mut x, &mut next);
+        let t = step as f64 * dt;
+        let exact = (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin());
+        assert!((x[0] - exact).abs() < 1e-9, "t = {t}: {} vs {exact}", x[0]);
+    }
+    // Harmonic force: after the transient the amplitude is |F/(k − mω² + icω)|.
+    let omega = 7.0;
+    let mut x = vec![0.0, 0.0];
+    let mut peak: f64 = 0.0;
+    let steps = 40_000;
+    for step in 0..steps {
+        let f0 = (omega * step as f64 * dt).sin();
+        let f1 = (omega * (step + 1) as f64 * dt).sin();
+        disc.step(&x, &[f0], &[f1], &mut next);
+        std::mem::swap(&mut x, &mut next);
+        if step > steps / 2 {
+            peak = peak.max(x[0].abs());
+        }
+    }
+    let exact = 1.0 / Complex64::new(k - m * omega * omega, c * omega).norm();
+    assert!((peak - exact).abs() < 1e-3 * exact, "{peak} vs {exact}");
+}
+
+#[test]
+fn natural_frequencies_match_the_reference_estimates() {
+    let f = Model::new(&default_vehicle(Load::No), ModelKind::Rigid).natural_frequencies_hz();
+    // Reference: body bounce 0.67, pitch 0.86, bogie bounce 6.5, bogie pitch 10.6 Hz.
+    for target in [0.67, 0.86, 6.5, 10.6] {
+        let nearest = f
+            .iter()
+            .map(|x| (x - target).abs())
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest < 0.02 * target, "{target} Hz not found in {f:?}");
+    }
+}
+
+/// Local maxima of |FRF| with their frequencies.
+fn peaks(freqs: &[f64], values: &[f64]) -> Vec<f64> {
+    (1..values.len() - 1)
+        .filter(|&i| values[i] > values[i - 1] && values[i] > values[i + 1])
+        .map(|i| freqs[i])
+        .collect()
+}
+
+#[test]
+fn frf_peaks_sit_at_undamped_natural_frequencies() {
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        // Light damping: the peaks then lie within ζ² of the natural frequencies.
+        let suspension = Suspension {
+            cpz_kns_per_m: 0.25,
+            csz_kns_per_m: 0.4,
+            ..Suspension::default()
+        };
+        let vehicle = VehicleParams {
+            bending_damping_ratio: 0.002,
+            ..VehicleParams::default()
+        };
+        let checked = CheckedVehicle::new(&vehicle, &suspension, Load::No).expect("valid");
+        let natural = Model::new(&checked, model).natural_frequencies_hz();
+        let freqs: Vec<f64> = (0..24_000).map(|i| 0.3 + i as f64 * 0.0005).collect();
+        let response = frf(&vehicle, &suspension, Load::No, model, 250.0, &freqs).expect("frf");
+        // Body bounce, body pitch and the bogie bounce modes show up above the
+        // front bogie, each as the largest value within ±5 % of the mode (the
+        // wheel-base filter adds geometric maxima elsewhere, hence the band).
+        let front_peaks = peaks(&freqs, &response.front);
+        for mode in [natural[1], natural[2], natural[3]] {
+            let nearest = front_peaks
+                .iter()
+                .copied()
+                .min_by(|a, b| (a - mode).abs().total_cmp(&(b - mode).abs()))
+                .unwrap_or(f64::NAN);
+            assert!(
+                (nearest - mode).abs() < 0.003 * mode,
+                "{model:?}: no peak at {mode} Hz (nearest {nearest})"
+            );
+            let band_max = freqs
+                .iter()
+                .zip(&response.front)
+                .filter(|(f, _)| (**f - mode).abs() < 0.05 * mode)
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .map(|(f, _)| *f)
+                .unwrap_or(f64::NAN);
+            assert!(
+                (band_max - mode).abs() < 0.003 * mode,
+                "{model:?}: band max {band_max}"
+            );
+        }
+        if model == ModelKind::Flexible {
+            let f_b = vehicle.bending_frequency_hz;
+            assert!(
+                peaks(&freqs, &response.centre)
+                    .iter()
+                    .any(|p| (p - f_b).abs() < 0.05)
+            );
+        }
+    }
+}
+
+#[test]
+fn identical_rails_excite_no_roll() {
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        let m = Model::new(&default_vehicle(Load::Full), model);
+        let n = m.dofs();
+        let mut work = Vec::new();
+        for omega in [3.0, 20.0, 70.0] {
+            let mut force = vec![Complex64::new(0.0, 0.0); n];
+            for (j, a) in m.delays_m.iter().enumerate() {
+                let u = Complex64::from_polar(1e-3, -omega / 80.0 * a);
+                for (i, f) in force.iter_mut().enumerate() {
+                    let stiffness = m.rail_stiffness[(i, 2 * j)] + m.rail_stiffness[(i, 2 * j + 1)];
+                    let damping = m.rail_damping[(i, 2 * j)] + m.rail_damping[(i, 2 * j + 1)];
+                    *f += Complex64::new(stiffness, omega * damping) * u;
+                }
+            }
+            harmonic_response(
+                &m.mass,
+                &m.damping,
+                &m.stiffness,
+                omega,
+                &mut force,
+                &mut work,
+            )
+            .expect("regular");
+            let bounce = force[FRONT_BOGIE].norm();
+            for roll in [BODY_ROLL, FRONT_BOGIE + 2, REAR_BOGIE + 2] {
+                assert!(
+                    force[roll].norm() < 1e-12 * bounce,
+                    "roll dof {roll} excited"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn bending_shape_is_unit_mean_square_and_orthogonal_to_rigid_motion() {
+    let length = 25.0;
+    let n = 20_000;
+    let (mut ms, mut mean, mut first) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let x = -length / 2.0 + (i as f64 + 0.5) * length / n as f64;
+        let psi = vehicle::bending_shape(x, length);
+        ms += psi * psi / n as f64;
+        mean += psi / n as f64;
+        first += psi * x / n as f64;
+    }
+    assert!((ms - 1.0).abs() < 1e-6, "mean square {ms}");
+    assert!(mean.abs() < 1e-6 && first.abs() < 1e-6);
+    assert!((vehicle::bending_shape(length / 2.0, length) + 2.0).abs() < 1e-9);
+    assert!(vehicle::bending_shape(0.0, length) > 1.0);
+}
+
+#[test]
+fn passengers_add_mass_and_inertia_as_documented() {
+    let v = VehicleParams::default();
+    let empty = default_vehicle(Load::No);
+    let full = default_vehicle(Load::Full);
+    let half = default_vehicle(Load::Half);
+    let passengers = f64::from(v.passenger_capacity) * v.mass_per_passenger_kg;
+    assert!((full.body_mass_kg - empty.body_mass_kg - passengers).abs() < 1e-9);
+    assert!((half.body_mass_kg - empty.body_mass_kg - passengers / 2.0).abs() < 1e-9);
+    let pitch = passengers * v.car_body_length_m.powi(2) / 12.0;
+    assert!((full.body_pitch_inertia - empty.body_pitch_inertia - pitch).abs() < 1e-6);
+    // Heavier body on the same air springs: bounce frequency drops.
+    let f_empty = Model::new(&empty, ModelKind::Rigid).natural_frequencies_hz();
+    let f_full = Model::new(&full, ModelKind::Rigid).natural_frequencies_hz();
+    assert!(f_full[1] < f_empty[1]);
+}
+
+#[test]
+fn model_matrices_are_symmetric() {
+    let m = Model::new(&default_vehicle(Load::Half), ModelKind::Flexible);
+    for a in [&m.stiffness, &m.damping, &m.mass] {
+        assert!((a - a.transpose()).norm() < 1e-9 * a.norm());
+    }
+}

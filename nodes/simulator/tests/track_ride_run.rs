@@ -1,0 +1,392 @@
+//! Track realisation, Sperling index and whole runs.
+
+use proptest::prelude::*;
+use railopt_simulator::ride::{self, Direction};
+use railopt_simulator::track::{self, cross_level_psd, vertical_psd};
+use railopt_simulator::*;
+
+/// Simpson's rule with `n` (even) panels.
+fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
+    let h = (b - a) / n as f64;
+    let mut sum = f(a) + f(b);
+    for i in 1..n {
+        sum += if i % 2 == 1 { 4.0 } else { 2.0 } * f(a + i as f64 * h);
+    }
+    sum * h / 3.0
+}
+
+#[test]
+fn realised_track_variance_matches_the_spectrum_integral() {
+    let b = 0.75;
+    for spectrum in [Spectrum::GermanHigh, Spectrum::GermanLow] {
+        let settings = TrackSettings {
+            spectrum,
+            section_length_m: 4000.0,
+            ..TrackSettings::default()
+        };
+        let t = track::generate(&settings, b, 0.25).expect("track");
+        let n = t.left_m.len() as f64;
+        let var =
+            |x: &dyn Fn(usize) -> f64| (0..t.left_m.len()).map(|i| x(i).powi(2)).sum::<f64>() / n;
+        let profile = var(&|i| 0.5 * (t.left_m[i] + t.right_m[i]));
+        let cross = var(&|i| (t.left_m[i] - t.right_m[i]) / (2.0 * b));
+        let (lo, hi) = (std::f64::consts::TAU / 80.0, std::f64::consts::TAU / 1.0);
+        let expected_profile = simpson(|w| vertical_psd(spectrum, w), lo, hi, 200_000);
+        let expected_cross = simpson(|w| cross_level_psd(spectrum, w, b), lo, hi, 200_000);
+        assert!(
+            (profile / expected_profile - 1.0).abs() < 0.02,
+            "{profile} vs {expected_profile}"
+        );
+        assert!(
+            (cross / expected_cross - 1.0).abs() < 0.02,
+            "{cross} vs {expected_cross}"
+        );
+        if spectrum == Spectrum::GermanHigh {
+            // Reference: σ_v ≈ 3.4 mm for the 1–80 m band.
+            assert!(
+                (profile.sqrt() - 3.4e-3).abs() < 0.2e-3,
+                "σ = {}",
+                profile.sqrt()
+            );
+        }
+    }
+}
+
+#[test]
+fn direct_summation_matches_the_fft_grid_and_seeds_repeat() {
+    let settings = TrackSettings {
+        section_length_m: 300.0,
+        ..TrackSettings::default()
+    };
+    let fft = track::generate(&settings, 0.75, 0.25).expect("fft path");
+    // 0.3 m does not divide 300 m exactly in binary: the direct sum runs.
+    let direct = track::generate(&settings, 0.75, 0.125 * 3.0).expect("direct path");
+    // Positions 0, 0.75, 1.5 … are shared (every 3rd / every 2nd sample).
+    for m in 0..200 {
+        let a = fft.left_m[3 * m];
+        let b = direct.left_m[2 * m];
+        assert!(
+            (a - b).abs() < 1e-12,
+            "{a} vs {b} at {}",
+            fft.position_m[3 * m]
+        );
+    }
+    let again = track::generate(&settings, 0.75, 0.25).expect("again");
+    assert_eq!(fft, again);
+    let other = track::generate(
+        &TrackSettings {
+            seed: 2,
+            ..settings
+        },
+        0.75,
+        0.25,
+    )
+    .expect("seed 2");
+    assert_ne!(fft.left_m, other.left_m);
+}
+
+fn sine(amplitude: f64, f: f64, rate: f64, seconds: f64) -> Vec<f64> {
+    let n = (rate * seconds).round() as usize;
+    (0..n)
+        .map(|i| amplitude * (std::f64::consts::TAU * f * i as f64 / rate + 0.3).sin())
+        .collect()
+}
+
+#[test]
+fn on_bin_sine_gives_the_closed_form_with_a_rectangular_window() {
+    let rate = 200.0;
+    let settings = RideSettings {
+        window: Window::Rect,
+        ..RideSettings::default()
+    };
+    for (f, dir) in [
+        (1.0, Direction::Vertical),
+        (4.4, Direction::Vertical),
+        (8.0, Direction::Vertical),
+        (25.0, Direction::Vertical),
+        (3.0, Direction::Lateral),
+        (12.0, Direction::Lateral),
+    ] {
+        let a = 0.35;
+        let result = ride::sperling(&sine(a, f, rate, 20.0), rate, &settings, dir).expect("w");
+        let weighting = match dir {
+            Direction::Vertical if f < 5.9 => 0.325 * f * f,
+            Direction::Vertical if f < 20.0 => 400.0 / (f * f),
+            Direction::Vertical => 1.0,
+            Direction::Lateral if f < 5.4 => 0.8 * f * f,
+            Direction::Lateral if f < 26.0 => 650.0 / (f * f),
+            Direction::Lateral => 1.0,
+        };
+        let exact = 0.896 * ((100.0 * a).powi(3) * weighting / f).powf(0.1);
+        assert!(
+            (result.w / exact - 1.0).abs() < 1e-3,
+            "{f} Hz: {} vs {exact}",
+            result.w
+        );
+        assert_eq!(result.window_w.len(), 7);
+        // Hann: the neighbouring bins add about 2 %.
+        let hann = ride::sperling(&sine(a, f, rate, 20.0), rate, &RideSettings::default(), dir)
+            .expect("w");
+        let excess = hann.w / exact - 1.0;
+        assert!(excess > 0.005 && excess < 0.04, "Hann excess {excess}");
+    }
+}
+
+#[test]
+fn filter_method_matches_the_spectral_method_for_low_frequency_sines() {
+    let rate = 200.0;
+    let filter = RideSettings {
+        method: RideMethod::Filter,
+        ..RideSettings::default()
+    };
+    let rect = RideSettings {
+        window: Window::Rect,
+        ..RideSettings::default()
+    };
+    for f in [0.8, 1.6, 3.0, 5.0, 8.0, 10.0] {
+        let x = sine(0.2, f, rate, 10.0);
+        let wf = ride::sperling(&x, rate, &filter, Direction::Vertical)
+            .expect("filter")
+            .w;
+        let ws = ride::sperling(&x, rate, &rect, Direction::Vertical)
+            .expect("spectral")
+            .w;
+        assert!(
+            (wf / ws - 1.0).abs() < 0.02,
+            "{f} Hz: filter {wf} spectral {ws}"
+        );
+    }
+}
+
+#[test]
+fn short_or_broken_signals_are_errors() {
+    let s = RideSettings::default();
+    assert!(matches!(
+        ride::sperling(&[0.0; 100], 200.0, &s, Direction::Vertical),
+        Err(SimError::SignalTooShort {
+            samples: 100,
+            needed: 1000,
+            ..
+        })
+    ));
+    let mut x = vec![0.0; 2000];
+    x[7] = f64::NAN;
+    assert!(matches!(
+        ride::sperling(&x, 200.0, &s, Direction::Vertical),
+        Err(SimError::NonFiniteSample { index: 7, .. })
+    ));
+    assert!(matches!(
+        ride::sperling(&x, 50.0, &s, Direction::Vertical),
+        Err(SimError::InvalidParameter { .. })
+    ));
+}
+
+fn run(case: &SimulationCase) -> RunOutput {
+    case.check().expect("valid case").run().expect("run")
+}
+
+#[test]
+fn time_and_frequency_solvers_agree_on_straight_track() {
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        let mut case = SimulationCase::default();
+        case.settings.model = model;
+        case.condition.speed_kmh = 250.0;
+        case.condition.load = Load::Half;
+        case.settings.solver = SolverKind::Freq;
+        let freq = run(&case);
+        case.settings.solver = SolverKind::Time;
+        let time = run(&case);
+        for (a, b) in [
+            (time.w, freq.w),
+            (time.w_centre, freq.w_centre),
+            (time.rms_front_m_s2, freq.rms_front_m_s2),
+        ] {
+            assert!((a / b - 1.0).abs() < 0.01, "{model:?}: time {a} freq {b}");
+        }
+    }
+}
+
+#[test]
+fn halving_the_time_step_moves_w_by_less_than_half_a_percent() {
+    let mut case = SimulationCase::default();
+    case.settings.time_step_s = 0.001;
+    let coarse = run(&case);
+    case.settings.time_step_s = 0.0005;
+    let fine = run(&case);
+    assert!(
+        (coarse.w / fine.w - 1.0).abs() < 0.005,
+        "{} vs {}",
+        coarse.w,
+        fine.w
+    );
+}
+
+#[test]
+fn default_case_lands_in_the_reference_range() {
+    let mut case = SimulationCase::default();
+    case.settings.solver = SolverKind::Freq;
+    let out = run(&case);
+    assert!(out.w > 1.5 && out.w < 3.5, "W = {}", out.w);
+    assert!(out.w == out.w_front.max(out.w_rear));
+    // Over the low-interference spectrum the ride is better.
+    case.settings.track.spectrum = Spectrum::GermanLow;
+    assert!(run(&case).w < out.w);
+}
+
+#[test]
+fn history_has_the_record_length_and_gives_the_same_w() {
+    let mut case = SimulationCase::default();
+    case.settings.solver = SolverKind::Freq;
+    let checked = case.check().expect("valid");
+    let (out, history) = checked.run_with_history().expect("run");
+    let n = history.time_s.len();
+    assert_eq!(n, history.front_m_s2.len());
+    assert!((n as f64 / out.sample_rate_hz - 2000.0 / (300.0 / 3.6)).abs() < 1e-9);
+    let again = ride::sperling(
+        &history.front_m_s2,
+        out.sample_rate_hz,
+        &case.settings.ride,
+        Direction::Vertical,
+    )
+    .expect("w");
+    assert_eq!(again.w, out.w_front);
+    assert_eq!(checked.run().expect("run"), out);
+}
+
+#[test]
+fn curves_run_in_the_time_domain_only() {
+    let mut case = SimulationCase::default();
+    case.condition.radius_m = Some(7000.0);
+    case.settings.solver = SolverKind::Freq;
+    assert!(matches!(
+        case.check(),
+        Err(SimError::SolverNeedsStraightTrack { .. })
+    ));
+    case.settings.solver = SolverKind::Time;
+    let checked = case.check().expect("valid");
+    let curve = checked.curve().expect("a curve");
+    // h = 11.8 · 300² / 7000 mm, L_t = h · (300/3.6) / 28 m.
+    let h_mm = 11.8 * 300.0 * 300.0 / 7000.0;
+    assert!((curve.cant_m - h_mm * 1e-3).abs() < 1e-12);
+    assert!((curve.transition_m - h_mm * (300.0 / 3.6) / 28.0).abs() < 1e-9);
+    case.condition.radius_m = Some(5000.0);
+    assert!((case.check().expect("valid").curve().expect("curve").cant_m - 0.175).abs() < 1e-12);
+    let out = checked.run().expect("run");
+    assert!(out.w.is_finite() && out.w > 1.0);
+}
+
+#[test]
+fn curve_geometry_starts_after_the_tangent_and_excites_the_body() {
+    // The model is linear: curve run − straight run (same seed) is the
+    // response to the geometry alone.
+    let mut case = SimulationCase::default();
+    case.condition.speed_kmh = 300.0;
+    let (_, straight) = case
+        .check()
+        .expect("valid")
+        .run_with_history()
+        .expect("run");
+    case.condition.radius_m = Some(6000.0);
+    let (_, curved) = case
+        .check()
+        .expect("valid")
+        .run_with_history()
+        .expect("run");
+    let v = 300.0 / 3.6;
+    let tangent_s = case.settings.curve.tangent_length_m / v;
+    let mut before: f64 = 0.0;
+    let mut after: f64 = 0.0;
+    for i in 0..curved.time_s.len() {
+        let d = (curved.front_m_s2[i] - straight.front_m_s2[i]).abs();
+        if curved.time_s[i] < tangent_s - 0.05 {
+            before = before.max(d);
+        } else {
+            after = after.max(d);
+        }
+    }
+    assert!(before < 1e-9, "geometry felt on the tangent: {before}");
+    assert!(after > 1e-3, "the transition kinks excite nothing: {after}");
+}
+
+#[test]
+fn serde_defaults_fill_missing_fields() {
+    let case: SimulationCase = serde_json::from_str(
+        r#"{"condition": {"speed_kmh": 250.0, "load": "half", "radius_m": null}}"#,
+    )
+    .expect("parse");
+    assert_eq!(case.vehicle, VehicleParams::default());
+    assert_eq!(case.settings, SimSettings::default());
+    assert_eq!(case.condition.load, Load::Half);
+    let empty: SimulationCase = serde_json::from_str("{}").expect("parse");
+    assert_eq!(empty, SimulationCase::default());
+}
+
+#[test]
+fn checked_types_are_send_sync_and_clone() {
+    fn assert_traits<T: Send + Sync + Clone>() {}
+    assert_traits::<CheckedCase>();
+    assert_traits::<RunOutput>();
+    assert_traits::<History>();
+    assert_traits::<Frf>();
+    assert_traits::<SimError>();
+    assert_traits::<SimulationCase>();
+}
+
+fn field_of(result: Result<CheckedCase, SimError>) -> Option<String> {
+    match result {
+        Err(SimError::InvalidParameter { field, .. }) => Some(field),
+        _ => None,
+    }
+}
+
+fn bad_value() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(0.0),
+        -1e9..-1e-9,
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn bad_values_name_their_field(value in bad_value(), which in 0usize..10) {
+        let mut case = SimulationCase::default();
+        let field = match which {
+            0 => { case.vehicle.car_body_mass_t = value; "vehicle.car_body_mass_t" }
+            1 => { case.vehicle.bogie_pitch_inertia_t_m2 = value; "vehicle.bogie_pitch_inertia_t_m2" }
+            2 => { case.suspension.kpz_kn_per_m = value; "suspension.kpz_kn_per_m" }
+            3 => { case.suspension.ksz_kn_per_m = value; "suspension.ksz_kn_per_m" }
+            4 => { case.condition.speed_kmh = value; "condition.speed_kmh" }
+            5 => { case.settings.track.min_wavelength_m = value; "settings.track.min_wavelength_m" }
+            6 => { case.settings.sample_rate_hz = value; "settings.sample_rate_hz" }
+            7 => { case.settings.time_step_s = value; "settings.time_step_s" }
+            8 => { case.condition.radius_m = Some(value); "condition.radius_m" }
+            _ => { case.vehicle.wheelbase_m = value; "vehicle.wheelbase_m" }
+        };
+        prop_assert_eq!(field_of(case.check()), Some(field.to_string()));
+    }
+
+    #[test]
+    fn negative_or_non_finite_damping_is_rejected(value in prop_oneof![Just(f64::NAN), Just(f64::INFINITY), -1e6..-1e-6]) {
+        let mut case = SimulationCase::default();
+        case.suspension.cpz_kns_per_m = value;
+        prop_assert_eq!(field_of(case.check()), Some("suspension.cpz_kns_per_m".to_string()));
+        let mut case = SimulationCase::default();
+        case.suspension.csz_kns_per_m = value;
+        prop_assert_eq!(field_of(case.check()), Some("suspension.csz_kns_per_m".to_string()));
+    }
+
+    #[test]
+    fn frf_rejects_bad_speed(value in bad_value()) {
+        let r = frf(&VehicleParams::default(), &Suspension::default(), Load::No, ModelKind::Rigid, value, &[1.0]);
+        let field = match r {
+            Err(SimError::InvalidParameter { field, .. }) => field,
+            _ => String::new(),
+        };
+        prop_assert_eq!(field, "speed_kmh");
+    }
+}

@@ -1,0 +1,211 @@
+//! The whole study flow in one process: planner, workers, fitter and
+//! analyzer as threads on `ipc::Service`, in a domain of their own.
+
+use std::collections::BTreeMap;
+
+use iceoryx2::prelude::ipc;
+use railopt_analyzer::node::{InitialOnly, run_analyzer};
+use railopt_fitter::node::run_fitter;
+use railopt_messages::{self as msg, JobResult, status};
+use railopt_planner::node::{PlannerOptions, fit_task, run_planner};
+use railopt_planner::study::{StudyConfig, StudyPlan};
+use railopt_simulator::node::{WorkerOptions, run_worker, simulate};
+
+use crate::common::{domain, reduced_config};
+
+struct Outcome {
+    planner: BTreeMap<u64, JobResult>,
+    analyzer: BTreeMap<u64, JobResult>,
+    jobs_per_worker: Vec<usize>,
+    requeued: u64,
+}
+
+fn run(plan: &StudyPlan, workers: Vec<WorkerOptions>) -> Outcome {
+    let id = domain();
+    let config = msg::domain_config(&id).expect("domain");
+    let task = fit_task(plan);
+    let outcome = std::thread::scope(|s| {
+        let planner = s.spawn(|| {
+            run_planner::<ipc::Service>(
+                &config,
+                plan,
+                &PlannerOptions {
+                    consumers: 2,
+                    ..Default::default()
+                },
+            )
+        });
+        let fitter = s.spawn(|| run_fitter::<ipc::Service>(&config, &task));
+        let analyzer = s.spawn(|| {
+            let mut analysis = InitialOnly { plan };
+            run_analyzer::<ipc::Service>(&config, &mut analysis)
+        });
+        let workers: Vec<_> = workers
+            .into_iter()
+            .map(|options| {
+                let config = &config;
+                s.spawn(move || run_worker::<ipc::Service>(config, &options, simulate))
+            })
+            .collect();
+        let planner = planner.join().expect("planner thread").expect("planner");
+        fitter.join().expect("fitter thread").expect("fitter");
+        let analyzer = analyzer.join().expect("analyzer thread").expect("analyzer");
+        let jobs_per_worker = workers
+            .into_iter()
+            .map(|w| w.join().expect("worker thread").expect("worker").jobs.len())
+            .collect();
+        Outcome {
+            planner: planner.results,
+            analyzer,
+            jobs_per_worker,
+            requeued: planner.requeued,
+        }
+    });
+    msg::sweep_study_files(&id).expect("sweep");
+    assert_eq!(msg::cleanup::count_shm_files(&id).expect("count"), 0);
+    outcome
+}
+
+fn bits(results: &BTreeMap<u64, JobResult>) -> Vec<(u64, u32, [u64; 7])> {
+    results
+        .values()
+        .map(|r| {
+            let o = r.outputs;
+            (
+                r.job_id,
+                r.status,
+                [
+                    o.w, o.w_front, o.w_rear, o.w_centre, o.rms_front_m_s2, o.rms_centre_m_s2,
+                    o.rms_rear_m_s2,
+                ]
+                .map(f64::to_bits),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_study_flows_through_both_phases_with_identical_results_for_one_or_three_workers() {
+    let plan = StudyConfig::from_toml(&reduced_config())
+        .and_then(|c| c.check())
+        .expect("reduced config is valid");
+    let phase_one = plan.phase_one().len();
+
+    let one = run(&plan, vec![WorkerOptions::default()]);
+    let three = run(
+        &plan,
+        vec![
+            WorkerOptions::default(),
+            // One worker vanishes mid-study holding a job.
+            WorkerOptions {
+                abandon_after: Some(3),
+                ..Default::default()
+            },
+            WorkerOptions::default(),
+        ],
+    );
+    assert!(one.planner.len() > phase_one, "phase two ran");
+    assert_eq!(one.jobs_per_worker, vec![one.planner.len()]);
+    assert!(one.planner.values().all(|r| r.status == status::OK));
+    // The analyzer saw exactly what the planner accepted.
+    assert_eq!(bits(&one.analyzer), bits(&one.planner));
+    // Same config, other pool, a lost worker: bit-identical results.
+    assert_eq!(bits(&three.planner), bits(&one.planner));
+    assert_eq!(three.requeued, 1);
+    assert_eq!(three.jobs_per_worker.iter().sum::<usize>(), one.planner.len());
+    // Each result equals a direct simulator call.
+    for job in plan.phase_one().iter().take(3) {
+        let direct = job.case.check().expect("valid").run().expect("runs");
+        assert_eq!(one.planner[&job.id].outputs.w.to_bits(), direct.w.to_bits());
+    }
+}
+
+/// Scaling and messaging cost on the real simulator: the same ≥ 1000
+/// time-domain simulations through planner and 1 or 2 worker threads.
+/// A measurement, not a check:
+/// `cargo test --release -p railopt-tests -- --ignored --nocapture scaling`.
+#[test]
+#[ignore = "measurement, not a check"]
+fn scaling_one_vs_two_workers_on_time_domain_simulations() {
+    use railopt_planner::node::{FixedPlan, PlannedJob};
+    let plan = StudyConfig::from_toml(&reduced_config())
+        .and_then(|c| c.check())
+        .expect("reduced config is valid");
+    let base = plan.phase_one();
+    let n = 1200usize;
+    let jobs: Vec<PlannedJob> = (0..n)
+        .map(|i| {
+            let mut case = base[i % base.len()].case.clone();
+            case.settings.track.seed = i as u64;
+            PlannedJob {
+                id: i as u64,
+                stage: serde_json::Value::Null,
+                case,
+            }
+        })
+        .collect();
+    let fixed = FixedPlan {
+        first: jobs,
+        second: Vec::new(),
+    };
+    for workers in [1usize, 2] {
+        let id = domain();
+        let config = msg::domain_config(&id).expect("domain");
+        let started = std::time::Instant::now();
+        std::thread::scope(|s| {
+            let planner = s.spawn(|| {
+                run_planner::<ipc::Service>(&config, &fixed, &PlannerOptions { consumers: 1, ..Default::default() })
+            });
+            s.spawn(|| count_and_complete(&config, n));
+            for _ in 0..workers {
+                let config = &config;
+                s.spawn(move || run_worker::<ipc::Service>(config, &WorkerOptions::default(), simulate));
+            }
+            let summary = planner.join().expect("planner thread").expect("planner");
+            assert_eq!(summary.results.len(), n);
+        });
+        let elapsed = started.elapsed().as_secs_f64();
+        println!("{workers} worker(s): {n} simulations in {elapsed:.2} s ({:.2} ms/job)", elapsed * 1e3 / n as f64);
+        msg::sweep_study_files(&id).expect("sweep");
+    }
+}
+
+/// Stands in for fitter + analyzer: counts accepted results, then completes.
+fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
+    use iceoryx2::node::NodeBuilder;
+    use railopt_messages::Completion;
+    let node = NodeBuilder::new().config(config).create::<ipc::Service>().expect("node");
+    let sub = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)
+        .expect("accepted")
+        .subscriber_builder()
+        .create()
+        .expect("subscriber");
+    let listener = msg::open_event(&node, msg::ACCEPTED)
+        .expect("event")
+        .listener_builder()
+        .create()
+        .expect("listener");
+    let complete = msg::blocking_publisher(
+        &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC).expect("complete"),
+        msg::COMPLETE,
+    )
+    .expect("publisher");
+    let notifier = msg::open_event(&node, msg::COMPLETE)
+        .expect("event")
+        .notifier_builder()
+        .create()
+        .expect("notifier");
+    let mut seen = 0;
+    while seen < n {
+        listener
+            .timed_wait(|_| {}, msg::IDLE_CHECK_INTERVAL)
+            .expect("wait");
+        while let Some(_sample) = sub.receive().expect("receive") {
+            seen += 1;
+        }
+    }
+    complete
+        .send_copy(Completion { ok: 1, reserved: 0, message: Default::default() })
+        .expect("send");
+    notifier.notify().expect("notify");
+}

@@ -1,0 +1,163 @@
+//! The real binaries as separate processes: `railopt study` with its
+//! planner, fitter, analyzer and workers; a worker killed with SIGKILL; a
+//! worker added with `railopt worker`.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::common::reduced_config;
+
+/// Directory of the workspace binaries (this test runs from `deps/`).
+fn bin_dir() -> PathBuf {
+    railopt::launcher::default_bin_dir().expect("binary directory")
+}
+
+fn railopt() -> Command {
+    Command::new(bin_dir().join("railopt"))
+}
+
+/// Starts `railopt study` and reads the study id from its first line.
+fn start_study(out: &Path, workers: usize) -> (Child, String) {
+    let config = out.with_extension("toml");
+    std::fs::write(&config, reduced_config()).expect("write config");
+    let mut child = railopt()
+        .args(["study", "--workers", &workers.to_string(), "--out"])
+        .arg(out)
+        .arg("--config")
+        .arg(&config)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("railopt study starts");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut line = String::new();
+    BufReader::new(stdout).read_line(&mut line).expect("read id");
+    let id = line
+        .trim()
+        .strip_prefix("study ")
+        .expect("first line names the study")
+        .to_owned();
+    (child, id)
+}
+
+fn journal_lines(out: &Path) -> usize {
+    std::fs::read_to_string(out.join("runs.jsonl"))
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+}
+
+fn wait_for_lines(out: &Path, n: usize) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while journal_lines(out) < n {
+        assert!(Instant::now() < deadline, "the study made no progress");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Journal content by job id (outputs as written, bit-exact text).
+fn journal(out: &Path) -> BTreeMap<u64, String> {
+    let text = std::fs::read_to_string(out.join("runs.jsonl")).expect("journal");
+    text.lines()
+        .map(|line| {
+            let value: serde_json::Value = serde_json::from_str(line).expect("json line");
+            let id = value["job_id"].as_u64().expect("job id");
+            (id, line.to_owned())
+        })
+        .collect()
+}
+
+/// Pids of this study's worker processes (children of our launcher).
+fn worker_pids(study: &str) -> Vec<u32> {
+    let output = Command::new("pgrep")
+        .args(["-f", &format!("railopt-simulator --study {study}$")])
+        .output()
+        .expect("pgrep");
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .filter_map(|l| l.trim().parse().ok())
+        .collect()
+}
+
+#[test]
+fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
+    let dir = tempfile::tempdir().expect("temp dir");
+
+    // Undisturbed reference run.
+    let reference = dir.path().join("reference");
+    let (mut child, id) = start_study(&reference, 2);
+    let status = child.wait().expect("wait");
+    assert!(status.success(), "reference study failed: {status}");
+    assert_eq!(railopt_messages::cleanup::count_shm_files(&id).expect("count"), 0);
+    let expected = journal(&reference);
+    assert!(!expected.is_empty());
+
+    // Disturbed run: one of two workers is SIGKILLed after a few results,
+    // and a worker is added from outside.
+    let disturbed = dir.path().join("disturbed");
+    let (mut child, id) = start_study(&disturbed, 2);
+    wait_for_lines(&disturbed, 4);
+    let pids = worker_pids(&id);
+    assert_eq!(pids.len(), 2, "two workers run: {pids:?}");
+    let kill = |pid: u32| {
+        let killed = Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status()
+            .expect("kill");
+        assert!(killed.success());
+    };
+    kill(pids[0]);
+    let added = railopt()
+        .args(["worker", "--study", &id])
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("railopt worker starts");
+    // Once the added worker runs, the launcher's last worker goes too: the
+    // rest of the study can only be done by the added one.
+    wait_for_lines(&disturbed, journal_lines(&disturbed) + 2);
+    kill(pids[1]);
+    let status = child.wait().expect("wait");
+    assert!(status.success(), "disturbed study failed: {status}");
+    let added = added.wait_with_output().expect("added worker ends");
+    assert!(added.status.success());
+    let said = String::from_utf8_lossy(&added.stderr);
+    let jobs: usize = said
+        .split_whitespace()
+        .skip_while(|w| *w != "finished")
+        .nth(1)
+        .and_then(|n| n.parse().ok())
+        .expect("the added worker reports its jobs");
+    assert!(jobs > 0, "the added worker took jobs: {said}");
+
+    let got = journal(&disturbed);
+    assert_eq!(got, expected, "same results, nothing lost, nothing twice");
+    assert_eq!(
+        std::fs::read_to_string(disturbed.join("runs.jsonl"))
+            .expect("journal")
+            .lines()
+            .count(),
+        expected.len(),
+        "each job journaled once"
+    );
+    assert_eq!(railopt_messages::cleanup::count_shm_files(&id).expect("count"), 0);
+}
+
+#[test]
+fn a_bad_config_is_rejected_before_anything_runs() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("bad.toml");
+    std::fs::write(&config, "[training]\nholdout_runs = \"many\"\n").expect("write");
+    let output = railopt()
+        .args(["study", "--workers", "1", "--out"])
+        .arg(dir.path().join("out"))
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .expect("runs");
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("holdout_runs"), "{stderr}");
+    assert!(output.stdout.is_empty(), "no study was started");
+}
