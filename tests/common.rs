@@ -6,14 +6,19 @@ static DOMAIN: AtomicUsize = AtomicUsize::new(0);
 
 /// A study id unique to this test process and call.
 pub fn domain() -> String {
-    format!("tt{}-{}", std::process::id(), DOMAIN.fetch_add(1, Ordering::Relaxed))
+    format!(
+        "tt{}-{}",
+        std::process::id(),
+        DOMAIN.fetch_add(1, Ordering::Relaxed)
+    )
 }
 
 /// The default study shrunk to seconds: short track, short windows, no
 /// truth check, few hold-out and validation runs, no continuous search.
 pub fn reduced_config() -> String {
-    let mut config: toml::Table = toml::from_str(railopt_planner::study::StudyConfig::default_toml())
-        .expect("the default config is TOML");
+    let mut config: toml::Table =
+        toml::from_str(railopt_planner::study::StudyConfig::default_toml())
+            .expect("the default config is TOML");
     let set = |config: &mut toml::Table, path: &[&str], value: toml::Value| {
         let mut table = config;
         for key in &path[..path.len() - 1] {
@@ -25,7 +30,11 @@ pub fn reduced_config() -> String {
         }
         table.insert(path[path.len() - 1].into(), value);
     };
-    set(&mut config, &["settings", "track", "section_length_m"], 1000.0.into());
+    set(
+        &mut config,
+        &["settings", "track", "section_length_m"],
+        1000.0.into(),
+    );
     set(&mut config, &["settings", "warmup_s"], 1.0.into());
     set(&mut config, &["settings", "ride", "window_s"], 2.0.into());
     set(&mut config, &["training", "holdout_runs"], 4.into());

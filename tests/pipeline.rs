@@ -21,6 +21,14 @@ struct Outcome {
 }
 
 fn run(plan: &StudyPlan, workers: Vec<WorkerOptions>) -> Outcome {
+    run_with(plan, workers, None)
+}
+
+fn run_with(
+    plan: &StudyPlan,
+    workers: Vec<WorkerOptions>,
+    journal: Option<(&std::path::Path, bool)>,
+) -> Outcome {
     let id = domain();
     let config = msg::domain_config(&id).expect("domain");
     let task = fit_task(plan);
@@ -31,7 +39,8 @@ fn run(plan: &StudyPlan, workers: Vec<WorkerOptions>) -> Outcome {
                 plan,
                 &PlannerOptions {
                     consumers: 2,
-                    ..Default::default()
+                    journal: journal.map(|(path, _)| path.to_owned()),
+                    resume: journal.is_some_and(|(_, resume)| resume),
                 },
             )
         });
@@ -75,7 +84,12 @@ fn bits(results: &BTreeMap<u64, JobResult>) -> Vec<(u64, u32, [u64; 7])> {
                 r.job_id,
                 r.status,
                 [
-                    o.w, o.w_front, o.w_rear, o.w_centre, o.rms_front_m_s2, o.rms_centre_m_s2,
+                    o.w,
+                    o.w_front,
+                    o.w_rear,
+                    o.w_centre,
+                    o.rms_front_m_s2,
+                    o.rms_centre_m_s2,
                     o.rms_rear_m_s2,
                 ]
                 .map(f64::to_bits),
@@ -112,7 +126,10 @@ fn the_study_flows_through_both_phases_with_identical_results_for_one_or_three_w
     // Same config, other pool, a lost worker: bit-identical results.
     assert_eq!(bits(&three.planner), bits(&one.planner));
     assert_eq!(three.requeued, 1);
-    assert_eq!(three.jobs_per_worker.iter().sum::<usize>(), one.planner.len());
+    assert_eq!(
+        three.jobs_per_worker.iter().sum::<usize>(),
+        one.planner.len()
+    );
     // Each result equals a direct simulator call.
     for job in plan.phase_one().iter().take(3) {
         let direct = job.case.check().expect("valid").run().expect("runs");
@@ -154,27 +171,131 @@ fn scaling_one_vs_two_workers_on_time_domain_simulations() {
         let started = std::time::Instant::now();
         std::thread::scope(|s| {
             let planner = s.spawn(|| {
-                run_planner::<ipc::Service>(&config, &fixed, &PlannerOptions { consumers: 1, ..Default::default() })
+                run_planner::<ipc::Service>(
+                    &config,
+                    &fixed,
+                    &PlannerOptions {
+                        consumers: 1,
+                        ..Default::default()
+                    },
+                )
             });
             s.spawn(|| count_and_complete(&config, n));
             for _ in 0..workers {
                 let config = &config;
-                s.spawn(move || run_worker::<ipc::Service>(config, &WorkerOptions::default(), simulate));
+                s.spawn(move || {
+                    run_worker::<ipc::Service>(config, &WorkerOptions::default(), simulate)
+                });
             }
             let summary = planner.join().expect("planner thread").expect("planner");
             assert_eq!(summary.results.len(), n);
         });
         let elapsed = started.elapsed().as_secs_f64();
-        println!("{workers} worker(s): {n} simulations in {elapsed:.2} s ({:.2} ms/job)", elapsed * 1e3 / n as f64);
+        println!(
+            "{workers} worker(s): {n} simulations in {elapsed:.2} s ({:.2} ms/job)",
+            elapsed * 1e3 / n as f64
+        );
         msg::sweep_study_files(&id).expect("sweep");
     }
+}
+
+/// Messaging cost per job: no-op jobs (the worker answers at once) through
+/// planner, worker(s) and a consumer: request, reply, result, accepted and
+/// every wake-up. A measurement, not a check.
+#[test]
+#[ignore = "measurement, not a check"]
+fn messaging_cost_per_noop_job() {
+    use railopt_planner::node::{FixedPlan, PlannedJob};
+    let n = 5000usize;
+    let fixed = FixedPlan {
+        first: (0..n as u64)
+            .map(|id| PlannedJob {
+                id,
+                stage: serde_json::Value::Null,
+                case: Default::default(),
+            })
+            .collect(),
+        second: Vec::new(),
+    };
+    for workers in [1usize, 2] {
+        let id = domain();
+        let config = msg::domain_config(&id).expect("domain");
+        let started = std::time::Instant::now();
+        std::thread::scope(|s| {
+            let planner = s.spawn(|| {
+                run_planner::<ipc::Service>(
+                    &config,
+                    &fixed,
+                    &PlannerOptions {
+                        consumers: 1,
+                        ..Default::default()
+                    },
+                )
+            });
+            s.spawn(|| count_and_complete(&config, n));
+            for _ in 0..workers {
+                let config = &config;
+                s.spawn(move || {
+                    run_worker::<ipc::Service>(config, &WorkerOptions::default(), |_| {
+                        Ok(railopt_messages::RunOutputs::default())
+                    })
+                });
+            }
+            assert_eq!(
+                planner
+                    .join()
+                    .expect("planner thread")
+                    .expect("planner")
+                    .results
+                    .len(),
+                n
+            );
+        });
+        let elapsed = started.elapsed().as_secs_f64();
+        println!(
+            "{workers} worker(s): {n} no-op jobs in {elapsed:.3} s = {:.1} us/job",
+            elapsed * 1e6 / n as f64
+        );
+        msg::sweep_study_files(&id).expect("sweep");
+    }
+}
+
+#[test]
+fn a_resumed_study_reruns_nothing_and_replays_the_journal_bit_exactly() {
+    let plan = StudyConfig::from_toml(&reduced_config())
+        .and_then(|c| c.check())
+        .expect("reduced config is valid");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let journal = dir.path().join("runs.jsonl");
+    let first = run_with(
+        &plan,
+        vec![WorkerOptions::default()],
+        Some((&journal, false)),
+    );
+    let text = std::fs::read_to_string(&journal).expect("journal");
+    assert_eq!(text.lines().count(), first.planner.len());
+    let second = run_with(
+        &plan,
+        vec![WorkerOptions::default()],
+        Some((&journal, true)),
+    );
+    assert_eq!(second.jobs_per_worker, vec![0], "nothing ran twice");
+    assert_eq!(bits(&second.analyzer), bits(&first.analyzer));
+    assert_eq!(
+        std::fs::read_to_string(&journal).expect("journal"),
+        text,
+        "journal unchanged"
+    );
 }
 
 /// Stands in for fitter + analyzer: counts accepted results, then completes.
 fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
     use iceoryx2::node::NodeBuilder;
     use railopt_messages::Completion;
-    let node = NodeBuilder::new().config(config).create::<ipc::Service>().expect("node");
+    let node = NodeBuilder::new()
+        .config(config)
+        .create::<ipc::Service>()
+        .expect("node");
     let sub = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)
         .expect("accepted")
         .subscriber_builder()
@@ -186,7 +307,8 @@ fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
         .create()
         .expect("listener");
     let complete = msg::blocking_publisher(
-        &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC).expect("complete"),
+        &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)
+            .expect("complete"),
         msg::COMPLETE,
     )
     .expect("publisher");
@@ -205,7 +327,11 @@ fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
         }
     }
     complete
-        .send_copy(Completion { ok: 1, reserved: 0, message: Default::default() })
+        .send_copy(Completion {
+            ok: 1,
+            reserved: 0,
+            message: Default::default(),
+        })
         .expect("send");
     notifier.notify().expect("notify");
 }

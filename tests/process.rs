@@ -34,7 +34,9 @@ fn start_study(out: &Path, workers: usize) -> (Child, String) {
         .expect("railopt study starts");
     let stdout = child.stdout.take().expect("stdout");
     let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).expect("read id");
+    BufReader::new(stdout)
+        .read_line(&mut line)
+        .expect("read id");
     let id = line
         .trim()
         .strip_prefix("study ")
@@ -90,7 +92,10 @@ fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
     let (mut child, id) = start_study(&reference, 2);
     let status = child.wait().expect("wait");
     assert!(status.success(), "reference study failed: {status}");
-    assert_eq!(railopt_messages::cleanup::count_shm_files(&id).expect("count"), 0);
+    assert_eq!(
+        railopt_messages::cleanup::count_shm_files(&id).expect("count"),
+        0
+    );
     let expected = journal(&reference);
     assert!(!expected.is_empty());
 
@@ -141,7 +146,10 @@ fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
         expected.len(),
         "each job journaled once"
     );
-    assert_eq!(railopt_messages::cleanup::count_shm_files(&id).expect("count"), 0);
+    assert_eq!(
+        railopt_messages::cleanup::count_shm_files(&id).expect("count"),
+        0
+    );
 }
 
 #[test]

@@ -74,7 +74,11 @@ pub fn new_study_id() -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos())
         .unwrap_or_default();
-    format!("{:x}-{:x}", (nanos / 1000) as u64 & 0xffff_ffff_ffff, std::process::id())
+    format!(
+        "{:x}-{:x}",
+        (nanos / 1000) as u64 & 0xffff_ffff_ffff,
+        std::process::id()
+    )
 }
 
 /// The directory holding the node binaries: that of the current executable,
@@ -172,13 +176,17 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         // before the id is reused, but never under a study that still runs.
         let census = msg::cleanup_dead_nodes::<ipc::Service>(&config)?;
         if !census.alive.is_empty() {
-            bail!("study {id} is still running ({} live nodes)", census.alive.len());
+            bail!(
+                "study {id} is still running ({} live nodes)",
+                census.alive.len()
+            );
         }
         msg::sweep_study_files(&id)?;
         id
     } else {
         let id = new_study_id();
-        std::fs::write(&id_file, &id).with_context(|| format!("writing `{}`", id_file.display()))?;
+        std::fs::write(&id_file, &id)
+            .with_context(|| format!("writing `{}`", id_file.display()))?;
         id
     };
     let config_path = spec.out.join("study.toml");
@@ -216,145 +224,155 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         commands.push((Role::Worker, format!("worker {k}"), worker));
     }
 
-    // The launcher's own node: status subscriber, for progress and the end.
-    let config = msg::domain_config(&study_id)?;
-    let node = NodeBuilder::new()
-        .name(&NodeName::new("railopt-launcher").map_err(fail("node", "naming"))?)
-        .config(&config)
-        .create::<ipc::Service>()
-        .map_err(fail("node", "creating the launcher node"))?;
-    let status_sub = msg::open_pubsub::<ipc::Service, StudyStatus>(&node, &msg::STATUS_SPEC)?
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a subscriber"))?;
-    let status_listener = msg::open_event(&node, msg::STATUS)?
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a listener"))?;
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(fail("waitset", "creating"))?;
-    let _l = waitset
-        .attach_notification(&status_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _t = waitset
-        .attach_interval(SUPERVISE_INTERVAL)
-        .map_err(fail("waitset", "attaching"))?;
+    // The launcher's own node lives in this block, so its ports are gone
+    // before the sweep below.
+    let (result, last, workers_lost) = {
+        // The launcher's own node: status subscriber, for progress and the end.
+        let config = msg::domain_config(&study_id)?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new("railopt-launcher").map_err(fail("node", "naming"))?)
+            .config(&config)
+            .create::<ipc::Service>()
+            .map_err(fail("node", "creating the launcher node"))?;
+        let status_sub = msg::open_pubsub::<ipc::Service, StudyStatus>(&node, &msg::STATUS_SPEC)?
+            .subscriber_builder()
+            .create()
+            .map_err(fail(msg::STATUS, "creating a subscriber"))?;
+        let status_listener = msg::open_event(&node, msg::STATUS)?
+            .listener_builder()
+            .create()
+            .map_err(fail(msg::STATUS, "creating a listener"))?;
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(fail("waitset", "creating"))?;
+        let _l = waitset
+            .attach_notification(&status_listener)
+            .map_err(fail("waitset", "attaching"))?;
+        let _t = waitset
+            .attach_interval(SUPERVISE_INTERVAL)
+            .map_err(fail("waitset", "attaching"))?;
 
-    let mut procs = Vec::new();
-    for (role, name, mut command) in commands {
-        let child = command
-            .stdin(Stdio::null())
-            .spawn()
-            .with_context(|| format!("starting the {name}"))?;
-        procs.push(Proc {
-            role,
-            name,
-            child,
-            status: None,
-        });
-    }
-
-    let bar = if spec.progress && std::io::stderr().is_terminal() {
-        ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
-    } else {
-        ProgressBar::hidden()
-    };
-    if let Ok(style) = ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:40}] {pos}/{len} jobs  {per_sec}  ETA {eta}  {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-
-    let mut last = StudyStatus::default();
-    let mut planner_done_at: Option<Instant> = None;
-    let mut workers_lost = 0usize;
-    let mut warned_no_workers = false;
-    let result: anyhow::Result<()> = loop {
-        let run = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
-            .map_err(fail("waitset", "waiting"));
-        match run {
-            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
-                break Err(anyhow::anyhow!(
-                    "interrupted; finished runs are journaled in `{out}` (continue with --resume {out})"
-                ));
-            }
-            Err(e) => break Err(e.into()),
-            Ok(_) => {}
-        }
-        let _ = status_listener.try_wait(|_| {});
-        while let Ok(Some(sample)) = status_sub.receive() {
-            last = *sample;
-        }
-        bar.set_length(last.total);
-        bar.set_position(last.done);
-        if last.requeued > 0 {
-            bar.set_message(format!("{} re-queued", last.requeued));
-        }
-
-        let before: Vec<bool> = procs.iter().map(|p| p.status.is_some()).collect();
-        reap(&mut procs);
-        let mut failure = None;
-        for (p, was_done) in procs.iter().zip(before) {
-            let Some(status) = p.status else { continue };
-            if was_done {
-                continue;
-            }
-            match p.role {
-                Role::Worker if !status.success() => {
-                    workers_lost += 1;
-                    bar.suspend(|| {
-                        eprintln!("railopt: {} (pid {}) died ({status}); its jobs are re-queued", p.name, p.child.id());
-                    });
-                }
-                Role::Worker => {}
-                Role::Planner if status.success() => planner_done_at = Some(Instant::now()),
-                _ if status.success() => {}
-                _ => {
-                    failure = Some(format!("the {} failed ({status})", p.name));
-                }
-            }
-        }
-        if let Some(failure) = failure {
-            let reason = if last.state == study_state::FAILED {
-                format!("{failure}: {}", text_of(&last.message))
-            } else {
-                failure
-            };
-            break Err(anyhow::anyhow!("study {study_id} failed: {reason}"));
-        }
-        let workers_alive = procs
-            .iter()
-            .any(|p| p.role == Role::Worker && p.status.is_none());
-        if !workers_alive && planner_done_at.is_none() && !warned_no_workers {
-            warned_no_workers = true;
-            bar.suspend(|| {
-                eprintln!(
-                    "railopt: no launched worker is left; the study waits for workers \
-                     (add one with `railopt worker --study {study_id}`)"
-                );
+        let mut procs = Vec::new();
+        for (role, name, mut command) in commands {
+            let child = command
+                .stdin(Stdio::null())
+                .spawn()
+                .with_context(|| format!("starting the {name}"))?;
+            procs.push(Proc {
+                role,
+                name,
+                child,
+                status: None,
             });
         }
-        if procs.iter().all(|p| p.status.is_some()) {
-            break Ok(());
+
+        let bar = if spec.progress && std::io::stderr().is_terminal() {
+            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
+        } else {
+            ProgressBar::hidden()
+        };
+        if let Ok(style) = ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} jobs  {per_sec}  ETA {eta}  {msg}",
+        ) {
+            bar.set_style(style.progress_chars("=> "));
         }
-        if let Some(at) = planner_done_at
-            && at.elapsed() > FINISH_GRACE
-        {
-            break Err(anyhow::anyhow!(
-                "study {study_id}: nodes still running {} s after the planner finished",
-                FINISH_GRACE.as_secs()
-            ));
+
+        let mut last = StudyStatus::default();
+        let mut planner_done_at: Option<Instant> = None;
+        let mut workers_lost = 0usize;
+        let mut warned_no_workers = false;
+        let result: anyhow::Result<()> = loop {
+            let run = waitset
+                .wait_and_process_once(|_| CallbackProgression::Continue)
+                .map_err(fail("waitset", "waiting"));
+            match run {
+                Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+                    break Err(anyhow::anyhow!(
+                        "interrupted; finished runs are journaled in `{out}` (continue with --resume {out})"
+                    ));
+                }
+                Err(e) => break Err(e.into()),
+                Ok(_) => {}
+            }
+            let _ = status_listener.try_wait(|_| {});
+            while let Ok(Some(sample)) = status_sub.receive() {
+                last = *sample;
+            }
+            bar.set_length(last.total);
+            bar.set_position(last.done);
+            if last.requeued > 0 {
+                bar.set_message(format!("{} re-queued", last.requeued));
+            }
+
+            let before: Vec<bool> = procs.iter().map(|p| p.status.is_some()).collect();
+            reap(&mut procs);
+            let mut failure = None;
+            for (p, was_done) in procs.iter().zip(before) {
+                let Some(status) = p.status else { continue };
+                if was_done {
+                    continue;
+                }
+                match p.role {
+                    Role::Worker if !status.success() => {
+                        workers_lost += 1;
+                        bar.suspend(|| {
+                            eprintln!(
+                                "railopt: {} (pid {}) died ({status}); its jobs are re-queued",
+                                p.name,
+                                p.child.id()
+                            );
+                        });
+                    }
+                    Role::Worker => {}
+                    Role::Planner if status.success() => planner_done_at = Some(Instant::now()),
+                    _ if status.success() => {}
+                    _ => {
+                        failure = Some(format!("the {} failed ({status})", p.name));
+                    }
+                }
+            }
+            if let Some(failure) = failure {
+                let reason = if last.state == study_state::FAILED {
+                    format!("{failure}: {}", text_of(&last.message))
+                } else {
+                    failure
+                };
+                break Err(anyhow::anyhow!("study {study_id} failed: {reason}"));
+            }
+            let workers_alive = procs
+                .iter()
+                .any(|p| p.role == Role::Worker && p.status.is_none());
+            if !workers_alive
+                && planner_done_at.is_none()
+                && last.state == study_state::RUNNING
+                && !warned_no_workers
+            {
+                warned_no_workers = true;
+                bar.suspend(|| {
+                    eprintln!(
+                        "railopt: no launched worker is left; the study waits for workers \
+                         (add one with `railopt worker --study {study_id}`)"
+                    );
+                });
+            }
+            if procs.iter().all(|p| p.status.is_some()) {
+                break Ok(());
+            }
+            if let Some(at) = planner_done_at
+                && at.elapsed() > FINISH_GRACE
+            {
+                break Err(anyhow::anyhow!(
+                    "study {study_id}: nodes still running {} s after the planner finished",
+                    FINISH_GRACE.as_secs()
+                ));
+            }
+        };
+        bar.finish_and_clear();
+        if result.is_err() {
+            stop_all(&mut procs);
         }
+        (result, last, workers_lost)
     };
-    bar.finish_and_clear();
-    if result.is_err() {
-        stop_all(&mut procs);
-    }
-    drop(status_sub);
-    drop(status_listener);
-    drop(node);
     // Killed nodes leave files behind; nobody of this study runs any more.
     msg::sweep_study_files(&study_id)?;
     result?;

@@ -131,7 +131,10 @@ pub fn domain_config(study_id: &str) -> Result<Config, MessageError> {
     config.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(|e| MessageError::InvalidStudyId {
             id: study_id.to_owned(),
-            reason: if matches!(e, iceoryx2::prelude::SemanticStringError::ExceedsMaximumLength) {
+            reason: if matches!(
+                e,
+                iceoryx2::prelude::SemanticStringError::ExceedsMaximumLength
+            ) {
                 "the file prefix would be too long"
             } else {
                 "it does not make a valid file name"
@@ -149,7 +152,11 @@ pub fn fail<E: std::fmt::Debug>(
 }
 
 /// Builds an [`MessageError::Ipc`] from any iceoryx2 error.
-pub fn ipc_error(service: &'static str, what: &'static str, error: impl std::fmt::Debug) -> MessageError {
+pub fn ipc_error(
+    service: &'static str,
+    what: &'static str,
+    error: impl std::fmt::Debug,
+) -> MessageError {
     MessageError::Ipc {
         service,
         what,

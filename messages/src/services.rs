@@ -16,7 +16,9 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::builder::request_response::{
     RequestResponseOpenError, RequestResponseOpenOrCreateError,
 };
-use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe, request_response};
+use iceoryx2::service::port_factory::{
+    event as event_factory, publish_subscribe, request_response,
+};
 
 use crate::qos::*;
 use crate::wire::*;
@@ -204,9 +206,13 @@ pub fn open_event<S: Service>(
         .event_id_max_value(EVENT_ID_MAX)
         .open_or_create()
         .map_err(|e| match e {
-            EventOpenOrCreateError::EventOpenError(EventOpenError::IncompatibleMessagingPattern) => {
-                ipc_error(name, "opening (a service of another pattern has this name)", e)
-            }
+            EventOpenOrCreateError::EventOpenError(
+                EventOpenError::IncompatibleMessagingPattern,
+            ) => ipc_error(
+                name,
+                "opening (a service of another pattern has this name)",
+                e,
+            ),
             other => ipc_error(name, "opening", other),
         })
 }
@@ -238,7 +244,10 @@ mod tests {
             type_name_of::<CaseWire>(),
         ];
         for name in names {
-            assert!(name.starts_with("railopt/") && name.ends_with("/v1"), "{name}");
+            assert!(
+                name.starts_with("railopt/") && name.ends_with("/v1"),
+                "{name}"
+            );
         }
     }
 }

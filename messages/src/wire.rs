@@ -26,7 +26,13 @@ pub type WireText = StaticString<MESSAGE_CAPACITY>;
 pub fn wire_text<const N: usize>(text: &str) -> StaticString<N> {
     let bytes: Vec<u8> = text
         .chars()
-        .map(|c| if c.is_ascii() && c != '\0' { c as u8 } else { b'?' })
+        .map(|c| {
+            if c.is_ascii() && c != '\0' {
+                c as u8
+            } else {
+                b'?'
+            }
+        })
         .take(N)
         .collect();
     StaticString::from_bytes(&bytes).unwrap_or_default()

@@ -75,4 +75,58 @@ pub enum AnalysisError {
         /// The figure error's message.
         reason: String,
     },
+    /// The surrogate could not predict.
+    #[error("surrogate: {reason}")]
+    Surrogate {
+        /// The surrogate's message.
+        reason: String,
+    },
+    /// The study plan rejected a request.
+    #[error("study: {reason}")]
+    Study {
+        /// The plan's message.
+        reason: String,
+    },
+    /// A result the analysis needs has not arrived.
+    #[error("no result for job {job}")]
+    MissingResult {
+        /// Job id.
+        job: u64,
+    },
+    /// A simulation the analysis cannot do without failed.
+    #[error("job {job} failed: {reason}")]
+    FailedJob {
+        /// Job id.
+        job: u64,
+        /// The worker's message.
+        reason: String,
+    },
+    /// A simulation run by the report itself failed.
+    #[error("simulation: {reason}")]
+    Simulation {
+        /// The simulator's message.
+        reason: String,
+    },
+    /// A report file could not be rendered.
+    #[error("report: {reason}")]
+    Report {
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+impl From<railopt_fitter::FitError> for AnalysisError {
+    fn from(error: railopt_fitter::FitError) -> Self {
+        Self::Surrogate {
+            reason: error.to_string(),
+        }
+    }
+}
+
+impl From<railopt_simulator::SimError> for AnalysisError {
+    fn from(error: railopt_simulator::SimError) -> Self {
+        Self::Simulation {
+            reason: error.to_string(),
+        }
+    }
 }

@@ -10,9 +10,12 @@
 pub mod anova;
 pub mod error;
 pub mod node;
+pub mod optimize;
 pub mod plot;
 pub mod rank;
+pub mod report;
 pub mod sn;
+pub mod study;
 pub mod taguchi;
 pub mod validation;
 

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Parser;
 use iceoryx2::prelude::ipc;
-use railopt_analyzer::node::{InitialOnly, run_analyzer};
+use railopt_analyzer::node::{StudyReport, run_analyzer};
 use railopt_planner::study::StudyConfig;
 
 /// The analyzer node of a study.
@@ -32,7 +32,11 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let plan = StudyConfig::from_toml(&text)?.check()?;
     let config = railopt_messages::domain_config(&args.study)?;
-    let mut analysis = InitialOnly { plan: &plan };
+    let mut analysis = StudyReport {
+        plan: &plan,
+        out_dir: args.out.clone(),
+        robust: None,
+    };
     let results = run_analyzer::<ipc::Service>(&config, &mut analysis)?;
     eprintln!(
         "railopt-analyzer: {} results analysed, output in `{}`",

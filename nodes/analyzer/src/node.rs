@@ -35,7 +35,11 @@ pub trait StudyAnalysis {
     /// The decision on the model, and the ids of the phase-two jobs it implies.
     fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String>;
     /// Everything arrived: write the report.
-    fn finish(&mut self, model: &RbfModel, results: &BTreeMap<u64, JobResult>) -> Result<(), String>;
+    fn finish(
+        &mut self,
+        model: &RbfModel,
+        results: &BTreeMap<u64, JobResult>,
+    ) -> Result<(), String>;
 }
 
 /// Stand-in analysis until the full study analysis is wired in: it
@@ -67,7 +71,88 @@ impl StudyAnalysis for InitialOnly<'_> {
             .collect();
         Ok((decision_wire(&decision).map_err(|e| e.to_string())?, ids))
     }
-    fn finish(&mut self, _model: &RbfModel, _results: &BTreeMap<u64, JobResult>) -> Result<(), String> {
+    fn finish(
+        &mut self,
+        _model: &RbfModel,
+        _results: &BTreeMap<u64, JobResult>,
+    ) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// The study's analysis: the robust design on the surrogate decides
+/// ([`crate::study::decide`]), and the report ([`crate::study::report_files`])
+/// is written into `out_dir`, each file atomically (temporary file, then
+/// rename).
+#[derive(Debug)]
+pub struct StudyReport<'a> {
+    /// The study.
+    pub plan: &'a StudyPlan,
+    /// Where the report goes.
+    pub out_dir: std::path::PathBuf,
+    /// The decision's full outcome, once decided.
+    pub robust: Option<crate::study::RobustOutcome>,
+}
+
+impl StudyAnalysis for StudyReport<'_> {
+    fn phase_one_ids(&self) -> Vec<u64> {
+        self.plan.phase_one().iter().map(|job| job.id).collect()
+    }
+
+    fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String> {
+        let robust = crate::study::decide(self.plan, model).map_err(|e| e.to_string())?;
+        let ids = self
+            .plan
+            .phase_two(&robust.decision)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .map(|job| job.id)
+            .collect();
+        let wire = decision_wire(&robust.decision).map_err(|e| e.to_string())?;
+        self.robust = Some(robust);
+        Ok((wire, ids))
+    }
+
+    fn finish(
+        &mut self,
+        model: &RbfModel,
+        results: &BTreeMap<u64, JobResult>,
+    ) -> Result<(), String> {
+        let robust = self
+            .robust
+            .as_ref()
+            .ok_or("the report was asked for before the decision")?;
+        let outcomes: BTreeMap<u64, crate::study::JobOutcome> = results
+            .iter()
+            .map(|(id, r)| {
+                let outcome = if r.status == railopt_messages::status::OK {
+                    let o = r.outputs;
+                    Ok(railopt_planner::study::RideFigures {
+                        w: o.w,
+                        w_front: o.w_front,
+                        w_rear: o.w_rear,
+                        w_centre: o.w_centre,
+                        rms_front_m_s2: o.rms_front_m_s2,
+                        rms_centre_m_s2: o.rms_centre_m_s2,
+                        rms_rear_m_s2: o.rms_rear_m_s2,
+                    })
+                } else {
+                    Err(text_of(&r.message))
+                };
+                (*id, outcome)
+            })
+            .collect();
+        let files = crate::study::report_files(self.plan, model, robust, &outcomes)
+            .map_err(|e| format!("building the report: {e}"))?;
+        std::fs::create_dir_all(&self.out_dir)
+            .map_err(|e| format!("creating `{}`: {e}", self.out_dir.display()))?;
+        for file in files {
+            let path = self.out_dir.join(&file.name);
+            let tmp = self.out_dir.join(format!(".{}.tmp", file.name));
+            std::fs::write(&tmp, &file.contents)
+                .and_then(|()| std::fs::rename(&tmp, &path))
+                .map_err(|e| format!("writing `{}`: {e}", path.display()))?;
+        }
         Ok(())
     }
 }
@@ -189,7 +274,10 @@ where
         let run = waitset
             .wait_and_process_once(|_| CallbackProgression::Continue)
             .map_err(fail("waitset", "waiting"))?;
-        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        if matches!(
+            run,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
             return Err(AnalyzerError::Interrupted);
         }
         for l in [&accepted_listener, &model_listener, &status_listener] {
@@ -247,7 +335,10 @@ where
             }
             results = used;
         }
-        while let Some(sample) = status_sub.receive().map_err(fail(msg::STATUS, "receiving"))? {
+        while let Some(sample) = status_sub
+            .receive()
+            .map_err(fail(msg::STATUS, "receiving"))?
+        {
             match sample.state {
                 study_state::FINISHED if done => return Ok(results),
                 study_state::FAILED => {

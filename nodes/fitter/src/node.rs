@@ -195,11 +195,18 @@ where
         let run = waitset
             .wait_and_process_once(|_| CallbackProgression::Continue)
             .map_err(fail("waitset", "waiting"))?;
-        if matches!(run, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        if matches!(
+            run,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
             return Err(FitterError::Interrupted);
         }
-        accepted_listener.try_wait(|_| {}).map_err(fail(msg::ACCEPTED, "draining"))?;
-        status_listener.try_wait(|_| {}).map_err(fail(msg::STATUS, "draining"))?;
+        accepted_listener
+            .try_wait(|_| {})
+            .map_err(fail(msg::ACCEPTED, "draining"))?;
+        status_listener
+            .try_wait(|_| {})
+            .map_err(fail(msg::STATUS, "draining"))?;
         while let Some(sample) = accepted_sub
             .receive()
             .map_err(fail(msg::ACCEPTED, "receiving"))?
@@ -233,7 +240,10 @@ where
                 .map_err(fail(msg::MODEL, "notifying"))?;
             model = Some(fitted.map_err(FitterError::Fit)?);
         }
-        while let Some(sample) = status_sub.receive().map_err(fail(msg::STATUS, "receiving"))? {
+        while let Some(sample) = status_sub
+            .receive()
+            .map_err(fail(msg::STATUS, "receiving"))?
+        {
             match sample.state {
                 study_state::FINISHED => {
                     return model.ok_or(FitterError::Fit(

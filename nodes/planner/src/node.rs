@@ -446,8 +446,8 @@ where
     let mut to_replay: Vec<JobResult> = Vec::new();
 
     let queue_jobs = |book: &mut Book,
-                          jobs: Vec<PlannedJob>,
-                          to_replay: &mut Vec<JobResult>|
+                      jobs: Vec<PlannedJob>,
+                      to_replay: &mut Vec<JobResult>|
      -> Result<(), PlannerError> {
         for job in &jobs {
             if let Some(record) = replay.get(&job.id) {
@@ -812,7 +812,10 @@ pub fn decision_wire(decision: &crate::study::Decision) -> Result<DecisionWire, 
 pub fn fit_task(plan: &crate::study::StudyPlan) -> railopt_fitter::node::FitTask {
     let points = |ids: Vec<u64>| -> Vec<(u64, Vec<f64>)> {
         ids.into_iter()
-            .filter_map(|id| plan.job(id).map(|job| (id, plan.surrogate_point(&job.case))))
+            .filter_map(|id| {
+                plan.job(id)
+                    .map(|job| (id, plan.surrogate_point(&job.case)))
+            })
             .collect()
     };
     railopt_fitter::node::FitTask {
@@ -872,14 +875,21 @@ mod tests {
     static DOMAIN: AtomicUsize = AtomicUsize::new(0);
 
     fn domain() -> String {
-        format!("t{}-{}", std::process::id(), DOMAIN.fetch_add(1, Ordering::Relaxed))
+        format!(
+            "t{}-{}",
+            std::process::id(),
+            DOMAIN.fetch_add(1, Ordering::Relaxed)
+        )
     }
 
     /// A stand-in simulation: outputs that depend on every job differently.
     fn fake_exec(case: &CaseWire) -> railopt_simulator::node::JobOutcome {
         let case = decode_case(case).map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
         if !case.suspension.kpz_kn_per_m.is_finite() {
-            return Err((status::INVALID_INPUT, "suspension.kpz_kn_per_m is not finite".into()));
+            return Err((
+                status::INVALID_INPUT,
+                "suspension.kpz_kn_per_m is not finite".into(),
+            ));
         }
         Ok(RunOutputs {
             w: case.suspension.kpz_kn_per_m.sqrt() + case.condition.speed_kmh / 100.0,
@@ -892,41 +902,88 @@ mod tests {
             .map(|id| {
                 let mut case = SimulationCase::default();
                 case.suspension.kpz_kn_per_m = 900.0 + id as f64;
-                PlannedJob { id, stage: serde_json::json!({"n": id}), case }
+                PlannedJob {
+                    id,
+                    stage: serde_json::json!({"n": id}),
+                    case,
+                }
             })
             .collect()
     }
 
     /// Plays fitter + analyzer: waits for all phase-one results, decides,
     /// waits for phase two, reports completion. Returns what it received.
-    fn consumer(config: &Config, first: usize, second: usize) -> Result<Vec<JobResult>, MessageError> {
-        let node = NodeBuilder::new().config(config).create::<ipc::Service>().map_err(fail("node", "creating"))?;
+    fn consumer(
+        config: &Config,
+        first: usize,
+        second: usize,
+    ) -> Result<Vec<JobResult>, MessageError> {
+        let node = NodeBuilder::new()
+            .config(config)
+            .create::<ipc::Service>()
+            .map_err(fail("node", "creating"))?;
         let accepted = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
-        let sub = accepted.subscriber_builder().create().map_err(fail(msg::ACCEPTED, "sub"))?;
+        let sub = accepted
+            .subscriber_builder()
+            .create()
+            .map_err(fail(msg::ACCEPTED, "sub"))?;
         let event = msg::open_event(&node, msg::ACCEPTED)?;
-        let listener = event.listener_builder().create().map_err(fail(msg::ACCEPTED, "listener"))?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(fail(msg::ACCEPTED, "listener"))?;
         let decision = msg::open_pubsub::<ipc::Service, DecisionWire>(&node, &msg::DECISION_SPEC)?;
         let decision_pub = msg::blocking_publisher(&decision, msg::DECISION)?;
-        let decision_notifier = msg::open_event(&node, msg::DECISION)?.notifier_builder().create().map_err(fail(msg::DECISION, "n"))?;
+        let decision_notifier = msg::open_event(&node, msg::DECISION)?
+            .notifier_builder()
+            .create()
+            .map_err(fail(msg::DECISION, "n"))?;
         let complete = msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)?;
         let complete_pub = msg::blocking_publisher(&complete, msg::COMPLETE)?;
-        let complete_notifier = msg::open_event(&node, msg::COMPLETE)?.notifier_builder().create().map_err(fail(msg::COMPLETE, "n"))?;
+        let complete_notifier = msg::open_event(&node, msg::COMPLETE)?
+            .notifier_builder()
+            .create()
+            .map_err(fail(msg::COMPLETE, "n"))?;
         let mut got = Vec::new();
         let mut decided = false;
         loop {
-            listener.timed_wait(|_| {}, msg::IDLE_CHECK_INTERVAL).map_err(fail(msg::ACCEPTED, "wait"))?;
+            listener
+                .timed_wait(|_| {}, msg::IDLE_CHECK_INTERVAL)
+                .map_err(fail(msg::ACCEPTED, "wait"))?;
             while let Some(sample) = sub.receive().map_err(fail(msg::ACCEPTED, "recv"))? {
                 got.push(*sample);
             }
             if !decided && got.len() >= first {
                 decided = true;
-                let empty = msg::CandidateWire { name: Default::default(), kpz_kn_per_m: 0.0, cpz_kns_per_m: 0.0, ksz_kn_per_m: 0.0, csz_kns_per_m: 0.0 };
-                decision_pub.send_copy(DecisionWire { len: 0, reserved: 0, candidates: [empty; msg::MAX_CANDIDATES] }).map_err(fail(msg::DECISION, "send"))?;
-                decision_notifier.notify().map_err(fail(msg::DECISION, "notify"))?;
+                let empty = msg::CandidateWire {
+                    name: Default::default(),
+                    kpz_kn_per_m: 0.0,
+                    cpz_kns_per_m: 0.0,
+                    ksz_kn_per_m: 0.0,
+                    csz_kns_per_m: 0.0,
+                };
+                decision_pub
+                    .send_copy(DecisionWire {
+                        len: 0,
+                        reserved: 0,
+                        candidates: [empty; msg::MAX_CANDIDATES],
+                    })
+                    .map_err(fail(msg::DECISION, "send"))?;
+                decision_notifier
+                    .notify()
+                    .map_err(fail(msg::DECISION, "notify"))?;
             }
             if got.len() >= first + second {
-                complete_pub.send_copy(Completion { ok: 1, reserved: 0, message: Default::default() }).map_err(fail(msg::COMPLETE, "send"))?;
-                complete_notifier.notify().map_err(fail(msg::COMPLETE, "notify"))?;
+                complete_pub
+                    .send_copy(Completion {
+                        ok: 1,
+                        reserved: 0,
+                        message: Default::default(),
+                    })
+                    .map_err(fail(msg::COMPLETE, "send"))?;
+                complete_notifier
+                    .notify()
+                    .map_err(fail(msg::COMPLETE, "notify"))?;
                 return Ok(got);
             }
         }
@@ -944,7 +1001,14 @@ mod tests {
         let (first, second) = (plan.first.len(), plan.second.len());
         let run = std::thread::scope(|scope| {
             let planner = scope.spawn(|| {
-                run_planner::<ipc::Service>(&config, &plan, &PlannerOptions { consumers: 1, ..Default::default() })
+                run_planner::<ipc::Service>(
+                    &config,
+                    &plan,
+                    &PlannerOptions {
+                        consumers: 1,
+                        ..Default::default()
+                    },
+                )
             });
             let consumer = scope.spawn(|| consumer(&config, first, second));
             let workers: Vec<_> = workers
@@ -957,7 +1021,10 @@ mod tests {
             Run {
                 planner: planner.join().expect("planner thread").expect("planner"),
                 consumer: consumer.join().expect("consumer thread").expect("consumer"),
-                workers: workers.into_iter().map(|w| w.join().expect("worker thread").expect("worker")).collect(),
+                workers: workers
+                    .into_iter()
+                    .map(|w| w.join().expect("worker thread").expect("worker"))
+                    .collect(),
             }
         });
         msg::sweep_study_files(&id).expect("sweep");
@@ -967,8 +1034,14 @@ mod tests {
 
     #[test]
     fn every_job_runs_once_and_reaches_the_consumer_in_both_phases() {
-        let plan = FixedPlan { first: jobs(0..30), second: jobs(30..40) };
-        let run = run_study(plan.clone(), vec![WorkerOptions::default(), WorkerOptions::default()]);
+        let plan = FixedPlan {
+            first: jobs(0..30),
+            second: jobs(30..40),
+        };
+        let run = run_study(
+            plan.clone(),
+            vec![WorkerOptions::default(), WorkerOptions::default()],
+        );
         let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
         assert_eq!(run.consumer.len(), 40, "no duplicates reach the consumer");
         assert_eq!(ids, (0..40).collect());
@@ -977,7 +1050,10 @@ mod tests {
         assert!(run.workers.iter().all(|w| w.stop == WorkerStop::Shutdown));
         for job in plan.first.iter().chain(&plan.second) {
             let expected = fake_exec(&encode_case(&job.case)).expect("valid");
-            assert_eq!(run.planner.results[&job.id].outputs.w.to_bits(), expected.w.to_bits());
+            assert_eq!(
+                run.planner.results[&job.id].outputs.w.to_bits(),
+                expected.w.to_bits()
+            );
         }
     }
 
@@ -988,7 +1064,10 @@ mod tests {
     fn messaging_cost_per_noop_job() {
         for workers in [1usize, 2] {
             let n = 5000;
-            let plan = FixedPlan { first: jobs(0..n), second: Vec::new() };
+            let plan = FixedPlan {
+                first: jobs(0..n),
+                second: Vec::new(),
+            };
             let started = Instant::now();
             let run = run_study(plan, vec![WorkerOptions::default(); workers]);
             let elapsed = started.elapsed();
@@ -1003,8 +1082,14 @@ mod tests {
 
     #[test]
     fn a_job_abandoned_by_a_vanished_worker_is_requeued_and_counted_once() {
-        let plan = FixedPlan { first: jobs(0..20), second: Vec::new() };
-        let quitter = WorkerOptions { abandon_after: Some(2), ..Default::default() };
+        let plan = FixedPlan {
+            first: jobs(0..20),
+            second: Vec::new(),
+        };
+        let quitter = WorkerOptions {
+            abandon_after: Some(2),
+            ..Default::default()
+        };
         let run = run_study(plan, vec![quitter, WorkerOptions::default()]);
         assert_eq!(run.workers[0].stop, WorkerStop::Abandoned);
         assert_eq!(run.workers[0].jobs.len(), 2);
@@ -1018,12 +1103,24 @@ mod tests {
     fn a_malformed_job_gets_an_error_result_and_the_worker_keeps_serving() {
         let mut first = jobs(0..6);
         first[2].case.suspension.kpz_kn_per_m = f64::NAN;
-        let run = run_study(FixedPlan { first, second: Vec::new() }, vec![WorkerOptions::default()]);
+        let run = run_study(
+            FixedPlan {
+                first,
+                second: Vec::new(),
+            },
+            vec![WorkerOptions::default()],
+        );
         assert_eq!(run.workers[0].jobs.len(), 6);
         let bad = &run.planner.results[&2];
         assert_eq!(bad.status, status::INVALID_INPUT);
         assert!(text_of(&bad.message).contains("kpz"));
-        assert!(run.planner.results.values().filter(|r| r.job_id != 2).all(|r| r.status == status::OK));
+        assert!(
+            run.planner
+                .results
+                .values()
+                .filter(|r| r.job_id != 2)
+                .all(|r| r.status == status::OK)
+        );
     }
 
     #[test]
@@ -1037,17 +1134,36 @@ mod tests {
         struct JobResultV2 {
             payload: [u128; core::mem::size_of::<JobResult>() / 16],
         }
-        assert_eq!(core::mem::size_of::<JobResultV2>(), core::mem::size_of::<JobResult>());
-        assert_eq!(core::mem::align_of::<JobResultV2>(), core::mem::align_of::<JobResult>());
+        assert_eq!(
+            core::mem::size_of::<JobResultV2>(),
+            core::mem::size_of::<JobResult>()
+        );
+        assert_eq!(
+            core::mem::align_of::<JobResultV2>(),
+            core::mem::align_of::<JobResult>()
+        );
         let id = domain();
         let config = msg::domain_config(&id).expect("domain");
         {
-            let node = NodeBuilder::new().config(&config).create::<ipc::Service>().expect("node");
-            let _v1 = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::RESULTS_SPEC).expect("v1 opens");
+            let node = NodeBuilder::new()
+                .config(&config)
+                .create::<ipc::Service>()
+                .expect("node");
+            let _v1 = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::RESULTS_SPEC)
+                .expect("v1 opens");
             let v2 = msg::open_pubsub::<ipc::Service, JobResultV2>(&node, &msg::RESULTS_SPEC);
             let error = v2.err().expect("v2 must not connect");
-            assert!(matches!(error, MessageError::SchemaMismatch { service: msg::RESULTS, .. }));
-            assert!(error.to_string().contains("incompatible message schema"), "{error}");
+            assert!(matches!(
+                error,
+                MessageError::SchemaMismatch {
+                    service: msg::RESULTS,
+                    ..
+                }
+            ));
+            assert!(
+                error.to_string().contains("incompatible message schema"),
+                "{error}"
+            );
         }
         msg::sweep_study_files(&id).expect("sweep");
     }
