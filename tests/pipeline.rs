@@ -70,6 +70,18 @@ fn run_with(
             requeued: planner.requeued,
         }
     });
+    // A clean run leaves only iceoryx2's per-domain management segment.
+    let prefix = msg::domain_prefix(&id).expect("prefix");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .expect("/dev/shm")
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.starts_with(&prefix))
+        .collect();
+    assert!(
+        left.iter().all(|name| name.ends_with("global_mgmt")) && left.len() <= 1,
+        "a clean run left {left:?}"
+    );
     msg::sweep_study_files(&id).expect("sweep");
     assert_eq!(msg::cleanup::count_shm_files(&id).expect("count"), 0);
     outcome
@@ -232,7 +244,7 @@ fn messaging_cost_per_noop_job() {
                     },
                 )
             });
-            s.spawn(|| count_and_complete(&config, n));
+            let consumer = s.spawn(|| count_and_complete(&config, n));
             for _ in 0..workers {
                 let config = &config;
                 s.spawn(move || {
@@ -250,10 +262,15 @@ fn messaging_cost_per_noop_job() {
                     .len(),
                 n
             );
+            let steady = consumer.join().expect("consumer thread").as_secs_f64();
+            println!(
+                "{workers} worker(s): steady state {:.1} us/job (first to last accepted result)",
+                steady * 1e6 / (n - 1) as f64
+            );
         });
         let elapsed = started.elapsed().as_secs_f64();
         println!(
-            "{workers} worker(s): {n} no-op jobs in {elapsed:.3} s = {:.1} us/job",
+            "{workers} worker(s): {n} no-op jobs in {elapsed:.3} s wall, start-up and shutdown included = {:.1} us/job",
             elapsed * 1e6 / n as f64
         );
         msg::sweep_study_files(&id).expect("sweep");
@@ -289,7 +306,10 @@ fn a_resumed_study_reruns_nothing_and_replays_the_journal_bit_exactly() {
 }
 
 /// Stands in for fitter + analyzer: counts accepted results, then completes.
-fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
+/// Returns the time from the first to the last accepted result, which
+/// leaves out start-up (nodes meeting, first request retried at the idle
+/// tick) and shutdown.
+fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::time::Duration {
     use iceoryx2::node::NodeBuilder;
     use railopt_messages::Completion;
     let node = NodeBuilder::new()
@@ -318,14 +338,17 @@ fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
         .create()
         .expect("notifier");
     let mut seen = 0;
+    let mut first = None;
     while seen < n {
         listener
             .timed_wait(|_| {}, msg::IDLE_CHECK_INTERVAL)
             .expect("wait");
         while let Some(_sample) = sub.receive().expect("receive") {
+            first.get_or_insert_with(std::time::Instant::now);
             seen += 1;
         }
     }
+    let steady = first.map(|t| t.elapsed()).unwrap_or_default();
     complete
         .send_copy(Completion {
             ok: 1,
@@ -334,4 +357,5 @@ fn count_and_complete(config: &iceoryx2::config::Config, n: usize) {
         })
         .expect("send");
     notifier.notify().expect("notify");
+    steady
 }

@@ -136,6 +136,15 @@ fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
         .expect("the added worker reports its jobs");
     assert!(jobs > 0, "the added worker took jobs: {said}");
 
+    // The report (written by the analyzer process) is the same too.
+    for name in ["report.md", "results.json"] {
+        let a = std::fs::read(reference.join(name)).expect("reference report file");
+        let b = std::fs::read(disturbed.join(name)).expect("disturbed report file");
+        assert!(
+            a == b,
+            "{name} differs between the undisturbed and the disturbed run"
+        );
+    }
     let got = journal(&disturbed);
     assert_eq!(got, expected, "same results, nothing lost, nothing twice");
     assert_eq!(
@@ -168,4 +177,76 @@ fn a_bad_config_is_rejected_before_anything_runs() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("holdout_runs"), "{stderr}");
     assert!(output.stdout.is_empty(), "no study was started");
+}
+
+#[test]
+fn sigterm_stops_every_node_and_resume_finishes_the_study_without_rerunning() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("study");
+    let config = dir.path().join("study.toml");
+    std::fs::write(&config, reduced_config()).expect("write config");
+    // Started through the script, as a user would.
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/study.sh");
+    let mut child = Command::new(script)
+        .env("RAILOPT_BIN", bin_dir().join("railopt"))
+        .arg("1")
+        .arg("--out")
+        .arg(&out)
+        .arg("--config")
+        .arg(&config)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("study.sh starts");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("read id");
+    let id = line
+        .trim()
+        .strip_prefix("study ")
+        .expect("study id")
+        .to_owned();
+    wait_for_lines(&out, 5);
+    let term = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(term.success());
+    let status = child.wait().expect("wait");
+    assert!(
+        !status.success(),
+        "an interrupted study must not report success"
+    );
+    let still = Command::new("pgrep")
+        .args(["-f", &format!("--study {id}")])
+        .output()
+        .expect("pgrep");
+    assert!(still.stdout.is_empty(), "every node stopped");
+    assert_eq!(
+        railopt_messages::cleanup::count_shm_files(&id).expect("count"),
+        0
+    );
+    let partial = std::fs::read_to_string(out.join("runs.jsonl")).expect("journal");
+
+    let resumed = railopt()
+        .arg("study")
+        .arg("--workers")
+        .arg("2")
+        .arg("--resume")
+        .arg(&out)
+        .output()
+        .expect("resume runs");
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let full = std::fs::read_to_string(out.join("runs.jsonl")).expect("journal");
+    assert!(
+        full.starts_with(&partial),
+        "the journal is continued, not rewritten"
+    );
+    let ids = journal(&out);
+    assert_eq!(ids.len(), full.lines().count(), "no job ran twice");
+    assert!(out.join("report.md").is_file());
 }

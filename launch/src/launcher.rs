@@ -89,10 +89,10 @@ pub fn default_bin_dir() -> anyhow::Result<PathBuf> {
         .parent()
         .context("the current executable has no directory")?
         .to_owned();
-    if dir.ends_with("deps") {
-        if let Some(parent) = dir.parent() {
-            return Ok(parent.to_owned());
-        }
+    if dir.ends_with("deps")
+        && let Some(parent) = dir.parent()
+    {
+        return Ok(parent.to_owned());
     }
     Ok(dir)
 }

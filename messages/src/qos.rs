@@ -46,10 +46,13 @@ pub const RESULT_BUFFER: usize = 4;
 pub const ACCEPTED_MAX_PUBLISHERS: usize = 1;
 /// Accepted service: fitter, analyzer, and two monitors.
 pub const ACCEPTED_MAX_SUBSCRIBERS: usize = 4;
-/// Accepted results buffered per subscriber. The planner replays a whole
-/// journal on resume in one burst; blocking backpressure makes a smaller
-/// buffer safe, this size just keeps the planner from stalling often.
-pub const ACCEPTED_BUFFER: usize = 256;
+/// Accepted results buffered per subscriber. Blocking backpressure makes
+/// any size safe (nothing is dropped); the size decides when the planner
+/// stalls: while the fitter runs its leave-one-out fit it does not drain,
+/// and the planner replays a whole journal in one burst on resume. 2048
+/// holds every result of the default study (about 550 jobs) with room,
+/// for about 3 MB of shared memory (4 subscribers × 2048 × 368 B).
+pub const ACCEPTED_BUFFER: usize = 2048;
 
 /// Model service: the fitter is the only publisher.
 pub const MODEL_MAX_PUBLISHERS: usize = 1;

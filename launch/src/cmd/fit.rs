@@ -1,7 +1,7 @@
 //! `railopt fit`: fit an RBF surrogate to samples and report honest errors.
 
 use anyhow::{Context, bail};
-use railopt_fitter::{FitOptions, Kernel, RbfModel, Shape, fit};
+use railopt_fitter::{FitError, FitOptions, Kernel, RbfModel, Shape, fit};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -145,6 +145,27 @@ pub(crate) fn write_atomically(path: &Path, contents: &[u8]) -> anyhow::Result<(
     result.with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// Restates a data error in the file's terms: the library counts data rows
+/// and columns from 0, while the file has a header line and named columns.
+fn in_file_terms(error: FitError, names: &[String]) -> anyhow::Error {
+    let line = |row: usize| row + 2;
+    match error {
+        FitError::ConstantColumn { dim, value } => anyhow::anyhow!(
+            "column `{}` is constant ({value}) in the training data",
+            names.get(dim).map_or("?", String::as_str)
+        ),
+        FitError::DuplicatePoints { first, second } => anyhow::anyhow!(
+            "duplicate points: lines {} and {} coincide",
+            line(first),
+            line(second)
+        ),
+        FitError::NonFinite { what, index } => {
+            anyhow::anyhow!("non-finite {what} on line {}", line(index))
+        }
+        other => other.into(),
+    }
+}
+
 /// Runs `railopt fit`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let samples = read_samples(&args.input)?;
@@ -156,6 +177,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..FitOptions::default()
     };
     let mut model = fit(&samples.points, &samples.values, None, &options)
+        .map_err(|e| in_file_terms(e, &samples.names))
         .with_context(|| format!("fitting {}", args.input.display()))?
         .with_names(samples.names.clone())?;
     if let Some(path) = &args.holdout {
@@ -170,6 +192,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         let metrics = model
             .holdout(&holdout.points, &holdout.values)
+            .map_err(|e| in_file_terms(e, &holdout.names))
             .with_context(|| format!("evaluating {}", path.display()))?;
         model = model.with_holdout(metrics);
     }

@@ -1152,7 +1152,9 @@ mod tests {
             let _v1 = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::RESULTS_SPEC)
                 .expect("v1 opens");
             let v2 = msg::open_pubsub::<ipc::Service, JobResultV2>(&node, &msg::RESULTS_SPEC);
-            let error = v2.err().expect("v2 must not connect");
+            let Err(error) = v2 else {
+                panic!("a v2 peer must not connect to a v1 service");
+            };
             assert!(matches!(
                 error,
                 MessageError::SchemaMismatch {

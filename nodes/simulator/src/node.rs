@@ -322,6 +322,9 @@ pub enum WorkerStop {
     Signal,
     /// The abandon test hook fired.
     Abandoned,
+    /// The planner vanished while this worker ran a job; the result was
+    /// not delivered (and is not journaled, so a resume re-runs it).
+    PlannerGone,
 }
 
 /// Worker failures.
@@ -514,10 +517,10 @@ where
                     .send_copy(result)
                     .map_err(|e| ipc(msg::RESULTS, "publishing a result")(format!("{e:?}")))?;
                 if receivers == 0 {
-                    return Err(WorkerError::NoPlanner(format!(
-                        "the result of job {} reached no planner",
-                        reply.job_id
-                    )));
+                    // The planner is gone (study stopped or crashed): the
+                    // job is not journaled, so a resumed study runs it again.
+                    summary.stop = WorkerStop::PlannerGone;
+                    return Ok(summary);
                 }
                 results_notifier
                     .notify_with_custom_event_id(EventId::new(event_id::SENT))
