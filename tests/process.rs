@@ -74,7 +74,7 @@ fn journal(out: &Path) -> BTreeMap<u64, String> {
 /// Pids of this study's worker processes (children of our launcher).
 fn worker_pids(study: &str) -> Vec<u32> {
     let output = Command::new("pgrep")
-        .args(["-f", &format!("railopt-simulator --study {study}$")])
+        .args(["-f", &format!("railopt node worker --study {study}$")])
         .output()
         .expect("pgrep");
     String::from_utf8_lossy(&output.stdout)

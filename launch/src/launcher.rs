@@ -47,7 +47,8 @@ pub struct StudySpec {
     pub out: PathBuf,
     /// Continue the study in `out`.
     pub resume: bool,
-    /// Where the node binaries are (default: next to the current executable).
+    /// Directory of the `railopt` executable that runs the nodes (default:
+    /// the current executable).
     pub bin_dir: Option<PathBuf>,
     /// Show a progress bar (only drawn when stderr is a terminal).
     pub progress: bool,
@@ -97,11 +98,13 @@ pub fn default_bin_dir() -> anyhow::Result<PathBuf> {
     Ok(dir)
 }
 
-fn binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
-    let path = dir.join(name);
+/// The `railopt` executable in `dir`, which runs every node as
+/// `railopt node <role>`.
+fn railopt_executable(dir: &Path) -> anyhow::Result<PathBuf> {
+    let path = dir.join("railopt");
     if !path.is_file() {
         bail!(
-            "node binary `{}` not found next to the launcher; build the workspace (cargo build --release)",
+            "`{}` not found; build the workspace (cargo build --release)",
             path.display()
         );
     }
@@ -197,29 +200,33 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         .with_context(|| format!("writing `{}`", task_path.display()))?;
     println!("study {study_id}");
 
-    let bin_dir = match &spec.bin_dir {
-        Some(dir) => dir.clone(),
-        None => default_bin_dir()?,
+    let exe = match &spec.bin_dir {
+        Some(dir) => railopt_executable(dir)?,
+        None => std::env::current_exe().context("locating the current executable")?,
+    };
+    let node = |role: &str| {
+        let mut command = Command::new(&exe);
+        command.args(["node", role]);
+        command
     };
     let out = spec.out.display().to_string();
     let cfg = config_path.display().to_string();
     let task = task_path.display().to_string();
     let mut commands: Vec<(Role, String, Command)> = Vec::new();
-    let mut planner = Command::new(binary(&bin_dir, "railopt-planner")?);
+    let mut planner = node("planner");
     planner.args(["--study", &study_id, "--config", &cfg, "--out", &out]);
     if spec.resume {
         planner.arg("--resume");
     }
     commands.push((Role::Planner, "planner".into(), planner));
-    let mut fitter = Command::new(binary(&bin_dir, "railopt-fitter")?);
+    let mut fitter = node("fitter");
     fitter.args(["--study", &study_id, "--task", &task]);
     commands.push((Role::Fitter, "fitter".into(), fitter));
-    let mut analyzer = Command::new(binary(&bin_dir, "railopt-analyzer")?);
+    let mut analyzer = node("analyzer");
     analyzer.args(["--study", &study_id, "--config", &cfg, "--out", &out]);
     commands.push((Role::Analyzer, "analyzer".into(), analyzer));
-    let worker_bin = binary(&bin_dir, "railopt-simulator")?;
     for k in 0..spec.workers {
-        let mut worker = Command::new(&worker_bin);
+        let mut worker = node("worker");
         worker.args(["--study", &study_id]);
         commands.push((Role::Worker, format!("worker {k}"), worker));
     }

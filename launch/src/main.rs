@@ -2,9 +2,32 @@
 //! `railopt::cmd`; this file only parses arguments and reports errors.
 
 use clap::Parser;
+use clap::error::ErrorKind;
 
 fn main() -> std::process::ExitCode {
-    let cli = railopt::cmd::Cli::parse();
+    let cli = match railopt::cmd::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => {
+            if matches!(
+                error.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                error.exit();
+            }
+            // Scripts read the first line: keep bad usage to one line that
+            // names the argument, like every other error of this tool.
+            let rendered = error.render().to_string();
+            let first = rendered
+                .lines()
+                .find(|line| !line.trim().is_empty())
+                .unwrap_or("invalid arguments")
+                .trim_start_matches("error: ");
+            eprintln!("railopt: error: {first} (see `railopt --help`)");
+            return std::process::ExitCode::from(2);
+        }
+    };
     match railopt::cmd::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {

@@ -94,18 +94,18 @@ fn assert_clean_failure(out: &Output, needles: &[&str]) {
     assert!(out.stdout.is_empty(), "stdout on failure: {:?}", out.stdout);
 }
 
-/// An argument error found by the parser: exit status 2, a first line
-/// `error: ...` containing every needle, a single error line, no panic.
+/// An argument error found by the parser: exit status 2 and, like every
+/// other error, exactly one `railopt: error:` line containing every needle.
 fn assert_usage_error(out: &Output, needles: &[&str]) {
     let err = stderr_of(out);
     assert_eq!(out.status.code(), Some(2), "stderr: {err}");
     assert!(!err.contains("panicked"), "panic: {err}");
-    let first = err.lines().next().unwrap_or_default();
-    assert!(first.starts_with("error: "), "{err}");
+    assert_eq!(err.lines().count(), 1, "one-line error expected: {err:?}");
+    assert!(err.starts_with("railopt: error: "), "{err}");
     for needle in needles {
-        assert!(first.contains(needle), "`{needle}` missing from: {first}");
+        assert!(err.contains(needle), "`{needle}` missing from: {err}");
     }
-    assert_eq!(err.matches("error").count(), 1, "{err}");
+    assert!(out.stdout.is_empty(), "stdout on failure: {:?}", out.stdout);
 }
 
 fn scratch() -> tempfile::TempDir {
@@ -263,9 +263,8 @@ mod simulate {
         for (i, r) in rows.iter().enumerate() {
             assert!((r[0] - i as f64 / rate).abs() < 1e-9, "time of row {i}");
         }
-        let rms = |c: usize| {
-            (rows.iter().map(|r| r[c] * r[c]).sum::<f64>() / rows.len() as f64).sqrt()
-        };
+        let rms =
+            |c: usize| (rows.iter().map(|r| r[c] * r[c]).sum::<f64>() / rows.len() as f64).sqrt();
         assert!(rel(rms(1), num(&v, "rms_front_m_s2")) < 1e-9);
         assert!(rel(rms(2), num(&v, "rms_centre_m_s2")) < 1e-9);
         assert!(rel(rms(3), num(&v, "rms_rear_m_s2")) < 1e-9);
@@ -310,7 +309,10 @@ mod simulate {
         let usage: [(&[&str], &[&str]); 3] = [
             (&["--load", "heavy"], &["--load", "heavy"]),
             (&["--solver", "fast"], &["--solver", "fast"]),
-            (&["--radius", "7000", "--straight"], &["--radius", "--straight"]),
+            (
+                &["--radius", "7000", "--straight"],
+                &["--radius", "--straight"],
+            ),
         ];
         for (flags, needles) in usage {
             let dir = scratch();
@@ -324,7 +326,13 @@ mod simulate {
         let dir = scratch();
         let out = railopt_in(
             dir.path(),
-            &["simulate", "--solver", "freq", "--write-history", "no/such/h.csv"],
+            &[
+                "simulate",
+                "--solver",
+                "freq",
+                "--write-history",
+                "no/such/h.csv",
+            ],
         );
         assert_clean_failure(&out, &["no/such/h.csv"]);
         assert!(entries(dir.path()).is_empty());
@@ -504,7 +512,10 @@ mod frf {
             let v = frf(&["--speed", "250", "--model", model, "--freq", &grid]);
             let centre = nums(&v["centre"]);
             assert_eq!(centre.len(), 3, "{model}");
-            assert!(centre[1] < 1e-9 * centre[0].max(centre[2]), "{model}: {centre:?}");
+            assert!(
+                centre[1] < 1e-9 * centre[0].max(centre[2]),
+                "{model}: {centre:?}"
+            );
         }
         // At f = v/(2 l_c) they are in phase: no pitch, front = centre = rear.
         let f1 = speed / 3.6 / (2.0 * lc);
@@ -628,7 +639,14 @@ mod sperling {
     }
 
     fn w_of(path: &Path, extra: &[&str]) -> Value {
-        let mut args = vec!["sperling", "--input", path_str(path), "--rate", "200", "--json"];
+        let mut args = vec![
+            "sperling",
+            "--input",
+            path_str(path),
+            "--rate",
+            "200",
+            "--json",
+        ];
         args.extend_from_slice(extra);
         json_ok(&railopt(&args))
     }
@@ -642,14 +660,21 @@ mod sperling {
             let path = sine_csv(dir.path(), a, f, 200.0, 20.0);
             let v = w_of(&path, &["--window", "rect"]);
             let want = closed_form(a, f);
-            assert!(rel(num(&v, "w"), want) < 1e-3, "{f} Hz: {} vs {want}", v["w"]);
+            assert!(
+                rel(num(&v, "w"), want) < 1e-3,
+                "{f} Hz: {} vs {want}",
+                v["w"]
+            );
             // 20 s, 5 s windows, 50 % overlap: 7 windows, all alike.
             let windows = nums(&v["window_w"]);
             assert_eq!(windows.len(), 7);
             assert!(windows.iter().all(|w| rel(*w, want) < 1e-3));
             // Hann spreads the line over neighbouring bins: about 2 % more.
             let hann = num(&w_of(&path, &[]), "w");
-            assert!(hann > want && hann < 1.05 * want, "{f} Hz hann {hann} vs {want}");
+            assert!(
+                hann > want && hann < 1.05 * want,
+                "{f} Hz hann {hann} vs {want}"
+            );
         }
     }
 
@@ -912,7 +937,10 @@ mod doe {
         assert_eq!(rows.len(), runs, "{name}");
         for r in &rows {
             assert_eq!(r.len(), levels.len(), "{name}");
-            assert!(r.iter().zip(&levels).all(|(c, q)| (1..=*q).contains(c)), "{name}: {r:?}");
+            assert!(
+                r.iter().zip(&levels).all(|(c, q)| (1..=*q).contains(c)),
+                "{name}: {r:?}"
+            );
         }
         assert_strength_two(name, &rows, &levels);
     }
@@ -958,12 +986,20 @@ mod doe {
         assert_eq!(ints(&v["levels"]), vec![3; 13]);
         let rows = int_rows(&v["rows"]);
         assert_eq!(rows.len(), 27);
-        assert!(rows.iter().all(|r| r.len() == 13 && r.iter().all(|c| (1..=3).contains(c))));
+        assert!(
+            rows.iter()
+                .all(|r| r.len() == 13 && r.iter().all(|c| (1..=3).contains(c)))
+        );
         assert_strength_two("L27", &rows, &[3; 13]);
         // The paper's training design is columns 1–7 of this array (Table 3).
-        let table3 = int_rows(&paper_tables()["table3_L27_samples"]["rows"]);
-        for (r, t) in rows.iter().zip(&table3) {
-            assert_eq!(&r[..7], &t[..7]);
+        let tables = paper_tables();
+        let table3 = tables["table3_L27_samples"]["rows"]
+            .as_array()
+            .expect("Table 3 rows");
+        assert_eq!(table3.len(), 27);
+        for (r, t) in rows.iter().zip(table3) {
+            let codes: Vec<usize> = nums(t)[..7].iter().map(|&c| c as usize).collect();
+            assert_eq!(&r[..7], codes.as_slice());
         }
     }
 
@@ -1001,7 +1037,10 @@ mod doe {
         assert_eq!(dummy.len(), 1);
         let d = &dummy[0];
         assert_eq!(num(d, "factor"), 1.0);
-        assert_eq!((num(d, "factor_levels"), num(d, "column_levels")), (3.0, 4.0));
+        assert_eq!(
+            (num(d, "factor_levels"), num(d, "column_levels")),
+            (3.0, 4.0)
+        );
         let map = ints(&d["map"]);
         assert_eq!(map.len(), 4);
         let mut covered = map.clone();
@@ -1101,7 +1140,11 @@ mod fit_predict {
 
     /// Box: a ∈ [0, 1], b ∈ [1, 3], c ∈ [0, 10].
     fn grid_point(i: usize, j: usize, k: usize) -> [f64; 3] {
-        [i as f64 / 3.0, 1.0 + 2.0 * j as f64 / 3.0, 10.0 * k as f64 / 3.0]
+        [
+            i as f64 / 3.0,
+            1.0 + 2.0 * j as f64 / 3.0,
+            10.0 * k as f64 / 3.0,
+        ]
     }
 
     fn csv(points: &[[f64; 3]], with_w: bool) -> String {
@@ -1212,7 +1255,11 @@ mod fit_predict {
         assert_eq!(rows.len(), 64);
         for (p, (x, pred, extrapolated)) in grid().iter().zip(&rows) {
             assert_eq!(x.as_slice(), p.as_slice());
-            assert!((pred - truth(p)).abs() < 1e-8, "{p:?}: {pred} vs {}", truth(p));
+            assert!(
+                (pred - truth(p)).abs() < 1e-8,
+                "{p:?}: {pred} vs {}",
+                truth(p)
+            );
             assert!(!extrapolated, "{p:?}");
         }
         assert!(out.stderr.is_empty(), "{}", stderr_of(&out));
@@ -1220,7 +1267,13 @@ mod fit_predict {
         // Inside the box off the grid: close; outside: flagged.
         let points = [[0.5, 2.0, 5.0], [2.0, 2.0, 5.0], [0.5, 0.5, 5.0]];
         let input = write(dir.path(), "points.csv", &csv(&points, false));
-        let out = railopt(&["predict", "--model", path_str(&model), "--input", path_str(&input)]);
+        let out = railopt(&[
+            "predict",
+            "--model",
+            path_str(&model),
+            "--input",
+            path_str(&input),
+        ]);
         let (_, rows) = predictions(&stdout_ok(&out));
         assert_eq!(rows.len(), 3);
         assert!((rows[0].1 - truth(&points[0])).abs() < 0.01);
@@ -1288,11 +1341,20 @@ mod fit_predict {
     #[test]
     fn degenerate_samples_fail_cleanly_without_a_model_file() {
         let cases: [(&str, &[&str]); 7] = [
-            ("a,b,w\n1,2,3\n1,2,4\n3,4,5\n5,1,2\n2,2,2\n", &["duplicate"]),
+            (
+                "a,b,w\n1,2,3\n1,2,4\n3,4,5\n5,1,2\n2,2,2\n",
+                &["duplicate", "lines 2 and 3"],
+            ),
             ("a,b,w\n1,2,3\n2,2,4\n3,2,5\n5,2,2\n", &["constant", "`b`"]),
-            ("a,b,w\n1,2,3\n2,3,nan\n3,1,5\n5,2,2\n", &["non-finite"]),
+            (
+                "a,b,w\n1,2,3\n2,3,nan\n3,1,5\n5,2,2\n",
+                &["non-finite", "line 3"],
+            ),
             ("a,b,w\n1,2,3\n2,inf,1\n3,1,5\n5,2,2\n", &["non-finite"]),
-            ("a,b,w\n1,2,3\n2,x,1\n3,1,5\n", &["line 3", "`b`", "not a number"]),
+            (
+                "a,b,w\n1,2,3\n2,x,1\n3,1,5\n",
+                &["line 3", "`b`", "not a number"],
+            ),
             ("a,b,w\n1,2,3\n", &["too few"]),
             ("a,b,y\n1,2,3\n2,3,4\n", &["`w`"]),
         ];
@@ -1301,13 +1363,45 @@ mod fit_predict {
             let input = write(dir.path(), "samples.csv", text);
             let out = railopt_in(
                 dir.path(),
-                &["fit", "--input", "samples.csv", "--out", "model.json", "--json"],
+                &[
+                    "fit",
+                    "--input",
+                    "samples.csv",
+                    "--out",
+                    "model.json",
+                    "--json",
+                ],
             );
             assert_clean_failure(&out, needles);
             assert_eq!(entries(dir.path()), vec![input], "{text:?} left a file");
         }
+        // A non-finite hold-out value, named by its line of the hold-out file.
         let dir = scratch();
-        let missing = railopt_in(dir.path(), &["fit", "--input", "none.csv", "--out", "m.json"]);
+        let samples = write(dir.path(), "samples.csv", &csv(&grid(), true));
+        let holdout = write(
+            dir.path(),
+            "holdout.csv",
+            "a,b,c,w\n0.5,2,5,1\n0.5,2,6,inf\n",
+        );
+        let out = railopt_in(
+            dir.path(),
+            &[
+                "fit",
+                "--input",
+                path_str(&samples),
+                "--holdout",
+                path_str(&holdout),
+                "--out",
+                "model.json",
+            ],
+        );
+        assert_clean_failure(&out, &["holdout.csv", "non-finite", "line 3"]);
+        assert!(!dir.path().join("model.json").exists());
+        let dir = scratch();
+        let missing = railopt_in(
+            dir.path(),
+            &["fit", "--input", "none.csv", "--out", "m.json"],
+        );
         assert_clean_failure(&missing, &["none.csv"]);
         assert!(entries(dir.path()).is_empty());
     }
@@ -1335,7 +1429,13 @@ mod fit_predict {
             (&dir.path().join("none.json"), &samples, &["none.json"]),
         ];
         for (m, input, needles) in cases {
-            let out = railopt(&["predict", "--model", path_str(m), "--input", path_str(input)]);
+            let out = railopt(&[
+                "predict",
+                "--model",
+                path_str(m),
+                "--input",
+                path_str(input),
+            ]);
             let err = stderr_of(&out);
             assert!(!out.status.success(), "{needles:?}");
             assert!(!err.contains("panicked"), "{err}");
@@ -1396,7 +1496,12 @@ mod taguchi {
         // mean and S/N; see the table's note).
         let (sn_printed, mean_printed) = (nums(&t["sn_printed"]), nums(&t["mean_printed"]));
         for i in (0..16).filter(|i| !(3..=5).contains(i)) {
-            assert!((sn[i] - sn_printed[i]).abs() < 1e-3, "T{}: {}", i + 1, sn[i]);
+            assert!(
+                (sn[i] - sn_printed[i]).abs() < 1e-3,
+                "T{}: {}",
+                i + 1,
+                sn[i]
+            );
             assert!((mean[i] - mean_printed[i]).abs() < 1e-3, "T{}", i + 1);
         }
         // Smaller-the-better S/N recomputed here from the W values.
@@ -1415,7 +1520,10 @@ mod taguchi {
                 (1..=4)
                     .max_by(|&a, &b| {
                         let avg = |l: usize| {
-                            (0..16).filter(|&r| inner[r][f] == l).map(|r| own[r]).sum::<f64>()
+                            (0..16)
+                                .filter(|&r| inner[r][f] == l)
+                                .map(|r| own[r])
+                                .sum::<f64>()
                         };
                         avg(a).total_cmp(&avg(b))
                     })
@@ -1428,11 +1536,16 @@ mod taguchi {
         // Not a run of the array; in units: Kpz 1300, Cpz 32.5, Ksz 169.4, Csz 52.
         assert!(optimum["is_array_run"].is_null());
         let control = &paper_tables()["table4_robust_levels"]["control"];
-        let units: Vec<f64> = ["kpz_kN_per_m", "cpz_kN_s_per_m", "ksz_kN_per_m", "csz_kN_s_per_m"]
-            .iter()
-            .zip([4, 4, 3, 4])
-            .map(|(k, l)| nums(&control[k])[l - 1])
-            .collect();
+        let units: Vec<f64> = [
+            "kpz_kN_per_m",
+            "cpz_kN_s_per_m",
+            "ksz_kN_per_m",
+            "csz_kN_s_per_m",
+        ]
+        .iter()
+        .zip([4, 4, 3, 4])
+        .map(|(k, l)| nums(&control[k])[l - 1])
+        .collect();
         assert_eq!(units, vec![1300.0, 32.5, 169.4, 52.0]);
         // Additive prediction at the optimum beats the best run's S/N.
         assert!(num(optimum, "predicted_sn") > sn[8]);
@@ -1440,7 +1553,10 @@ mod taguchi {
         for key in ["sn_table", "mean_table", "anova"] {
             assert!(v[key].is_object(), "{key}");
         }
-        assert_eq!(v["factors"], serde_json::json!(["kpz", "cpz", "ksz", "csz"]));
+        assert_eq!(
+            v["factors"],
+            serde_json::json!(["kpz", "cpz", "ksz", "csz"])
+        );
     }
 
     #[test]
@@ -1467,21 +1583,28 @@ mod taguchi {
         let dir = scratch();
         let good = table5_csv(&identity());
         let first_row = good.lines().nth(1).expect("row").to_owned();
-        let swap = |from: &str, to: &str| good.replacen(&first_row, &first_row.replacen(from, to, 1), 1);
+        let swap =
+            |from: &str, to: &str| good.replacen(&first_row, &first_row.replacen(from, to, 1), 1);
         let cases: Vec<(String, Vec<&str>)> = vec![
-            (swap("1,1,1,1,", "0,1,1,1,"), vec!["line 2", "`kpz`", "1-based"]),
+            (
+                swap("1,1,1,1,", "0,1,1,1,"),
+                vec!["line 2", "`kpz`", "1-based"],
+            ),
             (swap("1,1,1,1,", "1.5,1,1,1,"), vec!["line 2", "`kpz`"]),
-            (swap("1,1,1,1,1.9", "1,1,1,1,abc"), vec!["line 2", "`outer1`", "abc"]),
+            (
+                swap("1,1,1,1,1.9", "1,1,1,1,abc"),
+                vec!["line 2", "`outer1`", "abc"],
+            ),
             (swap("1,1,1,1,1.9", "1,1,1,1,nan"), vec!["non-finite"]),
             (swap("1,1,1,1,1.9,", "1,1,1,1,"), vec!["line 2", "fields"]),
-            ("kpz,cpz,ksz,csz\n1,1,1,1\n".to_owned(), vec!["outer condition"]),
+            (
+                "kpz,cpz,ksz,csz\n1,1,1,1\n".to_owned(),
+                vec!["outer condition"],
+            ),
         ];
         for (i, (text, needles)) in cases.iter().enumerate() {
             let path = write(dir.path(), &format!("bad{i}.csv"), text);
-            assert_clean_failure(
-                &railopt(&["taguchi", "--input", path_str(&path)]),
-                needles,
-            );
+            assert_clean_failure(&railopt(&["taguchi", "--input", path_str(&path)]), needles);
         }
         assert_clean_failure(
             &railopt(&["taguchi", "--input", path_str(&dir.path().join("none.csv"))]),

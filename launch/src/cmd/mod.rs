@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 pub mod doe;
 pub mod fit;
 pub mod frf;
+pub mod node;
 pub mod predict;
 pub mod simulate;
 pub mod sperling;
@@ -45,6 +46,9 @@ pub enum Command {
     Predict(predict::Args),
     /// Taguchi analysis of a crossed design.
     Taguchi(taguchi::Args),
+    /// Run one node of a study (how the launcher starts them).
+    #[command(subcommand, hide = true)]
+    Node(node::Args),
 }
 
 /// Runs the parsed command line.
@@ -60,5 +64,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Fit(args) => fit::run(args),
         Command::Predict(args) => predict::run(args),
         Command::Taguchi(args) => taguchi::run(args),
+        Command::Node(args) => node::run(args),
     }
 }

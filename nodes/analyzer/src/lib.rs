@@ -8,6 +8,7 @@
 //! main-effects optimum (which may be no run of the array).
 
 pub mod anova;
+pub mod cli;
 pub mod error;
 pub mod node;
 pub mod optimize;

@@ -101,7 +101,10 @@ pub fn amplitude_spectrum(
     let step = (n / 2).max(1);
     let mut start = 0;
     while start + n <= signal.len() {
-        for (slot, (x, w)) in input.iter_mut().zip(signal[start..start + n].iter().zip(&hann)) {
+        for (slot, (x, w)) in input
+            .iter_mut()
+            .zip(signal[start..start + n].iter().zip(&hann))
+        {
             *slot = x * w;
         }
         fft.process(&mut input, &mut output)
@@ -263,7 +266,8 @@ fn condition_rows(set: &ConditionSet, names: &[String]) -> (Vec<String>, Vec<Vec
                 format!("S{}", k + 1),
                 format!("{:.1}", c.speed_kmh),
                 c.load.name().to_owned(),
-                c.radius_m.map_or("straight".to_owned(), |r| format!("{r:.0}")),
+                c.radius_m
+                    .map_or("straight".to_owned(), |r| format!("{r:.0}")),
                 f3(set.initial[k]),
             ];
             row.extend(set.candidates.iter().map(|w| f3(w[k])));
@@ -383,7 +387,11 @@ pub fn render(
             "- **Does the optimum survive the truth check?** Best inner run: surrogate T{}, simulator T{} ({}). Main-effects optimum levels: {}.",
             analysis.best_run + 1,
             truth.analysis.best_run + 1,
-            if truth.best_run_agrees { "same" } else { "different" },
+            if truth.best_run_agrees {
+                "same"
+            } else {
+                "different"
+            },
             if truth.main_effects_agrees {
                 "same"
             } else {
@@ -521,8 +529,7 @@ pub fn render(
             "kernel, shape c".into(),
             format!(
                 "{:?}, c = {:.4} (unit-box coordinates)",
-                results.surrogate.kernel,
-                results.surrogate.shape
+                results.surrogate.kernel, results.surrogate.shape
             ),
         ],
         vec![
@@ -531,12 +538,18 @@ pub fn render(
         ],
         vec!["LOO RMSE".into(), format!("{:.4}", metrics.loo_rmse)],
         vec!["LOO Q²".into(), format!("{:.4}", metrics.loo_q2)],
-        vec!["LOO max |error|".into(), format!("{:.4}", metrics.loo_max_abs)],
+        vec![
+            "LOO max |error|".into(),
+            format!("{:.4}", metrics.loo_max_abs),
+        ],
     ];
     if let Some(h) = &metrics.holdout {
         rows.push(vec!["hold-out RMSE".into(), format!("{:.4}", h.rmse)]);
         rows.push(vec!["hold-out R²".into(), format!("{:.4}", h.r2)]);
-        rows.push(vec!["hold-out max |error|".into(), format!("{:.4}", h.max_abs)]);
+        rows.push(vec![
+            "hold-out max |error|".into(),
+            format!("{:.4}", h.max_abs),
+        ]);
     }
     md_table(&mut md, &strings(&["metric", "value"]), &rows);
     let _ = writeln!(
@@ -550,7 +563,10 @@ pub fn render(
         if let Some(h) = &metrics.holdout {
             predicted.extend(&h.predicted);
             actual.extend(&h.actual);
-            groups.extend(std::iter::repeat_n("hold-out".to_owned(), h.predicted.len()));
+            groups.extend(std::iter::repeat_n(
+                "hold-out".to_owned(),
+                h.predicted.len(),
+            ));
         }
         if let Some(t) = &results.truth {
             for (s, sim) in robust
@@ -606,7 +622,11 @@ pub fn render(
     add(
         "fig6_mean_sn.svg",
         plot::dual_axis_runs(
-            &Chart::new("Mean and S/N over the inner runs (surrogate)", "inner run", "mean W"),
+            &Chart::new(
+                "Mean and S/N over the inner runs (surrogate)",
+                "inner run",
+                "mean W",
+            ),
             &mean,
             &sn,
         )
@@ -616,7 +636,11 @@ pub fn render(
     let _ = writeln!(md, "![mean and S/N](fig6_mean_sn.svg)\n");
     for (title, table, file) in [
         ("S/N response table (dB)", &analysis.sn_table, "response_sn"),
-        ("Mean response table (W)", &analysis.mean_table, "response_mean"),
+        (
+            "Mean response table (W)",
+            &analysis.mean_table,
+            "response_mean",
+        ),
     ] {
         let (header, rows) = response_rows(table);
         let _ = writeln!(md, "### {title}\n");
@@ -638,10 +662,17 @@ pub fn render(
         let svg = plot::main_effects(
             &format!("Main effects: {title}"),
             &factors,
-            if file == "response_sn" { "S/N (dB)" } else { "mean W" },
+            if file == "response_sn" {
+                "S/N (dB)"
+            } else {
+                "mean W"
+            },
         )
         .map_err(plot_error)?;
-        add(&format!("main_effects_{}.svg", &file[9..]), svg.into_bytes());
+        add(
+            &format!("main_effects_{}.svg", &file[9..]),
+            svg.into_bytes(),
+        );
         let _ = writeln!(md, "![main effects](main_effects_{}.svg)\n", &file[9..]);
     }
     let (header, rows) = anova_rows(&analysis.anova);
@@ -696,12 +727,18 @@ pub fn render(
 
     // Truth check.
     if let Some(truth) = &results.truth {
-        let _ = writeln!(md, "## 5. Truth check: the crossed design on the simulator\n");
+        let _ = writeln!(
+            md,
+            "## 5. Truth check: the crossed design on the simulator\n"
+        );
         md_table(
             &mut md,
             &strings(&["measure", "value"]),
             &[
-                vec!["RMSE surrogate − simulator".into(), format!("{:.4}", truth.rmse)],
+                vec![
+                    "RMSE surrogate − simulator".into(),
+                    format!("{:.4}", truth.rmse),
+                ],
                 vec!["max |error|".into(), format!("{:.4}", truth.max_abs)],
                 vec!["R² (simulator as truth)".into(), format!("{:.4}", truth.r2)],
                 vec![
@@ -781,7 +818,12 @@ pub fn render(
         .collect();
     md_table(
         &mut md,
-        &strings(&["input", "training box", "robust-design box", "crossed design"]),
+        &strings(&[
+            "input",
+            "training box",
+            "robust-design box",
+            "crossed design",
+        ]),
         &rows,
     );
     let _ = writeln!(
@@ -882,7 +924,11 @@ pub fn render(
         add(
             file,
             plot::line_chart(
-                &Chart::new(format!("W against {label}"), format!("{label} ({unit})"), "W"),
+                &Chart::new(
+                    format!("W against {label}"),
+                    format!("{label} ({unit})"),
+                    "W",
+                ),
                 &series,
                 true,
             )
@@ -997,7 +1043,13 @@ pub fn render(
         let rows: Vec<Vec<String>> = results
             .failures
             .iter()
-            .map(|f| vec![f.job.to_string(), format!("{:?}", f.stage), f.reason.clone()])
+            .map(|f| {
+                vec![
+                    f.job.to_string(),
+                    format!("{:?}", f.stage),
+                    f.reason.clone(),
+                ]
+            })
             .collect();
         md_table(&mut md, &strings(&["job", "stage", "reason"]), &rows);
     }

@@ -14,17 +14,17 @@
 use std::collections::BTreeMap;
 
 use railopt_fitter::RbfModel;
+use railopt_planner::design::Design;
 use railopt_planner::study::{
     Candidate, Decision, MAX_CANDIDATES, ParamSet, RideFigures, SURROGATE_FACTORS, SnGoal, Stage,
     StudyPlan, SweepVariable,
 };
-use railopt_planner::design::Design;
 use railopt_simulator::{RunCondition, Suspension};
 use serde::{Deserialize, Serialize};
 
 use crate::optimize::{SearchSettings, maximize};
 use crate::{
-    Anova, AnalysisError, Comparison, Goal, InnerArray, TaguchiAnalysis, analyze, compare,
+    AnalysisError, Anova, Comparison, Goal, InnerArray, TaguchiAnalysis, analyze, compare,
     noise_anova, rank::kendall_tau, sn_ratio,
 };
 
@@ -477,7 +477,9 @@ pub fn samples(
 ) -> Result<Vec<Sample>, AnalysisError> {
     ids.iter()
         .map(|&id| {
-            let job = plan.job(id).ok_or(AnalysisError::MissingResult { job: id })?;
+            let job = plan
+                .job(id)
+                .ok_or(AnalysisError::MissingResult { job: id })?;
             match results.get(&id) {
                 Some(Ok(ride)) => Ok(Sample {
                     job: id,
@@ -570,9 +572,10 @@ pub fn assemble(
                 .find(|sweep| sweep.variable == variable)
                 .and_then(|sweep| match set {
                     ParamSet::Initial => sweep.initial.get_mut(index),
-                    ParamSet::Candidate(k) => {
-                        sweep.candidates.get_mut(k).and_then(|row| row.get_mut(index))
-                    }
+                    ParamSet::Candidate(k) => sweep
+                        .candidates
+                        .get_mut(k)
+                        .and_then(|row| row.get_mut(index)),
                 }),
         };
         if let Some(slot) = slot {
@@ -662,10 +665,7 @@ fn truth_check(
     let sn_simulated: Vec<f64> = analysis.runs.iter().map(|run| run.sn).collect();
     Ok(TruthCheck {
         rmse: (sse / n).sqrt(),
-        max_abs: pairs
-            .iter()
-            .map(|(s, t)| (s - t).abs())
-            .fold(0.0, f64::max),
+        max_abs: pairs.iter().map(|(s, t)| (s - t).abs()).fold(0.0, f64::max),
         r2: 1.0 - sse / sst,
         kendall_tau_sn: kendall_tau(&sn_surrogate, &sn_simulated)?,
         best_run_agrees: analysis.best_run == robust.analysis.best_run,

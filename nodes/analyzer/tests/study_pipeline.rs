@@ -5,8 +5,8 @@
 
 use std::collections::BTreeMap;
 
-use railopt_analyzer::study::{JobOutcome, assemble, decide, samples};
 use railopt_analyzer::report::{histories, render};
+use railopt_analyzer::study::{JobOutcome, assemble, decide, samples};
 use railopt_fitter::fit;
 use railopt_planner::study::{Job, ParamSet, RideFigures, Stage, StudyConfig, StudyPlan};
 
@@ -72,12 +72,19 @@ fn reduced_study_end_to_end() {
     assert!(!robust.decision.candidates.is_empty());
     // The best run is the inner run of largest surrogate S/N.
     let sn: Vec<f64> = robust.analysis.runs.iter().map(|r| r.sn).collect();
-    let best = (0..sn.len()).max_by(|&a, &b| sn[a].total_cmp(&sn[b])).unwrap();
+    let best = (0..sn.len())
+        .max_by(|&a, &b| sn[a].total_cmp(&sn[b]))
+        .unwrap();
     assert_eq!(robust.analysis.best_run, best);
     // The continuous optimum is at least as good as any array run, on the
     // surrogate it maximised.
     let continuous = robust.continuous.as_ref().unwrap();
-    assert!(continuous.sn >= sn[best] - 1e-9, "{} < {}", continuous.sn, sn[best]);
+    assert!(
+        continuous.sn >= sn[best] - 1e-9,
+        "{} < {}",
+        continuous.sn,
+        sn[best]
+    );
 
     let phase_two = plan.phase_two(&robust.decision).unwrap();
     run(&phase_two, &mut results);
@@ -115,7 +122,9 @@ fn reduced_study_end_to_end() {
     let truth = assembled.truth.as_ref().unwrap();
     for job in plan.phase_one() {
         if let Stage::Truth { inner, outer } = job.stage {
-            let Ok(ride) = &results[&job.id] else { panic!("failed") };
+            let Ok(ride) = &results[&job.id] else {
+                panic!("failed")
+            };
             assert_eq!(truth.simulated_w[inner][outer], ride.w);
         }
     }
@@ -125,7 +134,12 @@ fn reduced_study_end_to_end() {
     // Default training box is narrower than the robust box: the report must
     // say the surrogate extrapolated.
     assert!(assembled.extrapolation.points_outside > 0);
-    assert!(assembled.extrapolation.factors_outside.contains(&"kpz".to_owned()));
+    assert!(
+        assembled
+            .extrapolation
+            .factors_outside
+            .contains(&"kpz".to_owned())
+    );
 
     let histories = histories(&plan, &assembled).unwrap();
     assert_eq!(histories.len(), 2);
@@ -161,9 +175,17 @@ fn reduced_study_end_to_end() {
         "fig9_load.svg",
     ] {
         let text = String::from_utf8(file(svg).contents.clone()).unwrap();
-        assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");
+        assert!(
+            text.starts_with("<svg") && text.trim_end().ends_with("</svg>"),
+            "{svg}"
+        );
     }
-    for csv in ["training.csv", "validation.csv", "crossed_surrogate.csv", "sweeps.csv"] {
+    for csv in [
+        "training.csv",
+        "validation.csv",
+        "crossed_surrogate.csv",
+        "sweeps.csv",
+    ] {
         let text = String::from_utf8(file(csv).contents.clone()).unwrap();
         assert!(text.lines().count() > 1, "{csv}");
     }

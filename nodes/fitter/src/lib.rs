@@ -18,6 +18,7 @@
 //! assert!((p.value - values[2]).abs() < 1e-6 && !p.extrapolated);
 //! ```
 
+pub mod cli;
 pub mod error;
 pub mod kernel;
 pub mod metrics;

@@ -12,6 +12,7 @@
 //! * [`lhs`] — seeded maximin Latin hypercubes for surrogate testing.
 
 pub mod catalogue;
+pub mod cli;
 pub mod construct;
 pub mod design;
 pub mod error;

@@ -1136,10 +1136,9 @@ mod tests {
 
     #[test]
     fn training_runs_are_the_papers_table_3() {
-        let tables: serde_json::Value = serde_json::from_str(include_str!(
-            "../../analyzer/tests/data/paper-tables.json"
-        ))
-        .unwrap();
+        let tables: serde_json::Value =
+            serde_json::from_str(include_str!("../../analyzer/tests/data/paper-tables.json"))
+                .unwrap();
         let levels = &tables["table2_training_levels"]["levels"];
         let rows = tables["table3_L27_samples"]["rows"].as_array().unwrap();
         let plan = default_plan();
@@ -1223,14 +1222,25 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         let cases = [
-            ("[training]\nkpz_kn_per_m = [800.0, -1.0, 1200.0]", "training.kpz_kn_per_m"),
+            (
+                "[training]\nkpz_kn_per_m = [800.0, -1.0, 1200.0]",
+                "training.kpz_kn_per_m",
+            ),
             ("[robust]\nspeed_kmh = []", "robust.speed_kmh"),
-            ("[robust]\nradius_m = [6000.0, 6000.0, 7000.0, 8000.0]", "robust.radius_m"),
+            (
+                "[robust]\nradius_m = [6000.0, 6000.0, 7000.0, 8000.0]",
+                "robust.radius_m",
+            ),
             ("[settings]\nsolver = \"freq\"", "settings.solver"),
-            ("[robust]\npool_below_percent = 120.0", "robust.pool_below_percent"),
+            (
+                "[robust]\npool_below_percent = 120.0",
+                "robust.pool_below_percent",
+            ),
         ];
         for (text, field) in cases {
-            let error = StudyConfig::from_toml(text).and_then(|c| c.check()).unwrap_err();
+            let error = StudyConfig::from_toml(text)
+                .and_then(|c| c.check())
+                .unwrap_err();
             assert!(
                 error.to_string().contains(field),
                 "`{text}` gave `{error}`, which does not name {field}"

@@ -18,6 +18,8 @@
 //! node (`node`, behind the default feature `node`) is the only part that
 //! talks to other processes; `--no-default-features` builds the pure library.
 
+#[cfg(feature = "node")]
+pub mod cli;
 pub mod curve;
 pub mod error;
 #[cfg(feature = "node")]

@@ -1,0 +1,58 @@
+//! The planner process: arguments and run.
+//!
+//! Shared by the node's own binary and by `railopt node …`, the form in
+//! which the launcher starts it, so one executable can run every node.
+
+use std::path::PathBuf;
+
+use crate::node::{PlannerOptions, run_planner};
+use crate::study::StudyConfig;
+use anyhow::Context;
+use iceoryx2::prelude::ipc;
+
+/// The planner node of a study.
+#[derive(Debug, clap::Parser)]
+#[command(name = "railopt-planner", version, about)]
+pub struct Args {
+    /// Id of the study (its iceoryx2 domain).
+    #[arg(long)]
+    pub study: String,
+    /// Study config (TOML); the embedded default when absent.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory; the journal goes to `<out>/runs.jsonl`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue the journal in `<out>` instead of starting afresh.
+    #[arg(long)]
+    pub resume: bool,
+}
+
+/// Runs the node until its study ends.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let text = match &args.config {
+        Some(path) => std::fs::read_to_string(path)
+            .with_context(|| format!("reading the study config `{}`", path.display()))?,
+        None => StudyConfig::default_toml().to_owned(),
+    };
+    let plan = StudyConfig::from_toml(&text)?.check()?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating `{}`", args.out.display()))?;
+    let config = railopt_messages::domain_config(&args.study)?;
+    let options = PlannerOptions {
+        journal: Some(args.out.join("runs.jsonl")),
+        resume: args.resume,
+        // The fitter and the analyzer.
+        consumers: 2,
+    };
+    let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
+    eprintln!(
+        "railopt-planner: {} results ({} replayed), {} workers, {} re-queued, {} duplicates dropped",
+        summary.results.len(),
+        summary.replayed,
+        summary.workers,
+        summary.requeued,
+        summary.duplicates
+    );
+    Ok(())
+}
