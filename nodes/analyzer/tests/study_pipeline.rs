@@ -3,6 +3,8 @@
 //! taken, the report rendered, and its numbers checked against the
 //! simulator and the results file.
 
+#![allow(clippy::unwrap_used)]
+
 use std::collections::BTreeMap;
 
 use railopt_analyzer::report::{histories, render};
