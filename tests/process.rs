@@ -114,11 +114,16 @@ fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
         assert!(killed.success());
     };
     kill(pids[0]);
-    let added = railopt()
-        .args(["worker", "--study", &id])
+    // Added the way an operator would: launch/add-worker.sh, which runs
+    // `railopt worker --study ID`.
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/add-worker.sh");
+    let added = Command::new("sh")
+        .arg(&script)
+        .arg(&id)
+        .env("RAILOPT_BIN", bin_dir().join("railopt"))
         .stderr(Stdio::piped())
         .spawn()
-        .expect("railopt worker starts");
+        .expect("launch/add-worker.sh starts");
     // Once the added worker runs, the launcher's last worker goes too: the
     // rest of the study can only be done by the added one.
     wait_for_lines(&disturbed, journal_lines(&disturbed) + 2);

@@ -354,6 +354,47 @@ pub fn render(
             cmp.range_reduction_percent
         );
     }
+    if let Some((best, cmp)) = robust
+        .candidates
+        .iter()
+        .zip(&results.validation.comparisons)
+        .max_by(|a, b| {
+            a.1.mean_improvement_percent
+                .total_cmp(&b.1.mean_improvement_percent)
+        })
+    {
+        let _ = writeln!(
+            md,
+            "- **Best on the simulator:** {} ({:+.2} % mean W at the outer-array conditions).",
+            best.name, cmp.mean_improvement_percent
+        );
+    }
+    if let Some(chosen) = chosen {
+        let bounds = plan.robust_box();
+        let s = &chosen.suspension;
+        let at_bound: Vec<&str> = [
+            s.kpz_kn_per_m,
+            s.cpz_kns_per_m,
+            s.ksz_kn_per_m,
+            s.csz_kns_per_m,
+        ]
+        .iter()
+        .zip(&bounds)
+        .zip(SURROGATE_FACTORS)
+        .filter(|((value, (lo, hi)), _)| {
+            let tol = 1e-6 * (hi - lo).abs();
+            (**value - lo).abs() <= tol || (**value - hi).abs() <= tol
+        })
+        .map(|(_, name)| name)
+        .collect();
+        if !at_bound.is_empty() {
+            let _ = writeln!(
+                md,
+                "- **The optimum sits on the edge of the design box** in {}: within this model a value beyond the box would do better still, so the box limits, not the physics, decide these parameters.",
+                at_bound.join(", ")
+            );
+        }
+    }
     if let Some(extra) = &results.extra_validation {
         for (candidate, cmp) in robust.candidates.iter().zip(&extra.comparisons) {
             let _ = writeln!(
