@@ -241,14 +241,11 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
             .config(&config)
             .create::<ipc::Service>()
             .map_err(fail("node", "creating the launcher node"))?;
-        let status_sub = msg::open_pubsub::<ipc::Service, StudyStatus>(&node, &msg::STATUS_SPEC)?
-            .subscriber_builder()
-            .create()
-            .map_err(fail(msg::STATUS, "creating a subscriber"))?;
-        let status_listener = msg::open_event(&node, msg::STATUS)?
-            .listener_builder()
-            .create()
-            .map_err(fail(msg::STATUS, "creating a listener"))?;
+        let status_sub = msg::subscriber(
+            &msg::open_pubsub::<ipc::Service, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+            msg::STATUS,
+        )?;
+        let status_listener = msg::listener(&node, msg::STATUS)?;
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()
             .map_err(fail("waitset", "creating"))?;

@@ -6,7 +6,10 @@
 use core::fmt::Debug;
 
 use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{BackpressureStrategy, ServiceName, ZeroCopySend};
 use iceoryx2::service::Service;
 use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
@@ -225,6 +228,40 @@ pub fn type_name_of<T: ZeroCopySend>() -> &'static str {
     unsafe {
         <T as ZeroCopySend>::type_name()
     }
+}
+
+/// A subscriber of an opened publish-subscribe service.
+pub fn subscriber<S: Service, T: Debug + ZeroCopySend>(
+    factory: &publish_subscribe::PortFactory<S, T, ()>,
+    name: &'static str,
+) -> Result<Subscriber<S, T, ()>, MessageError> {
+    factory
+        .subscriber_builder()
+        .create()
+        .map_err(|e| ipc_error(name, "creating a subscriber", e))
+}
+
+/// A listener of the companion event service `name`: what a WaitSet sleeps on
+/// until a peer announces a sample.
+pub fn listener<S: Service>(
+    node: &Node<S>,
+    name: &'static str,
+) -> Result<Listener<S>, MessageError> {
+    open_event(node, name)?
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc_error(name, "creating a listener", e))
+}
+
+/// A notifier of the companion event service `name`, fired after each send.
+pub fn notifier<S: Service>(
+    node: &Node<S>,
+    name: &'static str,
+) -> Result<Notifier<S>, MessageError> {
+    open_event(node, name)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ipc_error(name, "creating a notifier", e))
 }
 
 #[cfg(test)]

@@ -194,42 +194,27 @@ where
         .buffer_size(msg::ACCEPTED_BUFFER)
         .create()
         .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
-    let accepted_listener = msg::open_event(&node, msg::ACCEPTED)?
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::ACCEPTED, "creating a listener"))?;
-    let model_sub = msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::MODEL, "creating a subscriber"))?;
-    let model_listener = msg::open_event(&node, msg::MODEL)?
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::MODEL, "creating a listener"))?;
-    let status_sub = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a subscriber"))?;
-    let status_listener = msg::open_event(&node, msg::STATUS)?
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a listener"))?;
+    let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
+    let model_sub = msg::subscriber(
+        &msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?,
+        msg::MODEL,
+    )?;
+    let model_listener = msg::listener(&node, msg::MODEL)?;
+    let status_sub = msg::subscriber(
+        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+        msg::STATUS,
+    )?;
+    let status_listener = msg::listener(&node, msg::STATUS)?;
     let decision_pub = msg::blocking_publisher(
         &msg::open_pubsub::<S, DecisionWire>(&node, &msg::DECISION_SPEC)?,
         msg::DECISION,
     )?;
-    let decision_notifier = msg::open_event(&node, msg::DECISION)?
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::DECISION, "creating a notifier"))?;
+    let decision_notifier = msg::notifier(&node, msg::DECISION)?;
     let complete_pub = msg::blocking_publisher(
         &msg::open_pubsub::<S, Completion>(&node, &msg::COMPLETE_SPEC)?,
         msg::COMPLETE,
     )?;
-    let complete_notifier = msg::open_event(&node, msg::COMPLETE)?
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::COMPLETE, "creating a notifier"))?;
+    let complete_notifier = msg::notifier(&node, msg::COMPLETE)?;
 
     let waitset = WaitSetBuilder::new()
         .create::<S>()

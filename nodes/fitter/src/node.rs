@@ -151,24 +151,15 @@ where
         .buffer_size(msg::ACCEPTED_BUFFER)
         .create()
         .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
-    let accepted_listener = msg::open_event(&node, msg::ACCEPTED)?
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::ACCEPTED, "creating a listener"))?;
+    let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
     let model_service = msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?;
     let model_pub = msg::blocking_publisher(&model_service, msg::MODEL)?;
-    let model_notifier = msg::open_event(&node, msg::MODEL)?
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::MODEL, "creating a notifier"))?;
-    let status_sub = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a subscriber"))?;
-    let status_listener = msg::open_event(&node, msg::STATUS)?
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a listener"))?;
+    let model_notifier = msg::notifier(&node, msg::MODEL)?;
+    let status_sub = msg::subscriber(
+        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+        msg::STATUS,
+    )?;
+    let status_listener = msg::listener(&node, msg::STATUS)?;
 
     let waitset = WaitSetBuilder::new()
         .create::<S>()

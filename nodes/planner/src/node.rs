@@ -336,16 +336,8 @@ where
         .server_builder()
         .create()
         .map_err(fail(msg::WORK, "creating the server"))?;
-    let work_event = msg::open_event(&node, msg::WORK_EVENT)?;
-    let work_listener = work_event
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::WORK_EVENT, "creating a listener"))?;
-    let reply_event = msg::open_event(&node, msg::WORK_REPLY_EVENT)?;
-    let reply_notifier = reply_event
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::WORK_REPLY_EVENT, "creating a notifier"))?;
+    let work_listener = msg::listener(&node, msg::WORK_EVENT)?;
+    let reply_notifier = msg::notifier(&node, msg::WORK_REPLY_EVENT)?;
 
     let results = msg::open_pubsub::<S, JobResult>(&node, &msg::RESULTS_SPEC)?;
     let results_sub = results
@@ -353,52 +345,26 @@ where
         .buffer_size(msg::RESULT_BUFFER)
         .create()
         .map_err(fail(msg::RESULTS, "creating a subscriber"))?;
-    let results_event = msg::open_event(&node, msg::RESULTS)?;
-    let results_listener = results_event
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::RESULTS, "creating a listener"))?;
+    let results_listener = msg::listener(&node, msg::RESULTS)?;
 
     let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
     let accepted_pub = msg::blocking_publisher(&accepted, msg::ACCEPTED)?;
-    let accepted_event = msg::open_event(&node, msg::ACCEPTED)?;
-    let accepted_notifier = accepted_event
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::ACCEPTED, "creating a notifier"))?;
+    let accepted_notifier = msg::notifier(&node, msg::ACCEPTED)?;
 
     let decision = msg::open_pubsub::<S, DecisionWire>(&node, &msg::DECISION_SPEC)?;
-    let decision_sub = decision
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::DECISION, "creating a subscriber"))?;
-    let decision_event = msg::open_event(&node, msg::DECISION)?;
-    let decision_listener = decision_event
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::DECISION, "creating a listener"))?;
+    let decision_sub = msg::subscriber(&decision, msg::DECISION)?;
+    let decision_listener = msg::listener(&node, msg::DECISION)?;
 
     let complete = msg::open_pubsub::<S, Completion>(&node, &msg::COMPLETE_SPEC)?;
-    let complete_sub = complete
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::COMPLETE, "creating a subscriber"))?;
-    let complete_event = msg::open_event(&node, msg::COMPLETE)?;
-    let complete_listener = complete_event
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::COMPLETE, "creating a listener"))?;
+    let complete_sub = msg::subscriber(&complete, msg::COMPLETE)?;
+    let complete_listener = msg::listener(&node, msg::COMPLETE)?;
 
     let status_service = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?;
     let status_pub = status_service
         .publisher_builder()
         .create()
         .map_err(fail(msg::STATUS, "creating a publisher"))?;
-    let status_event = msg::open_event(&node, msg::STATUS)?;
-    let status_notifier = status_event
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a notifier"))?;
+    let status_notifier = msg::notifier(&node, msg::STATUS)?;
 
     let waitset = WaitSetBuilder::new()
         .create::<S>()
