@@ -390,7 +390,7 @@ pub fn render(
         if !at_bound.is_empty() {
             let _ = writeln!(
                 md,
-                "- **The optimum sits on the edge of the design box** in {}: within this model a value beyond the box would do better still, so the box limits, not the physics, decide these parameters.",
+                "- **The chosen parameters sit on the edge of the design box** in {}: the bounds of the box, not an interior optimum, decide them; widen the levels (within what the standard allows) to see whether the trend goes on.",
                 at_bound.join(", ")
             );
         }
