@@ -2,7 +2,6 @@
 
 use anyhow::{Context, bail};
 use railopt_fitter::{FitError, FitOptions, Kernel, RbfModel, Shape, fit};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `railopt fit`.
@@ -90,15 +89,7 @@ pub(crate) fn read_samples(path: &Path) -> anyhow::Result<Samples> {
         let row: Vec<f64> = record
             .iter()
             .enumerate()
-            .map(|(j, field)| {
-                field.parse::<f64>().with_context(|| {
-                    format!(
-                        "{}: line {line}, column `{}`: not a number: '{field}'",
-                        path.display(),
-                        header[j]
-                    )
-                })
-            })
+            .map(|(j, field)| super::files::number(path, line, &header[j], field))
             .collect::<anyhow::Result<_>>()?;
         let (w, x) = row
             .split_last()
@@ -115,34 +106,6 @@ pub(crate) fn read_samples(path: &Path) -> anyhow::Result<Samples> {
         points,
         values,
     })
-}
-
-/// Writes `contents` to `path` through a temporary file in the same directory
-/// and a rename, so readers never see a half-written file.
-pub(crate) fn write_atomically(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let file_name = path
-        .file_name()
-        .with_context(|| format!("{} is not a file path", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> std::io::Result<()> {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(contents)?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        // Best effort: do not leave the temporary file behind.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Restates a data error in the file's terms: the library counts data rows
@@ -197,7 +160,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         model = model.with_holdout(metrics);
     }
     if let Some(out) = &args.out {
-        write_atomically(out, model.to_json().as_bytes())?;
+        super::files::write_atomically(out, model.to_json().as_bytes())?;
     }
     if args.json {
         let summary = serde_json::json!({
@@ -267,19 +230,6 @@ mod tests {
 
     fn scratch(name: &str) -> PathBuf {
         std::env::temp_dir().join(format!("railopt-fit-test-{}-{name}", std::process::id()))
-    }
-
-    #[test]
-    fn atomic_write_replaces_the_file_and_leaves_no_temporary() {
-        let dir = scratch("atomic");
-        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-        let path = dir.join("model.json");
-        write_atomically(&path, b"first").unwrap_or_else(|e| panic!("{e}"));
-        write_atomically(&path, b"second").unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(std::fs::read(&path).unwrap_or_default(), b"second");
-        let entries = std::fs::read_dir(&dir).map(Iterator::count).unwrap_or(0);
-        assert_eq!(entries, 1);
-        std::fs::remove_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
     }
 
     #[test]

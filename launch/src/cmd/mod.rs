@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 pub mod doe;
+pub mod files;
 pub mod fit;
 pub mod frf;
 pub mod node;

@@ -3,7 +3,7 @@
 //! floor accelerations as CSV.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 use railopt_simulator::{Load, ModelKind, RunOutput, SimulationCase, SolverKind};
@@ -161,7 +161,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     history.rear_m_s2[i]
                 ));
             }
-            write_atomic(path, text.as_bytes())?;
+            super::files::write_atomically(path, text.as_bytes())?;
             output
         }
         None => checked.run()?,
@@ -189,34 +189,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "RMS floor acceleration (m/s²): front {:.4}, centre {:.4}, rear {:.4}",
             output.rms_front_m_s2, output.rms_centre_m_s2, output.rms_rear_m_s2
         )?;
-    }
-    Ok(())
-}
-
-/// Writes `bytes` to `path` through a temporary file in the same directory
-/// and a rename, so that a failure never leaves a partial file behind.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .with_context(|| format!("{} is not a file name", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> std::io::Result<()> {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(error) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(error).with_context(|| format!("cannot write {}", path.display()));
     }
     Ok(())
 }

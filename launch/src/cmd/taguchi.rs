@@ -83,15 +83,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .iter()
             .enumerate()
             .skip(k)
-            .map(|(j, field)| {
-                field.parse::<f64>().with_context(|| {
-                    format!(
-                        "{}: line {line}, column `{}`: not a number: '{field}'",
-                        path.display(),
-                        header[j]
-                    )
-                })
-            })
+            .map(|(j, field)| super::files::number(path, line, &header[j], field))
             .collect::<anyhow::Result<_>>()?;
         codes.push(row);
         responses.push(y);
