@@ -1049,20 +1049,30 @@ mod tests {
     #[test]
     fn a_job_abandoned_by_a_vanished_worker_is_requeued_and_counted_once() {
         let plan = FixedPlan {
-            first: jobs(0..20),
+            first: jobs(0..200),
             second: Vec::new(),
         };
         let quitter = WorkerOptions {
             abandon_after: Some(2),
             ..Default::default()
         };
-        let run = run_study(plan, vec![quitter, WorkerOptions::default()]);
-        assert_eq!(run.workers[0].stop, WorkerStop::Abandoned);
+        // The other worker may, on a busy machine, finish every job before
+        // the quitter takes its third; only a run in which the quitter did
+        // vanish holding a job tests the re-queue, so retry until one does.
+        let run = (0..10)
+            .map(|_| {
+                run_study(
+                    plan.clone(),
+                    vec![quitter.clone(), WorkerOptions::default()],
+                )
+            })
+            .find(|run| run.workers[0].stop == WorkerStop::Abandoned)
+            .expect("in ten runs the quitter took a third job at least once");
         assert_eq!(run.workers[0].jobs.len(), 2);
         assert_eq!(run.planner.requeued, 1);
-        assert_eq!(run.consumer.len(), 20);
+        assert_eq!(run.consumer.len(), 200);
         let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
-        assert_eq!(ids, (0..20).collect());
+        assert_eq!(ids, (0..200).collect());
     }
 
     #[test]
