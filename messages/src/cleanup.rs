@@ -10,8 +10,9 @@
 use std::path::Path;
 
 use iceoryx2::config::Config;
-use iceoryx2::node::{Node, NodeState, NodeView};
+use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
 use iceoryx2::prelude::CallbackProgression;
+use iceoryx2::prelude::NodeName;
 use iceoryx2::service::Service;
 
 use crate::{MessageError, domain_prefix, ipc_error};
@@ -23,6 +24,19 @@ pub struct NodeCensus {
     pub dead: Vec<u128>,
     /// Nodes whose process runs.
     pub alive: Vec<u128>,
+}
+
+/// Creates this process's node `name` in a study's domain, then cleans up
+/// what crashed processes left there, before any service is opened.
+pub fn join_study<S: Service>(config: &Config, name: &str) -> Result<Node<S>, MessageError> {
+    let node_name = NodeName::new(name).map_err(|e| ipc_error("node", "naming", e))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .config(config)
+        .create::<S>()
+        .map_err(|e| ipc_error("node", "creating", e))?;
+    cleanup_dead_nodes::<S>(config)?;
+    Ok(node)
 }
 
 /// Lists the nodes of a domain, removing the stale resources of every dead

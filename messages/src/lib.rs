@@ -29,7 +29,7 @@ pub mod qos;
 pub mod services;
 pub mod wire;
 
-pub use cleanup::{cleanup_dead_nodes, sweep_study_files};
+pub use cleanup::{cleanup_dead_nodes, join_study, sweep_study_files};
 pub use qos::*;
 pub use services::*;
 pub use wire::*;

@@ -12,11 +12,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use iceoryx2::config::Config;
-use iceoryx2::node::NodeBuilder;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{
-    CallbackProgression, EventId, NodeName, SynchronousMultiplexing, WaitSetBuilder,
-};
+use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_fitter::RbfModel;
@@ -183,12 +180,7 @@ pub fn run_analyzer<S: Service>(
 where
     Listener<S>: SynchronousMultiplexing,
 {
-    let node = NodeBuilder::new()
-        .name(&NodeName::new("railopt-analyzer").map_err(fail("node", "naming"))?)
-        .config(config)
-        .create::<S>()
-        .map_err(fail("node", "creating the analyzer node"))?;
-    msg::cleanup_dead_nodes::<S>(config)?;
+    let node = msg::join_study::<S>(config, "railopt-analyzer")?;
     let accepted_sub = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?
         .subscriber_builder()
         .buffer_size(msg::ACCEPTED_BUFFER)

@@ -12,11 +12,8 @@
 use std::collections::BTreeMap;
 
 use iceoryx2::config::Config;
-use iceoryx2::node::NodeBuilder;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{
-    CallbackProgression, EventId, NodeName, SynchronousMultiplexing, WaitSetBuilder,
-};
+use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
@@ -139,12 +136,7 @@ pub fn run_fitter<S: Service>(config: &Config, task: &FitTask) -> Result<RbfMode
 where
     Listener<S>: SynchronousMultiplexing,
 {
-    let node = NodeBuilder::new()
-        .name(&NodeName::new("railopt-fitter").map_err(fail("node", "naming"))?)
-        .config(config)
-        .create::<S>()
-        .map_err(fail("node", "creating the fitter node"))?;
-    msg::cleanup_dead_nodes::<S>(config)?;
+    let node = msg::join_study::<S>(config, "railopt-fitter")?;
     let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
     let accepted_sub = accepted
         .subscriber_builder()

@@ -24,11 +24,10 @@ use std::time::Instant;
 
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::config::Config;
-use iceoryx2::node::NodeBuilder;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::{ListenerKey, Notifier};
 use iceoryx2::prelude::{
-    CallbackProgression, EventId, NodeName, PortFactory, SynchronousMultiplexing, WaitSetBuilder,
+    CallbackProgression, EventId, PortFactory, SynchronousMultiplexing, WaitSetBuilder,
 };
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -323,12 +322,7 @@ pub fn run_planner<S: Service>(
 where
     Listener<S>: SynchronousMultiplexing,
 {
-    let node = NodeBuilder::new()
-        .name(&NodeName::new("railopt-planner").map_err(fail("node", "naming"))?)
-        .config(config)
-        .create::<S>()
-        .map_err(fail("node", "creating the planner node"))?;
-    msg::cleanup_dead_nodes::<S>(config)?;
+    let node = msg::join_study::<S>(config, "railopt-planner")?;
 
     // Ports. Receivers are created before anything can be sent to them.
     let work = msg::open_work(&node)?;
@@ -833,6 +827,7 @@ impl JobPlan for FixedPlan {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use iceoryx2::node::NodeBuilder;
 
     use iceoryx2::prelude::ipc;
     use railopt_simulator::node::{WorkerOptions, WorkerStop, decode_case, run_worker};

@@ -17,11 +17,9 @@ use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
-use iceoryx2::node::{Node, NodeBuilder};
+use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{
-    CallbackProgression, EventId, NodeName, SynchronousMultiplexing, WaitSetBuilder,
-};
+use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
@@ -365,13 +363,7 @@ where
         .name
         .clone()
         .unwrap_or_else(|| "railopt-worker".into());
-    let node: Node<S> = NodeBuilder::new()
-        .name(&NodeName::new(&name).map_err(|e| ipc("node", "naming")(format!("{e:?}")))?)
-        .config(config)
-        .create::<S>()
-        .map_err(|e| ipc("node", "creating the worker node")(format!("{e:?}")))?;
-    // A fresh node cleans what crashed processes left, before opening anything.
-    msg::cleanup_dead_nodes::<S>(config)?;
+    let node: Node<S> = msg::join_study::<S>(config, &name)?;
     let node_id = node.id().value();
 
     let work = msg::open_work(&node)?;
