@@ -46,6 +46,7 @@ fn run_with(
                     consumers: 2,
                     journal: journal.map(|(path, _)| path.to_owned()),
                     resume: journal.is_some_and(|(_, resume)| resume),
+                    ..PlannerOptions::default()
                 },
             )
         });
@@ -128,39 +129,31 @@ fn bits(results: &BTreeMap<u64, JobResult>) -> Vec<(u64, u32, [u64; 7])> {
 }
 
 #[test]
-fn the_study_flows_through_both_phases_with_identical_results_for_one_or_three_workers() {
+fn the_study_flows_through_both_phases_with_identical_results_for_one_or_eight_workers() {
     let plan = StudyConfig::from_toml(&reduced_config())
         .and_then(|c| c.check())
         .expect("reduced config is valid");
     let phase_one = plan.phase_one().len();
 
     let one = run(&plan, vec![WorkerOptions::default()]);
-    let three = run(
-        &plan,
-        vec![
-            WorkerOptions::default(),
-            // One worker vanishes mid-study holding a job.
-            WorkerOptions {
-                abandon_after: Some(3),
-                ..Default::default()
-            },
-            WorkerOptions::default(),
-        ],
-    );
+    // Eight workers on two cores; one vanishes mid-study holding a job.
+    let mut pool = vec![WorkerOptions::default(); 8];
+    pool[1].abandon_after = Some(3);
+    let eight = run(&plan, pool);
     assert!(one.planner.len() > phase_one, "phase two ran");
     assert_eq!(one.jobs_per_worker, vec![one.planner.len()]);
     assert!(one.planner.values().all(|r| r.status == status::OK));
     // The analyzer saw exactly what the planner accepted.
     assert_eq!(bits(&one.analyzer), bits(&one.planner));
     // Same config, other pool, a lost worker: bit-identical results.
-    assert_eq!(bits(&three.planner), bits(&one.planner));
-    assert_eq!(three.results_json, one.results_json, "same report figures");
+    assert_eq!(bits(&eight.planner), bits(&one.planner));
+    assert_eq!(eight.results_json, one.results_json, "same report figures");
     // Under load the other two may finish before the third takes the job
     // it would abandon; whenever it does vanish with one, that job is
     // re-queued exactly once.
-    assert_eq!(three.requeued, three.abandoned);
+    assert_eq!(eight.requeued, eight.abandoned);
     assert_eq!(
-        three.jobs_per_worker.iter().sum::<usize>(),
+        eight.jobs_per_worker.iter().sum::<usize>(),
         one.planner.len()
     );
     // Each result equals a direct simulator call.
@@ -347,6 +340,7 @@ fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::time:
         .listener_builder()
         .create()
         .expect("listener");
+    msg::announce_consumer(&node).expect("announce");
     let complete = msg::blocking_publisher(
         &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)
             .expect("complete"),

@@ -63,7 +63,7 @@ pub struct StudyOutcome {
     pub done: u64,
     /// Jobs in the study.
     pub total: u64,
-    /// Jobs re-queued after a worker died.
+    /// Jobs re-queued after a worker died or its lease expired.
     pub requeued: u64,
     /// Workers that died on the way.
     pub workers_lost: usize,

@@ -100,6 +100,25 @@ pub const EVENT_ID_MAX: usize = 8;
 
 /// How often the planner scans for dead nodes and publishes progress.
 pub const LEASE_SCAN_INTERVAL: Duration = Duration::from_millis(200);
+/// A consumer of `accepted` (fitter, analyzer) is woken once per this many
+/// accepted results at most; with no-op jobs a wake-up per result costs
+/// more than the rest of the round trip. Far below [`ACCEPTED_BUFFER`], so
+/// a woken consumer always has room to drain before the planner stalls.
+pub const ACCEPTED_WAKE_BATCH: usize = 64;
+/// ... and at the latest this long after the oldest result it has not been
+/// woken for (checked whenever the planner wakes, at least every
+/// [`LEASE_SCAN_INTERVAL`]); when no job is outstanding it is woken at once.
+pub const ACCEPTED_WAKE_DELAY: Duration = Duration::from_millis(2);
+
+/// A lease older than this is presumed stuck (its worker alive but silent)
+/// and its job is handed out again; the first result to arrive counts and
+/// the other is dropped as a duplicate (both are equal: a job is a pure
+/// function of its message).
+pub const LEASE_TIMEOUT: Duration = Duration::from_secs(60);
+/// A lease is never presumed stuck before this many times the slowest job
+/// finished so far, so studies of long simulations do not run them twice.
+pub const LEASE_TIMEOUT_PER_SLOWEST_JOB: u32 = 20;
+
 /// How often an idle node wakes to check that its peers still exist and
 /// whether a termination signal arrived (events wake it earlier).
 pub const IDLE_CHECK_INTERVAL: Duration = Duration::from_millis(500);

@@ -10,7 +10,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::{BackpressureStrategy, ServiceName, ZeroCopySend};
+use iceoryx2::prelude::{BackpressureStrategy, EventId, ServiceName, ZeroCopySend};
 use iceoryx2::service::Service;
 use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{
@@ -127,6 +127,8 @@ pub mod event_id {
     pub const REQUEST: usize = 2;
     /// A reply to a work request was sent.
     pub const REPLY: usize = 3;
+    /// A consumer (fitter, analyzer) has subscribed to `accepted`.
+    pub const CONSUMER_READY: usize = 4;
 }
 
 fn service_name(name: &'static str) -> Result<ServiceName, MessageError> {
@@ -262,6 +264,15 @@ pub fn notifier<S: Service>(
         .notifier_builder()
         .create()
         .map_err(|e| ipc_error(name, "creating a notifier", e))
+}
+
+/// Wakes the planner once a consumer's `accepted` subscriber exists, so
+/// dispatch starts at once instead of at the planner's next scan tick.
+pub fn announce_consumer<S: Service>(node: &Node<S>) -> Result<(), MessageError> {
+    notifier(node, WORK_EVENT)?
+        .notify_with_custom_event_id(EventId::new(event_id::CONSUMER_READY))
+        .map(|_| ())
+        .map_err(|e| ipc_error(WORK_EVENT, "notifying", e))
 }
 
 #[cfg(test)]

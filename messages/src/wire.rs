@@ -332,7 +332,7 @@ pub struct StudyStatus {
     pub total: u64,
     /// Jobs replayed from a journal on resume.
     pub replayed: u64,
-    /// Jobs re-queued after their worker died.
+    /// Jobs re-queued after their worker died or their lease expired.
     pub requeued: u64,
     /// Duplicate results dropped.
     pub duplicates: u64,

@@ -187,6 +187,7 @@ where
         .create()
         .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
     let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
+    msg::announce_consumer(&node)?;
     let model_sub = msg::subscriber(
         &msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?,
         msg::MODEL,

@@ -144,6 +144,7 @@ where
         .create()
         .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
     let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
+    msg::announce_consumer(&node)?;
     let model_service = msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?;
     let model_pub = msg::blocking_publisher(&model_service, msg::MODEL)?;
     let model_notifier = msg::notifier(&node, msg::MODEL)?;

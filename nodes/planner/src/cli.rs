@@ -44,14 +44,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         // The fitter and the analyzer.
         consumers: 2,
+        ..PlannerOptions::default()
     };
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
     eprintln!(
-        "railopt-planner: {} results ({} replayed), {} workers, {} re-queued, {} duplicates dropped",
+        "railopt-planner: {} results ({} replayed), {} workers, {} re-queued ({} stuck), {} duplicates dropped",
         summary.results.len(),
         summary.replayed,
         summary.workers,
         summary.requeued,
+        summary.expired,
         summary.duplicates
     );
     Ok(())

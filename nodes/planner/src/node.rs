@@ -60,7 +60,7 @@ pub trait JobPlan {
 }
 
 /// Planner settings.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct PlannerOptions {
     /// Journal file (`<out>/runs.jsonl`); `None` keeps no journal.
     pub journal: Option<PathBuf>,
@@ -69,6 +69,21 @@ pub struct PlannerOptions {
     /// Subscribers that must be connected to `accepted` (fitter, analyzer)
     /// before any result is accepted, so none of them misses one.
     pub consumers: usize,
+    /// A lease older than this (and than
+    /// [`LEASE_TIMEOUT_PER_SLOWEST_JOB`](msg::LEASE_TIMEOUT_PER_SLOWEST_JOB)
+    /// times the slowest job so far) is presumed stuck and handed out again.
+    pub lease_timeout: std::time::Duration,
+}
+
+impl Default for PlannerOptions {
+    fn default() -> Self {
+        Self {
+            journal: None,
+            resume: false,
+            consumers: 0,
+            lease_timeout: msg::LEASE_TIMEOUT,
+        }
+    }
 }
 
 /// What the planner did.
@@ -76,8 +91,11 @@ pub struct PlannerOptions {
 pub struct PlannerSummary {
     /// Every accepted result, by job id.
     pub results: BTreeMap<u64, JobResult>,
-    /// Jobs re-queued after their worker died.
+    /// Jobs re-queued after their worker died or their lease expired.
     pub requeued: u64,
+    /// Of those, jobs re-queued because their lease expired (the worker
+    /// was alive but silent).
+    pub expired: u64,
     /// Duplicate results dropped.
     pub duplicates: u64,
     /// Jobs replayed from the journal.
@@ -291,16 +309,75 @@ struct Waiting<S: Service> {
     worker: WorkRequest,
 }
 
+/// A job handed out: to which worker node, since when.
+struct Lease {
+    node: u128,
+    since: Instant,
+}
+
 /// Dispatcher state: which jobs exist, which are pending, leased, done.
+#[derive(Default)]
 struct Book {
     jobs: BTreeMap<u64, PlannedJob>,
     wires: BTreeMap<u64, CaseWire>,
     pending: BTreeSet<u64>,
-    leases: HashMap<u64, u128>,
+    leases: HashMap<u64, Lease>,
+    /// How many leases each worker node holds.
+    held: HashMap<u128, usize>,
+    /// Workers whose lease expired: served again once they deliver.
+    stuck: HashSet<u128>,
     done: BTreeMap<u64, JobResult>,
+    /// The longest a finished job took, as its worker measured it.
+    slowest_job: std::time::Duration,
 }
 
 impl Book {
+    /// Jobs whose lease no longer holds: `(lost, expired)`, leased to a
+    /// node that is gone, or held longer than the stuck limit, which is
+    /// `timeout` or, for slow studies, a multiple of the slowest job.
+    fn void_leases(
+        &self,
+        alive: &HashSet<u128>,
+        now: Instant,
+        timeout: std::time::Duration,
+    ) -> (Vec<u64>, Vec<u64>) {
+        let limit = timeout.max(self.slowest_job * msg::LEASE_TIMEOUT_PER_SLOWEST_JOB);
+        let mut lost = Vec::new();
+        let mut expired = Vec::new();
+        for (job, lease) in &self.leases {
+            if !alive.contains(&lease.node) {
+                lost.push(*job);
+            } else if now.duration_since(lease.since) > limit {
+                expired.push(*job);
+            }
+        }
+        // Lowest id first, whatever the hash order.
+        lost.sort_unstable();
+        expired.sort_unstable();
+        (lost, expired)
+    }
+
+    fn lease(&mut self, job: u64, node: u128, now: Instant) {
+        self.leases.insert(job, Lease { node, since: now });
+        *self.held.entry(node).or_default() += 1;
+    }
+
+    fn release(&mut self, job: u64) {
+        let Some(lease) = self.leases.remove(&job) else {
+            return;
+        };
+        if let Some(count) = self.held.get_mut(&lease.node) {
+            *count -= 1;
+            if *count == 0 {
+                self.held.remove(&lease.node);
+            }
+        }
+    }
+
+    fn held_by(&self, node: u128) -> usize {
+        self.held.get(&node).copied().unwrap_or(0)
+    }
+
     fn add(&mut self, jobs: Vec<PlannedJob>) {
         for job in jobs {
             self.wires.insert(job.id, encode_case(&job.case));
@@ -309,6 +386,35 @@ impl Book {
             }
             self.jobs.insert(job.id, job);
         }
+    }
+}
+
+/// Accepted results the consumers have not been woken for yet.
+///
+/// A wake-up per result would cost a context switch per job in every
+/// consumer; they only need complete sets, so they are woken per batch
+/// ([`ACCEPTED_WAKE_BATCH`](msg::ACCEPTED_WAKE_BATCH)), after a short delay
+/// ([`ACCEPTED_WAKE_DELAY`](msg::ACCEPTED_WAKE_DELAY)), or at once when no
+/// job is outstanding (a set may just have become complete).
+#[derive(Debug, Clone, Copy, Default)]
+struct WakeBatch {
+    count: usize,
+    oldest: Option<Instant>,
+}
+
+impl WakeBatch {
+    fn note(&mut self, now: Instant) {
+        self.count += 1;
+        self.oldest.get_or_insert(now);
+    }
+
+    fn due(&self, nothing_outstanding: bool, now: Instant) -> bool {
+        self.count > 0
+            && (nothing_outstanding
+                || self.count >= msg::ACCEPTED_WAKE_BATCH
+                || self
+                    .oldest
+                    .is_some_and(|t| now.duration_since(t) >= msg::ACCEPTED_WAKE_DELAY))
     }
 }
 
@@ -386,13 +492,7 @@ where
         None => None,
     };
 
-    let mut book = Book {
-        jobs: BTreeMap::new(),
-        wires: BTreeMap::new(),
-        pending: BTreeSet::new(),
-        leases: HashMap::new(),
-        done: BTreeMap::new(),
-    };
+    let mut book = Book::default();
     let mut summary = PlannerSummary::default();
     let mut status_now = StudyStatus::default();
     let mut idle: VecDeque<Waiting<S>> = VecDeque::new();
@@ -402,6 +502,7 @@ where
     let mut finished: Option<Result<(), String>> = None;
     let mut finished_at: Option<Instant> = None;
     let mut consumers_ready = options.consumers == 0;
+    let mut wake_batch = WakeBatch::default();
     // Replayed results wait until the consumers are connected.
     let mut to_replay: Vec<JobResult> = Vec::new();
 
@@ -437,7 +538,9 @@ where
     summary.replayed = to_replay.len() as u64;
     status_now.replayed = summary.replayed;
 
-    let publish_accepted = |result: &JobResult| -> Result<(), PlannerError> {
+    let publish_accepted = |result: &JobResult,
+                            batch: &mut WakeBatch|
+     -> Result<(), PlannerError> {
         let receivers = accepted_pub
             .send_copy(*result)
             .map_err(fail(msg::ACCEPTED, "publishing"))?;
@@ -447,9 +550,16 @@ where
                 result.job_id, options.consumers
             )));
         }
-        accepted_notifier
-            .notify_with_custom_event_id(EventId::new(event_id::SENT))
-            .map_err(fail(msg::ACCEPTED, "notifying"))?;
+        batch.note(Instant::now());
+        Ok(())
+    };
+    let wake_consumers = |batch: &mut WakeBatch, book: &Book| -> Result<(), PlannerError> {
+        if batch.due(book.leases.is_empty(), Instant::now()) {
+            accepted_notifier
+                .notify_with_custom_event_id(EventId::new(event_id::SENT))
+                .map_err(fail(msg::ACCEPTED, "notifying"))?;
+            *batch = WakeBatch::default();
+        }
         Ok(())
     };
     let publish_status = |s: &StudyStatus| -> Result<(), PlannerError> {
@@ -512,7 +622,7 @@ where
         }
         if consumers_ready && !to_replay.is_empty() {
             for result in std::mem::take(&mut to_replay) {
-                publish_accepted(&result)?;
+                publish_accepted(&result, &mut wake_batch)?;
             }
         }
 
@@ -538,13 +648,17 @@ where
                     summary.duplicates += 1;
                     continue;
                 }
-                book.leases.remove(&result.job_id);
-                book.pending.remove(&result.job_id);
                 if let Some(journal) = journal.as_mut() {
                     journal.append(&JournalRecord::new(job, &result))?;
                 }
+                book.release(result.job_id);
+                book.pending.remove(&result.job_id);
+                book.stuck.remove(&result.worker_node_id);
+                book.slowest_job = book
+                    .slowest_job
+                    .max(std::time::Duration::from_nanos(result.elapsed_ns));
                 book.done.insert(result.job_id, result);
-                publish_accepted(&result)?;
+                publish_accepted(&result, &mut wake_batch)?;
             }
         }
 
@@ -562,7 +676,7 @@ where
                 phase_two_planned = true;
                 if consumers_ready {
                     for result in std::mem::take(&mut to_replay) {
-                        publish_accepted(&result)?;
+                        publish_accepted(&result, &mut wake_batch)?;
                     }
                 }
             }
@@ -595,14 +709,16 @@ where
             last_scan = Instant::now();
             let census = msg::cleanup_dead_nodes::<S>(config)?;
             let alive: HashSet<u128> = census.alive.into_iter().collect();
-            let lost: Vec<u64> = book
-                .leases
-                .iter()
-                .filter(|(_, node)| !alive.contains(node))
-                .map(|(job, _)| *job)
-                .collect();
-            for job in lost {
-                book.leases.remove(&job);
+            let (lost, expired) = book.void_leases(&alive, last_scan, options.lease_timeout);
+            summary.expired += expired.len() as u64;
+            // A worker that sat on a job gets no more until it answers.
+            for job in &expired {
+                if let Some(lease) = book.leases.get(job) {
+                    book.stuck.insert(lease.node);
+                }
+            }
+            for job in lost.into_iter().chain(expired) {
+                book.release(job);
                 if !book.done.contains_key(&job) {
                     book.pending.insert(job);
                     summary.requeued += 1;
@@ -612,11 +728,17 @@ where
             publish_status_now(&mut status_now, &book, &summary, &publish_status)?;
         }
 
-        // Dispatch.
-        while let Some(waiting) = idle.pop_front() {
-            if !waiting.request.is_connected() {
-                continue;
-            }
+        // Dispatch, the least-loaded worker first: a request asked ahead
+        // waits while another worker has nothing to run.
+        idle.retain(|w| w.request.is_connected());
+        let mut woken: Vec<u128> = Vec::new();
+        while let Some(index) = (0..idle.len())
+            .filter(|&i| finished.is_some() || !book.stuck.contains(&idle[i].worker.node_id))
+            .min_by_key(|&i| book.held_by(idle[i].worker.node_id))
+        {
+            let Some(waiting) = idle.remove(index) else {
+                break;
+            };
             let reply = if finished.is_some() {
                 WorkReply {
                     kind: reply_kind::SHUTDOWN,
@@ -625,7 +747,7 @@ where
                     case: CaseWire::default(),
                 }
             } else if consumers_ready && let Some(job_id) = book.pending.pop_first() {
-                book.leases.insert(job_id, waiting.worker.node_id);
+                book.lease(job_id, waiting.worker.node_id, Instant::now());
                 workers_seen.insert(waiting.worker.node_id);
                 WorkReply {
                     kind: reply_kind::JOB,
@@ -634,20 +756,25 @@ where
                     case: book.wires.get(&job_id).copied().unwrap_or_default(),
                 }
             } else {
-                idle.push_front(waiting);
+                idle.insert(index, waiting);
                 break;
             };
-            if waiting.request.send_copy(reply).is_err() && reply.kind == reply_kind::JOB {
-                book.leases.remove(&reply.job_id);
-                book.pending.insert(reply.job_id);
+            if waiting.request.send_copy(reply).is_err() {
+                if reply.kind == reply_kind::JOB {
+                    book.release(reply.job_id);
+                    book.pending.insert(reply.job_id);
+                }
                 continue;
             }
-            wake_worker(
-                &mut listener_keys,
-                &reply_notifier,
-                waiting.worker.listener_id,
-            );
+            let listener_id = waiting.worker.listener_id;
+            if !woken.contains(&listener_id) {
+                woken.push(listener_id);
+                wake_worker(&mut listener_keys, &reply_notifier, listener_id);
+            }
         }
+        // After dispatch, so that "nothing outstanding" means a set may be
+        // complete, not just that the next job has not gone out yet.
+        wake_consumers(&mut wake_batch, &book)?;
 
         if let Some(at) = finished_at {
             let clients = work.dynamic_config().number_of_clients();
@@ -893,6 +1020,7 @@ mod tests {
             .listener_builder()
             .create()
             .map_err(fail(msg::ACCEPTED, "listener"))?;
+        msg::announce_consumer(&node)?;
         let decision = msg::open_pubsub::<ipc::Service, DecisionWire>(&node, &msg::DECISION_SPEC)?;
         let decision_pub = msg::blocking_publisher(&decision, msg::DECISION)?;
         let decision_notifier = msg::open_event(&node, msg::DECISION)?
@@ -957,6 +1085,14 @@ mod tests {
     }
 
     fn run_study(plan: FixedPlan, workers: Vec<WorkerOptions>) -> Run {
+        run_study_with(plan, workers, PlannerOptions::default())
+    }
+
+    fn run_study_with(
+        plan: FixedPlan,
+        workers: Vec<WorkerOptions>,
+        options: PlannerOptions,
+    ) -> Run {
         let id = domain();
         let config = msg::domain_config(&id).expect("domain");
         let (first, second) = (plan.first.len(), plan.second.len());
@@ -967,7 +1103,7 @@ mod tests {
                     &plan,
                     &PlannerOptions {
                         consumers: 1,
-                        ..Default::default()
+                        ..options
                     },
                 )
             });
@@ -991,6 +1127,18 @@ mod tests {
         msg::sweep_study_files(&id).expect("sweep");
         assert_eq!(msg::cleanup::count_shm_files(&id).expect("count"), 0);
         run
+    }
+
+    /// Runs the study up to ten times; the first run that shows `wanted`.
+    fn first_run_where(
+        plan: &FixedPlan,
+        workers: &[WorkerOptions],
+        options: &PlannerOptions,
+        wanted: impl Fn(&Run) -> bool,
+    ) -> Option<Run> {
+        (0..10)
+            .map(|_| run_study_with(plan.clone(), workers.to_vec(), options.clone()))
+            .find(|run| wanted(run))
     }
 
     #[test]
@@ -1054,20 +1202,123 @@ mod tests {
         // The other worker may, on a busy machine, finish every job before
         // the quitter takes its third; only a run in which the quitter did
         // vanish holding a job tests the re-queue, so retry until one does.
-        let run = (0..10)
-            .map(|_| {
-                run_study(
-                    plan.clone(),
-                    vec![quitter.clone(), WorkerOptions::default()],
-                )
-            })
-            .find(|run| run.workers[0].stop == WorkerStop::Abandoned)
-            .expect("in ten runs the quitter took a third job at least once");
+        let run = first_run_where(
+            &plan,
+            &[quitter, WorkerOptions::default()],
+            &PlannerOptions::default(),
+            |run| run.workers[0].stop == WorkerStop::Abandoned,
+        )
+        .expect("in ten runs the quitter took a third job at least once");
         assert_eq!(run.workers[0].jobs.len(), 2);
         assert_eq!(run.planner.requeued, 1);
+        assert_eq!(run.planner.expired, 0);
         assert_eq!(run.consumer.len(), 200);
         let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
         assert_eq!(ids, (0..200).collect());
+    }
+
+    #[test]
+    fn a_job_held_by_a_stuck_but_alive_worker_is_handed_out_again_and_counted_once() {
+        let plan = FixedPlan {
+            first: jobs(0..200),
+            second: Vec::new(),
+        };
+        let stuck = WorkerOptions {
+            stall: Some((0, std::time::Duration::from_millis(1000))),
+            ..Default::default()
+        };
+        // On a busy machine the other worker may finish every job before
+        // the stuck one takes its first; only a run in which it did take
+        // one tests the lease, so retry until one does.
+        let run = first_run_where(
+            &plan,
+            &[stuck, WorkerOptions::default()],
+            &PlannerOptions {
+                lease_timeout: std::time::Duration::from_millis(200),
+                ..Default::default()
+            },
+            |run| run.planner.expired > 0,
+        )
+        .expect("in ten runs the stuck worker held a job past its lease at least once");
+        // The stuck worker held its first job far beyond the lease, once:
+        // it got no other job while it sat on that one.
+        assert_eq!(run.planner.expired, 1);
+        assert_eq!(run.planner.requeued, 1, "nobody died");
+        // Its late result, if the planner was still there, was dropped.
+        assert!(run.planner.duplicates <= 1);
+        assert_eq!(run.consumer.len(), 200, "no duplicates reach the consumer");
+        let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
+        assert_eq!(ids, (0..200).collect());
+        for job in &plan.first {
+            let expected = fake_exec(&encode_case(&job.case)).expect("valid");
+            assert_eq!(
+                run.planner.results[&job.id].outputs.w.to_bits(),
+                expected.w.to_bits()
+            );
+        }
+    }
+
+    fn book_with_leases(leases: &[(u64, u128, Instant)]) -> Book {
+        let mut book = Book::default();
+        for &(job, node, since) in leases {
+            book.lease(job, node, since);
+        }
+        book
+    }
+
+    #[test]
+    fn leases_are_void_when_their_node_is_gone_or_they_outlive_the_stuck_limit() {
+        use std::time::Duration;
+        let start = Instant::now();
+        let now = start + Duration::from_secs(100);
+        let mut book = book_with_leases(&[
+            (1, 10, start),                           // old, node alive
+            (2, 11, start),                           // node gone
+            (3, 10, now - Duration::from_millis(10)), // fresh
+            (4, 12, now - Duration::from_secs(50)),   // 50 s old
+        ]);
+        assert_eq!(
+            (book.held_by(10), book.held_by(11), book.held_by(99)),
+            (2, 1, 0)
+        );
+        let alive: HashSet<u128> = [10, 12].into_iter().collect();
+        let timeout = Duration::from_secs(60);
+        assert_eq!(book.void_leases(&alive, now, timeout), (vec![2], vec![1]));
+        // Slow jobs stretch the limit: 20 × 6 s = 120 s keeps job 1's lease.
+        book.slowest_job = Duration::from_secs(6);
+        assert_eq!(book.void_leases(&alive, now, timeout), (vec![2], vec![]));
+        book.slowest_job = Duration::from_secs(2);
+        assert_eq!(
+            book.void_leases(&alive, now, Duration::from_secs(40)),
+            (vec![2], vec![1, 4])
+        );
+        book.release(1);
+        book.release(3);
+        book.release(3);
+        assert_eq!(book.held_by(10), 0);
+        assert!(!book.held.contains_key(&10), "no empty counters kept");
+    }
+
+    #[test]
+    fn consumers_are_woken_per_batch_after_a_delay_or_when_nothing_is_outstanding() {
+        use std::time::Duration;
+        let t0 = Instant::now();
+        let mut batch = WakeBatch::default();
+        assert!(!batch.due(true, t0), "nothing to announce");
+        batch.note(t0);
+        assert!(!batch.due(false, t0));
+        assert!(batch.due(true, t0), "a set may be complete");
+        assert!(batch.due(false, t0 + msg::ACCEPTED_WAKE_DELAY));
+        for _ in 1..msg::ACCEPTED_WAKE_BATCH - 1 {
+            batch.note(t0 + Duration::from_micros(1));
+        }
+        assert!(!batch.due(false, t0 + Duration::from_micros(1)));
+        batch.note(t0 + Duration::from_micros(1));
+        assert!(
+            batch.due(false, t0 + Duration::from_micros(1)),
+            "a full batch"
+        );
+        assert_eq!(batch.oldest, Some(t0), "the oldest result sets the delay");
     }
 
     #[test]

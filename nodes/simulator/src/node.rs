@@ -299,6 +299,10 @@ pub struct WorkerOptions {
     /// vanish without answering it (as a crashed worker would, except
     /// that the node is released).
     pub abandon_after: Option<u64>,
+    /// Test hook: after this many finished jobs, hold the next one this
+    /// long before running it, alive but silent, as a hung simulation
+    /// would; then carry on (its result arrives late).
+    pub stall: Option<(u64, Duration)>,
 }
 
 /// What a worker did.
@@ -485,6 +489,11 @@ where
                 if options.abandon_after == Some(summary.jobs.len() as u64) {
                     summary.stop = WorkerStop::Abandoned;
                     return Ok(summary);
+                }
+                if let Some((at, pause)) = options.stall
+                    && at == summary.jobs.len() as u64
+                {
+                    std::thread::sleep(pause);
                 }
                 let started = Instant::now();
                 let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| exec(&reply.case)))
