@@ -15,7 +15,9 @@
 //!
 //! Every data service has a companion event service of the same name whose
 //! notifier the sender fires after each send, so receivers sleep in a
-//! `WaitSet` instead of polling.
+//! `WaitSet` instead of polling. Two exceptions save wake-ups: a worker's
+//! result is announced by the `work` event of the request it sends right
+//! after, and `accepted` results are announced per batch.
 //!
 //! The cross-process type check of iceoryx2 compares only the type name,
 //! size and alignment, so every wire type carries a schema version in its

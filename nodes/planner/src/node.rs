@@ -445,7 +445,6 @@ where
         .buffer_size(msg::RESULT_BUFFER)
         .create()
         .map_err(fail(msg::RESULTS, "creating a subscriber"))?;
-    let results_listener = msg::listener(&node, msg::RESULTS)?;
 
     let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
     let accepted_pub = msg::blocking_publisher(&accepted, msg::ACCEPTED)?;
@@ -475,7 +474,6 @@ where
             .map_err(fail("waitset", "attaching"))
     };
     let _g1 = attach(&work_listener)?;
-    let _g2 = attach(&results_listener)?;
     let _g3 = attach(&decision_listener)?;
     let _g4 = attach(&complete_listener)?;
     let _tick = waitset
@@ -606,12 +604,7 @@ where
         ) {
             break Err(PlannerError::Interrupted);
         }
-        for l in [
-            &work_listener,
-            &results_listener,
-            &decision_listener,
-            &complete_listener,
-        ] {
+        for l in [&work_listener, &decision_listener, &complete_listener] {
             l.try_wait(|_| {}).map_err(fail("listener", "draining"))?;
         }
 

@@ -387,11 +387,6 @@ where
         .map_err(|e| ipc(msg::WORK_EVENT, "creating a notifier")(format!("{e:?}")))?;
     let results = msg::open_pubsub::<S, JobResult>(&node, &msg::RESULTS_SPEC)?;
     let publisher = msg::blocking_publisher(&results, msg::RESULTS)?;
-    let results_event = msg::open_event(&node, msg::RESULTS)?;
-    let results_notifier = results_event
-        .notifier_builder()
-        .create()
-        .map_err(|e| ipc(msg::RESULTS, "creating a notifier")(format!("{e:?}")))?;
     let status_service = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?;
     let status_sub = status_service
         .subscriber_builder()
@@ -523,9 +518,8 @@ where
                     summary.stop = WorkerStop::PlannerGone;
                     return Ok(summary);
                 }
-                results_notifier
-                    .notify_with_custom_event_id(EventId::new(event_id::SENT))
-                    .map_err(|e| ipc(msg::RESULTS, "notifying")(format!("{e:?}")))?;
+                // No wake-up here: the next request, sent at the top of the
+                // loop, wakes the planner once for both.
                 summary.jobs.push(reply.job_id);
             }
             other => {
