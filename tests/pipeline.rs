@@ -148,10 +148,11 @@ fn the_study_flows_through_both_phases_with_identical_results_for_one_or_eight_w
     // Same config, other pool, a lost worker: bit-identical results.
     assert_eq!(bits(&eight.planner), bits(&one.planner));
     assert_eq!(eight.results_json, one.results_json, "same report figures");
-    // Under load the other two may finish before the third takes the job
-    // it would abandon; whenever it does vanish with one, that job is
-    // re-queued exactly once.
-    assert_eq!(eight.requeued, eight.abandoned);
+    // Under load the others may finish before the quitter takes the job it
+    // would abandon; whenever it does vanish, the job it took (and perhaps
+    // the one it had asked ahead for) is re-queued once.
+    assert!(eight.requeued >= eight.abandoned);
+    assert!(eight.requeued <= eight.abandoned * msg::WORK_REQUESTS_AHEAD as u64);
     assert_eq!(
         eight.jobs_per_worker.iter().sum::<usize>(),
         one.planner.len()

@@ -6,9 +6,10 @@
 //! opens with the same values (an opener asking for more than the creator
 //! set fails).
 //!
-//! Sizing argument: a worker holds at most one job at a time and publishes
-//! one result per job, so per worker at most [`MAX_ACTIVE_REQUESTS_PER_CLIENT`]
-//! requests and [`RESULT_BUFFER`] results are ever in flight; publishers
+//! Sizing argument: a worker runs one job at a time, keeps
+//! [`WORK_REQUESTS_AHEAD`] requests out and publishes one result per job,
+//! so per worker at most that many requests and results are in flight,
+//! inside [`MAX_ACTIVE_REQUESTS_PER_CLIENT`] and [`RESULT_BUFFER`]; publishers
 //! that must not drop use blocking backpressure
 //! (`BackpressureStrategy::RetryUntilDelivered`) with safe overflow off, so
 //! a full buffer stalls the sender instead of losing a result.
@@ -29,9 +30,15 @@ pub const MAX_NODES: usize = MAX_WORKERS + MAX_FIXED_NODES;
 pub const WORK_MAX_SERVERS: usize = 1;
 /// Work service: one client per worker.
 pub const WORK_MAX_CLIENTS: usize = MAX_WORKERS;
-/// Work service: a worker has one "ready" request outstanding; one spare
-/// covers the moment between receiving a reply and dropping its request.
-pub const MAX_ACTIVE_REQUESTS_PER_CLIENT: usize = 2;
+/// Requests a worker keeps outstanding: one for the job it runs next and
+/// one ahead, so that the planner's answer is usually there when a job ends
+/// and neither side sleeps on the other in between. The price is at most
+/// one job per worker waiting behind a busy worker at the end of a phase;
+/// the planner answers the least-loaded worker first.
+pub const WORK_REQUESTS_AHEAD: usize = 2;
+/// Work service: the requests a worker keeps out, plus one spare for the
+/// moment between receiving a reply and dropping its request.
+pub const MAX_ACTIVE_REQUESTS_PER_CLIENT: usize = WORK_REQUESTS_AHEAD + 1;
 /// Work service: responses buffered per request (exactly one is sent).
 pub const WORK_RESPONSE_BUFFER: usize = 2;
 

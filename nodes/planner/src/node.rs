@@ -1203,7 +1203,13 @@ mod tests {
         )
         .expect("in ten runs the quitter took a third job at least once");
         assert_eq!(run.workers[0].jobs.len(), 2);
-        assert_eq!(run.planner.requeued, 1);
+        // It vanished with the job it took and perhaps the one it had asked
+        // ahead for; each is re-queued once.
+        assert!(
+            (1..=msg::WORK_REQUESTS_AHEAD as u64).contains(&run.planner.requeued),
+            "{} re-queued",
+            run.planner.requeued
+        );
         assert_eq!(run.planner.expired, 0);
         assert_eq!(run.consumer.len(), 200);
         let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
@@ -1233,12 +1239,13 @@ mod tests {
             |run| run.planner.expired > 0,
         )
         .expect("in ten runs the stuck worker held a job past its lease at least once");
-        // The stuck worker held its first job far beyond the lease, once:
-        // it got no other job while it sat on that one.
-        assert_eq!(run.planner.expired, 1);
-        assert_eq!(run.planner.requeued, 1, "nobody died");
-        // Its late result, if the planner was still there, was dropped.
-        assert!(run.planner.duplicates <= 1);
+        // The stuck worker held its first job (and perhaps one asked ahead)
+        // far beyond the lease; once marked stuck it got no new job, so it
+        // ran only what it held, and only late.
+        assert!(run.workers[0].jobs.len() <= msg::WORK_REQUESTS_AHEAD);
+        assert_eq!(run.planner.requeued, run.planner.expired, "nobody died");
+        // Its late results, if the planner was still there, were dropped.
+        assert!(run.planner.duplicates <= run.planner.expired);
         assert_eq!(run.consumer.len(), 200, "no duplicates reach the consumer");
         let ids: BTreeSet<u64> = run.consumer.iter().map(|r| r.job_id).collect();
         assert_eq!(ids, (0..200).collect());

@@ -1,11 +1,12 @@
 //! The simulator worker node: asks the planner for work, runs each job on
 //! the simulator, publishes the result with the job id.
 //!
-//! Pull model (see `railopt_messages`): the worker sends a "ready"
-//! [`WorkRequest`] carrying its node id and the id of its reply listener,
+//! Pull model (see `railopt_messages`): the worker sends "ready"
+//! [`WorkRequest`]s carrying its node id and the id of its reply listener,
 //! sleeps in a `WaitSet` until the planner fires that listener, and gets
-//! exactly one [`WorkReply`]: a job or "shutdown". Only idle workers ask, so
-//! load balances itself and a worker that joins mid-study just starts asking.
+//! exactly one [`WorkReply`] per request: a job or "shutdown". A worker asks
+//! only for the job it runs next and one ahead, so load balances itself and
+//! a worker that joins mid-study just starts asking.
 //!
 //! A worker is stateless: a job carries the whole [`SimulationCase`], so a
 //! worker joins a study with nothing but the study id. A job that fails
@@ -13,18 +14,20 @@
 //! gets an error result; a panic inside the simulator is caught and reported
 //! the same way. The worker keeps serving in every case.
 
+use std::collections::VecDeque;
 use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
 use iceoryx2::node::Node;
+use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
-    self as msg, CaseWire, JobResult, MessageError, RunOutputs, StudyStatus, WorkRequest, codes,
-    event_id, reply_kind, status, study_state, wire_text,
+    self as msg, CaseWire, JobResult, MessageError, RunOutputs, StudyStatus, WorkReply,
+    WorkRequest, codes, event_id, reply_kind, status, study_state, wire_text,
 };
 
 use crate::{
@@ -351,6 +354,8 @@ fn ipc(service: &'static str, what: &'static str) -> impl Fn(String) -> MessageE
     }
 }
 
+type Asked<S> = PendingResponse<S, WorkRequest, (), WorkReply, ()>;
+
 /// Runs a worker in the domain of `config` until the planner sends
 /// "shutdown", a signal arrives, or the study ends. `exec` runs one job
 /// (the binary passes [`simulate`]); it may panic, which is reported as a
@@ -410,74 +415,96 @@ where
         jobs_done: 0,
     };
     let mut summary = WorkerSummary::default();
-    let mut pending = None;
+    // Requests out, oldest first: one for the next job and one ahead, so
+    // that the planner's answer is usually there when a job ends.
+    let mut pending: VecDeque<Asked<S>> = VecDeque::new();
+    // Requests or results sent since the planner was last woken.
+    let mut owe_wake = false;
     let mut last_planner_seen = Instant::now();
     let mut last_state = study_state::RUNNING;
     let mut last_message = String::new();
     loop {
-        if pending.is_none() {
+        while pending.len() < msg::WORK_REQUESTS_AHEAD {
             let mut req = request;
             req.jobs_done = u32::try_from(summary.jobs.len()).unwrap_or(u32::MAX);
-            let sent = client
-                .send_copy(req)
-                .map_err(|e| ipc(msg::WORK, "sending a request")(format!("{e:?}")))?;
-            // A request sent before the planner's server exists reaches
-            // nobody; it is re-sent at the next tick (below).
-            work_notifier
-                .notify_with_custom_event_id(EventId::new(event_id::REQUEST))
-                .map_err(|e| ipc(msg::WORK_EVENT, "notifying")(format!("{e:?}")))?;
-            pending = Some(sent);
+            pending.push_back(
+                client
+                    .send_copy(req)
+                    .map_err(|e| ipc(msg::WORK, "sending a request")(format!("{e:?}")))?,
+            );
+            owe_wake = true;
         }
-        let outcome = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
-            .map_err(|e| ipc("waitset", "waiting")(format!("{e:?}")))?;
-        if matches!(
-            outcome,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
-            summary.stop = WorkerStop::Signal;
-            return Ok(summary);
+        // Holding a reply already, the worker lets the planner sleep on and
+        // wakes it when it runs dry: one wake-up for the results and
+        // requests of several jobs. A request sent before the planner's
+        // server exists reaches nobody; it is re-sent after the next tick.
+        let in_hand = pending.iter().any(|p| p.has_response());
+        if !in_hand {
+            if owe_wake {
+                work_notifier
+                    .notify_with_custom_event_id(EventId::new(event_id::REQUEST))
+                    .map_err(|e| ipc(msg::WORK_EVENT, "notifying")(format!("{e:?}")))?;
+                owe_wake = false;
+            }
+            let outcome = waitset
+                .wait_and_process_once(|_| CallbackProgression::Continue)
+                .map_err(|e| ipc("waitset", "waiting")(format!("{e:?}")))?;
+            if matches!(
+                outcome,
+                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+            ) {
+                summary.stop = WorkerStop::Signal;
+                return Ok(summary);
+            }
+            // Drain the wake-ups; the data is in the pending responses.
+            let _ = listener.try_wait(|_| {});
+            while let Some(sample) = status_sub
+                .receive()
+                .map_err(|e| ipc(msg::STATUS, "receiving")(format!("{e:?}")))?
+            {
+                last_state = sample.state;
+                last_message = msg::text_of(&sample.message);
+            }
         }
-        // Drain the wake-ups; the data is in the pending response.
-        let _ = listener.try_wait(|_| {});
-        while let Some(sample) = status_sub
-            .receive()
-            .map_err(|e| ipc(msg::STATUS, "receiving")(format!("{e:?}")))?
-        {
-            last_state = sample.state;
-            last_message = msg::text_of(&sample.message);
+        let mut reply = None;
+        for index in 0..pending.len() {
+            let received = pending[index]
+                .receive()
+                .map_err(|e| ipc(msg::WORK, "receiving a reply")(format!("{e:?}")))?
+                .map(|sample| *sample);
+            if received.is_some() {
+                // Answered: release the request before the next is sent.
+                drop(pending.remove(index));
+                reply = received;
+                break;
+            }
         }
-        let Some(current) = pending.as_ref() else {
-            continue;
-        };
-        let reply = current
-            .receive()
-            .map_err(|e| ipc(msg::WORK, "receiving a reply")(format!("{e:?}")))?;
         let Some(reply) = reply else {
-            if current.number_of_server_connections() == 0 || !current.is_connected() {
-                // Nobody (or nobody any more) serves work: re-ask at the next
-                // tick, or leave if the study is over or never starts.
-                pending = None;
-                if last_state == study_state::FINISHED {
-                    return Ok(summary);
-                }
-                if last_state == study_state::FAILED {
-                    return Err(WorkerError::StudyFailed(last_message));
-                }
-                if last_planner_seen.elapsed() > ORPHAN_TIMEOUT {
-                    return Err(WorkerError::NoPlanner(format!(
-                        "no planner answered for {} s; is the study running?",
-                        ORPHAN_TIMEOUT.as_secs()
-                    )));
-                }
-            } else {
+            // Requests nobody (or nobody any more) serves are dropped and
+            // asked again; with none left, leave if the study is over or
+            // never starts.
+            pending.retain(|p| {
+                p.has_response() || (p.number_of_server_connections() > 0 && p.is_connected())
+            });
+            if !pending.is_empty() {
                 last_planner_seen = Instant::now();
+                continue;
+            }
+            if last_state == study_state::FINISHED {
+                return Ok(summary);
+            }
+            if last_state == study_state::FAILED {
+                return Err(WorkerError::StudyFailed(last_message));
+            }
+            if last_planner_seen.elapsed() > ORPHAN_TIMEOUT {
+                return Err(WorkerError::NoPlanner(format!(
+                    "no planner answered for {} s; is the study running?",
+                    ORPHAN_TIMEOUT.as_secs()
+                )));
             }
             continue;
         };
         last_planner_seen = Instant::now();
-        let reply = *reply;
-        pending = None;
         match reply.kind {
             reply_kind::SHUTDOWN => return Ok(summary),
             reply_kind::JOB => {
@@ -518,8 +545,8 @@ where
                     summary.stop = WorkerStop::PlannerGone;
                     return Ok(summary);
                 }
-                // No wake-up here: the next request, sent at the top of the
-                // loop, wakes the planner once for both.
+                // The wake-up is owed: it goes with the next request.
+                owe_wake = true;
                 summary.jobs.push(reply.job_id);
             }
             other => {
