@@ -1159,29 +1159,6 @@ mod tests {
         }
     }
 
-    /// Messaging cost per job: no-op jobs through planner, one worker and a
-    /// consumer. Run with `cargo test -p railopt-planner --release -- --ignored --nocapture messaging_cost`.
-    #[test]
-    #[ignore = "measurement, not a check"]
-    fn messaging_cost_per_noop_job() {
-        for workers in [1usize, 2] {
-            let n = 5000;
-            let plan = FixedPlan {
-                first: jobs(0..n),
-                second: Vec::new(),
-            };
-            let started = Instant::now();
-            let run = run_study(plan, vec![WorkerOptions::default(); workers]);
-            let elapsed = started.elapsed();
-            assert_eq!(run.consumer.len(), n as usize);
-            println!(
-                "{workers} worker(s): {n} no-op jobs in {:.3} s = {:.1} us/job (request, job, result, accepted, wake-ups)",
-                elapsed.as_secs_f64(),
-                elapsed.as_secs_f64() * 1e6 / n as f64
-            );
-        }
-    }
-
     #[test]
     fn a_job_abandoned_by_a_vanished_worker_is_requeued_and_counted_once() {
         let plan = FixedPlan {
