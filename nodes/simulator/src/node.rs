@@ -465,6 +465,11 @@ where
                 last_state = sample.state;
                 last_message = msg::text_of(&sample.message);
             }
+        } else if node.wait(Duration::ZERO).is_err() {
+            // Jobs in hand keep it from the WaitSet, which is where signals
+            // are seen: SIGINT/SIGTERM must stop a busy worker too.
+            summary.stop = WorkerStop::Signal;
+            return Ok(summary);
         }
         let mut reply = None;
         for index in 0..pending.len() {
