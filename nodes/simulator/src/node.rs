@@ -27,7 +27,7 @@ use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
     self as msg, CaseWire, JobResult, MessageError, RunOutputs, StudyStatus, WorkReply,
-    WorkRequest, codes, event_id, reply_kind, status, study_state, wire_text,
+    WorkRequest, codes, event_id, fail, reply_kind, status, study_state, wire_text,
 };
 
 use crate::{
@@ -346,14 +346,6 @@ pub enum WorkerError {
     StudyFailed(String),
 }
 
-fn ipc(service: &'static str, what: &'static str) -> impl Fn(String) -> MessageError {
-    move |detail| MessageError::Ipc {
-        service,
-        what,
-        detail,
-    }
-}
-
 type Asked<S> = PendingResponse<S, WorkRequest, (), WorkReply, ()>;
 
 /// Runs a worker in the domain of `config` until the planner sends
@@ -379,34 +371,34 @@ where
     let client = work
         .client_builder()
         .create()
-        .map_err(|e| ipc(msg::WORK, "creating a client")(format!("{e:?}")))?;
+        .map_err(fail(msg::WORK, "creating a client"))?;
     let reply_event = msg::open_event(&node, msg::WORK_REPLY_EVENT)?;
     let listener: Listener<S> = reply_event
         .listener_builder()
         .create()
-        .map_err(|e| ipc(msg::WORK_REPLY_EVENT, "creating a listener")(format!("{e:?}")))?;
+        .map_err(fail(msg::WORK_REPLY_EVENT, "creating a listener"))?;
     let work_event = msg::open_event(&node, msg::WORK_EVENT)?;
     let work_notifier = work_event
         .notifier_builder()
         .create()
-        .map_err(|e| ipc(msg::WORK_EVENT, "creating a notifier")(format!("{e:?}")))?;
+        .map_err(fail(msg::WORK_EVENT, "creating a notifier"))?;
     let results = msg::open_pubsub::<S, JobResult>(&node, &msg::RESULTS_SPEC)?;
     let publisher = msg::blocking_publisher(&results, msg::RESULTS)?;
     let status_service = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?;
     let status_sub = status_service
         .subscriber_builder()
         .create()
-        .map_err(|e| ipc(msg::STATUS, "creating a subscriber")(format!("{e:?}")))?;
+        .map_err(fail(msg::STATUS, "creating a subscriber"))?;
 
     let waitset = WaitSetBuilder::new()
         .create::<S>()
-        .map_err(|e| ipc("waitset", "creating")(format!("{e:?}")))?;
+        .map_err(fail("waitset", "creating"))?;
     let _reply_guard = waitset
         .attach_notification(&listener)
-        .map_err(|e| ipc("waitset", "attaching")(format!("{e:?}")))?;
+        .map_err(fail("waitset", "attaching"))?;
     let _tick = waitset
         .attach_interval(msg::IDLE_CHECK_INTERVAL)
-        .map_err(|e| ipc("waitset", "attaching")(format!("{e:?}")))?;
+        .map_err(fail("waitset", "attaching"))?;
 
     let request = WorkRequest {
         node_id,
@@ -430,7 +422,7 @@ where
             pending.push_back(
                 client
                     .send_copy(req)
-                    .map_err(|e| ipc(msg::WORK, "sending a request")(format!("{e:?}")))?,
+                    .map_err(fail(msg::WORK, "sending a request"))?,
             );
             owe_wake = true;
         }
@@ -443,12 +435,12 @@ where
             if owe_wake {
                 work_notifier
                     .notify_with_custom_event_id(EventId::new(event_id::REQUEST))
-                    .map_err(|e| ipc(msg::WORK_EVENT, "notifying")(format!("{e:?}")))?;
+                    .map_err(fail(msg::WORK_EVENT, "notifying"))?;
                 owe_wake = false;
             }
             let outcome = waitset
                 .wait_and_process_once(|_| CallbackProgression::Continue)
-                .map_err(|e| ipc("waitset", "waiting")(format!("{e:?}")))?;
+                .map_err(fail("waitset", "waiting"))?;
             if matches!(
                 outcome,
                 WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
@@ -460,7 +452,7 @@ where
             let _ = listener.try_wait(|_| {});
             while let Some(sample) = status_sub
                 .receive()
-                .map_err(|e| ipc(msg::STATUS, "receiving")(format!("{e:?}")))?
+                .map_err(fail(msg::STATUS, "receiving"))?
             {
                 last_state = sample.state;
                 last_message = msg::text_of(&sample.message);
@@ -475,7 +467,7 @@ where
         for index in 0..pending.len() {
             let received = pending[index]
                 .receive()
-                .map_err(|e| ipc(msg::WORK, "receiving a reply")(format!("{e:?}")))?
+                .map_err(fail(msg::WORK, "receiving a reply"))?
                 .map(|sample| *sample);
             if received.is_some() {
                 // Answered: release the request before the next is sent.
@@ -543,7 +535,7 @@ where
                 }
                 let receivers = publisher
                     .send_copy(result)
-                    .map_err(|e| ipc(msg::RESULTS, "publishing a result")(format!("{e:?}")))?;
+                    .map_err(fail(msg::RESULTS, "publishing a result"))?;
                 if receivers == 0 {
                     // The planner is gone (study stopped or crashed): the
                     // job is not journaled, so a resumed study runs it again.
