@@ -7,7 +7,7 @@ use iceoryx2::prelude::ipc;
 use railopt_analyzer::node::{StudyReport, run_analyzer};
 use railopt_fitter::node::run_fitter;
 use railopt_messages::{self as msg, JobResult, status};
-use railopt_planner::node::{PlannerOptions, fit_task, run_planner};
+use railopt_planner::node::{PlannerOptions, run_planner};
 use railopt_planner::study::{StudyConfig, StudyPlan};
 use railopt_simulator::node::{WorkerOptions, WorkerStop, run_worker, simulate};
 
@@ -35,7 +35,7 @@ fn run_with(
 ) -> Outcome {
     let id = domain();
     let config = msg::domain_config(&id).expect("domain");
-    let task = fit_task(plan);
+    let task = plan.fit_task();
     let report_dir = tempfile::tempdir().expect("report dir");
     let outcome = std::thread::scope(|s| {
         let planner = s.spawn(|| {
@@ -59,7 +59,16 @@ fn run_with(
             };
             run_analyzer::<ipc::Service>(&config, &mut analysis)
         });
-        let workers: Vec<_> = workers
+        // Quitters run first and alone, so each really takes the job it
+        // vanishes with; the rest of the pool starts once they are gone.
+        let (quitters, pool): (Vec<_>, Vec<_>) = workers
+            .into_iter()
+            .partition(|options| options.abandon_after.is_some());
+        let mut summaries: Vec<_> = quitters
+            .iter()
+            .map(|options| run_worker::<ipc::Service>(&config, options, simulate).expect("quitter"))
+            .collect();
+        let workers: Vec<_> = pool
             .into_iter()
             .map(|options| {
                 let config = &config;
@@ -69,10 +78,11 @@ fn run_with(
         let planner = planner.join().expect("planner thread").expect("planner");
         fitter.join().expect("fitter thread").expect("fitter");
         let analyzer = analyzer.join().expect("analyzer thread").expect("analyzer");
-        let summaries: Vec<_> = workers
-            .into_iter()
-            .map(|w| w.join().expect("worker thread").expect("worker"))
-            .collect();
+        summaries.extend(
+            workers
+                .into_iter()
+                .map(|w| w.join().expect("worker thread").expect("worker")),
+        );
         let jobs_per_worker = summaries.iter().map(|w| w.jobs.len()).collect();
         let abandoned = summaries
             .iter()
@@ -148,11 +158,14 @@ fn the_study_flows_through_both_phases_with_identical_results_for_one_or_eight_w
     // Same config, other pool, a lost worker: bit-identical results.
     assert_eq!(bits(&eight.planner), bits(&one.planner));
     assert_eq!(eight.results_json, one.results_json, "same report figures");
-    // Under load the others may finish before the quitter takes the job it
-    // would abandon; whenever it does vanish, the job it took (and perhaps
-    // the one it had asked ahead for) is re-queued once.
-    assert!(eight.requeued >= eight.abandoned);
-    assert!(eight.requeued <= eight.abandoned * msg::WORK_REQUESTS_AHEAD as u64);
+    // The quitter vanished holding the job it took (and perhaps the one it
+    // had asked ahead for); each was re-queued once and run by another.
+    assert_eq!(eight.abandoned, 1, "the quitter ran first and vanished");
+    assert!(
+        (1..=msg::WORK_REQUESTS_AHEAD as u64).contains(&eight.requeued),
+        "{} re-queued",
+        eight.requeued
+    );
     assert_eq!(
         eight.jobs_per_worker.iter().sum::<usize>(),
         one.planner.len()
@@ -160,7 +173,10 @@ fn the_study_flows_through_both_phases_with_identical_results_for_one_or_eight_w
     // Each result equals a direct simulator call.
     for job in plan.phase_one().iter().take(3) {
         let direct = job.case.check().expect("valid").run().expect("runs");
-        assert_eq!(one.planner[&job.id].outputs.w.to_bits(), direct.w.to_bits());
+        assert_eq!(
+            one.planner[&job.id].outputs.w.to_bits(),
+            direct.figures.w.to_bits()
+        );
     }
 }
 

@@ -98,6 +98,7 @@ fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
     );
     let expected = journal(&reference);
     assert!(!expected.is_empty());
+    the_studys_crossed_design_is_the_one_doe_prints(&reference);
 
     // Disturbed run: one of two workers is SIGKILLed after a few results,
     // and a worker is added from outside.
@@ -166,22 +167,113 @@ fn a_worker_killed_mid_study_changes_nothing_and_an_added_worker_takes_jobs() {
     );
 }
 
-#[test]
-fn a_bad_config_is_rejected_before_anything_runs() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("bad.toml");
-    std::fs::write(&config, "[training]\nholdout_runs = \"many\"\n").expect("write");
-    let output = railopt()
-        .args(["study", "--workers", "1", "--out"])
-        .arg(dir.path().join("out"))
-        .arg("--config")
-        .arg(&config)
+/// `railopt doe --crossed --config` prints the crossed design the study ran:
+/// its inner runs are the rows of `crossed_surrogate.csv`, its outer runs
+/// the conditions S1.. of `validation.csv`, in order.
+fn the_studys_crossed_design_is_the_one_doe_prints(out: &Path) {
+    let printed = railopt()
+        .args(["doe", "--crossed", "--json", "--config"])
+        .arg(out.join("study.toml"))
         .output()
-        .expect("runs");
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("holdout_runs"), "{stderr}");
-    assert!(output.stdout.is_empty(), "no study was started");
+        .expect("doe runs");
+    assert!(
+        printed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&printed.stderr)
+    );
+    let doe: serde_json::Value = serde_json::from_slice(&printed.stdout).expect("JSON");
+    let rows = |name: &str| -> Vec<Vec<String>> {
+        let text = std::fs::read_to_string(out.join(name)).expect("report CSV");
+        text.lines()
+            .skip(1)
+            .map(|line| line.split(',').map(str::to_owned).collect())
+            .collect()
+    };
+    let values = |part: &str| -> Vec<Vec<f64>> {
+        doe[part]["values"]
+            .as_array()
+            .expect("values")
+            .iter()
+            .map(|run| {
+                run.as_array()
+                    .expect("run")
+                    .iter()
+                    .map(|v| v.as_f64().expect("number"))
+                    .collect()
+            })
+            .collect()
+    };
+    let inner = values("inner");
+    let crossed = rows("crossed_surrogate.csv");
+    assert_eq!(inner.len(), crossed.len());
+    for (run, row) in inner.iter().zip(&crossed) {
+        let csv: Vec<f64> = row[1..5]
+            .iter()
+            .map(|v| v.parse().expect("number"))
+            .collect();
+        assert_eq!(&csv, run, "inner run {}", row[0]);
+    }
+    // Outer factors: load (share), speed, radius; validation.csv has
+    // condition, speed, load name, radius.
+    let outer = values("outer");
+    let validation = rows("validation.csv");
+    let share = |name: &str| match name {
+        "no" => 0.0,
+        "half" => 0.5,
+        "full" => 1.0,
+        other => panic!("load {other}"),
+    };
+    assert_eq!(outer.len(), validation.len());
+    for (k, (run, row)) in outer.iter().zip(&validation).enumerate() {
+        assert_eq!(row[0], format!("S{}", k + 1));
+        assert_eq!(run[0], share(&row[2]), "load of S{}", k + 1);
+        assert_eq!(
+            run[1],
+            row[1].parse::<f64>().expect("speed"),
+            "speed of S{}",
+            k + 1
+        );
+        assert_eq!(
+            run[2],
+            row[3].parse::<f64>().expect("radius"),
+            "radius of S{}",
+            k + 1
+        );
+    }
+    // The outer array is centred on the nominal load: half is the repeated level.
+    let half = outer.iter().filter(|run| run[0] == 0.5).count();
+    assert_eq!(half, outer.len() / 2, "half load in half the outer runs");
+}
+
+#[test]
+fn a_bad_config_is_rejected_before_anything_runs_or_is_written() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (text, field) in [
+        ("[training]\nholdout_runs = \"many\"\n", "holdout_runs"),
+        ("[surrogate]\nkernel = \"spline9\"\n", "spline9"),
+        ("[surrogate]\nshape = -2.0\n", "surrogate.shape"),
+        ("[surrogate]\ngrid_points = 1\n", "surrogate.grid_points"),
+        (
+            "[robust]\npool_below_percent = 150.0\n",
+            "robust.pool_below_percent",
+        ),
+    ] {
+        let config = dir.path().join("bad.toml");
+        std::fs::write(&config, text).expect("write");
+        let out = dir.path().join("out");
+        let output = railopt()
+            .args(["study", "--workers", "1", "--out"])
+            .arg(&out)
+            .arg("--config")
+            .arg(&config)
+            .output()
+            .expect("runs");
+        assert!(!output.status.success(), "{text}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(stderr.contains(field), "{text}: {stderr}");
+        assert!(output.stdout.is_empty(), "no study was started");
+        assert!(!out.exists(), "{text}: nothing is written");
+    }
 }
 
 #[test]

@@ -26,7 +26,6 @@ use iceoryx2::prelude::{CallbackProgression, NodeName, WaitSetBuilder, ipc};
 use iceoryx2::waitset::WaitSetRunResult;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use railopt_messages::{self as msg, StudyStatus, fail, study_state, text_of};
-use railopt_planner::node::fit_task;
 use railopt_planner::study::StudyConfig;
 
 /// How often the launcher reaps children and redraws progress.
@@ -196,7 +195,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     std::fs::write(&config_path, &spec.config_text)
         .with_context(|| format!("writing `{}`", config_path.display()))?;
     let task_path = spec.out.join("fit-task.json");
-    std::fs::write(&task_path, serde_json::to_vec(&fit_task(&plan))?)
+    std::fs::write(&task_path, serde_json::to_vec(&plan.fit_task())?)
         .with_context(|| format!("writing `{}`", task_path.display()))?;
     println!("study {study_id}");
 

@@ -11,8 +11,10 @@ use iceoryx2_bb_container::string::{StaticString, String as _};
 pub const MESSAGE_CAPACITY: usize = 256;
 /// Capacity of a candidate name on the wire.
 pub const NAME_CAPACITY: usize = 32;
-/// Most candidates a decision carries.
-pub const MAX_CANDIDATES: usize = 4;
+/// Room for candidates in a [`DecisionWire`]: at least the study's own
+/// limit (`railopt_planner::study::MAX_CANDIDATES`, checked at compile time
+/// where the two meet).
+pub const DECISION_CAPACITY: usize = 4;
 /// Capacity of an encoded surrogate model: room for 512 centres in
 /// 8 dimensions with their metrics (about 150 KiB of JSON).
 pub const MAX_MODEL_BYTES: usize = 256 * 1024;
@@ -276,7 +278,7 @@ pub struct DecisionWire {
     /// Padding made explicit.
     pub reserved: u32,
     /// The candidates; entries at and after `len` are ignored.
-    pub candidates: [CandidateWire; MAX_CANDIDATES],
+    pub candidates: [CandidateWire; DECISION_CAPACITY],
 }
 
 /// The fitted surrogate as one fixed-capacity payload: the model

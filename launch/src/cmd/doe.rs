@@ -1,5 +1,6 @@
 //! `railopt doe`: the orthogonal-array catalogue, array selection for a set of
-//! level counts, and the default crossed design of the study.
+//! level counts, and the crossed design of a study (built by the study plan
+//! itself, so it is the design the study runs).
 //!
 //! Level codes are printed 1-based (1..q), as in Taguchi tables; the library
 //! works with 0-based codes.
@@ -7,8 +8,9 @@
 use anyhow::Context;
 use clap::ArgGroup;
 use railopt_planner::catalogue;
-use railopt_planner::design::{Design, paper};
+use railopt_planner::design::Design;
 use railopt_planner::select::{self, Assignment};
+use railopt_planner::study::StudyConfig;
 use serde_json::{Value, json};
 
 /// Arguments of `railopt doe`.
@@ -29,9 +31,13 @@ pub struct Args {
     /// the column assignment and dummy levels (e.g. 3,4,4).
     #[arg(long, value_name = "N,N,...", value_delimiter = ',')]
     pub levels: Option<Vec<usize>>,
-    /// Print the default crossed design (inner L16(4^4) × outer L16) in physical units.
+    /// Print the crossed design of a study (default: the embedded default
+    /// study, inner L16(4^4) × outer L16(4^5)) in physical units.
     #[arg(long)]
     pub crossed: bool,
+    /// With --crossed: the study config (TOML) whose crossed design to print.
+    #[arg(long, value_name = "FILE", requires = "crossed")]
+    pub config: Option<std::path::PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -46,7 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else if let Some(levels) = &args.levels {
         levels_cmd(levels, args.json)
     } else if args.crossed {
-        crossed(args.json)
+        crossed(args.config.as_deref(), args.json)
     } else {
         anyhow::bail!("give one of --list, --array NAME, --levels N,N,..., --crossed")
     }
@@ -286,8 +292,14 @@ fn print_design(title: &str, d: &Design) {
     }
 }
 
-fn crossed(as_json: bool) -> anyhow::Result<()> {
-    let c = paper::crossed_design();
+fn crossed(config: Option<&std::path::Path>, as_json: bool) -> anyhow::Result<()> {
+    let text = match config {
+        Some(path) => std::fs::read_to_string(path)
+            .with_context(|| format!("reading the study config `{}`", path.display()))?,
+        None => StudyConfig::default_toml().to_owned(),
+    };
+    let plan = StudyConfig::from_toml(&text)?.check()?;
+    let c = plan.crossed_design();
     if as_json {
         let names: Vec<String> = c.factors().iter().map(|f| f.name.clone()).collect();
         let combos: Vec<Value> = c
@@ -345,6 +357,7 @@ mod tests {
             array: array.map(str::to_string),
             levels,
             crossed: false,
+            config: None,
             json: true,
         };
         assert!(run(args(Some("L7"), None)).is_err());

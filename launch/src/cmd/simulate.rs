@@ -182,12 +182,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         writeln!(
             stdout,
             "W = {:.4}  (front {:.4}, rear {:.4}, centre {:.4})",
-            output.w, output.w_front, output.w_rear, output.w_centre
+            output.figures.w,
+            output.figures.w_front,
+            output.figures.w_rear,
+            output.figures.w_centre
         )?;
         writeln!(
             stdout,
             "RMS floor acceleration (m/s²): front {:.4}, centre {:.4}, rear {:.4}",
-            output.rms_front_m_s2, output.rms_centre_m_s2, output.rms_rear_m_s2
+            output.figures.rms_front_m_s2,
+            output.figures.rms_centre_m_s2,
+            output.figures.rms_rear_m_s2
         )?;
     }
     Ok(())

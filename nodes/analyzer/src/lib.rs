@@ -1,17 +1,22 @@
 //! railopt-analyzer: Taguchi statistics of the crossed design, validation
-//! figures and rank agreement (the report and the analyzer node come later).
+//! figures and rank agreement, the study's analysis and its report.
 //!
 //! The science modules are pure: they take plain level codes and numbers, no
-//! files, no processes. They follow the study's S/N of eq. (4) and the
+//! files, no processes; the report is rendered as in-memory files. The
+//! feature `node` (on by default) adds the analyzer node, which writes them. They follow the study's S/N of eq. (4) and the
 //! Minitab conventions users expect (response tables, ANOVA with pooling), and
 //! report both the best inner run (the study's choice, T9) and the
 //! main-effects optimum (which may be no run of the array).
 
 pub mod anova;
+#[cfg(feature = "node")]
 pub mod cli;
 pub mod error;
+#[cfg(feature = "node")]
 pub mod node;
 pub mod optimize;
+#[cfg(feature = "node")]
+pub mod output;
 pub mod plot;
 pub mod rank;
 pub mod report;

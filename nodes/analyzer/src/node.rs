@@ -17,13 +17,13 @@ use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, W
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_fitter::RbfModel;
-use railopt_fitter::node::decode_model;
+use railopt_fitter::wire::decode_model;
 use railopt_messages::{
     self as msg, Completion, DecisionWire, JobResult, MessageError, ModelWire, StudyStatus,
     event_id, fail, study_state, text_of, wire_text,
 };
-use railopt_planner::node::decision_wire;
 use railopt_planner::study::{Candidate, Decision, StudyPlan};
+use railopt_planner::wire::encode_decision;
 
 /// What the analyzer node asks of the analysis.
 pub trait StudyAnalysis {
@@ -66,7 +66,7 @@ impl StudyAnalysis for InitialOnly<'_> {
             .iter()
             .map(|job| job.id)
             .collect();
-        Ok((decision_wire(&decision).map_err(|e| e.to_string())?, ids))
+        Ok((encode_decision(&decision).map_err(|e| e.to_string())?, ids))
     }
     fn finish(
         &mut self,
@@ -105,7 +105,7 @@ impl StudyAnalysis for StudyReport<'_> {
             .iter()
             .map(|job| job.id)
             .collect();
-        let wire = decision_wire(&robust.decision).map_err(|e| e.to_string())?;
+        let wire = encode_decision(&robust.decision).map_err(|e| e.to_string())?;
         self.robust = Some(robust);
         Ok((wire, ids))
     }
@@ -123,16 +123,7 @@ impl StudyAnalysis for StudyReport<'_> {
             .iter()
             .map(|(id, r)| {
                 let outcome = if r.status == railopt_messages::status::OK {
-                    let o = r.outputs;
-                    Ok(railopt_planner::study::RideFigures {
-                        w: o.w,
-                        w_front: o.w_front,
-                        w_rear: o.w_rear,
-                        w_centre: o.w_centre,
-                        rms_front_m_s2: o.rms_front_m_s2,
-                        rms_centre_m_s2: o.rms_centre_m_s2,
-                        rms_rear_m_s2: o.rms_rear_m_s2,
-                    })
+                    Ok(r.outputs.into())
                 } else {
                     Err(text_of(&r.message))
                 };
@@ -141,16 +132,7 @@ impl StudyAnalysis for StudyReport<'_> {
             .collect();
         let files = crate::study::report_files(self.plan, model, robust, &outcomes)
             .map_err(|e| format!("building the report: {e}"))?;
-        std::fs::create_dir_all(&self.out_dir)
-            .map_err(|e| format!("creating `{}`: {e}", self.out_dir.display()))?;
-        for file in files {
-            let path = self.out_dir.join(&file.name);
-            let tmp = self.out_dir.join(format!(".{}.tmp", file.name));
-            std::fs::write(&tmp, &file.contents)
-                .and_then(|()| std::fs::rename(&tmp, &path))
-                .map_err(|e| format!("writing `{}`: {e}", path.display()))?;
-        }
-        Ok(())
+        crate::output::write_report(&self.out_dir, &files)
     }
 }
 

@@ -8,47 +8,10 @@
 //! These are the definitions Minitab uses.
 
 use crate::AnalysisError;
-use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::str::FromStr;
 
-/// The quality characteristic's goal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Goal {
-    /// Smaller is better (the ride index W).
-    #[default]
-    Smaller,
-    /// Larger is better.
-    Larger,
-    /// On target: small variance relative to the mean.
-    Nominal,
-}
-
-impl FromStr for Goal {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "smaller" => Ok(Goal::Smaller),
-            "larger" => Ok(Goal::Larger),
-            "nominal" => Ok(Goal::Nominal),
-            other => Err(format!(
-                "unknown goal '{other}' (expected smaller, larger or nominal)"
-            )),
-        }
-    }
-}
-
-impl fmt::Display for Goal {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Goal::Smaller => "smaller",
-            Goal::Larger => "larger",
-            Goal::Nominal => "nominal",
-        })
-    }
-}
+/// The quality characteristic's goal: one definition, owned by the design
+/// that states it.
+pub use railopt_planner::design::Goal;
 
 fn check_values(y: &[f64]) -> Result<(), AnalysisError> {
     if y.is_empty() {

@@ -16,10 +16,10 @@ use std::collections::BTreeMap;
 use railopt_fitter::RbfModel;
 use railopt_planner::design::Design;
 use railopt_planner::study::{
-    Candidate, Decision, MAX_CANDIDATES, ParamSet, RideFigures, SURROGATE_FACTORS, SnGoal, Stage,
-    StudyPlan, SweepVariable,
+    Candidate, Decision, MAX_CANDIDATES, ParamSet, SURROGATE_FACTORS, Stage, StudyPlan,
+    SweepVariable,
 };
-use railopt_simulator::{RunCondition, Suspension};
+use railopt_simulator::{RunCondition, RunFigures, Suspension};
 use serde::{Deserialize, Serialize};
 
 use crate::optimize::{SearchSettings, maximize};
@@ -28,17 +28,8 @@ use crate::{
     noise_anova, rank::kendall_tau, sn_ratio,
 };
 
-/// What became of one job: its ride figures, or the worker's error message.
-pub type JobOutcome = Result<RideFigures, String>;
-
-/// The Taguchi goal of a study config.
-pub fn goal_of(goal: SnGoal) -> Goal {
-    match goal {
-        SnGoal::Smaller => Goal::Smaller,
-        SnGoal::Larger => Goal::Larger,
-        SnGoal::Nominal => Goal::Nominal,
-    }
-}
+/// What became of one job: its figures, or the worker's error message.
+pub type JobOutcome = Result<RunFigures, String>;
 
 /// The analysis' view of a design: 0-based level codes per run and factor,
 /// with the repeated level of each dummy-level factor.
@@ -157,7 +148,7 @@ fn push_candidate(candidates: &mut Vec<CandidateInfo>, info: CandidateInfo) {
 pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, AnalysisError> {
     let crossed = plan.crossed_design();
     let outer = plan.outer_conditions();
-    let goal = goal_of(plan.config.robust.goal);
+    let goal = plan.config.robust.goal;
     let mut surrogate = Vec::new();
     let mut outside = vec![false; SURROGATE_FACTORS.len()];
     let mut extrapolated_points = 0;
@@ -291,12 +282,7 @@ fn continuous_optimum(
         );
     }
     let objective = |x: &[f64]| {
-        let suspension = Suspension {
-            kpz_kn_per_m: x[0],
-            cpz_kns_per_m: x[1],
-            ksz_kn_per_m: x[2],
-            csz_kns_per_m: x[3],
-        };
+        let suspension = Suspension::from_slice(x);
         surrogate_w(plan, model, suspension, outer)
             .ok()
             .and_then(|row| {
@@ -313,12 +299,7 @@ fn continuous_optimum(
     let Some(found) = maximize(&bounds, &search, objective) else {
         return Ok(None);
     };
-    let suspension = Suspension {
-        kpz_kn_per_m: found.x[0],
-        cpz_kns_per_m: found.x[1],
-        ksz_kn_per_m: found.x[2],
-        csz_kns_per_m: found.x[3],
-    };
+    let suspension = Suspension::from_slice(&found.x);
     let w: Vec<f64> = surrogate_w(plan, model, suspension, outer)?
         .into_iter()
         .map(|(w, _)| w)
@@ -339,7 +320,7 @@ pub struct Sample {
     /// Surrogate inputs (see [`SURROGATE_FACTORS`]).
     pub inputs: Vec<f64>,
     /// Ride figures of the run.
-    pub ride: RideFigures,
+    pub ride: RunFigures,
 }
 
 /// Stage 4: the crossed design simulated, against the surrogate.
@@ -647,7 +628,7 @@ fn truth_check(
     let analysis = analyze(
         &inner,
         &simulated,
-        goal_of(plan.config.robust.goal),
+        plan.config.robust.goal,
         plan.config.robust.pool_below_percent,
     )?;
     let pairs: Vec<(f64, f64)> = robust

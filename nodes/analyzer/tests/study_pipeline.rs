@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use railopt_analyzer::report::{histories, render};
 use railopt_analyzer::study::{JobOutcome, assemble, decide, samples};
 use railopt_fitter::fit;
-use railopt_planner::study::{Job, ParamSet, RideFigures, Stage, StudyConfig, StudyPlan};
+use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan};
 
 /// A small study: a short section and few extra points, so the whole
 /// pipeline runs in seconds in the test profile.
@@ -40,7 +40,7 @@ fn run(jobs: &[Job], results: &mut BTreeMap<u64, JobOutcome>) {
             .case
             .check()
             .and_then(|checked| checked.run())
-            .map(|output| RideFigures::from(&output))
+            .map(|output| output.figures)
             .map_err(|error| error.to_string());
         results.insert(job.id, outcome);
     }
@@ -98,7 +98,7 @@ fn reduced_study_end_to_end() {
     // few directly and compare bit for bit.
     for job in phase_two.iter().chain(plan.phase_one().iter()) {
         if let Stage::Validation { set, condition } = job.stage {
-            let direct = job.case.check().unwrap().run().unwrap().w;
+            let direct = job.case.check().unwrap().run().unwrap().figures.w;
             let reported = match set {
                 ParamSet::Initial => assembled.validation.initial[condition],
                 ParamSet::Candidate(k) => assembled.validation.candidates[k][condition],
@@ -130,8 +130,33 @@ fn reduced_study_end_to_end() {
             assert_eq!(truth.simulated_w[inner][outer], ride.w);
         }
     }
-    assert!(truth.rmse.is_finite() && truth.rmse >= 0.0);
-    assert!((-1.0..=1.0).contains(&truth.kendall_tau_sn));
+    // Its error figures, recomputed here from the surrogate and the
+    // simulated W: RMSE over all combinations, and Kendall's tau of the two
+    // S/N rankings by brute-force pair counting (no ties among 16 floats).
+    let mut sse = 0.0;
+    let mut count = 0.0;
+    for (inner, row) in truth.simulated_w.iter().enumerate() {
+        for (outer, simulated) in row.iter().enumerate() {
+            let case = plan.case(plan.inner_suspension(inner), plan.outer_conditions()[outer]);
+            let predicted = model.predict(&plan.surrogate_point(&case)).unwrap().value;
+            sse += (predicted - simulated).powi(2);
+            count += 1.0;
+        }
+    }
+    assert!(((sse / count).sqrt() - truth.rmse).abs() < 1e-12);
+    let sn_of = |w: &[f64]| -10.0 * (w.iter().map(|x| x * x).sum::<f64>() / w.len() as f64).log10();
+    let sn_truth: Vec<f64> = truth.simulated_w.iter().map(|row| sn_of(row)).collect();
+    let sn_surrogate: Vec<f64> = robust.surrogate_w.iter().map(|row| sn_of(row)).collect();
+    let mut concordance = 0.0;
+    let mut pairs = 0.0;
+    for i in 0..sn_truth.len() {
+        for j in i + 1..sn_truth.len() {
+            let sign = ((sn_truth[i] - sn_truth[j]) * (sn_surrogate[i] - sn_surrogate[j])).signum();
+            concordance += sign;
+            pairs += 1.0;
+        }
+    }
+    assert!((concordance / pairs - truth.kendall_tau_sn).abs() < 1e-12);
 
     // Default training box is narrower than the robust box: the report must
     // say the surrogate extrapolated.

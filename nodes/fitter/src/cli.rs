@@ -5,7 +5,8 @@
 
 use std::path::PathBuf;
 
-use crate::node::{FitTask, run_fitter};
+use crate::FitTask;
+use crate::node::run_fitter;
 use anyhow::Context;
 use iceoryx2::prelude::ipc;
 

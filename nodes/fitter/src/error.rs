@@ -117,4 +117,18 @@ pub enum FitError {
         /// What is wrong.
         reason: String,
     },
+    /// A job of a fit task has no result yet.
+    #[error("job {job_id} has no result")]
+    MissingResult {
+        /// The job.
+        job_id: u64,
+    },
+    /// A training or hold-out simulation of a fit task failed.
+    #[error("training/hold-out job {job_id} failed: {message}")]
+    JobFailed {
+        /// The job.
+        job_id: u64,
+        /// The worker's message.
+        message: String,
+    },
 }

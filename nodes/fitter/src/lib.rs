@@ -18,19 +18,25 @@
 //! assert!((p.value - values[2]).abs() < 1e-6 && !p.extrapolated);
 //! ```
 
+#[cfg(feature = "node")]
 pub mod cli;
 pub mod error;
 pub mod kernel;
 pub mod metrics;
 pub mod model;
+#[cfg(feature = "node")]
 pub mod node;
 pub mod options;
+pub mod task;
+#[cfg(feature = "wire")]
+pub mod wire;
 
 pub use error::FitError;
 pub use kernel::{Kernel, Shape};
 pub use metrics::{FitMetrics, FitWarning, HoldoutMetrics, ShapeTrial};
 pub use model::{Prediction, RbfModel, fit};
 pub use options::FitOptions;
+pub use task::FitTask;
 
 #[cfg(test)]
 mod tests;

@@ -163,16 +163,32 @@ fn json_round_trip_predicts_bit_identically() {
 }
 
 #[test]
-fn random_floats_survive_json() {
+fn a_saved_model_keeps_every_weight_bit_for_bit_even_extreme_ones() {
+    // Weights of arbitrary bit patterns (subnormal, huge, negative zero):
+    // the saved model must give back exactly the numbers it holds.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for _ in 0..20_000 {
-        let x = f64::from_bits(rng.random::<u64>());
-        if !x.is_finite() {
-            continue;
+    let points = random_points(&mut rng, 12, 3);
+    let values: Vec<f64> = points.iter().map(|p| smooth(p)).collect();
+    let mut model = fit(
+        &points,
+        &values,
+        None,
+        &options(Kernel::Gaussian, Shape::Fixed(0.8)),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    for _ in 0..200 {
+        for weight in &mut model.weights {
+            *weight = loop {
+                let x = f64::from_bits(rng.random::<u64>());
+                if x.is_finite() {
+                    break x;
+                }
+            };
         }
-        let text = serde_json::to_string(&x).unwrap_or_default();
-        let back: f64 = serde_json::from_str(&text).unwrap_or(f64::NAN);
-        assert_eq!(back.to_bits(), x.to_bits(), "{text}");
+        model.weights[0] = -0.0;
+        let loaded = RbfModel::from_json(&model.to_json()).unwrap_or_else(|e| panic!("{e}"));
+        let bits = |m: &RbfModel| m.weights.iter().map(|w| w.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&loaded), bits(&model));
     }
 }
 

@@ -8,8 +8,11 @@
 //! (noise) run, as in Taguchi's parameter design; the S/N ratio of an inner
 //! run is taken over its outer runs.
 //!
-//! The defaults of [`paper`] are Tables 2 and 4 of the study this project
-//! reproduces (see the module docs there for every unit choice).
+//! The factor levels of a study (the paper's Tables 2 and 4 by default) live
+//! in its config, `crate::study`; this module builds designs from any levels.
+
+use std::fmt;
+use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +20,45 @@ use crate::DoeError;
 use crate::catalogue;
 use crate::mixed::DummyLevel;
 use crate::select::{self, Assignment};
+
+/// The goal of a robust design's quality characteristic: which way its
+/// signal-to-noise ratio counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Goal {
+    /// Smaller is better (the ride index W).
+    #[default]
+    Smaller,
+    /// Larger is better.
+    Larger,
+    /// On target: small variance relative to the mean.
+    Nominal,
+}
+
+impl FromStr for Goal {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "smaller" => Ok(Goal::Smaller),
+            "larger" => Ok(Goal::Larger),
+            "nominal" => Ok(Goal::Nominal),
+            other => Err(format!(
+                "unknown goal '{other}' (expected smaller, larger or nominal)"
+            )),
+        }
+    }
+}
+
+impl fmt::Display for Goal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Goal::Smaller => "smaller",
+            Goal::Larger => "larger",
+            Goal::Nominal => "nominal",
+        })
+    }
+}
 
 /// One level of a factor: its value in the factor's unit and an optional name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -262,6 +304,24 @@ impl Design {
     pub fn assignment(&self) -> &Assignment {
         &self.assignment
     }
+
+    /// The same design with every dummy level that repeats one level moved
+    /// to the factor's middle level: a 3-level noise factor in a 4-level
+    /// column then repeats its nominal level (load: no, half, full, half),
+    /// so the noise sample stays centred on the nominal condition instead
+    /// of leaning towards one extreme. Dummy mappings that repeat more than
+    /// one level (a balanced `code mod m`) are kept.
+    pub fn with_centred_dummies(self) -> Result<Self, DoeError> {
+        let mut assignment = self.assignment.clone();
+        for (f, dummy) in self.assignment.dummy.iter().enumerate() {
+            if let Some(dummy) = dummy
+                && dummy.column_levels == dummy.factor_levels + 1
+            {
+                assignment.set_dummy_repeat(f, (dummy.factor_levels - 1) / 2)?;
+            }
+        }
+        Self::from_assignment(self.factors, assignment)
+    }
 }
 
 /// One evaluation of a crossed design: inner run × outer run (0-based).
@@ -340,114 +400,20 @@ impl CrossedDesign {
     }
 }
 
-/// The level tables and designs of the study this project reproduces.
-///
-/// * Table 2 (training design, ±20 % around the nominal suspension):
-///   kpz 800/1000/1200 kN/m, cpz 20/25/30 kN·s/m, ksz 123.2/154/184.8 kN/m,
-///   csz 32/40/48 kN·s/m, speed 200/250/300 km/h, load no/half/full,
-///   radius 6/7/8 km. The paper prints the load unit as "kg" but gives only
-///   the names; we use the share of the passenger capacity, 0, 0.5, 1.
-///   Radii are in metres (6000, 7000, 8000).
-/// * Table 4 (robust design, ±30 %): kpz 700..1300, cpz 17.5..32.5,
-///   ksz 107.8..200.2, csz 28/34/46/52 (printed so: *not* equally spaced, the
-///   middle step is 12 instead of 6; kept as printed), load no/half/full,
-///   speed 180/220/260/300 km/h, radius 6..9 km.
-/// * [`training_design`]: L27(3^13) columns 1–7, exactly the rows of Table 3.
-/// * [`crossed_design`]: inner L16(4^5) columns 1–4 (exactly Table 5's inner
-///   L16(4^4)); outer L16(4^5) with speed in column 1, radius in column 2 and
-///   load in column 3 with a dummy level: codes 1, 2, 3, 4 → no, half, full,
-///   half. "half" is repeated so that the noise sample stays centred on the
-///   nominal load (mean load share 0.5, no tilt towards an empty or a full car).
-///   The paper's printed outer array is a full speed × radius factorial with
-///   load placed by position (1, 2, 3, 1): load and radius are not orthogonal
-///   there (radius 1 and 4 always meet no load). Ours passes the
-///   proportional-frequency check for every pair.
-pub mod paper {
-    use super::{CrossedDesign, Design, Factor};
-    use crate::DoeError;
-    use crate::select;
-
-    /// The load factor: share of the passenger capacity.
-    pub fn load_factor() -> Factor {
-        Factor::named(
-            "load",
-            "share of capacity",
-            &[("no", 0.0), ("half", 0.5), ("full", 1.0)],
-        )
-    }
-
-    /// Table 2: kpz, cpz, ksz, csz, speed, load, radius (3 levels each).
-    pub fn training_factors() -> Vec<Factor> {
-        vec![
-            Factor::numeric("kpz", "kN/m", &[800.0, 1000.0, 1200.0]),
-            Factor::numeric("cpz", "kN·s/m", &[20.0, 25.0, 30.0]),
-            Factor::numeric("ksz", "kN/m", &[123.2, 154.0, 184.8]),
-            Factor::numeric("csz", "kN·s/m", &[32.0, 40.0, 48.0]),
-            Factor::numeric("speed", "km/h", &[200.0, 250.0, 300.0]),
-            load_factor(),
-            Factor::numeric("radius", "m", &[6000.0, 7000.0, 8000.0]),
-        ]
-    }
-
-    /// Table 4 control factors: kpz, cpz, ksz, csz (4 levels each).
-    pub fn robust_control_factors() -> Vec<Factor> {
-        vec![
-            Factor::numeric("kpz", "kN/m", &[700.0, 900.0, 1100.0, 1300.0]),
-            Factor::numeric("cpz", "kN·s/m", &[17.5, 22.5, 27.5, 32.5]),
-            Factor::numeric("ksz", "kN/m", &[107.8, 138.6, 169.4, 200.2]),
-            Factor::numeric("csz", "kN·s/m", &[28.0, 34.0, 46.0, 52.0]),
-        ]
-    }
-
-    /// Table 4 noise factors: load (3 levels, needs a dummy level in a
-    /// 4-level column), speed (4), radius (4).
-    pub fn robust_noise_factors() -> Vec<Factor> {
-        vec![
-            load_factor(),
-            Factor::numeric("speed", "km/h", &[180.0, 220.0, 260.0, 300.0]),
-            Factor::numeric("radius", "m", &[6000.0, 7000.0, 8000.0, 9000.0]),
-        ]
-    }
-
-    fn build_training() -> Result<Design, DoeError> {
-        Design::with_columns(training_factors(), "L27(3^13)", &[0, 1, 2, 3, 4, 5, 6])
-    }
-
-    fn build_crossed() -> Result<CrossedDesign, DoeError> {
-        let inner = Design::with_columns(robust_control_factors(), "L16(4^5)", &[0, 1, 2, 3])?;
-        let array = crate::catalogue::get("L16(4^5)")?;
-        let mut a = select::assign_columns(&array, &[3, 4, 4], &[2, 0, 1])?;
-        a.set_dummy_repeat(0, 1)?;
-        let outer = Design::from_assignment(robust_noise_factors(), a)?;
-        CrossedDesign::new(inner, outer)
-    }
-
-    /// The training design: Table 2 factors on L27(3^13) columns 1–7.
-    ///
-    /// # Panics
-    /// Never: the inputs are constants and the construction is covered by tests.
-    #[allow(clippy::expect_used)]
-    pub fn training_design() -> Design {
-        build_training().expect("the paper's training design is valid by construction")
-    }
-
-    /// The default crossed design (see the module docs).
-    ///
-    /// # Panics
-    /// Never: the inputs are constants and the construction is covered by tests.
-    #[allow(clippy::expect_used)]
-    pub fn crossed_design() -> CrossedDesign {
-        build_crossed().expect("the paper's crossed design is valid by construction")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::{StudyConfig, StudyPlan};
+
+    fn default_plan() -> StudyPlan {
+        StudyConfig::default()
+            .check()
+            .expect("the embedded default study is valid")
+    }
 
     #[test]
     fn values_follow_the_level_tables() {
-        let d = paper::training_design();
+        let d = default_plan().training_design().clone();
         assert_eq!(d.array_name(), "L27(3^13)");
         assert_eq!(d.run_count(), 27);
         // Run 1 is all level 1; run 27 of L27 columns 1–7 is 3 3 2 1 3 2 1.
@@ -466,7 +432,7 @@ mod tests {
 
     #[test]
     fn crossed_design_has_256_combinations_and_a_half_load_dummy() {
-        let c = paper::crossed_design();
+        let c = default_plan().crossed_design().clone();
         assert_eq!(c.len(), 256);
         assert_eq!(c.combinations().count(), 256);
         assert_eq!(c.inner.array_name(), "L16(4^5)");
@@ -504,7 +470,8 @@ mod tests {
 
     #[test]
     fn automatic_selection_for_the_paper_noise_factors_is_l16_4_5() {
-        let d = Design::new(paper::robust_noise_factors(), None).expect("design");
+        let d = Design::new(StudyConfig::default().robust.levels.noise_factors(), None)
+            .expect("design");
         assert_eq!(d.array_name(), "L16(4^5)");
         assert_eq!(d.level_counts(0), vec![8, 4, 4]);
     }

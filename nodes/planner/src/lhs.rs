@@ -115,7 +115,7 @@ pub fn scale_to_factors(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::design::paper;
+    use crate::study::StudyConfig;
 
     fn assert_latin(points: &[Vec<f64>]) {
         let n = points.len();
@@ -155,7 +155,7 @@ mod tests {
 
     #[test]
     fn scaling_covers_the_factor_box() {
-        let f = paper::robust_control_factors();
+        let f = StudyConfig::default().robust.levels.control_factors();
         let pts = scale_to_factors(&maximin_lhs(40, 4, 1, 3).expect("lhs"), &f).expect("scale");
         for p in &pts {
             assert!((700.0..1300.0).contains(&p[0]));

@@ -10,8 +10,14 @@
 //! * [`design`] — factors with physical levels, designs, crossed designs, the
 //!   paper's Tables 2 and 4.
 //! * [`lhs`] — seeded maximin Latin hypercubes for surrogate testing.
+//! * [`study`] — a study's config, checked once, and the plan of jobs it implies.
+//!
+//! These modules are pure (no files, no IPC). Two features add the rest:
+//! `wire` (the conversion of a decision to and from its wire form) and
+//! `node` (the dispatcher node and its command line, on by default).
 
 pub mod catalogue;
+#[cfg(feature = "node")]
 pub mod cli;
 pub mod construct;
 pub mod design;
@@ -19,10 +25,13 @@ pub mod error;
 pub mod gf;
 pub mod lhs;
 pub mod mixed;
+#[cfg(feature = "node")]
 pub mod node;
 pub mod oa;
 pub mod select;
 pub mod study;
+#[cfg(feature = "wire")]
+pub mod wire;
 
 pub use error::DoeError;
 pub use oa::OrthogonalArray;

@@ -32,12 +32,12 @@ use iceoryx2::prelude::{
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
-    self as msg, CaseWire, Completion, DecisionWire, JobResult, MessageError, RunOutputs,
-    StudyStatus, WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, text_of,
-    wire_text,
+    self as msg, CaseWire, Completion, DecisionWire, JobResult, MessageError, StudyStatus,
+    WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, text_of, wire_text,
 };
+use railopt_simulator::RunFigures;
 use railopt_simulator::SimulationCase;
-use railopt_simulator::node::encode_case;
+use railopt_simulator::wire::encode_case;
 use serde::{Deserialize, Serialize};
 
 /// One job as the dispatcher sees it.
@@ -143,48 +143,7 @@ pub struct JournalRecord {
     #[serde(default)]
     pub message: String,
     /// Outputs (`None` unless ok).
-    pub outputs: Option<JournalOutputs>,
-}
-
-/// The outputs of a journaled run.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[allow(missing_docs)] // same fields as `RunOutputs`
-pub struct JournalOutputs {
-    pub w: f64,
-    pub w_front: f64,
-    pub w_rear: f64,
-    pub w_centre: f64,
-    pub rms_front_m_s2: f64,
-    pub rms_centre_m_s2: f64,
-    pub rms_rear_m_s2: f64,
-}
-
-impl From<RunOutputs> for JournalOutputs {
-    fn from(o: RunOutputs) -> Self {
-        Self {
-            w: o.w,
-            w_front: o.w_front,
-            w_rear: o.w_rear,
-            w_centre: o.w_centre,
-            rms_front_m_s2: o.rms_front_m_s2,
-            rms_centre_m_s2: o.rms_centre_m_s2,
-            rms_rear_m_s2: o.rms_rear_m_s2,
-        }
-    }
-}
-
-impl From<JournalOutputs> for RunOutputs {
-    fn from(o: JournalOutputs) -> Self {
-        Self {
-            w: o.w,
-            w_front: o.w_front,
-            w_rear: o.w_rear,
-            w_centre: o.w_centre,
-            rms_front_m_s2: o.rms_front_m_s2,
-            rms_centre_m_s2: o.rms_centre_m_s2,
-            rms_rear_m_s2: o.rms_rear_m_s2,
-        }
-    }
+    pub outputs: Option<RunFigures>,
 }
 
 fn status_name(code: u32) -> &'static str {
@@ -826,90 +785,6 @@ fn planned(job: crate::study::Job) -> PlannedJob {
     }
 }
 
-/// The decision a wire message carries.
-pub fn decision_of(wire: &DecisionWire) -> Result<crate::study::Decision, String> {
-    let len = usize::try_from(wire.len).unwrap_or(usize::MAX);
-    if len > msg::MAX_CANDIDATES {
-        return Err(format!(
-            "the decision names {len} candidates; at most {} fit the wire format",
-            msg::MAX_CANDIDATES
-        ));
-    }
-    Ok(crate::study::Decision {
-        candidates: wire.candidates[..len]
-            .iter()
-            .map(|c| crate::study::Candidate {
-                name: text_of(&c.name),
-                suspension: railopt_simulator::Suspension {
-                    kpz_kn_per_m: c.kpz_kn_per_m,
-                    cpz_kns_per_m: c.cpz_kns_per_m,
-                    ksz_kn_per_m: c.ksz_kn_per_m,
-                    csz_kns_per_m: c.csz_kns_per_m,
-                },
-            })
-            .collect(),
-    })
-}
-
-/// The wire form of a decision; more than [`msg::MAX_CANDIDATES`] is an error.
-pub fn decision_wire(decision: &crate::study::Decision) -> Result<DecisionWire, MessageError> {
-    if decision.candidates.len() > msg::MAX_CANDIDATES {
-        return Err(MessageError::Capacity {
-            field: "decision.candidates",
-            reason: format!(
-                "{} candidates, at most {}",
-                decision.candidates.len(),
-                msg::MAX_CANDIDATES
-            ),
-        });
-    }
-    let empty = msg::CandidateWire {
-        name: Default::default(),
-        kpz_kn_per_m: 0.0,
-        cpz_kns_per_m: 0.0,
-        ksz_kn_per_m: 0.0,
-        csz_kns_per_m: 0.0,
-    };
-    let mut wire = DecisionWire {
-        len: decision.candidates.len() as u32,
-        reserved: 0,
-        candidates: [empty; msg::MAX_CANDIDATES],
-    };
-    for (slot, c) in wire.candidates.iter_mut().zip(&decision.candidates) {
-        *slot = msg::CandidateWire {
-            name: wire_text(&c.name),
-            kpz_kn_per_m: c.suspension.kpz_kn_per_m,
-            cpz_kns_per_m: c.suspension.cpz_kns_per_m,
-            ksz_kn_per_m: c.suspension.ksz_kn_per_m,
-            csz_kns_per_m: c.suspension.csz_kns_per_m,
-        };
-    }
-    Ok(wire)
-}
-
-/// The fitter's task for a study: training and hold-out jobs with their
-/// surrogate inputs, the training box, the factor names and the options.
-pub fn fit_task(plan: &crate::study::StudyPlan) -> railopt_fitter::node::FitTask {
-    let points = |ids: Vec<u64>| -> Vec<(u64, Vec<f64>)> {
-        ids.into_iter()
-            .filter_map(|id| {
-                plan.job(id)
-                    .map(|job| (id, plan.surrogate_point(&job.case)))
-            })
-            .collect()
-    };
-    railopt_fitter::node::FitTask {
-        fit: points(plan.fit_job_ids()),
-        holdout: points(plan.holdout_job_ids()),
-        bounds: plan.training_box(),
-        names: crate::study::SURROGATE_FACTORS
-            .iter()
-            .map(|name| (*name).to_owned())
-            .collect(),
-        options: plan.config.surrogate.clone(),
-    }
-}
-
 impl JobPlan for crate::study::StudyPlan {
     fn phase_one(&self) -> Vec<PlannedJob> {
         crate::study::StudyPlan::phase_one(self)
@@ -918,7 +793,7 @@ impl JobPlan for crate::study::StudyPlan {
             .collect()
     }
     fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
-        let decision = decision_of(decision)?;
+        let decision = crate::wire::decode_decision(decision).map_err(|e| e.to_string())?;
         crate::study::StudyPlan::phase_two(self, &decision)
             .map(|jobs| jobs.into_iter().map(planned).collect())
             .map_err(|e| e.to_string())
@@ -950,7 +825,9 @@ mod tests {
     use iceoryx2::node::NodeBuilder;
 
     use iceoryx2::prelude::ipc;
-    use railopt_simulator::node::{WorkerOptions, WorkerStop, decode_case, run_worker};
+    use railopt_messages::RunOutputs;
+    use railopt_simulator::node::{WorkerOptions, WorkerStop, run_worker};
+    use railopt_simulator::wire::decode_case;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     static DOMAIN: AtomicUsize = AtomicUsize::new(0);
@@ -1048,7 +925,7 @@ mod tests {
                     .send_copy(DecisionWire {
                         len: 0,
                         reserved: 0,
-                        candidates: [empty; msg::MAX_CANDIDATES],
+                        candidates: [empty; msg::DECISION_CAPACITY],
                     })
                     .map_err(fail(msg::DECISION, "send"))?;
                 decision_notifier

@@ -15,13 +15,13 @@
 
 use std::collections::BTreeSet;
 
-use railopt_fitter::FitOptions;
+use railopt_fitter::{FitOptions, FitTask};
 use railopt_simulator::{
     Load, RunCondition, SimSettings, SimulationCase, SolverKind, Suspension, VehicleParams,
 };
 use serde::{Deserialize, Serialize};
 
-use crate::design::{CrossedDesign, Design, Factor, Level};
+use crate::design::{CrossedDesign, Design, Factor, Goal, Level};
 use crate::error::DoeError;
 
 /// The embedded default study (Tables 1, 2 and 4 of the paper).
@@ -33,6 +33,9 @@ pub const MAX_CANDIDATES: usize = 4;
 
 /// Names of the surrogate's input dimensions, in order.
 pub const SURROGATE_FACTORS: [&str; 7] = ["kpz", "cpz", "ksz", "csz", "speed", "load", "radius"];
+
+/// The surrogate dimension of the load (its share of the capacity).
+const LOAD_DIM: usize = 5;
 
 /// Why a study config was rejected.
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +57,16 @@ pub enum StudyError {
     /// The simulation settings or vehicle are invalid.
     #[error("study config: {0}")]
     Simulation(#[from] railopt_simulator::SimError),
+    /// The `[surrogate]` section is invalid.
+    #[error("study config field `surrogate.{field}` = {value}: {reason}")]
+    Surrogate {
+        /// The field inside `[surrogate]`.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// Why it is wrong.
+        reason: &'static str,
+    },
     /// A design could not be built.
     #[error("study config design: {0}")]
     Design(#[from] DoeError),
@@ -99,14 +112,13 @@ pub enum TrainingSpan {
     RobustBox,
 }
 
-/// Stage 1: the simulations the surrogate is fitted to, and its hold-out set.
+/// Levels of the study's seven factors: the four control factors (the
+/// suspension) and the three noise factors (running conditions). The
+/// training design and the robust design each have one; every check,
+/// design, box and suspension of a study is derived from these lists.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrainingConfig {
-    /// Orthogonal array of the training design.
-    pub array: String,
-    /// Which levels the training design uses.
-    pub span: TrainingSpan,
+#[serde(deny_unknown_fields)]
+pub struct FactorLevels {
     /// Primary stiffness levels (kN/m).
     pub kpz_kn_per_m: Vec<f64>,
     /// Primary damping levels (kN·s/m).
@@ -121,10 +133,121 @@ pub struct TrainingConfig {
     pub load: Vec<Load>,
     /// Curve-radius levels (m).
     pub radius_m: Vec<f64>,
+}
+
+impl FactorLevels {
+    /// The numeric lists in surrogate order but without load, with their
+    /// field names, units and surrogate dimension.
+    fn numeric(&self) -> [(&'static str, &'static str, &'static str, usize, &[f64]); 6] {
+        [
+            ("kpz_kn_per_m", "kpz", "kN/m", 0, &self.kpz_kn_per_m),
+            ("cpz_kns_per_m", "cpz", "kN·s/m", 1, &self.cpz_kns_per_m),
+            ("ksz_kn_per_m", "ksz", "kN/m", 2, &self.ksz_kn_per_m),
+            ("csz_kns_per_m", "csz", "kN·s/m", 3, &self.csz_kns_per_m),
+            ("speed_kmh", "speed", "km/h", 4, &self.speed_kmh),
+            ("radius_m", "radius", "m", 6, &self.radius_m),
+        ]
+    }
+
+    /// Checks every list; `section` is the config path (`training.levels`).
+    fn check(&self, section: &str) -> Result<(), StudyError> {
+        for (field, _, _, _, levels) in self.numeric() {
+            check_levels(&format!("{section}.{field}"), levels, true)?;
+        }
+        check_loads(&format!("{section}.load"), &self.load)
+    }
+
+    /// Factor `dim` of the surrogate order (see [`SURROGATE_FACTORS`]).
+    fn factor(&self, dim: usize) -> Factor {
+        if dim == LOAD_DIM {
+            return load_factor(&self.load);
+        }
+        self.numeric()
+            .into_iter()
+            .find(|entry| entry.3 == dim)
+            .map(|(_, name, unit, _, levels)| numeric_factor(name, unit, levels))
+            .unwrap_or_else(|| numeric_factor("?", "", &[]))
+    }
+
+    /// The seven factors in surrogate order: the training design's columns.
+    pub fn surrogate_factors(&self) -> Vec<Factor> {
+        (0..SURROGATE_FACTORS.len())
+            .map(|dim| self.factor(dim))
+            .collect()
+    }
+
+    /// The control factors (Kpz, Cpz, Ksz, Csz): the inner array's columns.
+    pub fn control_factors(&self) -> Vec<Factor> {
+        (0..4).map(|dim| self.factor(dim)).collect()
+    }
+
+    /// The noise factors (load, speed, radius): the outer array's columns.
+    pub fn noise_factors(&self) -> Vec<Factor> {
+        [LOAD_DIM, 4, 6]
+            .into_iter()
+            .map(|dim| self.factor(dim))
+            .collect()
+    }
+
+    /// `(lowest, highest)` level per surrogate dimension (load as its share).
+    pub fn bounds(&self) -> Vec<(f64, f64)> {
+        let mut bounds: Vec<(f64, f64)> = self
+            .numeric()
+            .into_iter()
+            .map(|(_, _, _, _, levels)| min_max(levels))
+            .collect();
+        bounds.insert(LOAD_DIM, load_box(&self.load));
+        bounds
+    }
+
+    /// The suspension at 0-based levels of the four control factors.
+    pub fn suspension_at(&self, levels: &[usize]) -> Option<Suspension> {
+        let lists = [
+            &self.kpz_kn_per_m,
+            &self.cpz_kns_per_m,
+            &self.ksz_kn_per_m,
+            &self.csz_kns_per_m,
+        ];
+        let mut values = [0.0; 4];
+        for ((slot, list), level) in values.iter_mut().zip(lists).zip(levels) {
+            *slot = *list.get(*level)?;
+        }
+        (levels.len() == 4).then(|| Suspension::from_values(values))
+    }
+
+    /// Three levels per numeric factor (lowest, middle, highest) spanning
+    /// these, and the same loads: a training design that covers this box.
+    fn spanning(&self) -> Self {
+        let span = |levels: &[f64]| {
+            let (lo, hi) = min_max(levels);
+            vec![lo, 0.5 * (lo + hi), hi]
+        };
+        Self {
+            kpz_kn_per_m: span(&self.kpz_kn_per_m),
+            cpz_kns_per_m: span(&self.cpz_kns_per_m),
+            ksz_kn_per_m: span(&self.ksz_kn_per_m),
+            csz_kns_per_m: span(&self.csz_kns_per_m),
+            speed_kmh: span(&self.speed_kmh),
+            load: self.load.clone(),
+            radius_m: span(&self.radius_m),
+        }
+    }
+}
+
+/// Stage 1: the simulations the surrogate is fitted to, and its hold-out set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Orthogonal array of the training design.
+    pub array: String,
+    /// Which levels the training design uses.
+    pub span: TrainingSpan,
     /// Hold-out simulations (maximin Latin hypercube in the training box).
     pub holdout_runs: usize,
     /// Seed of the hold-out hypercube.
     pub holdout_seed: u64,
+    /// The factor levels (Table 2: ±20 % around the initial suspension).
+    pub levels: FactorLevels,
 }
 
 impl Default for TrainingConfig {
@@ -132,29 +255,19 @@ impl Default for TrainingConfig {
         Self {
             array: "L27".to_owned(),
             span: TrainingSpan::Table,
-            kpz_kn_per_m: vec![800.0, 1000.0, 1200.0],
-            cpz_kns_per_m: vec![20.0, 25.0, 30.0],
-            ksz_kn_per_m: vec![123.2, 154.0, 184.8],
-            csz_kns_per_m: vec![32.0, 40.0, 48.0],
-            speed_kmh: vec![200.0, 250.0, 300.0],
-            load: vec![Load::No, Load::Half, Load::Full],
-            radius_m: vec![6000.0, 7000.0, 8000.0],
             holdout_runs: 20,
             holdout_seed: 7,
+            levels: FactorLevels {
+                kpz_kn_per_m: vec![800.0, 1000.0, 1200.0],
+                cpz_kns_per_m: vec![20.0, 25.0, 30.0],
+                ksz_kn_per_m: vec![123.2, 154.0, 184.8],
+                csz_kns_per_m: vec![32.0, 40.0, 48.0],
+                speed_kmh: vec![200.0, 250.0, 300.0],
+                load: vec![Load::No, Load::Half, Load::Full],
+                radius_m: vec![6000.0, 7000.0, 8000.0],
+            },
         }
     }
-}
-
-/// Signal-to-noise goal of the robust design.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SnGoal {
-    /// Smaller is better (the ride index W).
-    Smaller,
-    /// Larger is better.
-    Larger,
-    /// Nominal is best.
-    Nominal,
 }
 
 /// Stage 3: the crossed (inner × outer) robust design.
@@ -165,27 +278,15 @@ pub struct RobustConfig {
     pub inner_array: String,
     /// Orthogonal array of the outer (noise-factor) design.
     pub outer_array: String,
-    /// Primary stiffness levels (kN/m).
-    pub kpz_kn_per_m: Vec<f64>,
-    /// Primary damping levels (kN·s/m).
-    pub cpz_kns_per_m: Vec<f64>,
-    /// Secondary stiffness levels (kN/m).
-    pub ksz_kn_per_m: Vec<f64>,
-    /// Secondary damping levels (kN·s/m).
-    pub csz_kns_per_m: Vec<f64>,
-    /// Speed levels (km/h).
-    pub speed_kmh: Vec<f64>,
-    /// Load levels.
-    pub load: Vec<Load>,
-    /// Curve-radius levels (m).
-    pub radius_m: Vec<f64>,
     /// Signal-to-noise goal.
-    pub goal: SnGoal,
+    pub goal: Goal,
     /// ANOVA: effects contributing less than this share (%) are pooled
     /// into the error term.
     pub pool_below_percent: f64,
     /// Simulate every combination of the crossed design too.
     pub truth_check: bool,
+    /// The factor levels (Table 4: ±30 %).
+    pub levels: FactorLevels,
 }
 
 impl Default for RobustConfig {
@@ -193,16 +294,18 @@ impl Default for RobustConfig {
         Self {
             inner_array: "L16(4^5)".to_owned(),
             outer_array: "L16(4^5)".to_owned(),
-            kpz_kn_per_m: vec![700.0, 900.0, 1100.0, 1300.0],
-            cpz_kns_per_m: vec![17.5, 22.5, 27.5, 32.5],
-            ksz_kn_per_m: vec![107.8, 138.6, 169.4, 200.2],
-            csz_kns_per_m: vec![28.0, 34.0, 46.0, 52.0],
-            speed_kmh: vec![180.0, 220.0, 260.0, 300.0],
-            load: vec![Load::No, Load::Half, Load::Full],
-            radius_m: vec![6000.0, 7000.0, 8000.0, 9000.0],
-            goal: SnGoal::Smaller,
+            goal: Goal::Smaller,
             pool_below_percent: 5.0,
             truth_check: true,
+            levels: FactorLevels {
+                kpz_kn_per_m: vec![700.0, 900.0, 1100.0, 1300.0],
+                cpz_kns_per_m: vec![17.5, 22.5, 27.5, 32.5],
+                ksz_kn_per_m: vec![107.8, 138.6, 169.4, 200.2],
+                csz_kns_per_m: vec![28.0, 34.0, 46.0, 52.0],
+                speed_kmh: vec![180.0, 220.0, 260.0, 300.0],
+                load: vec![Load::No, Load::Half, Load::Full],
+                radius_m: vec![6000.0, 7000.0, 8000.0, 9000.0],
+            },
         }
     }
 }
@@ -438,6 +541,7 @@ pub struct Decision {
 pub struct StudyPlan {
     /// The validated config.
     pub config: StudyConfig,
+    training_levels: FactorLevels,
     training: Design,
     holdout: Vec<Vec<f64>>,
     crossed: CrossedDesign,
@@ -512,11 +616,6 @@ fn load_from_share(share: f64) -> Load {
     }
 }
 
-fn span_levels(levels: &[f64]) -> Vec<f64> {
-    let (lo, hi) = min_max(levels);
-    vec![lo, 0.5 * (lo + hi), hi]
-}
-
 fn min_max(levels: &[f64]) -> (f64, f64) {
     levels
         .iter()
@@ -534,20 +633,8 @@ impl StudyPlan {
     fn new(config: StudyConfig) -> Result<Self, StudyError> {
         let t = &config.training;
         let r = &config.robust;
-        check_levels("training.kpz_kn_per_m", &t.kpz_kn_per_m, true)?;
-        check_levels("training.cpz_kns_per_m", &t.cpz_kns_per_m, true)?;
-        check_levels("training.ksz_kn_per_m", &t.ksz_kn_per_m, true)?;
-        check_levels("training.csz_kns_per_m", &t.csz_kns_per_m, true)?;
-        check_levels("training.speed_kmh", &t.speed_kmh, true)?;
-        check_levels("training.radius_m", &t.radius_m, true)?;
-        check_loads("training.load", &t.load)?;
-        check_levels("robust.kpz_kn_per_m", &r.kpz_kn_per_m, true)?;
-        check_levels("robust.cpz_kns_per_m", &r.cpz_kns_per_m, true)?;
-        check_levels("robust.ksz_kn_per_m", &r.ksz_kn_per_m, true)?;
-        check_levels("robust.csz_kns_per_m", &r.csz_kns_per_m, true)?;
-        check_levels("robust.speed_kmh", &r.speed_kmh, true)?;
-        check_levels("robust.radius_m", &r.radius_m, true)?;
-        check_loads("robust.load", &r.load)?;
+        t.levels.check("training.levels")?;
+        r.levels.check("robust.levels")?;
         if !(r.pool_below_percent.is_finite() && (0.0..100.0).contains(&r.pool_below_percent)) {
             return Err(invalid(
                 "robust.pool_below_percent",
@@ -566,6 +653,18 @@ impl StudyPlan {
                 "a hold-out set needs 0 or at least 2 points",
             ));
         }
+        config.surrogate.check().map_err(|error| match error {
+            railopt_fitter::FitError::InvalidParameter {
+                field,
+                value,
+                reason,
+            } => StudyError::Surrogate {
+                field,
+                value,
+                reason,
+            },
+            other => invalid("surrogate", other.to_string()),
+        })?;
         check_levels(
             "sweeps.base_speed_kmh",
             &[config.sweeps.base_speed_kmh],
@@ -599,26 +698,16 @@ impl StudyPlan {
         };
         probe.check()?;
 
-        let training_factors = Self::training_factors(&config);
-        let training = Design::new(training_factors, Some(&t.array))?;
-        let inner = Design::new(
-            vec![
-                numeric_factor("kpz", "kN/m", &r.kpz_kn_per_m),
-                numeric_factor("cpz", "kN·s/m", &r.cpz_kns_per_m),
-                numeric_factor("ksz", "kN/m", &r.ksz_kn_per_m),
-                numeric_factor("csz", "kN·s/m", &r.csz_kns_per_m),
-            ],
-            Some(&r.inner_array),
+        let training_levels = match t.span {
+            TrainingSpan::Table => t.levels.clone(),
+            TrainingSpan::RobustBox => r.levels.spanning(),
+        };
+        let training = Design::new(training_levels.surrogate_factors(), Some(&t.array))?;
+        let crossed = CrossedDesign::new(
+            Design::new(r.levels.control_factors(), Some(&r.inner_array))?
+                .with_centred_dummies()?,
+            Design::new(r.levels.noise_factors(), Some(&r.outer_array))?.with_centred_dummies()?,
         )?;
-        let outer = Design::new(
-            vec![
-                load_factor(&r.load),
-                numeric_factor("speed", "km/h", &r.speed_kmh),
-                numeric_factor("radius", "m", &r.radius_m),
-            ],
-            Some(&r.outer_array),
-        )?;
-        let crossed = CrossedDesign::new(inner, outer)?;
 
         let holdout = if t.holdout_runs == 0 {
             Vec::new()
@@ -634,20 +723,20 @@ impl StudyPlan {
                 config.validation.extra_seed,
                 64,
             )?;
-            let (s_lo, s_hi) = min_max(&r.speed_kmh);
-            let (l_lo, l_hi) = load_box(&r.load);
-            let (r_lo, r_hi) = min_max(&r.radius_m);
+            let bounds = r.levels.bounds();
+            let at = |dim: usize, u: f64| bounds[dim].0 + u * (bounds[dim].1 - bounds[dim].0);
             unit.iter()
                 .map(|u| RunCondition {
-                    speed_kmh: s_lo + u[0] * (s_hi - s_lo),
-                    load: load_from_share(l_lo + u[1] * (l_hi - l_lo)),
-                    radius_m: Some(r_lo + u[2] * (r_hi - r_lo)),
+                    speed_kmh: at(4, u[0]),
+                    load: load_from_share(at(LOAD_DIM, u[1])),
+                    radius_m: Some(at(6, u[2])),
                 })
                 .collect()
         };
 
         let mut plan = Self {
             config,
+            training_levels,
             training,
             holdout,
             crossed,
@@ -656,36 +745,6 @@ impl StudyPlan {
         };
         plan.phase_one = plan.build_phase_one();
         Ok(plan)
-    }
-
-    fn training_factors(config: &StudyConfig) -> Vec<Factor> {
-        let t = &config.training;
-        let r = &config.robust;
-        let numeric = |table: &[f64], robust: &[f64]| match t.span {
-            TrainingSpan::Table => table.to_vec(),
-            TrainingSpan::RobustBox => span_levels(robust),
-        };
-        let loads = match t.span {
-            TrainingSpan::Table => t.load.clone(),
-            TrainingSpan::RobustBox => r.load.clone(),
-        };
-        vec![
-            numeric_factor("kpz", "kN/m", &numeric(&t.kpz_kn_per_m, &r.kpz_kn_per_m)),
-            numeric_factor(
-                "cpz",
-                "kN·s/m",
-                &numeric(&t.cpz_kns_per_m, &r.cpz_kns_per_m),
-            ),
-            numeric_factor("ksz", "kN/m", &numeric(&t.ksz_kn_per_m, &r.ksz_kn_per_m)),
-            numeric_factor(
-                "csz",
-                "kN·s/m",
-                &numeric(&t.csz_kns_per_m, &r.csz_kns_per_m),
-            ),
-            numeric_factor("speed", "km/h", &numeric(&t.speed_kmh, &r.speed_kmh)),
-            load_factor(&loads),
-            numeric_factor("radius", "m", &numeric(&t.radius_m, &r.radius_m)),
-        ]
     }
 
     /// The simulation of `suspension` at `condition` with the study's
@@ -704,15 +763,10 @@ impl StudyPlan {
     pub fn point_case(&self, point: &[f64]) -> (Suspension, RunCondition) {
         let get = |k: usize| point.get(k).copied().unwrap_or(f64::NAN);
         (
-            Suspension {
-                kpz_kn_per_m: get(0),
-                cpz_kns_per_m: get(1),
-                ksz_kn_per_m: get(2),
-                csz_kns_per_m: get(3),
-            },
+            Suspension::from_slice(point),
             RunCondition {
                 speed_kmh: get(4),
-                load: load_from_share(get(5)),
+                load: load_from_share(get(LOAD_DIM)),
                 radius_m: Some(get(6)),
             },
         )
@@ -722,17 +776,14 @@ impl StudyPlan {
     /// `[kpz, cpz, ksz, csz, speed, load share, radius]` (see
     /// [`SURROGATE_FACTORS`]).
     pub fn surrogate_point(&self, case: &SimulationCase) -> Vec<f64> {
-        let s = &case.suspension;
         let c = &case.condition;
-        vec![
-            s.kpz_kn_per_m,
-            s.cpz_kns_per_m,
-            s.ksz_kn_per_m,
-            s.csz_kns_per_m,
+        let mut point = case.suspension.values().to_vec();
+        point.extend([
             c.speed_kmh,
             c.load.fraction(),
             c.radius_m.unwrap_or(f64::INFINITY),
-        ]
+        ]);
+        point
     }
 
     /// The training design.
@@ -748,66 +799,37 @@ impl StudyPlan {
     /// The box the surrogate is trained on, per surrogate dimension: the
     /// extreme levels of the training design.
     pub fn training_box(&self) -> Vec<(f64, f64)> {
-        self.training
-            .factors()
-            .iter()
-            .map(|factor| {
-                let values: Vec<f64> = factor.levels.iter().map(|level| level.value).collect();
-                min_max(&values)
-            })
-            .collect()
+        self.training_levels.bounds()
     }
 
     /// The box of the robust design, per surrogate dimension.
     pub fn robust_box(&self) -> Vec<(f64, f64)> {
-        let r = &self.config.robust;
-        vec![
-            min_max(&r.kpz_kn_per_m),
-            min_max(&r.cpz_kns_per_m),
-            min_max(&r.ksz_kn_per_m),
-            min_max(&r.csz_kns_per_m),
-            min_max(&r.speed_kmh),
-            load_box(&r.load),
-            min_max(&r.radius_m),
-        ]
+        self.config.robust.levels.bounds()
     }
 
     /// The suspension of inner run `run` of the crossed design.
     pub fn inner_suspension(&self, run: usize) -> Suspension {
-        let values = self.crossed.inner.values(run);
-        let get = |k: usize| values.get(k).copied().unwrap_or(f64::NAN);
-        Suspension {
-            kpz_kn_per_m: get(0),
-            cpz_kns_per_m: get(1),
-            ksz_kn_per_m: get(2),
-            csz_kns_per_m: get(3),
-        }
+        Suspension::from_slice(&self.crossed.inner.values(run))
     }
 
     /// The suspension at 0-based levels of the four control factors of the
     /// crossed design (which need not be a run of the inner array).
     pub fn suspension_at_levels(&self, levels: &[usize]) -> Result<Suspension, StudyError> {
-        let r = &self.config.robust;
-        let pick = |field: &str, values: &[f64], k: usize| {
-            levels
-                .get(k)
-                .and_then(|&level| values.get(level).copied())
-                .ok_or_else(|| StudyError::Decision {
-                    reason: format!("level index out of range for {field}"),
-                })
-        };
-        Ok(Suspension {
-            kpz_kn_per_m: pick("kpz", &r.kpz_kn_per_m, 0)?,
-            cpz_kns_per_m: pick("cpz", &r.cpz_kns_per_m, 1)?,
-            ksz_kn_per_m: pick("ksz", &r.ksz_kn_per_m, 2)?,
-            csz_kns_per_m: pick("csz", &r.csz_kns_per_m, 3)?,
-        })
+        self.config
+            .robust
+            .levels
+            .suspension_at(levels)
+            .ok_or_else(|| StudyError::Decision {
+                reason: format!(
+                    "control-factor levels {levels:?} are not levels of the robust design"
+                ),
+            })
     }
 
     /// The running conditions of the outer array, in run order (S1..S16 of
     /// the paper's Table 7).
     pub fn outer_conditions(&self) -> Vec<RunCondition> {
-        let loads = &self.config.robust.load;
+        let loads = &self.config.robust.levels.load;
         (0..self.crossed.outer.runs().len())
             .map(|run| {
                 let codes = &self.crossed.outer.runs()[run];
@@ -921,12 +943,8 @@ impl StudyPlan {
     }
 
     fn training_load(&self, run: usize) -> Option<Load> {
-        let code = *self.training.runs().get(run)?.get(5)?;
-        let loads = match self.config.training.span {
-            TrainingSpan::Table => &self.config.training.load,
-            TrainingSpan::RobustBox => &self.config.robust.load,
-        };
-        loads.get(code).copied()
+        let code = *self.training.runs().get(run)?.get(LOAD_DIM)?;
+        self.training_levels.load.get(code).copied()
     }
 
     fn validation_jobs(
@@ -980,12 +998,7 @@ impl StudyPlan {
         let mut id = self.phase_one.len() as u64;
         for (k, candidate) in decision.candidates.iter().enumerate() {
             let s = candidate.suspension;
-            for value in [
-                s.kpz_kn_per_m,
-                s.cpz_kns_per_m,
-                s.ksz_kn_per_m,
-                s.csz_kns_per_m,
-            ] {
+            for value in s.values() {
                 if !(value.is_finite() && value > 0.0) {
                     return Err(StudyError::Decision {
                         reason: format!(
@@ -1033,38 +1046,27 @@ impl StudyPlan {
             .ok()
             .and_then(|index| self.phase_one.get(index))
     }
-}
 
-/// The ride figures of one finished simulation: what a worker sends back,
-/// the planner journals and the analysis uses.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RideFigures {
-    /// Sperling W of the run: the larger of front and rear.
-    pub w: f64,
-    /// W above the front bogie centre, 1 m off the centreline.
-    pub w_front: f64,
-    /// W above the rear bogie centre, 1 m off the centreline.
-    pub w_rear: f64,
-    /// W at the car centre.
-    pub w_centre: f64,
-    /// RMS vertical floor acceleration above the front bogie (m/s²).
-    pub rms_front_m_s2: f64,
-    /// RMS vertical floor acceleration at the car centre (m/s²).
-    pub rms_centre_m_s2: f64,
-    /// RMS vertical floor acceleration above the rear bogie (m/s²).
-    pub rms_rear_m_s2: f64,
-}
-
-impl From<&railopt_simulator::RunOutput> for RideFigures {
-    fn from(output: &railopt_simulator::RunOutput) -> Self {
-        Self {
-            w: output.w,
-            w_front: output.w_front,
-            w_rear: output.w_rear,
-            w_centre: output.w_centre,
-            rms_front_m_s2: output.rms_front_m_s2,
-            rms_centre_m_s2: output.rms_centre_m_s2,
-            rms_rear_m_s2: output.rms_rear_m_s2,
+    /// The fitter's task: training and hold-out jobs with their surrogate
+    /// inputs, the training box, the factor names and the options.
+    pub fn fit_task(&self) -> FitTask {
+        let points = |ids: Vec<u64>| -> Vec<(u64, Vec<f64>)> {
+            ids.into_iter()
+                .filter_map(|id| {
+                    self.job(id)
+                        .map(|job| (id, self.surrogate_point(&job.case)))
+                })
+                .collect()
+        };
+        FitTask {
+            fit: points(self.fit_job_ids()),
+            holdout: points(self.holdout_job_ids()),
+            bounds: self.training_box(),
+            names: SURROGATE_FACTORS
+                .iter()
+                .map(|name| (*name).to_owned())
+                .collect(),
+            options: self.config.surrogate.clone(),
         }
     }
 }
@@ -1221,31 +1223,52 @@ mod tests {
 
     #[test]
     fn bad_fields_are_named() {
-        let cases = [
+        type Edit = fn(&mut StudyConfig);
+        let cases: [(Edit, &str); 9] = [
             (
-                "[training]\nkpz_kn_per_m = [800.0, -1.0, 1200.0]",
-                "training.kpz_kn_per_m",
+                |c| c.training.levels.kpz_kn_per_m[1] = -1.0,
+                "training.levels.kpz_kn_per_m",
             ),
-            ("[robust]\nspeed_kmh = []", "robust.speed_kmh"),
             (
-                "[robust]\nradius_m = [6000.0, 6000.0, 7000.0, 8000.0]",
-                "robust.radius_m",
+                |c| c.robust.levels.speed_kmh.clear(),
+                "robust.levels.speed_kmh",
             ),
-            ("[settings]\nsolver = \"freq\"", "settings.solver"),
             (
-                "[robust]\npool_below_percent = 120.0",
+                |c| c.robust.levels.radius_m[1] = 6000.0,
+                "robust.levels.radius_m",
+            ),
+            (
+                |c| c.robust.levels.load = vec![Load::No, Load::No],
+                "robust.levels.load",
+            ),
+            (|c| c.settings.solver = SolverKind::Freq, "settings.solver"),
+            (
+                |c| c.robust.pool_below_percent = 120.0,
                 "robust.pool_below_percent",
             ),
+            (
+                |c| c.surrogate.shape = railopt_fitter::Shape::Fixed(-1.0),
+                "surrogate.shape",
+            ),
+            (|c| c.surrogate.grid_points = 1, "surrogate.grid_points"),
+            (|c| c.continuous.starts = 0, "continuous.starts"),
         ];
-        for (text, field) in cases {
-            let error = StudyConfig::from_toml(text)
-                .and_then(|c| c.check())
-                .unwrap_err();
+        for (edit, field) in cases {
+            let mut config = StudyConfig::default();
+            edit(&mut config);
+            let error = config.check().unwrap_err();
             assert!(
                 error.to_string().contains(field),
-                "`{text}` gave `{error}`, which does not name {field}"
+                "the edit of {field} gave `{error}`, which does not name it"
             );
         }
+    }
+
+    #[test]
+    fn an_unknown_surrogate_kernel_is_a_parse_error_naming_it() {
+        let error = StudyConfig::from_toml("[surrogate]\nkernel = \"spline9\"").unwrap_err();
+        assert!(matches!(error, StudyError::Parse { .. }));
+        assert!(error.to_string().contains("spline9"), "{error}");
     }
 
     #[test]

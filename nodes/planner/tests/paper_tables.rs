@@ -2,14 +2,20 @@
 //! against the catalogue's arrays and the default designs.
 
 use railopt_planner::catalogue;
-use railopt_planner::design::paper;
 use railopt_planner::oa::check_pairwise_proportional;
+use railopt_planner::study::{StudyConfig, StudyPlan};
 use serde_json::Value;
 
 const TABLES: &str = include_str!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../analyzer/tests/data/paper-tables.json"
 ));
+
+fn default_plan() -> StudyPlan {
+    StudyConfig::default()
+        .check()
+        .expect("the embedded default study is valid")
+}
 
 fn tables() -> Value {
     serde_json::from_str(TABLES).expect("paper-tables.json parses")
@@ -43,7 +49,7 @@ fn table3_is_l27_columns_1_to_7() {
         .collect();
     assert_eq!(ours, printed);
     // And the training design reproduces it factor by factor.
-    let d = paper::training_design();
+    let d = default_plan().training_design().clone();
     let runs: Vec<Vec<usize>> = d
         .runs()
         .iter()
@@ -63,7 +69,7 @@ fn table5_inner_array_is_l16_4_5_columns_1_to_4() {
         .map(|r| r[..4].to_vec())
         .collect();
     assert_eq!(ours, printed);
-    let c = paper::crossed_design();
+    let c = default_plan().crossed_design().clone();
     let inner: Vec<Vec<usize>> = c
         .inner
         .runs()
@@ -100,7 +106,7 @@ fn printed_outer_array_is_not_orthogonal_in_load_vs_radius_ours_is() {
     assert!(check_pairwise_proportional("paper v-R", &pick([1, 2]), &[4, 4]).is_ok());
 
     // Ours: every pair of outer factors is orthogonal, load counts 4/8/4.
-    let c = paper::crossed_design();
+    let c = default_plan().crossed_design().clone();
     let outer = c.outer.runs().to_vec();
     check_pairwise_proportional("ours", &outer, &[3, 4, 4]).expect("orthogonal");
     let load = c.outer.factor_index("load").expect("load");
@@ -120,7 +126,7 @@ fn printed_outer_array_is_not_orthogonal_in_load_vs_radius_ours_is() {
 fn table4_levels_are_the_defaults() {
     let t = tables();
     let control = &t["table4_robust_levels"]["control"];
-    let f = paper::robust_control_factors();
+    let f = StudyConfig::default().robust.levels.control_factors();
     for (factor, key) in f.iter().zip([
         "kpz_kN_per_m",
         "cpz_kN_s_per_m",
@@ -137,7 +143,7 @@ fn table4_levels_are_the_defaults() {
         assert_eq!(ours, printed, "{}", factor.name);
     }
     let noise = &t["table4_robust_levels"]["noise"];
-    let n = paper::robust_noise_factors();
+    let n = StudyConfig::default().robust.levels.noise_factors();
     let km: Vec<f64> = noise["curve_radius_km"]
         .as_array()
         .expect("radius")
@@ -166,7 +172,7 @@ fn table2_levels_are_the_training_defaults() {
     let printed = t["table2_training_levels"]["levels"]
         .as_array()
         .expect("levels");
-    let f = paper::training_factors();
+    let f = StudyConfig::default().training.levels.surrogate_factors();
     assert_eq!(f.len(), printed.len());
     for (factor, lv) in f.iter().zip(printed) {
         for (level, p) in factor.levels.iter().zip(lv.as_array().expect("row")) {

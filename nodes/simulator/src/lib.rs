@@ -14,9 +14,11 @@
 //! * [`ride`]: Sperling W, spectral and filter methods;
 //! * [`run`]: a checked case, its run and the frequency response.
 //!
-//! The science modules are pure: no files, no printing, no IPC. The worker
-//! node (`node`, behind the default feature `node`) is the only part that
-//! talks to other processes; `--no-default-features` builds the pure library.
+//! The science modules are pure: no files, no printing, no IPC. Two
+//! features add the rest: `wire` (the one conversion between a
+//! [`SimulationCase`] or [`RunFigures`] and its wire form, used by every
+//! node adapter that sends or reads one) and `node` (the worker node, on by
+//! default). `--no-default-features` builds the pure library.
 
 #[cfg(feature = "node")]
 pub mod cli;
@@ -30,7 +32,9 @@ pub mod run;
 pub mod solver;
 pub mod track;
 pub mod vehicle;
+#[cfg(feature = "wire")]
+pub mod wire;
 
 pub use error::SimError;
 pub use params::*;
-pub use run::{CheckedCase, Frf, History, RunOutput, frf};
+pub use run::{CheckedCase, Frf, History, RunFigures, RunOutput, frf};

@@ -130,6 +130,41 @@ impl Default for Suspension {
     }
 }
 
+impl Suspension {
+    /// The four parameters in design order: Kpz, Cpz, Ksz, Csz (the order of
+    /// every design, surrogate input and optimiser vector of a study).
+    #[must_use]
+    pub fn values(&self) -> [f64; 4] {
+        [
+            self.kpz_kn_per_m,
+            self.cpz_kns_per_m,
+            self.ksz_kn_per_m,
+            self.csz_kns_per_m,
+        ]
+    }
+
+    /// The suspension of four parameters in design order (see [`Self::values`]).
+    #[must_use]
+    pub fn from_values(
+        [kpz_kn_per_m, cpz_kns_per_m, ksz_kn_per_m, csz_kns_per_m]: [f64; 4],
+    ) -> Self {
+        Self {
+            kpz_kn_per_m,
+            cpz_kns_per_m,
+            ksz_kn_per_m,
+            csz_kns_per_m,
+        }
+    }
+
+    /// The suspension at the start of a design-ordered slice; a missing
+    /// entry is NaN, which [`SimulationCase::check`] rejects.
+    #[must_use]
+    pub fn from_slice(values: &[f64]) -> Self {
+        let get = |k: usize| values.get(k).copied().unwrap_or(f64::NAN);
+        Self::from_values([get(0), get(1), get(2), get(3)])
+    }
+}
+
 /// Passenger load: a share of [`VehicleParams::passenger_capacity`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

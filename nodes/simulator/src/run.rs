@@ -59,9 +59,11 @@ pub struct CheckedCase {
     duration_s: f64,
 }
 
-/// The result of one run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunOutput {
+/// The scalar figures of one run: what a worker sends back, the journal
+/// keeps and the analysis uses (the one definition of these fields; the
+/// wire form is `railopt_messages::RunOutputs`, converted in [`crate::wire`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunFigures {
     /// The run's ride index, `max(w_front, w_rear)`.
     pub w: f64,
     /// W above the front bogie centre, 1 m off the centreline.
@@ -76,6 +78,14 @@ pub struct RunOutput {
     pub rms_centre_m_s2: f64,
     /// RMS floor acceleration above the rear bogie (m/s²).
     pub rms_rear_m_s2: f64,
+}
+
+/// The result of one run: its scalar figures and the per-window detail.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunOutput {
+    /// The scalar figures (flattened in JSON: `w`, `w_front`, …).
+    #[serde(flatten)]
+    pub figures: RunFigures,
     /// W of each analysis window above the front bogie.
     pub window_w_front: Vec<f64>,
     /// W of each analysis window at the car centre.
@@ -287,13 +297,15 @@ impl CheckedCase {
         )?;
         let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt();
         Ok(RunOutput {
-            w: front.w.max(rear.w),
-            w_front: front.w,
-            w_rear: rear.w,
-            w_centre: centre.w,
-            rms_front_m_s2: rms(&signals.front),
-            rms_centre_m_s2: rms(&signals.centre),
-            rms_rear_m_s2: rms(&signals.rear),
+            figures: RunFigures {
+                w: front.w.max(rear.w),
+                w_front: front.w,
+                w_rear: rear.w,
+                w_centre: centre.w,
+                rms_front_m_s2: rms(&signals.front),
+                rms_centre_m_s2: rms(&signals.centre),
+                rms_rear_m_s2: rms(&signals.rear),
+            },
             window_w_front: front.window_w,
             window_w_centre: centre.window_w,
             window_w_rear: rear.window_w,

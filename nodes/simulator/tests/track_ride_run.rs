@@ -197,9 +197,9 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
         case.settings.solver = SolverKind::Time;
         let time = run(&case);
         for (a, b) in [
-            (time.w, freq.w),
-            (time.w_centre, freq.w_centre),
-            (time.rms_front_m_s2, freq.rms_front_m_s2),
+            (time.figures.w, freq.figures.w),
+            (time.figures.w_centre, freq.figures.w_centre),
+            (time.figures.rms_front_m_s2, freq.figures.rms_front_m_s2),
         ] {
             assert!((a / b - 1.0).abs() < 0.01, "{model:?}: time {a} freq {b}");
         }
@@ -214,10 +214,10 @@ fn halving_the_time_step_moves_w_by_less_than_half_a_percent() {
     case.settings.time_step_s = 0.0005;
     let fine = run(&case);
     assert!(
-        (coarse.w / fine.w - 1.0).abs() < 0.005,
+        (coarse.figures.w / fine.figures.w - 1.0).abs() < 0.005,
         "{} vs {}",
-        coarse.w,
-        fine.w
+        coarse.figures.w,
+        fine.figures.w
     );
 }
 
@@ -226,11 +226,15 @@ fn default_case_lands_in_the_reference_range() {
     let mut case = SimulationCase::default();
     case.settings.solver = SolverKind::Freq;
     let out = run(&case);
-    assert!(out.w > 1.5 && out.w < 3.5, "W = {}", out.w);
-    assert!(out.w == out.w_front.max(out.w_rear));
+    assert!(
+        out.figures.w > 1.5 && out.figures.w < 3.5,
+        "W = {}",
+        out.figures.w
+    );
+    assert!(out.figures.w == out.figures.w_front.max(out.figures.w_rear));
     // Over the low-interference spectrum the ride is better.
     case.settings.track.spectrum = Spectrum::GermanLow;
-    assert!(run(&case).w < out.w);
+    assert!(run(&case).figures.w < out.figures.w);
 }
 
 #[test]
@@ -249,7 +253,7 @@ fn history_has_the_record_length_and_gives_the_same_w() {
         Direction::Vertical,
     )
     .expect("w");
-    assert_eq!(again.w, out.w_front);
+    assert_eq!(again.w, out.figures.w_front);
     assert_eq!(checked.run().expect("run"), out);
 }
 
@@ -272,7 +276,7 @@ fn curves_run_in_the_time_domain_only() {
     case.condition.radius_m = Some(5000.0);
     assert!((case.check().expect("valid").curve().expect("curve").cant_m - 0.175).abs() < 1e-12);
     let out = checked.run().expect("run");
-    assert!(out.w.is_finite() && out.w > 1.0);
+    assert!(out.figures.w.is_finite() && out.figures.w > 1.0);
 }
 
 #[test]

@@ -1,0 +1,80 @@
+//! The one conversion between a fitted [`RbfModel`] and its wire form
+//! ([`ModelWire`]): the model's JSON with round-trip floats in a
+//! fixed-capacity zero-copy payload, so the analyzer rebuilds it bit for bit.
+//! A failed fit travels as the same payload with `ok = 0` and its message.
+
+use railopt_messages::{MAX_MODEL_BYTES, MessageError, ModelWire, text_of, wire_text};
+
+use crate::RbfModel;
+
+/// Encodes a model; a model too big for [`MAX_MODEL_BYTES`] is an error,
+/// never cut.
+pub fn encode_model(model: &RbfModel) -> Result<Box<ModelWire>, MessageError> {
+    let json = serde_json::to_vec(model).map_err(|e| MessageError::Capacity {
+        field: "model",
+        reason: e.to_string(),
+    })?;
+    if json.len() > MAX_MODEL_BYTES {
+        return Err(MessageError::Capacity {
+            field: "model",
+            reason: format!(
+                "{} bytes encoded ({} centres), the wire holds {MAX_MODEL_BYTES}",
+                json.len(),
+                model.centres.len()
+            ),
+        });
+    }
+    let mut wire = empty(1, "");
+    wire.len = json.len() as u32;
+    wire.bytes[..json.len()].copy_from_slice(&json);
+    Ok(wire)
+}
+
+/// The payload of a failed fit.
+pub fn encode_failure(message: &str) -> Box<ModelWire> {
+    empty(0, message)
+}
+
+fn empty(ok: u32, message: &str) -> Box<ModelWire> {
+    Box::new(ModelWire {
+        ok,
+        len: 0,
+        message: wire_text(message),
+        bytes: [0; MAX_MODEL_BYTES],
+    })
+}
+
+/// Decodes a payload; a failed fit arrives as `Err(message)`.
+pub fn decode_model(wire: &ModelWire) -> Result<RbfModel, String> {
+    if wire.ok != 1 {
+        return Err(text_of(&wire.message));
+    }
+    let len = (wire.len as usize).min(MAX_MODEL_BYTES);
+    serde_json::from_slice(&wire.bytes[..len]).map_err(|e| format!("corrupt model payload: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{FitOptions, fit};
+
+    #[test]
+    fn a_model_round_trips_bit_for_bit_and_a_failure_keeps_its_message() {
+        let points: Vec<Vec<f64>> = (0..9)
+            .map(|i| vec![f64::from(i % 3), f64::from(i / 3)])
+            .collect();
+        let values: Vec<f64> = points.iter().map(|p| (p[0] * 0.7).sin() + p[1]).collect();
+        let model = fit(&points, &values, None, &FitOptions::default()).expect("fits");
+        let back = decode_model(&encode_model(&model).expect("fits the wire")).expect("decodes");
+        assert_eq!(back, model);
+        let probe = [0.37, 1.61];
+        assert_eq!(
+            back.predict(&probe).expect("predicts").value.to_bits(),
+            model.predict(&probe).expect("predicts").value.to_bits()
+        );
+        assert_eq!(
+            decode_model(&encode_failure("singular system")),
+            Err("singular system".to_owned())
+        );
+    }
+}

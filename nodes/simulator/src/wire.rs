@@ -1,0 +1,376 @@
+//! The one conversion between the simulator's types and their wire forms
+//! (`railopt_messages`): a [`SimulationCase`] travels as a flat
+//! [`CaseWire`], the [`RunFigures`] of a run as [`RunOutputs`].
+//!
+//! Every node adapter that sends or reads a case or a run's figures (the
+//! planner, the worker, the analyzer) goes through these functions, so a
+//! field added to the case is added here once.
+
+use railopt_messages::{CaseWire, RunOutputs, codes};
+
+use crate::{
+    CurveSettings, Load, ModelKind, RideMethod, RideSettings, RunCondition, RunFigures, SimError,
+    SimSettings, SimulationCase, SolverKind, Spectrum, Suspension, TrackSettings, VehicleParams,
+    Window,
+};
+
+/// Flattens a case into its wire form (every field; nothing is defaulted).
+pub fn encode_case(case: &SimulationCase) -> CaseWire {
+    let v = &case.vehicle;
+    let s = &case.suspension;
+    let c = &case.condition;
+    let t = &case.settings.track;
+    let k = &case.settings.curve;
+    let r = &case.settings.ride;
+    CaseWire {
+        car_body_mass_t: v.car_body_mass_t,
+        car_body_pitch_inertia_t_m2: v.car_body_pitch_inertia_t_m2,
+        car_body_roll_inertia_t_m2: v.car_body_roll_inertia_t_m2,
+        bogie_mass_t: v.bogie_mass_t,
+        bogie_pitch_inertia_t_m2: v.bogie_pitch_inertia_t_m2,
+        bogie_roll_inertia_t_m2: v.bogie_roll_inertia_t_m2,
+        wheelset_mass_t: v.wheelset_mass_t,
+        bogie_centre_distance_m: v.bogie_centre_distance_m,
+        wheelbase_m: v.wheelbase_m,
+        wheel_diameter_m: v.wheel_diameter_m,
+        primary_lateral_semi_spacing_m: v.primary_lateral_semi_spacing_m,
+        secondary_lateral_semi_spacing_m: v.secondary_lateral_semi_spacing_m,
+        contact_semi_spacing_m: v.contact_semi_spacing_m,
+        sensor_lateral_offset_m: v.sensor_lateral_offset_m,
+        car_body_length_m: v.car_body_length_m,
+        car_body_width_m: v.car_body_width_m,
+        car_body_cg_height_m: v.car_body_cg_height_m,
+        secondary_height_m: v.secondary_height_m,
+        mass_per_passenger_kg: v.mass_per_passenger_kg,
+        bending_frequency_hz: v.bending_frequency_hz,
+        bending_damping_ratio: v.bending_damping_ratio,
+        kpz_kn_per_m: s.kpz_kn_per_m,
+        cpz_kns_per_m: s.cpz_kns_per_m,
+        ksz_kn_per_m: s.ksz_kn_per_m,
+        csz_kns_per_m: s.csz_kns_per_m,
+        speed_kmh: c.speed_kmh,
+        radius_m: c.radius_m.unwrap_or(0.0),
+        min_wavelength_m: t.min_wavelength_m,
+        max_wavelength_m: t.max_wavelength_m,
+        section_length_m: t.section_length_m,
+        design_speed_kmh: k.design_speed_kmh,
+        max_cant_mm: k.max_cant_mm,
+        max_cant_rate_mm_per_s: k.max_cant_rate_mm_per_s,
+        tangent_length_m: k.tangent_length_m,
+        ride_window_s: r.window_s,
+        ride_overlap: r.overlap,
+        ride_min_frequency_hz: r.min_frequency_hz,
+        ride_max_frequency_hz: r.max_frequency_hz,
+        sample_rate_hz: case.settings.sample_rate_hz,
+        time_step_s: case.settings.time_step_s,
+        warmup_s: case.settings.warmup_s,
+        track_seed: t.seed,
+        passenger_capacity: v.passenger_capacity,
+        load: match c.load {
+            Load::No => codes::LOAD_NO,
+            Load::Half => codes::LOAD_HALF,
+            Load::Full => codes::LOAD_FULL,
+        },
+        has_radius: u32::from(c.radius_m.is_some()),
+        model: match case.settings.model {
+            ModelKind::Rigid => codes::MODEL_RIGID,
+            ModelKind::Flexible => codes::MODEL_FLEXIBLE,
+        },
+        solver: match case.settings.solver {
+            SolverKind::Time => codes::SOLVER_TIME,
+            SolverKind::Freq => codes::SOLVER_FREQ,
+        },
+        spectrum: match t.spectrum {
+            Spectrum::GermanHigh => codes::SPECTRUM_GERMAN_HIGH,
+            Spectrum::GermanLow => codes::SPECTRUM_GERMAN_LOW,
+        },
+        ride_method: match r.method {
+            RideMethod::Gb5599 => codes::RIDE_GB5599,
+            RideMethod::Filter => codes::RIDE_FILTER,
+        },
+        ride_window: match r.window {
+            Window::Hann => codes::WINDOW_HANN,
+            Window::Rect => codes::WINDOW_RECT,
+        },
+        unbalanced_roll_moment: u32::from(k.unbalanced_roll_moment),
+    }
+}
+
+fn code<T>(field: &'static str, value: u32, options: &[(u32, T)]) -> Result<T, SimError>
+where
+    T: Copy,
+{
+    options
+        .iter()
+        .find(|(c, _)| *c == value)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| SimError::invalid(field, f64::from(value), "unknown code on the wire"))
+}
+
+fn flag(field: &'static str, value: u32) -> Result<bool, SimError> {
+    match value {
+        0 => Ok(false),
+        1 => Ok(true),
+        other => Err(SimError::invalid(field, f64::from(other), "must be 0 or 1")),
+    }
+}
+
+/// Rebuilds a case from its wire form. Unknown enumeration codes are an
+/// error (a corrupt or foreign peer); value ranges are left to
+/// [`SimulationCase::check`].
+pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
+    let load = code(
+        "condition.load",
+        w.load,
+        &[
+            (codes::LOAD_NO, Load::No),
+            (codes::LOAD_HALF, Load::Half),
+            (codes::LOAD_FULL, Load::Full),
+        ],
+    )?;
+    let unbalanced_roll_moment = flag(
+        "settings.curve.unbalanced_roll_moment",
+        w.unbalanced_roll_moment,
+    )?;
+    let radius_m = flag("condition.has_radius", w.has_radius)?.then_some(w.radius_m);
+    let model = code(
+        "settings.model",
+        w.model,
+        &[
+            (codes::MODEL_RIGID, ModelKind::Rigid),
+            (codes::MODEL_FLEXIBLE, ModelKind::Flexible),
+        ],
+    )?;
+    let solver = code(
+        "settings.solver",
+        w.solver,
+        &[
+            (codes::SOLVER_TIME, SolverKind::Time),
+            (codes::SOLVER_FREQ, SolverKind::Freq),
+        ],
+    )?;
+    let spectrum = code(
+        "settings.track.spectrum",
+        w.spectrum,
+        &[
+            (codes::SPECTRUM_GERMAN_HIGH, Spectrum::GermanHigh),
+            (codes::SPECTRUM_GERMAN_LOW, Spectrum::GermanLow),
+        ],
+    )?;
+    let method = code(
+        "settings.ride.method",
+        w.ride_method,
+        &[
+            (codes::RIDE_GB5599, RideMethod::Gb5599),
+            (codes::RIDE_FILTER, RideMethod::Filter),
+        ],
+    )?;
+    let window = code(
+        "settings.ride.window",
+        w.ride_window,
+        &[
+            (codes::WINDOW_HANN, Window::Hann),
+            (codes::WINDOW_RECT, Window::Rect),
+        ],
+    )?;
+    Ok(SimulationCase {
+        vehicle: VehicleParams {
+            car_body_mass_t: w.car_body_mass_t,
+            car_body_pitch_inertia_t_m2: w.car_body_pitch_inertia_t_m2,
+            car_body_roll_inertia_t_m2: w.car_body_roll_inertia_t_m2,
+            bogie_mass_t: w.bogie_mass_t,
+            bogie_pitch_inertia_t_m2: w.bogie_pitch_inertia_t_m2,
+            bogie_roll_inertia_t_m2: w.bogie_roll_inertia_t_m2,
+            wheelset_mass_t: w.wheelset_mass_t,
+            bogie_centre_distance_m: w.bogie_centre_distance_m,
+            wheelbase_m: w.wheelbase_m,
+            wheel_diameter_m: w.wheel_diameter_m,
+            primary_lateral_semi_spacing_m: w.primary_lateral_semi_spacing_m,
+            secondary_lateral_semi_spacing_m: w.secondary_lateral_semi_spacing_m,
+            contact_semi_spacing_m: w.contact_semi_spacing_m,
+            sensor_lateral_offset_m: w.sensor_lateral_offset_m,
+            car_body_length_m: w.car_body_length_m,
+            car_body_width_m: w.car_body_width_m,
+            car_body_cg_height_m: w.car_body_cg_height_m,
+            secondary_height_m: w.secondary_height_m,
+            passenger_capacity: w.passenger_capacity,
+            mass_per_passenger_kg: w.mass_per_passenger_kg,
+            bending_frequency_hz: w.bending_frequency_hz,
+            bending_damping_ratio: w.bending_damping_ratio,
+        },
+        suspension: Suspension {
+            kpz_kn_per_m: w.kpz_kn_per_m,
+            cpz_kns_per_m: w.cpz_kns_per_m,
+            ksz_kn_per_m: w.ksz_kn_per_m,
+            csz_kns_per_m: w.csz_kns_per_m,
+        },
+        condition: RunCondition {
+            speed_kmh: w.speed_kmh,
+            load,
+            radius_m,
+        },
+        settings: SimSettings {
+            model,
+            solver,
+            track: TrackSettings {
+                spectrum,
+                min_wavelength_m: w.min_wavelength_m,
+                max_wavelength_m: w.max_wavelength_m,
+                section_length_m: w.section_length_m,
+                seed: w.track_seed,
+            },
+            curve: CurveSettings {
+                design_speed_kmh: w.design_speed_kmh,
+                max_cant_mm: w.max_cant_mm,
+                max_cant_rate_mm_per_s: w.max_cant_rate_mm_per_s,
+                tangent_length_m: w.tangent_length_m,
+                unbalanced_roll_moment,
+            },
+            ride: RideSettings {
+                method,
+                window,
+                window_s: w.ride_window_s,
+                overlap: w.ride_overlap,
+                min_frequency_hz: w.ride_min_frequency_hz,
+                max_frequency_hz: w.ride_max_frequency_hz,
+            },
+            sample_rate_hz: w.sample_rate_hz,
+            time_step_s: w.time_step_s,
+            warmup_s: w.warmup_s,
+        },
+    })
+}
+
+impl From<RunFigures> for RunOutputs {
+    fn from(f: RunFigures) -> Self {
+        Self {
+            w: f.w,
+            w_front: f.w_front,
+            w_rear: f.w_rear,
+            w_centre: f.w_centre,
+            rms_front_m_s2: f.rms_front_m_s2,
+            rms_centre_m_s2: f.rms_centre_m_s2,
+            rms_rear_m_s2: f.rms_rear_m_s2,
+        }
+    }
+}
+
+impl From<RunOutputs> for RunFigures {
+    fn from(o: RunOutputs) -> Self {
+        Self {
+            w: o.w,
+            w_front: o.w_front,
+            w_rear: o.w_rear,
+            w_centre: o.w_centre,
+            rms_front_m_s2: o.rms_front_m_s2,
+            rms_centre_m_s2: o.rms_centre_m_s2,
+            rms_rear_m_s2: o.rms_rear_m_s2,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unusual_case() -> SimulationCase {
+        let mut case = SimulationCase::default();
+        // Every field away from its default, so a field dropped or swapped
+        // on the way shows up.
+        let v = &mut case.vehicle;
+        let fields: [&mut f64; 21] = [
+            &mut v.car_body_mass_t,
+            &mut v.car_body_pitch_inertia_t_m2,
+            &mut v.car_body_roll_inertia_t_m2,
+            &mut v.bogie_mass_t,
+            &mut v.bogie_pitch_inertia_t_m2,
+            &mut v.bogie_roll_inertia_t_m2,
+            &mut v.wheelset_mass_t,
+            &mut v.bogie_centre_distance_m,
+            &mut v.wheelbase_m,
+            &mut v.wheel_diameter_m,
+            &mut v.primary_lateral_semi_spacing_m,
+            &mut v.secondary_lateral_semi_spacing_m,
+            &mut v.contact_semi_spacing_m,
+            &mut v.sensor_lateral_offset_m,
+            &mut v.car_body_length_m,
+            &mut v.car_body_width_m,
+            &mut v.car_body_cg_height_m,
+            &mut v.secondary_height_m,
+            &mut v.mass_per_passenger_kg,
+            &mut v.bending_frequency_hz,
+            &mut v.bending_damping_ratio,
+        ];
+        for (i, f) in fields.into_iter().enumerate() {
+            *f += 0.125 * (i as f64 + 1.0);
+        }
+        v.passenger_capacity = 77;
+        case.suspension = Suspension {
+            kpz_kn_per_m: 1111.0,
+            cpz_kns_per_m: 22.5,
+            ksz_kn_per_m: 166.0,
+            csz_kns_per_m: 41.0,
+        };
+        case.condition = RunCondition {
+            speed_kmh: 260.0,
+            load: Load::Full,
+            radius_m: Some(8000.0),
+        };
+        let s = &mut case.settings;
+        s.model = ModelKind::Flexible;
+        s.solver = SolverKind::Freq;
+        s.track = TrackSettings {
+            spectrum: Spectrum::GermanLow,
+            min_wavelength_m: 1.5,
+            max_wavelength_m: 70.0,
+            section_length_m: 1234.0,
+            seed: 987_654_321_012,
+        };
+        s.curve = CurveSettings {
+            design_speed_kmh: 310.0,
+            max_cant_mm: 150.0,
+            max_cant_rate_mm_per_s: 30.0,
+            tangent_length_m: 150.0,
+            unbalanced_roll_moment: !CurveSettings::default().unbalanced_roll_moment,
+        };
+        s.ride = RideSettings {
+            method: RideMethod::Filter,
+            window: Window::Rect,
+            window_s: 4.0,
+            overlap: 0.25,
+            min_frequency_hz: 0.6,
+            max_frequency_hz: 35.0,
+        };
+        s.sample_rate_hz = 256.0;
+        s.time_step_s = 0.0005;
+        s.warmup_s = 7.0;
+        case
+    }
+
+    #[test]
+    fn case_round_trips_through_the_wire() {
+        for case in [SimulationCase::default(), unusual_case()] {
+            let back = decode_case(&encode_case(&case)).expect("decodes");
+            assert_eq!(back, case);
+        }
+        let mut straight = unusual_case();
+        straight.condition.radius_m = None;
+        assert_eq!(
+            decode_case(&encode_case(&straight)).expect("decodes"),
+            straight
+        );
+    }
+
+    #[test]
+    fn unknown_codes_are_rejected_not_guessed() {
+        let mut wire = encode_case(&SimulationCase::default());
+        wire.load = 7;
+        assert!(matches!(
+            decode_case(&wire),
+            Err(SimError::InvalidParameter { ref field, .. }) if field == "condition.load"
+        ));
+        let mut wire = encode_case(&SimulationCase::default());
+        wire.has_radius = 2;
+        assert!(decode_case(&wire).is_err());
+    }
+}
