@@ -74,7 +74,7 @@ fn journal(out: &Path) -> BTreeMap<u64, String> {
 /// Pids of this study's worker processes (children of our launcher).
 fn worker_pids(study: &str) -> Vec<u32> {
     let output = Command::new("pgrep")
-        .args(["-f", &format!("railopt node worker --study {study}$")])
+        .args(["-f", &format!("railopt node worker --study {study} ")])
         .output()
         .expect("pgrep");
     String::from_utf8_lossy(&output.stdout)
@@ -251,7 +251,7 @@ fn a_bad_config_is_rejected_before_anything_runs_or_is_written() {
     for (text, field) in [
         ("[training]\nholdout_runs = \"many\"\n", "holdout_runs"),
         ("[surrogate]\nkernel = \"spline9\"\n", "spline9"),
-        ("[surrogate]\nshape = -2.0\n", "surrogate.shape"),
+        ("[surrogate]\nshape = -2.0\n", "shape parameter must be"),
         ("[surrogate]\ngrid_points = 1\n", "surrogate.grid_points"),
         (
             "[robust]\npool_below_percent = 150.0\n",
@@ -346,4 +346,143 @@ fn sigterm_stops_every_node_and_resume_finishes_the_study_without_rerunning() {
     let ids = journal(&out);
     assert_eq!(ids.len(), full.lines().count(), "no job ran twice");
     assert!(out.join("report.md").is_file());
+}
+
+/// Runs `railopt study` on `config` with two workers into `out`.
+fn study_to(out: &Path, config: Option<&Path>) {
+    let mut command = railopt();
+    command.args(["study", "--workers", "2", "--out"]).arg(out);
+    if let Some(config) = config {
+        command.arg("--config").arg(config);
+    }
+    let output = command.output().expect("railopt study runs");
+    assert!(
+        output.status.success(),
+        "railopt study failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+#[test]
+fn the_node_set_script_runs_the_default_study_byte_identically_to_railopt_study() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let front_door = dir.path().join("front-door");
+    study_to(&front_door, None);
+    let scripted = dir.path().join("scripted");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/node-set.sh");
+    let output = Command::new("sh")
+        .arg(&script)
+        .arg("2")
+        .arg("--out")
+        .arg(&scripted)
+        .env("RAILOPT_BIN", bin_dir().join("railopt"))
+        .output()
+        .expect("node-set.sh runs");
+    assert!(
+        output.status.success(),
+        "node-set.sh failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let said = String::from_utf8_lossy(&output.stdout);
+    let id = said
+        .lines()
+        .next()
+        .and_then(|line| line.strip_prefix("study "))
+        .expect("the script names the study");
+    for log in ["planner", "fitter", "analyzer", "worker-0", "worker-1"] {
+        assert!(
+            scripted.join("logs").join(format!("{log}.log")).is_file(),
+            "{log} has its own log"
+        );
+    }
+    for name in ["results.json", "report.md", "runs.jsonl"] {
+        let a = std::fs::read(front_door.join(name)).expect("front-door file");
+        let b = std::fs::read(scripted.join(name)).expect("scripted file");
+        assert!(
+            a == b,
+            "{name} differs between railopt study and node-set.sh"
+        );
+    }
+    assert_eq!(
+        railopt_messages::cleanup::count_shm_files(id).expect("count"),
+        0,
+        "the script's nodes left no shared memory"
+    );
+}
+
+/// Starts one node of a study as its own process, as a script would.
+fn node(role: &str, study: &str, config: &Path, out: &Path) -> Child {
+    railopt()
+        .args(["node", role, "--study", study, "--config"])
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("node starts")
+}
+
+#[test]
+fn nodes_started_in_reverse_order_complete_the_study_and_a_second_planner_is_refused() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("study.toml");
+    std::fs::write(&config, reduced_config()).expect("write config");
+    let out = dir.path().join("study");
+    let study = format!("rev{}", std::process::id());
+    // Workers first, then the analyzer and the fitter, the planner last.
+    let mut started: Vec<(&str, Child)> = Vec::new();
+    for role in ["worker", "worker", "analyzer", "fitter"] {
+        started.push((role, node(role, &study, &config, &out)));
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    started.push(("planner", node("planner", &study, &config, &out)));
+    wait_for_lines(&out, 3);
+    // A second planner for the same study and folder is refused and leaves
+    // the running one (and its journal) alone.
+    let second = railopt()
+        .args(["node", "planner", "--study", &study, "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("second planner runs");
+    assert!(!second.status.success(), "a second planner must not start");
+    let said = String::from_utf8_lossy(&second.stderr);
+    assert!(said.contains("already"), "a clear reason: {said}");
+    // Nor may the running study's files be swept.
+    let early = railopt()
+        .args(["clean", "--study", &study])
+        .output()
+        .expect("clean runs");
+    assert!(!early.status.success(), "clean must refuse a running study");
+    assert!(String::from_utf8_lossy(&early.stderr).contains("still running"));
+    for (role, child) in started {
+        let output = child.wait_with_output().expect("node ends");
+        assert!(
+            output.status.success(),
+            "{role} failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
+            .expect("JSON");
+    let simulations = results["simulations"].as_u64().expect("simulations") as usize;
+    assert_eq!(journal_lines(&out), simulations, "every job journaled once");
+    assert_eq!(journal(&out).len(), simulations);
+    // Started without the launcher, the study is swept the way a script does.
+    let clean = railopt()
+        .args(["clean", "--study", &study])
+        .output()
+        .expect("clean runs");
+    assert!(
+        clean.status.success(),
+        "{}",
+        String::from_utf8_lossy(&clean.stderr)
+    );
+    assert_eq!(
+        railopt_messages::cleanup::count_shm_files(&study).expect("count"),
+        0
+    );
 }

@@ -162,7 +162,7 @@ fn reap(procs: &mut [Proc]) {
 /// Starts and supervises a whole study. Prints `study <id>` on stdout first.
 pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     // Reject a bad config before anything runs.
-    let plan = StudyConfig::from_toml(&spec.config_text)?.check()?;
+    StudyConfig::from_toml(&spec.config_text)?.check()?;
     if spec.workers == 0 || spec.workers > msg::MAX_WORKERS {
         bail!("--workers must be between 1 and {}", msg::MAX_WORKERS);
     }
@@ -173,17 +173,9 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         let id = std::fs::read_to_string(&id_file)
             .with_context(|| format!("--resume needs `{}`", id_file.display()))?;
         let id = id.trim().to_owned();
-        let config = msg::domain_config(&id)?;
         // A killed run may have left dead nodes and files behind; clean them
         // before the id is reused, but never under a study that still runs.
-        let census = msg::cleanup_dead_nodes::<ipc::Service>(&config)?;
-        if !census.alive.is_empty() {
-            bail!(
-                "study {id} is still running ({} live nodes)",
-                census.alive.len()
-            );
-        }
-        msg::sweep_study_files(&id)?;
+        msg::sweep_ended_study::<ipc::Service>(&id)?;
         id
     } else {
         let id = new_study_id();
@@ -194,9 +186,6 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     let config_path = spec.out.join("study.toml");
     std::fs::write(&config_path, &spec.config_text)
         .with_context(|| format!("writing `{}`", config_path.display()))?;
-    let task_path = spec.out.join("fit-task.json");
-    std::fs::write(&task_path, serde_json::to_vec(&plan.fit_task())?)
-        .with_context(|| format!("writing `{}`", task_path.display()))?;
     println!("study {study_id}");
 
     let exe = match &spec.bin_dir {
@@ -210,24 +199,23 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     };
     let out = spec.out.display().to_string();
     let cfg = config_path.display().to_string();
-    let task = task_path.display().to_string();
+    // Every node gets the same arguments, exactly as launch/node-set.sh
+    // starts them: the study id, the config and the output folder.
+    let node = |role: &str| {
+        let mut command = node(role);
+        command.args(["--study", &study_id, "--config", &cfg, "--out", &out]);
+        command
+    };
     let mut commands: Vec<(Role, String, Command)> = Vec::new();
     let mut planner = node("planner");
-    planner.args(["--study", &study_id, "--config", &cfg, "--out", &out]);
     if spec.resume {
         planner.arg("--resume");
     }
     commands.push((Role::Planner, "planner".into(), planner));
-    let mut fitter = node("fitter");
-    fitter.args(["--study", &study_id, "--task", &task]);
-    commands.push((Role::Fitter, "fitter".into(), fitter));
-    let mut analyzer = node("analyzer");
-    analyzer.args(["--study", &study_id, "--config", &cfg, "--out", &out]);
-    commands.push((Role::Analyzer, "analyzer".into(), analyzer));
+    commands.push((Role::Fitter, "fitter".into(), node("fitter")));
+    commands.push((Role::Analyzer, "analyzer".into(), node("analyzer")));
     for k in 0..spec.workers {
-        let mut worker = node("worker");
-        worker.args(["--study", &study_id]);
-        commands.push((Role::Worker, format!("worker {k}"), worker));
+        commands.push((Role::Worker, format!("worker {k}"), node("worker")));
     }
 
     // The launcher's own node lives in this block, so its ports are gone

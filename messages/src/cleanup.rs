@@ -119,6 +119,22 @@ fn sweep_dir(dir: &Path, prefix: &str, recurse: bool) -> Result<usize, MessageEr
     Ok(removed)
 }
 
+/// Removes what an ended study left behind (dead nodes' resources, then
+/// every file of its domain), refusing while any node of the study still
+/// runs. Returns the number of files removed. `railopt study` calls it after
+/// a study and before a resume; `railopt clean` offers it to scripts.
+pub fn sweep_ended_study<S: Service>(study_id: &str) -> Result<usize, MessageError> {
+    let config = crate::domain_config(study_id)?;
+    let census = cleanup_dead_nodes::<S>(&config)?;
+    if !census.alive.is_empty() {
+        return Err(MessageError::StillRunning {
+            study: study_id.to_owned(),
+            alive: census.alive.len(),
+        });
+    }
+    sweep_study_files(study_id)
+}
+
 /// Counts the files of the study's domain still present in `/dev/shm`.
 pub fn count_shm_files(study_id: &str) -> Result<usize, MessageError> {
     let prefix = domain_prefix(study_id)?;

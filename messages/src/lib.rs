@@ -31,7 +31,7 @@ pub mod qos;
 pub mod services;
 pub mod wire;
 
-pub use cleanup::{cleanup_dead_nodes, join_study, sweep_study_files};
+pub use cleanup::{cleanup_dead_nodes, join_study, sweep_ended_study, sweep_study_files};
 pub use qos::*;
 pub use services::*;
 pub use wire::*;
@@ -81,6 +81,14 @@ pub enum MessageError {
         field: &'static str,
         /// Why.
         reason: String,
+    },
+    /// A study's files were to be swept while some of its nodes run.
+    #[error("study {study} is still running ({alive} live nodes); stop it first")]
+    StillRunning {
+        /// The study id.
+        study: String,
+        /// Its live nodes.
+        alive: usize,
     },
     /// A file-system failure while sweeping leftovers.
     #[error("sweeping `{path}`: {source}")]

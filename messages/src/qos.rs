@@ -71,6 +71,16 @@ pub const MODEL_HISTORY: usize = 1;
 /// Model service buffer per subscriber.
 pub const MODEL_BUFFER: usize = 1;
 
+/// Fit-task service: the planner is the only publisher.
+pub const FIT_TASK_MAX_PUBLISHERS: usize = 1;
+/// Fit-task service: the fitter, and two monitors.
+pub const FIT_TASK_MAX_SUBSCRIBERS: usize = 3;
+/// Fit-task service: the one task is kept as history, so a fitter that
+/// starts after the planner still receives it.
+pub const FIT_TASK_HISTORY: usize = 1;
+/// Fit-task service buffer per subscriber.
+pub const FIT_TASK_BUFFER: usize = 1;
+
 /// Decision service: the analyzer is the only publisher.
 pub const DECISION_MAX_PUBLISHERS: usize = 1;
 /// Decision service: the planner, and two monitors.

@@ -37,6 +37,8 @@ pub const WORK_REPLY_EVENT: &str = "railopt/work-reply";
 pub const RESULTS: &str = "railopt/results";
 /// Accepted results pub/sub: planner → fitter, analyzer (de-duplicated).
 pub const ACCEPTED: &str = "railopt/accepted";
+/// Fit task pub/sub: planner → fitter (history 1).
+pub const FIT_TASK: &str = "railopt/fit-task";
 /// Surrogate model pub/sub: fitter → analyzer.
 pub const MODEL: &str = "railopt/model";
 /// Decision pub/sub: analyzer → planner.
@@ -80,6 +82,15 @@ pub const ACCEPTED_SPEC: PubSubSpec = PubSubSpec {
     max_subscribers: ACCEPTED_MAX_SUBSCRIBERS,
     buffer: ACCEPTED_BUFFER,
     history: 0,
+    safe_overflow: false,
+};
+/// [`FIT_TASK`]: planner → fitter, history 1 for a late fitter.
+pub const FIT_TASK_SPEC: PubSubSpec = PubSubSpec {
+    name: FIT_TASK,
+    max_publishers: FIT_TASK_MAX_PUBLISHERS,
+    max_subscribers: FIT_TASK_MAX_SUBSCRIBERS,
+    buffer: FIT_TASK_BUFFER,
+    history: FIT_TASK_HISTORY,
     safe_overflow: false,
 };
 /// [`MODEL`]: fitter → analyzer, history 1 for late subscribers.
@@ -287,6 +298,7 @@ mod tests {
             type_name_of::<JobResult>(),
             type_name_of::<DecisionWire>(),
             type_name_of::<ModelWire>(),
+            type_name_of::<FitTaskWire>(),
             type_name_of::<Completion>(),
             type_name_of::<StudyStatus>(),
             type_name_of::<CaseWire>(),

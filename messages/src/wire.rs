@@ -300,6 +300,27 @@ pub struct ModelWire {
     pub bytes: [u8; MAX_MODEL_BYTES],
 }
 
+/// Capacity of an encoded fit task: the training and hold-out inputs of a
+/// few hundred jobs (the default study's task is about 8 KiB of JSON).
+pub const MAX_FIT_TASK_BYTES: usize = 256 * 1024;
+
+/// The fitter's task, published once by the planner from the study plan
+/// (history 1, so a fitter started later still receives it): training and
+/// hold-out job ids with their surrogate inputs, the training box and the
+/// `[surrogate]` options, as JSON with round-trip floats. Sent once per
+/// study, so a text encoding costs nothing on any hot path.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/FitTaskWire/v1")]
+pub struct FitTaskWire {
+    /// Valid bytes in `bytes`.
+    pub len: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// The encoded task.
+    pub bytes: [u8; MAX_FIT_TASK_BYTES],
+}
+
 /// The analyzer's "report written" signal to the planner.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]

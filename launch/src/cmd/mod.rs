@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod clean;
 pub mod doe;
 pub mod files;
 pub mod fit;
@@ -47,9 +48,12 @@ pub enum Command {
     Predict(predict::Args),
     /// Taguchi analysis of a crossed design.
     Taguchi(taguchi::Args),
-    /// Run one node of a study (how the launcher starts them).
-    #[command(subcommand, hide = true)]
+    /// Run one node of a study: how `railopt study` and launch/node-set.sh
+    /// start them, one process each, from the study id and config alone.
+    #[command(subcommand)]
     Node(node::Args),
+    /// Remove the shared-memory files an ended study left behind.
+    Clean(clean::Args),
 }
 
 /// Runs the parsed command line.
@@ -66,5 +70,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Predict(args) => predict::run(args),
         Command::Taguchi(args) => taguchi::run(args),
         Command::Node(args) => node::run(args),
+        Command::Clean(args) => clean::run(args),
     }
 }

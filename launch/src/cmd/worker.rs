@@ -10,5 +10,9 @@ pub struct Args {
 
 /// Runs `railopt worker`: serves jobs until the study ends.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    railopt_simulator::cli::run(railopt_simulator::cli::Args { study: args.study })
+    railopt_simulator::cli::run(railopt_simulator::cli::Args {
+        study: args.study,
+        config: None,
+        out: None,
+    })
 }

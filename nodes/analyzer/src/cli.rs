@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Output directory for the report.
-    #[arg(long)]
+    #[arg(long, default_value = "study-out")]
     pub out: PathBuf,
 }
 

@@ -22,7 +22,7 @@ use railopt_messages::{
     self as msg, Completion, DecisionWire, JobResult, MessageError, ModelWire, StudyStatus,
     event_id, fail, study_state, text_of, wire_text,
 };
-use railopt_planner::study::{Candidate, Decision, StudyPlan};
+use railopt_planner::study::StudyPlan;
 use railopt_planner::wire::encode_decision;
 
 /// What the analyzer node asks of the analysis.
@@ -37,44 +37,6 @@ pub trait StudyAnalysis {
         model: &RbfModel,
         results: &BTreeMap<u64, JobResult>,
     ) -> Result<(), String>;
-}
-
-/// Stand-in analysis until the full study analysis is wired in: it
-/// "decides" for the initial suspension (so phase two validates the
-/// starting point) and writes no report. Clearly not the robust design.
-#[derive(Debug, Clone)]
-pub struct InitialOnly<'a> {
-    /// The study.
-    pub plan: &'a StudyPlan,
-}
-
-impl StudyAnalysis for InitialOnly<'_> {
-    fn phase_one_ids(&self) -> Vec<u64> {
-        self.plan.phase_one().iter().map(|job| job.id).collect()
-    }
-    fn decide(&mut self, _model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String> {
-        let decision = Decision {
-            candidates: vec![Candidate {
-                name: "initial".into(),
-                suspension: self.plan.config.initial,
-            }],
-        };
-        let ids = self
-            .plan
-            .phase_two(&decision)
-            .map_err(|e| e.to_string())?
-            .iter()
-            .map(|job| job.id)
-            .collect();
-        Ok((encode_decision(&decision).map_err(|e| e.to_string())?, ids))
-    }
-    fn finish(
-        &mut self,
-        _model: &RbfModel,
-        _results: &BTreeMap<u64, JobResult>,
-    ) -> Result<(), String> {
-        Ok(())
-    }
 }
 
 /// The study's analysis: the robust design on the surrogate decides
@@ -98,13 +60,7 @@ impl StudyAnalysis for StudyReport<'_> {
 
     fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String> {
         let robust = crate::study::decide(self.plan, model).map_err(|e| e.to_string())?;
-        let ids = self
-            .plan
-            .phase_two(&robust.decision)
-            .map_err(|e| e.to_string())?
-            .iter()
-            .map(|job| job.id)
-            .collect();
+        let ids = robust.phase_two.iter().map(|job| job.id).collect();
         let wire = encode_decision(&robust.decision).map_err(|e| e.to_string())?;
         self.robust = Some(robust);
         Ok((wire, ids))

@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use railopt_fitter::RbfModel;
 use railopt_planner::design::Design;
 use railopt_planner::study::{
-    Candidate, Decision, MAX_CANDIDATES, ParamSet, SURROGATE_FACTORS, Stage, StudyPlan,
+    Candidate, Decision, Job, MAX_CANDIDATES, ParamSet, SURROGATE_FACTORS, Stage, StudyPlan,
     SweepVariable,
 };
 use railopt_simulator::{RunCondition, RunFigures, Suspension};
@@ -106,6 +106,10 @@ pub struct RobustOutcome {
     pub candidates: Vec<CandidateInfo>,
     /// The decision sent to the planner.
     pub decision: Decision,
+    /// The phase-two jobs the decision implies, planned once here; the
+    /// planner plans the same jobs from the same decision.
+    #[serde(skip)]
+    pub phase_two: Vec<Job>,
 }
 
 fn surrogate_w(
@@ -259,6 +263,11 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
         noise_anova,
         continuous,
         candidates,
+        phase_two: plan
+            .phase_two(&decision)
+            .map_err(|error| AnalysisError::Study {
+                reason: error.to_string(),
+            })?,
         decision,
     })
 }
@@ -485,11 +494,7 @@ pub fn assemble(
     robust: &RobustOutcome,
     results: &BTreeMap<u64, JobOutcome>,
 ) -> Result<StudyResults, AnalysisError> {
-    let phase_two = plan
-        .phase_two(&robust.decision)
-        .map_err(|error| AnalysisError::Study {
-            reason: error.to_string(),
-        })?;
+    let phase_two = &robust.phase_two;
     let mut lookup = Lookup {
         results,
         failures: Vec::new(),
@@ -535,7 +540,7 @@ pub fn assemble(
         .collect();
 
     let mut truth_seen = false;
-    for job in plan.phase_one().iter().chain(&phase_two) {
+    for job in plan.phase_one().iter().chain(phase_two) {
         let slot: Option<&mut f64> = match job.stage {
             Stage::Training { .. } | Stage::Holdout { .. } => None,
             Stage::Truth { inner, outer } => {

@@ -5,9 +5,7 @@
 
 use std::path::PathBuf;
 
-use crate::FitTask;
-use crate::node::run_fitter;
-use anyhow::Context;
+use crate::node::{receive_fit_task, run_fitter};
 use iceoryx2::prelude::ipc;
 
 /// The fitter node of a study.
@@ -17,19 +15,21 @@ pub struct Args {
     /// Id of the study (its iceoryx2 domain).
     #[arg(long)]
     pub study: String,
-    /// The fit task (JSON: job ids with surrogate inputs, box, options),
-    /// written by the launcher from the study plan.
+    /// Study config (TOML). Accepted so every node takes the same
+    /// arguments; the fitter's task comes from the planner, which plans it
+    /// from this config, over `railopt/fit-task`.
     #[arg(long)]
-    pub task: PathBuf,
+    pub config: Option<PathBuf>,
+    /// Output directory (accepted for the same reason; the fitter writes
+    /// no file, the analyzer reports the model).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Runs the node until its study ends.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.task)
-        .with_context(|| format!("reading the fit task `{}`", args.task.display()))?;
-    let task: FitTask = serde_json::from_str(&text)
-        .with_context(|| format!("parsing the fit task `{}`", args.task.display()))?;
     let config = railopt_messages::domain_config(&args.study)?;
+    let task = receive_fit_task::<ipc::Service>(&config)?;
     let model = run_fitter::<ipc::Service>(&config, &task)?;
     eprintln!(
         "railopt-fitter: {} centres, LOO RMSE {:.4}",

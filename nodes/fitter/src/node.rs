@@ -16,11 +16,11 @@ use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, W
 use iceoryx2::service::Service;
 use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
-    self as msg, JobResult, MessageError, ModelWire, StudyStatus, event_id, fail, status,
-    study_state, text_of,
+    self as msg, FitTaskWire, JobResult, MessageError, ModelWire, StudyStatus, event_id, fail,
+    status, study_state, text_of,
 };
 
-use crate::wire::{encode_failure, encode_model};
+use crate::wire::{decode_task, encode_failure, encode_model};
 use crate::{FitTask, RbfModel};
 
 /// Fitter failures.
@@ -145,6 +145,69 @@ where
                 }
                 _ => {}
             }
+        }
+    }
+}
+
+/// Waits for the study's fit task, which the planner publishes once from
+/// the study plan (history 1, so a fitter started before or after the
+/// planner receives it the same way). Returns early when the study fails
+/// or a signal arrives.
+pub fn receive_fit_task<S: Service>(config: &Config) -> Result<FitTask, FitterError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let node = msg::join_study::<S>(config, "railopt-fitter-task")?;
+    let task_sub = msg::subscriber(
+        &msg::open_pubsub::<S, FitTaskWire>(&node, &msg::FIT_TASK_SPEC)?,
+        msg::FIT_TASK,
+    )?;
+    let task_listener = msg::listener(&node, msg::FIT_TASK)?;
+    let status_sub = msg::subscriber(
+        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+        msg::STATUS,
+    )?;
+    let status_listener = msg::listener(&node, msg::STATUS)?;
+    let waitset = WaitSetBuilder::new()
+        .create::<S>()
+        .map_err(fail("waitset", "creating"))?;
+    let _t = waitset
+        .attach_notification(&task_listener)
+        .map_err(fail("waitset", "attaching"))?;
+    let _s = waitset
+        .attach_notification(&status_listener)
+        .map_err(fail("waitset", "attaching"))?;
+    let _i = waitset
+        .attach_interval(msg::IDLE_CHECK_INTERVAL)
+        .map_err(fail("waitset", "attaching"))?;
+    loop {
+        if let Some(sample) = task_sub
+            .receive()
+            .map_err(fail(msg::FIT_TASK, "receiving"))?
+        {
+            return decode_task(&sample).map_err(FitterError::Fit);
+        }
+        while let Some(sample) = status_sub
+            .receive()
+            .map_err(fail(msg::STATUS, "receiving"))?
+        {
+            if sample.state == study_state::FAILED {
+                return Err(FitterError::StudyFailed(text_of(&sample.message)));
+            }
+        }
+        let run = waitset
+            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .map_err(fail("waitset", "waiting"))?;
+        if matches!(
+            run,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
+            return Err(FitterError::Interrupted);
+        }
+        for listener in [&task_listener, &status_listener] {
+            listener
+                .try_wait(|_| {})
+                .map_err(fail("listener", "draining"))?;
         }
     }
 }

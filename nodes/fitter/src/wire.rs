@@ -1,11 +1,46 @@
-//! The one conversion between a fitted [`RbfModel`] and its wire form
-//! ([`ModelWire`]): the model's JSON with round-trip floats in a
-//! fixed-capacity zero-copy payload, so the analyzer rebuilds it bit for bit.
-//! A failed fit travels as the same payload with `ok = 0` and its message.
+//! The one conversion between the fitter's types and their wire forms: a
+//! fitted [`RbfModel`] as [`ModelWire`], a [`FitTask`] as [`FitTaskWire`].
+//! Both are JSON with round-trip floats in a fixed-capacity zero-copy
+//! payload (one message each per study), so the receiver rebuilds them bit
+//! for bit. A failed fit travels as a model payload with `ok = 0` and its
+//! message.
 
-use railopt_messages::{MAX_MODEL_BYTES, MessageError, ModelWire, text_of, wire_text};
+use railopt_messages::{
+    FitTaskWire, MAX_FIT_TASK_BYTES, MAX_MODEL_BYTES, MessageError, ModelWire, text_of, wire_text,
+};
 
-use crate::RbfModel;
+use crate::{FitTask, RbfModel};
+
+/// Encodes a fit task; one too big for [`MAX_FIT_TASK_BYTES`] is an error.
+pub fn encode_task(task: &FitTask) -> Result<Box<FitTaskWire>, MessageError> {
+    let json = serde_json::to_vec(task).map_err(|e| MessageError::Capacity {
+        field: "fit task",
+        reason: e.to_string(),
+    })?;
+    if json.len() > MAX_FIT_TASK_BYTES {
+        return Err(MessageError::Capacity {
+            field: "fit task",
+            reason: format!(
+                "{} bytes encoded ({} training jobs), the wire holds {MAX_FIT_TASK_BYTES}",
+                json.len(),
+                task.fit.len()
+            ),
+        });
+    }
+    let mut wire = Box::new(FitTaskWire {
+        len: json.len() as u32,
+        reserved: 0,
+        bytes: [0; MAX_FIT_TASK_BYTES],
+    });
+    wire.bytes[..json.len()].copy_from_slice(&json);
+    Ok(wire)
+}
+
+/// Decodes a fit-task payload.
+pub fn decode_task(wire: &FitTaskWire) -> Result<FitTask, String> {
+    let len = (wire.len as usize).min(MAX_FIT_TASK_BYTES);
+    serde_json::from_slice(&wire.bytes[..len]).map_err(|e| format!("corrupt fit-task payload: {e}"))
+}
 
 /// Encodes a model; a model too big for [`MAX_MODEL_BYTES`] is an error,
 /// never cut.
@@ -76,5 +111,25 @@ mod tests {
             decode_model(&encode_failure("singular system")),
             Err("singular system".to_owned())
         );
+    }
+
+    #[test]
+    fn a_fit_task_round_trips_bit_for_bit() {
+        let task = FitTask {
+            fit: vec![(0, vec![0.1 + 0.2, 1e-300]), (3, vec![1.0 / 3.0, -0.0])],
+            holdout: vec![(9, vec![2.5, 7.0])],
+            bounds: vec![(0.0, 1.0), (-1.0, 1.0)],
+            names: vec!["a".into(), "b".into()],
+            options: FitOptions::paper(),
+        };
+        let back = decode_task(&encode_task(&task).expect("fits the wire")).expect("decodes");
+        assert_eq!(back, task);
+        let bits = |t: &FitTask| -> Vec<u64> {
+            t.fit
+                .iter()
+                .flat_map(|(_, p)| p.iter().map(|x| x.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&back), bits(&task));
     }
 }

@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Output directory; the journal goes to `<out>/runs.jsonl`.
-    #[arg(long)]
+    #[arg(long, default_value = "study-out")]
     pub out: PathBuf,
     /// Continue the journal in `<out>` instead of starting afresh.
     #[arg(long)]

@@ -30,10 +30,13 @@ use iceoryx2::prelude::{
     CallbackProgression, EventId, PortFactory, SynchronousMultiplexing, WaitSetBuilder,
 };
 use iceoryx2::service::Service;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::waitset::WaitSetRunResult;
+use railopt_fitter::wire::encode_task;
 use railopt_messages::{
-    self as msg, CaseWire, Completion, DecisionWire, JobResult, MessageError, StudyStatus,
-    WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, text_of, wire_text,
+    self as msg, CaseWire, Completion, DecisionWire, FitTaskWire, JobResult, MessageError,
+    StudyStatus, WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, text_of,
+    wire_text,
 };
 use railopt_simulator::RunFigures;
 use railopt_simulator::SimulationCase;
@@ -57,6 +60,11 @@ pub trait JobPlan {
     fn phase_one(&self) -> Vec<PlannedJob>;
     /// Jobs that validate a decision.
     fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String>;
+    /// The surrogate fitter's task, published once for the fitter; `None`
+    /// when the plan has no fitter.
+    fn fit_task(&self) -> Option<railopt_fitter::FitTask> {
+        None
+    }
 }
 
 /// Planner settings.
@@ -124,6 +132,11 @@ pub enum PlannerError {
     /// SIGINT/SIGTERM.
     #[error("interrupted by a signal; finished runs are in the journal (resume with --resume)")]
     Interrupted,
+    /// Another planner serves this study: a study has exactly one.
+    #[error(
+        "a planner is already running for this study; this one leaves it and its journal alone"
+    )]
+    AlreadyRunning,
 }
 
 /// One journal line.
@@ -394,7 +407,10 @@ where
     let server = work
         .server_builder()
         .create()
-        .map_err(fail(msg::WORK, "creating the server"))?;
+        .map_err(|error| match error {
+            ServerCreateError::ExceedsMaxSupportedServers => PlannerError::AlreadyRunning,
+            other => msg::ipc_error(msg::WORK, "creating the server", other).into(),
+        })?;
     let work_listener = msg::listener(&node, msg::WORK_EVENT)?;
     let reply_notifier = msg::notifier(&node, msg::WORK_REPLY_EVENT)?;
 
@@ -423,6 +439,24 @@ where
         .create()
         .map_err(fail(msg::STATUS, "creating a publisher"))?;
     let status_notifier = msg::notifier(&node, msg::STATUS)?;
+
+    // The fitter's task, once, with history: a fitter started before or
+    // after this planner receives it from the service.
+    let fit_task_service = msg::open_pubsub::<S, FitTaskWire>(&node, &msg::FIT_TASK_SPEC)?;
+    let fit_task_pub = msg::blocking_publisher(&fit_task_service, msg::FIT_TASK)?;
+    if let Some(task) = plan.fit_task() {
+        let wire = encode_task(&task)?;
+        let sample = fit_task_pub
+            .loan_uninit()
+            .map_err(fail(msg::FIT_TASK, "loaning"))?;
+        sample
+            .write_payload(*wire)
+            .send()
+            .map_err(fail(msg::FIT_TASK, "publishing"))?;
+        msg::notifier(&node, msg::FIT_TASK)?
+            .notify_with_custom_event_id(EventId::new(event_id::SENT))
+            .map_err(fail(msg::FIT_TASK, "notifying"))?;
+    }
 
     let waitset = WaitSetBuilder::new()
         .create::<S>()
@@ -791,6 +825,9 @@ impl JobPlan for crate::study::StudyPlan {
             .into_iter()
             .map(planned)
             .collect()
+    }
+    fn fit_task(&self) -> Option<railopt_fitter::FitTask> {
+        Some(crate::study::StudyPlan::fit_task(self))
     }
     fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
         let decision = crate::wire::decode_decision(decision).map_err(|e| e.to_string())?;

@@ -13,6 +13,13 @@ pub struct Args {
     /// Id of the running study (printed by `railopt study`).
     #[arg(long)]
     pub study: String,
+    /// Study config (TOML). Accepted so every node takes the same
+    /// arguments; a worker needs none, every job carries its whole case.
+    #[arg(long)]
+    pub config: Option<std::path::PathBuf>,
+    /// Output directory (accepted for the same reason; a worker writes no file).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
 }
 
 /// Runs the node until its study ends.
