@@ -8,6 +8,8 @@
 //! `f_min ≤ f_k ≤ f_max` contributes
 //! `W_k = 0.896 (A_k³ F(f_k) / f_k)^0.1` (A in cm/s²) and the window's index is
 //! `W = (Σ W_k¹⁰)^0.1`. The result is the largest window value.
+//! [`amplitude_spectrum`] averages the `A_k` of the same windows, so a plot
+//! of it shows exactly what the index weighs.
 //!
 //! Frequency weighting F(f):
 //! * vertical: 0.325 f² (f < 5.9 Hz), 400/f² (5.9–20 Hz), 1 (f ≥ 20 Hz);
@@ -147,6 +149,134 @@ fn validate_rate(settings: &RideSettings, rate_hz: f64) -> Result<usize, SimErro
     Ok(n as usize)
 }
 
+/// The ride index's cut of a signal into windows: length, hop and weights.
+struct Windowing {
+    /// Samples per window.
+    n: usize,
+    /// Samples from one window start to the next.
+    hop: usize,
+    /// Window weights.
+    weights: Vec<f64>,
+    /// Σw, the amplitude correction.
+    weight_sum: f64,
+}
+
+impl Windowing {
+    /// Checks the settings against the signal and builds the windows of
+    /// [`sperling`]: Hann only for the spectral method with `window = hann`,
+    /// because the filter method's Parseval argument needs rectangular
+    /// windows.
+    fn new(signal_m_s2: &[f64], rate_hz: f64, settings: &RideSettings) -> Result<Self, SimError> {
+        validate(settings, "ride")?;
+        let n = validate_rate(settings, rate_hz)?;
+        if let Some((index, &value)) = signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite())
+        {
+            return Err(SimError::NonFiniteSample { index, value });
+        }
+        if signal_m_s2.len() < n {
+            return Err(SimError::SignalTooShort {
+                samples: signal_m_s2.len(),
+                needed: n,
+                window_s: settings.window_s,
+            });
+        }
+        let hop = (((1.0 - settings.overlap) * n as f64).round() as usize).max(1);
+        let weights: Vec<f64> = match (settings.method, settings.window) {
+            (RideMethod::Gb5599, Window::Hann) => (0..n)
+                .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
+                .collect(),
+            _ => vec![1.0; n],
+        };
+        let weight_sum = weights.iter().sum();
+        Ok(Self {
+            n,
+            hop,
+            weights,
+            weight_sum,
+        })
+    }
+
+    /// Hands the one-sided peak amplitudes `A_k`, k = 0..=N/2, of each
+    /// window to `per_window`, in time order. Each window has its own mean
+    /// removed first, so a slow drift of the signal does not leak into the
+    /// lowest bins.
+    fn for_each(
+        &self,
+        signal_m_s2: &[f64],
+        mut per_window: impl FnMut(&[f64]),
+    ) -> Result<(), SimError> {
+        let n = self.n;
+        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
+        let mut input = fft.make_input_vec();
+        let mut spectrum: Vec<Complex64> = fft.make_output_vec();
+        let mut amplitudes = vec![0.0; spectrum.len()];
+        let mut start = 0;
+        while start + n <= signal_m_s2.len() {
+            let segment = &signal_m_s2[start..start + n];
+            let mean = segment.iter().sum::<f64>() / n as f64;
+            for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(&self.weights) {
+                *slot = (x - mean) * w;
+            }
+            fft.process(&mut input, &mut spectrum)
+                .map_err(|_| SimError::Numerical {
+                    stage: "FFT of a ride window",
+                })?;
+            for (k, (amplitude, value)) in amplitudes.iter_mut().zip(&spectrum).enumerate() {
+                // Bins 0 and n/2 (even n) hold their component's full
+                // amplitude once; every other bin holds half of it.
+                let scale = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
+                *amplitude = scale * value.norm() / self.weight_sum;
+            }
+            per_window(&amplitudes);
+            start += self.hop;
+        }
+        Ok(())
+    }
+}
+
+/// Averaged one-sided amplitude spectrum of a signal, windowed exactly as
+/// [`sperling`] windows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AmplitudeSpectrum {
+    /// Bin frequencies `k · rate / N` for k = 1..=N/2 (Hz), N the samples
+    /// of one window.
+    pub frequency_hz: Vec<f64>,
+    /// Peak amplitude per bin, in the unit of the signal, averaged over the
+    /// windows: an on-bin sine of amplitude A shows A at its bin.
+    pub amplitude: Vec<f64>,
+    /// Windows averaged.
+    pub windows: usize,
+}
+
+/// The amplitude spectrum in which [`sperling`] weighs each frequency: the
+/// same windows (length `window_s`, hop from `overlap`, mean removed, Hann
+/// or rectangular as `sperling` chooses), the same amplitude correction,
+/// averaged over the windows. Bins are not limited to the ride index's band.
+pub fn amplitude_spectrum(
+    signal_m_s2: &[f64],
+    rate_hz: f64,
+    settings: &RideSettings,
+) -> Result<AmplitudeSpectrum, SimError> {
+    let windowing = Windowing::new(signal_m_s2, rate_hz, settings)?;
+    let mut sum = vec![0.0; windowing.n / 2 + 1];
+    let mut windows = 0usize;
+    windowing.for_each(signal_m_s2, |amplitudes| {
+        for (acc, a) in sum.iter_mut().zip(amplitudes) {
+            *acc += a;
+        }
+        windows += 1;
+    })?;
+    let df = rate_hz / windowing.n as f64;
+    let (frequency_hz, amplitude) = (1..sum.len())
+        .map(|k| (k as f64 * df, sum[k] / windows as f64))
+        .unzip();
+    Ok(AmplitudeSpectrum {
+        frequency_hz,
+        amplitude,
+        windows,
+    })
+}
+
 /// Sperling index of `signal_m_s2` sampled at `rate_hz` (see the module doc).
 pub fn sperling(
     signal_m_s2: &[f64],
@@ -154,26 +284,8 @@ pub fn sperling(
     settings: &RideSettings,
     direction: Direction,
 ) -> Result<SperlingResult, SimError> {
-    validate(settings, "ride")?;
-    let n = validate_rate(settings, rate_hz)?;
-    if let Some((index, &value)) = signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-        return Err(SimError::NonFiniteSample { index, value });
-    }
-    if signal_m_s2.len() < n {
-        return Err(SimError::SignalTooShort {
-            samples: signal_m_s2.len(),
-            needed: n,
-            window_s: settings.window_s,
-        });
-    }
-    let hop = (((1.0 - settings.overlap) * n as f64).round() as usize).max(1);
-    let window: Vec<f64> = match (settings.method, settings.window) {
-        (RideMethod::Gb5599, Window::Hann) => (0..n)
-            .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
-            .collect(),
-        _ => vec![1.0; n],
-    };
-    let window_sum: f64 = window.iter().sum();
+    let windowing = Windowing::new(signal_m_s2, rate_hz, settings)?;
+    let n = windowing.n;
     let df = rate_hz / n as f64;
     // Bin weights: W_k¹⁰ = c_k A_k³ (spectral) or a_w² = Σ c_k A_k² (filter).
     let bins: Vec<(usize, f64)> = (1..=n / 2)
@@ -200,27 +312,11 @@ pub fn sperling(
         })
         .collect();
 
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_forward(n);
-    let mut input = fft.make_input_vec();
-    let mut spectrum: Vec<Complex64> = fft.make_output_vec();
     let mut window_w = Vec::new();
-    let mut start = 0;
-    while start + n <= signal_m_s2.len() {
-        let segment = &signal_m_s2[start..start + n];
-        let mean = segment.iter().sum::<f64>() / n as f64;
-        for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(&window) {
-            *slot = (x - mean) * w;
-        }
-        fft.process(&mut input, &mut spectrum)
-            .map_err(|_| SimError::Numerical {
-                stage: "FFT of a ride window",
-            })?;
+    windowing.for_each(signal_m_s2, |amplitudes| {
         let mut total = 0.0;
         for &(k, c) in &bins {
-            // Bin n/2 of an even window holds the cosine's full amplitude once.
-            let scale = if 2 * k == n { 1.0 } else { 2.0 };
-            let amplitude = scale * spectrum[k].norm() / window_sum;
+            let amplitude = amplitudes[k];
             total += match settings.method {
                 RideMethod::Gb5599 => c * amplitude.powi(3),
                 RideMethod::Filter => c * amplitude * amplitude,
@@ -231,8 +327,7 @@ pub fn sperling(
             RideMethod::Filter => 4.42 * total.sqrt().powf(0.3),
         };
         window_w.push(w);
-        start += hop;
-    }
+    })?;
     let w = window_w.iter().copied().fold(0.0, f64::max);
     Ok(SperlingResult { w, window_w })
 }
