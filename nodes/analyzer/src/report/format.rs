@@ -1,0 +1,214 @@
+//! The report's text conventions: number formats, markdown tables, CSV
+//! files, and the table rows that more than one section prints.
+//!
+//! A table appears twice, in `report.md` and as a CSV file, from the same
+//! header and rows, so the two can never disagree.
+
+use std::fmt::Write as _;
+
+use railopt_simulator::{RunCondition, Suspension};
+
+use crate::AnalysisError;
+use crate::study::{ConditionSet, StudyResults};
+use crate::taguchi::ResponseTable;
+
+/// The four suspension parameters with their units, as the conclusions and
+/// the candidate table print them.
+pub(super) fn fmt_suspension(s: &Suspension) -> String {
+    format!(
+        "Kpz {:.1} kN/m, Cpz {:.2} kN·s/m, Ksz {:.1} kN/m, Csz {:.2} kN·s/m",
+        s.kpz_kn_per_m, s.cpz_kns_per_m, s.ksz_kn_per_m, s.csz_kns_per_m
+    )
+}
+
+/// A running condition in words.
+pub(super) fn fmt_condition(c: &RunCondition) -> String {
+    format!(
+        "{:.0} km/h, {} load, R {}",
+        c.speed_kmh,
+        c.load.name(),
+        c.radius_m
+            .map_or_else(|| "straight".to_owned(), |r| format!("{r:.0} m"))
+    )
+}
+
+/// Three decimals; a failed simulation (NaN) reads "failed".
+pub(super) fn f3(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.3}")
+    } else {
+        "failed".to_owned()
+    }
+}
+
+/// Owned strings, for headers.
+pub(super) fn strings(items: &[&str]) -> Vec<String> {
+    items.iter().map(|&s| s.to_owned()).collect()
+}
+
+/// A CSV file of one table.
+pub(super) fn csv_bytes(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, AnalysisError> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    let fail = |error: csv::Error| AnalysisError::Report {
+        reason: error.to_string(),
+    };
+    writer.write_record(header).map_err(fail)?;
+    for row in rows {
+        writer.write_record(row).map_err(fail)?;
+    }
+    writer.into_inner().map_err(|error| AnalysisError::Report {
+        reason: error.to_string(),
+    })
+}
+
+/// A markdown table followed by a blank line.
+pub(super) fn md_table(out: &mut String, header: &[String], rows: &[Vec<String>]) {
+    let _ = writeln!(out, "| {} |", header.join(" | "));
+    let _ = writeln!(
+        out,
+        "|{}|",
+        header.iter().map(|_| "---").collect::<Vec<_>>().join("|")
+    );
+    for row in rows {
+        let _ = writeln!(out, "| {} |", row.join(" | "));
+    }
+    out.push('\n');
+}
+
+/// The parameter sets in report order: the initial suspension, then the
+/// candidates in decision order.
+pub(super) fn set_names(results: &StudyResults) -> Vec<String> {
+    let mut names = vec!["initial".to_owned()];
+    names.extend(results.robust.candidates.iter().map(|c| c.name.clone()));
+    names
+}
+
+/// Minitab's layout of a response table: one row per level, then Delta
+/// and Rank.
+pub(super) fn response_rows(table: &ResponseTable) -> (Vec<String>, Vec<Vec<String>>) {
+    let levels = table
+        .factors
+        .iter()
+        .map(|f| f.level_means.len())
+        .max()
+        .unwrap_or(0);
+    let mut header = vec!["level".to_owned()];
+    header.extend(table.factors.iter().map(|f| f.name.clone()));
+    let mut rows: Vec<Vec<String>> = (0..levels)
+        .map(|level| {
+            let mut row = vec![(level + 1).to_string()];
+            row.extend(
+                table
+                    .factors
+                    .iter()
+                    .map(|f| f.level_means.get(level).map_or(String::new(), |v| f3(*v))),
+            );
+            row
+        })
+        .collect();
+    let mut delta = vec!["Delta".to_owned()];
+    delta.extend(table.factors.iter().map(|f| f3(f.delta)));
+    let mut rank = vec!["Rank".to_owned()];
+    rank.extend(table.factors.iter().map(|f| f.rank.to_string()));
+    rows.push(delta);
+    rows.push(rank);
+    (header, rows)
+}
+
+/// An ANOVA table with its error and total rows.
+pub(super) fn anova_rows(anova: &crate::Anova) -> (Vec<String>, Vec<Vec<String>>) {
+    let header = strings(&["source", "DOF", "SS", "MS", "F", "contribution %", "pooled"]);
+    let mut rows: Vec<Vec<String>> = anova
+        .rows
+        .iter()
+        .map(|row| {
+            vec![
+                row.source.clone(),
+                row.dof.to_string(),
+                format!("{:.4}", row.ss),
+                format!("{:.4}", row.ms),
+                row.f.map_or("–".to_owned(), |f| format!("{f:.2}")),
+                format!("{:.1}", row.percent),
+                if row.pooled { "yes" } else { "" }.to_owned(),
+            ]
+        })
+        .collect();
+    rows.push(vec![
+        "error".to_owned(),
+        anova.error.dof.to_string(),
+        format!("{:.4}", anova.error.ss),
+        anova.error.ms.map_or("–".to_owned(), |m| format!("{m:.4}")),
+        String::new(),
+        format!("{:.1}", anova.error.percent),
+        anova.error.pooled_sources.join(", "),
+    ]);
+    rows.push(vec![
+        "total".to_owned(),
+        anova.total.dof.to_string(),
+        format!("{:.4}", anova.total.ss),
+        String::new(),
+        String::new(),
+        "100.0".to_owned(),
+        String::new(),
+    ]);
+    (header, rows)
+}
+
+/// W of every parameter set at each condition of a set.
+pub(super) fn condition_rows(
+    set: &ConditionSet,
+    names: &[String],
+) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut header = strings(&["condition", "speed km/h", "load", "radius m"]);
+    header.extend(names.iter().map(|n| format!("W {n}")));
+    let rows = set
+        .conditions
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let mut row = vec![
+                format!("S{}", k + 1),
+                format!("{:.1}", c.speed_kmh),
+                c.load.name().to_owned(),
+                c.radius_m
+                    .map_or("straight".to_owned(), |r| format!("{r:.0}")),
+                f3(set.initial[k]),
+            ];
+            row.extend(set.candidates.iter().map(|w| f3(w[k])));
+            row
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Header of [`comparison_rows`].
+pub(super) fn comparison_header() -> Vec<String> {
+    strings(&[
+        "candidate",
+        "mean W before",
+        "mean W after",
+        "mean improvement %",
+        "range before",
+        "range after",
+        "range reduction %",
+    ])
+}
+
+/// Each candidate against the initial suspension over a condition set.
+pub(super) fn comparison_rows(set: &ConditionSet, results: &StudyResults) -> Vec<Vec<String>> {
+    set.comparisons
+        .iter()
+        .zip(&results.robust.candidates)
+        .map(|(c, candidate)| {
+            vec![
+                candidate.name.clone(),
+                f3(c.mean_before),
+                f3(c.mean_after),
+                format!("{:.2}", c.mean_improvement_percent),
+                f3(c.range_before),
+                f3(c.range_after),
+                format!("{:.1}", c.range_reduction_percent),
+            ]
+        })
+        .collect()
+}

@@ -1,0 +1,786 @@
+//! The sections of `report.md` other than Fig. 8, in report order, one
+//! function each. Every function reads only the plan and the results and
+//! returns its markdown together with the CSV files and figures it owns.
+
+use std::fmt::Write as _;
+
+use railopt_planner::study::{SURROGATE_FACTORS, SweepVariable};
+
+use super::format::{
+    anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
+    fmt_suspension, response_rows, set_names, strings,
+};
+use super::history::base_condition;
+use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section};
+use crate::AnalysisError;
+use crate::plot::{self, Chart, Series};
+use crate::study::{ConditionSet, Sample};
+use crate::taguchi::ResponseTable;
+
+/// The title and the conclusions: what an engineer asks before anything
+/// else, each bullet pointing to the section that backs it.
+pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let robust = &results.robust;
+    let analysis = &robust.analysis;
+    let mut md = Section::default();
+    let chosen = robust.candidates.first();
+    let _ = writeln!(md, "# railopt study report: {}\n", results.name);
+    let _ = writeln!(md, "## Conclusions\n");
+    if let (Some(chosen), Some(cmp)) = (chosen, results.validation.comparisons.first()) {
+        let _ = writeln!(
+            md,
+            "- **Robust choice ({}):** {}. Origin: {}.",
+            chosen.name,
+            fmt_suspension(&chosen.suspension),
+            chosen.origin
+        );
+        let _ = writeln!(
+            md,
+            "- **Checked on the simulator** at the {} outer-array conditions against the initial suspension ({}): mean W {} → {} ({:+.2} % improvement; the paper reports {PAPER_MEAN_IMPROVEMENT_PERCENT} %), range of W {} → {} ({:+.1} % reduction; the paper reports {PAPER_RANGE_REDUCTION_PERCENT} %).",
+            results.validation.conditions.len(),
+            fmt_suspension(&plan.config.initial),
+            f3(cmp.mean_before),
+            f3(cmp.mean_after),
+            cmp.mean_improvement_percent,
+            f3(cmp.range_before),
+            f3(cmp.range_after),
+            cmp.range_reduction_percent,
+        );
+    }
+    for (candidate, cmp) in robust
+        .candidates
+        .iter()
+        .zip(&results.validation.comparisons)
+        .skip(1)
+    {
+        let _ = writeln!(
+            md,
+            "- Candidate **{}** ({}): mean W {:+.2} %, range {:+.1} % against the initial suspension.",
+            candidate.name,
+            fmt_suspension(&candidate.suspension),
+            cmp.mean_improvement_percent,
+            cmp.range_reduction_percent
+        );
+    }
+    if let Some((best, cmp)) = robust
+        .candidates
+        .iter()
+        .zip(&results.validation.comparisons)
+        .max_by(|a, b| {
+            a.1.mean_improvement_percent
+                .total_cmp(&b.1.mean_improvement_percent)
+        })
+    {
+        let _ = writeln!(
+            md,
+            "- **Best on the simulator:** {} ({:+.2} % mean W at the outer-array conditions).",
+            best.name, cmp.mean_improvement_percent
+        );
+    }
+    if let Some(chosen) = chosen {
+        let bounds = plan.robust_box();
+        let s = &chosen.suspension;
+        let at_bound: Vec<&str> = [
+            s.kpz_kn_per_m,
+            s.cpz_kns_per_m,
+            s.ksz_kn_per_m,
+            s.csz_kns_per_m,
+        ]
+        .iter()
+        .zip(&bounds)
+        .zip(SURROGATE_FACTORS)
+        .filter(|((value, (lo, hi)), _)| {
+            let tol = 1e-6 * (hi - lo).abs();
+            (**value - lo).abs() <= tol || (**value - hi).abs() <= tol
+        })
+        .map(|(_, name)| name)
+        .collect();
+        if !at_bound.is_empty() {
+            let _ = writeln!(
+                md,
+                "- **The chosen parameters sit on the edge of the design box** in {}: the bounds of the box, not an interior optimum, decide them; widen the levels (within what the standard allows) to see whether the trend goes on.",
+                at_bound.join(", ")
+            );
+        }
+    }
+    if let Some(extra) = &results.extra_validation {
+        for (candidate, cmp) in robust.candidates.iter().zip(&extra.comparisons) {
+            let _ = writeln!(
+                md,
+                "- At {} further running conditions not used in the design, **{}**: mean W {:+.2} %, range {:+.1} %.",
+                extra.conditions.len(),
+                candidate.name,
+                cmp.mean_improvement_percent,
+                cmp.range_reduction_percent
+            );
+        }
+    }
+    let metrics = &results.surrogate.metrics;
+    let _ = writeln!(
+        md,
+        "- **Surrogate honesty:** leave-one-out RMSE {:.4} (Q² {:.3}){}{}.",
+        metrics.loo_rmse,
+        metrics.loo_q2,
+        metrics.holdout.as_ref().map_or(String::new(), |h| format!(
+            ", hold-out RMSE {:.4} (R² {:.3}, {} points)",
+            h.rmse, h.r2, h.n
+        )),
+        results.truth.as_ref().map_or(String::new(), |t| format!(
+            ", and against the simulator on all {} crossed-design points RMSE {:.4}, max error {:.4}, Kendall τ of the S/N ranking {:.3}",
+            results.extrapolation.points_total, t.rmse, t.max_abs, t.kendall_tau_sn
+        ))
+    );
+    if let Some(truth) = &results.truth {
+        let same = |agrees: bool| if agrees { "same" } else { "different" };
+        let _ = writeln!(
+            md,
+            "- **Does the optimum survive the truth check?** Best inner run: surrogate T{}, simulator T{} ({}). Main-effects optimum levels: {}.",
+            analysis.best_run + 1,
+            truth.analysis.best_run + 1,
+            same(truth.best_run_agrees),
+            same(truth.main_effects_agrees)
+        );
+    }
+    let ex = &results.extrapolation;
+    if ex.points_outside > 0 {
+        let _ = writeln!(
+            md,
+            "- **Extrapolation:** {} of {} crossed-design points lie outside the surrogate's training box (in {}). Set `training.span = \"robust-box\"` to train over the whole robust-design box.",
+            ex.points_outside,
+            ex.points_total,
+            ex.factors_outside.join(", ")
+        );
+    } else {
+        let _ = writeln!(
+            md,
+            "- **Extrapolation:** none; every crossed-design point lies inside the training box."
+        );
+    }
+    if let Some(top) = robust
+        .noise_anova
+        .rows
+        .iter()
+        .max_by(|a, b| a.percent.total_cmp(&b.percent))
+    {
+        let _ = writeln!(
+            md,
+            "- **Which running condition drives W:** {} ({:.1} % of the variation of mean W over the outer array).",
+            top.source, top.percent
+        );
+    }
+    if !results.failures.is_empty() {
+        let _ = writeln!(
+            md,
+            "- **{} simulations failed**; see the end of the report.",
+            results.failures.len()
+        );
+    }
+    md.markdown.push('\n');
+    Ok(md)
+}
+
+/// Section 1: the settings and designs of the study.
+pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let settings = &plan.config.settings;
+    let mut md = Section::default();
+    let _ = writeln!(md, "## 1. What was run\n");
+    md.table(
+        &strings(&["item", "value"]),
+        &[
+            vec!["simulations".into(), results.simulations.to_string()],
+            vec![
+                "model / solver".into(),
+                format!("{:?} / {:?}", settings.model, settings.solver),
+            ],
+            vec![
+                "track".into(),
+                format!(
+                    "{:?}, wavelengths {}–{} m, section {} m, seed {}",
+                    settings.track.spectrum,
+                    settings.track.min_wavelength_m,
+                    settings.track.max_wavelength_m,
+                    settings.track.section_length_m,
+                    settings.track.seed
+                ),
+            ],
+            vec![
+                "ride index".into(),
+                format!(
+                    "{:?}, {:?} window {} s, overlap {}, {}–{} Hz; W = max(front, rear), 1 m off the centreline",
+                    settings.ride.method,
+                    settings.ride.window,
+                    settings.ride.window_s,
+                    settings.ride.overlap,
+                    settings.ride.min_frequency_hz,
+                    settings.ride.max_frequency_hz
+                ),
+            ],
+            vec![
+                "time step / output rate / warm-up".into(),
+                format!(
+                    "{} s / {} Hz / {} s",
+                    settings.time_step_s, settings.sample_rate_hz, settings.warmup_s
+                ),
+            ],
+            vec![
+                "training design".into(),
+                format!(
+                    "{} ({} runs) + {} hold-out points",
+                    plan.training_design().array_name(),
+                    results.training.len(),
+                    results.holdout.len()
+                ),
+            ],
+            vec![
+                "crossed design".into(),
+                format!(
+                    "inner {} × outer {} = {} combinations",
+                    plan.crossed_design().inner.array_name(),
+                    plan.crossed_design().outer.array_name(),
+                    results.extrapolation.points_total
+                ),
+            ],
+        ],
+    );
+    Ok(md)
+}
+
+fn sample_header() -> Vec<String> {
+    let mut header = strings(&["run"]);
+    header.extend(SURROGATE_FACTORS.iter().map(|&s| s.to_owned()));
+    header.extend(strings(&["w", "w_front", "w_rear"]));
+    header
+}
+
+fn sample_rows(samples: &[Sample]) -> Vec<Vec<String>> {
+    samples
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let mut row = vec![(k + 1).to_string()];
+            row.extend(s.inputs.iter().map(|v| format!("{v}")));
+            row.extend([f3(s.ride.w), f3(s.ride.w_front), f3(s.ride.w_rear)]);
+            row
+        })
+        .collect()
+}
+
+/// Section 2: the training samples (the paper's Table 3), and the hold-out
+/// samples as a CSV file only.
+pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let results = inputs.results;
+    let mut md = Section::default();
+    let header = sample_header();
+    let _ = writeln!(
+        md,
+        "## 2. Training samples (the paper's Table 3)\n\nLoad is the share of the passenger capacity (0, 0.5, 1); radius in m.\n"
+    );
+    md.table_and_csv("training.csv", &header, &sample_rows(&results.training))?;
+    md.csv("holdout.csv", &header, &sample_rows(&results.holdout))?;
+    Ok(md)
+}
+
+/// Section 3: the fitted surrogate, its honest errors, and the scatter of
+/// its predictions against the simulator (hold-out and crossed design).
+pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let results = inputs.results;
+    let metrics = &results.surrogate.metrics;
+    let mut md = Section::default();
+    let _ = writeln!(md, "## 3. Surrogate\n");
+    let mut rows = vec![
+        vec![
+            "kernel, shape c".into(),
+            format!(
+                "{:?}, c = {:.4} (unit-box coordinates)",
+                results.surrogate.kernel, results.surrogate.shape
+            ),
+        ],
+        vec![
+            "condition number".into(),
+            format!("{:.3e}", metrics.condition_number),
+        ],
+        vec!["LOO RMSE".into(), format!("{:.4}", metrics.loo_rmse)],
+        vec!["LOO Q²".into(), format!("{:.4}", metrics.loo_q2)],
+        vec![
+            "LOO max |error|".into(),
+            format!("{:.4}", metrics.loo_max_abs),
+        ],
+    ];
+    if let Some(h) = &metrics.holdout {
+        rows.push(vec!["hold-out RMSE".into(), format!("{:.4}", h.rmse)]);
+        rows.push(vec!["hold-out R²".into(), format!("{:.4}", h.r2)]);
+        rows.push(vec![
+            "hold-out max |error|".into(),
+            format!("{:.4}", h.max_abs),
+        ]);
+    }
+    md.table(&strings(&["metric", "value"]), &rows);
+    let _ = writeln!(
+        md,
+        "R² on the training points is not reported: an interpolant reproduces them exactly.\n\n![surrogate vs simulator](surrogate_vs_simulator.svg)\n"
+    );
+    let mut predicted = Vec::new();
+    let mut actual = Vec::new();
+    let mut groups = Vec::new();
+    if let Some(h) = &metrics.holdout {
+        predicted.extend(&h.predicted);
+        actual.extend(&h.actual);
+        groups.extend(std::iter::repeat_n(
+            "hold-out".to_owned(),
+            h.predicted.len(),
+        ));
+    }
+    if let Some(t) = &results.truth {
+        for (s, sim) in results
+            .robust
+            .surrogate_w
+            .iter()
+            .flatten()
+            .zip(t.simulated_w.iter().flatten())
+        {
+            // A failed simulation has no point to draw.
+            if sim.is_finite() {
+                predicted.push(*s);
+                actual.push(*sim);
+                groups.push("crossed design".to_owned());
+            }
+        }
+    }
+    if !predicted.is_empty() {
+        md.svg(
+            "surrogate_vs_simulator.svg",
+            plot::scatter_predicted_actual(
+                &Chart::new("Surrogate against simulator", "simulated W", "predicted W"),
+                &predicted,
+                &actual,
+                Some(&groups),
+            ),
+        )?;
+    }
+    Ok(md)
+}
+
+/// Section 4, first part: the crossed design on the surrogate (the paper's
+/// Table 5) and its mean and S/N per inner run (Fig. 6).
+pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let robust = &results.robust;
+    let analysis = &robust.analysis;
+    let crossed = plan.crossed_design();
+    let outer = plan.outer_conditions().len();
+    let mut md = Section::default();
+    let _ = writeln!(
+        md,
+        "## 4. Robust design on the surrogate (the paper's Table 5)\n\nOuter conditions S1…S{outer} are listed in section 7.\n"
+    );
+    let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
+    header.extend((1..=outer).map(|k| format!("S{k}")));
+    header.extend(strings(&["mean", "S/N"]));
+    let rows: Vec<Vec<String>> = (0..crossed.inner.runs().len())
+        .map(|run| {
+            let mut row = vec![format!("T{}", run + 1)];
+            row.extend(crossed.inner.values(run).iter().map(|v| format!("{v}")));
+            row.extend(robust.surrogate_w[run].iter().map(|w| f3(*w)));
+            row.push(f3(analysis.runs[run].mean));
+            row.push(f3(analysis.runs[run].sn));
+            row
+        })
+        .collect();
+    md.table_and_csv("crossed_surrogate.csv", &header, &rows)?;
+    let mean: Vec<f64> = analysis.runs.iter().map(|r| r.mean).collect();
+    let sn: Vec<f64> = analysis.runs.iter().map(|r| r.sn).collect();
+    md.svg(
+        "fig6_mean_sn.svg",
+        plot::dual_axis_runs(
+            &Chart::new(
+                "Mean and S/N over the inner runs (surrogate)",
+                "inner run",
+                "mean W",
+            ),
+            &mean,
+            &sn,
+        ),
+    )?;
+    let _ = writeln!(md, "![mean and S/N](fig6_mean_sn.svg)\n");
+    Ok(md)
+}
+
+/// A response table with its main-effects figure; `key` names both files
+/// (`response_{key}.csv`, `main_effects_{key}.svg`).
+fn response_section(
+    inputs: Inputs<'_>,
+    title: &str,
+    table: &ResponseTable,
+    key: &str,
+    axis: &str,
+) -> Result<Section, AnalysisError> {
+    let inner = &inputs.plan.crossed_design().inner;
+    let mut md = Section::default();
+    let (header, rows) = response_rows(table);
+    let _ = writeln!(md, "### {title}\n");
+    md.table_and_csv(&format!("response_{key}.csv"), &header, &rows)?;
+    let factors: Vec<(String, Vec<String>, Vec<f64>)> = table
+        .factors
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let labels = inner.factors()[k]
+                .levels
+                .iter()
+                .map(|l| l.display())
+                .collect();
+            (f.name.clone(), labels, f.level_means.clone())
+        })
+        .collect();
+    let figure = format!("main_effects_{key}.svg");
+    md.svg(
+        &figure,
+        plot::main_effects(&format!("Main effects: {title}"), &factors, axis),
+    )?;
+    let _ = writeln!(md, "![main effects]({figure})\n");
+    Ok(md)
+}
+
+/// Section 4: the S/N response table and its main effects.
+pub(super) fn sn_response(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let table = &inputs.results.robust.analysis.sn_table;
+    response_section(inputs, "S/N response table (dB)", table, "sn", "S/N (dB)")
+}
+
+/// Section 4: the mean response table and its main effects.
+pub(super) fn mean_response(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let table = &inputs.results.robust.analysis.mean_table;
+    response_section(inputs, "Mean response table (W)", table, "mean", "mean W")
+}
+
+/// Section 4: the ANOVA of the inner runs' S/N.
+pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let mut md = Section::default();
+    let (header, rows) = anova_rows(&inputs.results.robust.analysis.anova);
+    let _ = writeln!(
+        md,
+        "### ANOVA of S/N (effects under {} % pooled into error)\n",
+        inputs.plan.config.robust.pool_below_percent
+    );
+    md.table_and_csv("anova_sn.csv", &header, &rows)?;
+    Ok(md)
+}
+
+/// Section 4: which running condition drives W.
+pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let mut md = Section::default();
+    let (header, rows) = anova_rows(&inputs.results.robust.noise_anova);
+    let _ = writeln!(
+        md,
+        "### Noise factors: ANOVA of the mean W per outer condition\n"
+    );
+    md.table_and_csv("anova_noise.csv", &header, &rows)?;
+    Ok(md)
+}
+
+/// Section 4: the candidates and the continuous search.
+pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let robust = &inputs.results.robust;
+    let mut md = Section::default();
+    let _ = writeln!(md, "### Candidates\n");
+    let rows: Vec<Vec<String>> = robust
+        .candidates
+        .iter()
+        .map(|c| {
+            vec![
+                c.name.clone(),
+                fmt_suspension(&c.suspension),
+                f3(c.predicted_sn),
+                f3(c.predicted_mean),
+                c.origin.clone(),
+                c.same_as.join(", "),
+            ]
+        })
+        .collect();
+    md.table(
+        &strings(&[
+            "candidate",
+            "parameters",
+            "predicted S/N",
+            "predicted mean W",
+            "origin",
+            "same as",
+        ]),
+        &rows,
+    );
+    if let Some(c) = &robust.continuous {
+        let analysis = &robust.analysis;
+        let _ = writeln!(
+            md,
+            "The continuous search used {} surrogate evaluations and reached S/N {:.3} dB (mean W {:.3}) against {:.3} dB for the best inner run.\n",
+            c.evaluations, c.sn, c.mean, analysis.runs[analysis.best_run].sn
+        );
+    }
+    Ok(md)
+}
+
+/// Section 5: the crossed design on the simulator against the surrogate.
+/// Empty when the study skipped the truth check.
+pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let mut md = Section::default();
+    let Some(truth) = &results.truth else {
+        return Ok(md);
+    };
+    let analysis = &results.robust.analysis;
+    let levels = |levels: &[usize]| levels.iter().map(|l| l + 1).collect::<Vec<_>>();
+    let _ = writeln!(
+        md,
+        "## 5. Truth check: the crossed design on the simulator\n"
+    );
+    md.table(
+        &strings(&["measure", "value"]),
+        &[
+            vec![
+                "RMSE surrogate − simulator".into(),
+                format!("{:.4}", truth.rmse),
+            ],
+            vec!["max |error|".into(), format!("{:.4}", truth.max_abs)],
+            vec!["R² (simulator as truth)".into(), format!("{:.4}", truth.r2)],
+            vec![
+                "Kendall τ-b of S/N per inner run".into(),
+                format!("{:.3}", truth.kendall_tau_sn),
+            ],
+            vec![
+                "best run (surrogate / simulator)".into(),
+                format!(
+                    "T{} / T{}",
+                    analysis.best_run + 1,
+                    truth.analysis.best_run + 1
+                ),
+            ],
+            vec![
+                "main-effects levels (surrogate / simulator)".into(),
+                format!(
+                    "{:?} / {:?}",
+                    levels(&analysis.main_effects_optimum.levels),
+                    levels(&truth.analysis.main_effects_optimum.levels)
+                ),
+            ],
+        ],
+    );
+    let mut header = strings(&["run"]);
+    header.extend((1..=plan.outer_conditions().len()).map(|k| format!("S{k}")));
+    header.extend(strings(&["mean", "S/N"]));
+    let rows: Vec<Vec<String>> = truth
+        .simulated_w
+        .iter()
+        .enumerate()
+        .map(|(run, ws)| {
+            let mut row = vec![format!("T{}", run + 1)];
+            row.extend(ws.iter().map(|w| f3(*w)));
+            row.push(f3(truth.analysis.runs[run].mean));
+            row.push(f3(truth.analysis.runs[run].sn));
+            row
+        })
+        .collect();
+    md.table_and_csv("crossed_simulated.csv", &header, &rows)?;
+    Ok(md)
+}
+
+/// Section 6: where the crossed design leaves the surrogate's training box.
+pub(super) fn extrapolation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let ex = &inputs.results.extrapolation;
+    let mut md = Section::default();
+    let _ = writeln!(md, "## 6. Extrapolation\n");
+    let rows: Vec<Vec<String>> = ex
+        .factors
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let (tl, th) = ex.training_box[k];
+            let (rl, rh) = ex.robust_box[k];
+            vec![
+                name.clone(),
+                format!("{tl} – {th}"),
+                format!("{rl} – {rh}"),
+                if ex.factors_outside.contains(name) {
+                    "outside"
+                } else {
+                    "inside"
+                }
+                .to_owned(),
+            ]
+        })
+        .collect();
+    md.table(
+        &strings(&[
+            "input",
+            "training box",
+            "robust-design box",
+            "crossed design",
+        ]),
+        &rows,
+    );
+    let _ = writeln!(
+        md,
+        "{} of {} crossed-design points lie outside the training box.\n",
+        ex.points_outside, ex.points_total
+    );
+    Ok(md)
+}
+
+/// W per condition of a set (also as `csv`) and the comparison table.
+fn condition_set_tables(
+    md: &mut Section,
+    set: &ConditionSet,
+    inputs: Inputs<'_>,
+    csv: &str,
+) -> Result<(), AnalysisError> {
+    let (header, rows) = condition_rows(set, &set_names(inputs.results));
+    md.table_and_csv(csv, &header, &rows)?;
+    md.table(&comparison_header(), &comparison_rows(set, inputs.results));
+    Ok(())
+}
+
+/// Section 7: the candidates against the initial suspension on the
+/// simulator at the outer-array conditions (the paper's Table 7, Fig. 7).
+pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let results = inputs.results;
+    let set = &results.validation;
+    let mut md = Section::default();
+    let _ = writeln!(
+        md,
+        "## 7. Validation on the simulator (the paper's Table 7)\n"
+    );
+    condition_set_tables(&mut md, set, inputs, "validation.csv")?;
+    let _ = writeln!(
+        md,
+        "The paper reports a {PAPER_MEAN_IMPROVEMENT_PERCENT} % mean improvement and a {PAPER_RANGE_REDUCTION_PERCENT} % range reduction for its choice.\n\n![validation](fig7_validation.svg)\n"
+    );
+    let categories: Vec<String> = (1..=set.conditions.len())
+        .map(|k| format!("S{k}"))
+        .collect();
+    let mut series = vec![Series::new("initial", Vec::new(), set.initial.clone())];
+    for (name, w) in set_names(results).iter().skip(1).zip(&set.candidates) {
+        series.push(Series::new(name.clone(), Vec::new(), w.clone()));
+    }
+    md.svg(
+        "fig7_validation.svg",
+        plot::grouped_bars(
+            &Chart::new("W at the outer-array conditions", "condition", "W"),
+            &categories,
+            &series,
+        ),
+    )?;
+    Ok(md)
+}
+
+/// Section 7: the same comparison at conditions the design did not use.
+/// Empty when the study has no second set.
+pub(super) fn second_set(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let mut md = Section::default();
+    if let Some(extra) = &inputs.results.extra_validation {
+        let _ = writeln!(
+            md,
+            "### Second set: {} running conditions not used in the design\n",
+            extra.conditions.len()
+        );
+        condition_set_tables(&mut md, extra, inputs, "extra_validation.csv")?;
+    }
+    Ok(md)
+}
+
+/// Section 8: one-at-a-time noise sweeps around the base condition (the
+/// paper's Fig. 9), one figure per swept variable and one table of all.
+pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let names = set_names(results);
+    let mut md = Section::default();
+    let _ = writeln!(
+        md,
+        "## 8. Noise sweeps around {} (the paper's Fig. 9)\n",
+        fmt_condition(&base_condition(plan))
+    );
+    let mut rows = Vec::new();
+    for sweep in &results.sweeps {
+        let (label, unit, file) = match sweep.variable {
+            SweepVariable::Speed => ("speed", "km/h", "fig9_speed.svg"),
+            SweepVariable::Radius => ("radius", "m", "fig9_radius.svg"),
+            SweepVariable::Load => ("load", "share of capacity", "fig9_load.svg"),
+        };
+        if sweep.values.is_empty() {
+            continue;
+        }
+        let mut series = vec![Series::new(
+            "initial",
+            sweep.values.clone(),
+            sweep.initial.clone(),
+        )];
+        for (name, w) in names.iter().skip(1).zip(&sweep.candidates) {
+            series.push(Series::new(name.clone(), sweep.values.clone(), w.clone()));
+        }
+        md.svg(
+            file,
+            plot::line_chart(
+                &Chart::new(
+                    format!("W against {label}"),
+                    format!("{label} ({unit})"),
+                    "W",
+                ),
+                &series,
+                true,
+            ),
+        )?;
+        let _ = writeln!(md, "![{label} sweep]({file})\n");
+        for (k, value) in sweep.values.iter().enumerate() {
+            let mut row = vec![label.to_owned(), format!("{value}"), f3(sweep.initial[k])];
+            row.extend(sweep.candidates.iter().map(|w| f3(w[k])));
+            rows.push(row);
+        }
+    }
+    let mut header = strings(&["variable", "value"]);
+    header.extend(names.iter().map(|n| format!("W {n}")));
+    md.table_and_csv("sweeps.csv", &header, &rows)?;
+    Ok(md)
+}
+
+/// The jobs that failed on a worker. Empty when none did.
+pub(super) fn failures(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let results = inputs.results;
+    let mut md = Section::default();
+    if !results.failures.is_empty() {
+        let _ = writeln!(md, "## Failed simulations\n");
+        let rows: Vec<Vec<String>> = results
+            .failures
+            .iter()
+            .map(|f| {
+                vec![
+                    f.job.to_string(),
+                    format!("{:?}", f.stage),
+                    f.reason.clone(),
+                ]
+            })
+            .collect();
+        md.table(&strings(&["job", "stage", "reason"]), &rows);
+    }
+    Ok(md)
+}
+
+/// Where the numbers are, and which parameter set each name stands for.
+pub(super) fn footer(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let mut md = Section::default();
+    let sets: Vec<String> = set_names(inputs.results)
+        .into_iter()
+        .map(|n| {
+            if n == "initial" {
+                format!("initial = {}", fmt_suspension(&inputs.plan.config.initial))
+            } else {
+                n
+            }
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "---\nEvery number above is also in `results.json`; every table is also a CSV file beside this report. Parameter sets: {}.",
+        sets.join("; ")
+    );
+    Ok(md)
+}
