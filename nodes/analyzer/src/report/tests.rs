@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 use std::sync::LazyLock;
 
 use railopt_fitter::{RbfModel, fit};
-use railopt_planner::study::{Job, RideFigures, Stage, StudyConfig, StudyPlan, SweepVariable};
+use railopt_planner::study::{Job, Stage, StudyConfig, StudyPlan, SweepVariable};
+use railopt_simulator::RunFigures;
 use railopt_simulator::{History, Window};
 
 use super::format::fmt_suspension;
@@ -43,7 +44,7 @@ fn fake_w(x: &[f64]) -> f64 {
 fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>) {
     for job in jobs {
         let w = fake_w(&plan.surrogate_point(&job.case));
-        let ride = RideFigures {
+        let ride = RunFigures {
             w,
             w_front: w,
             w_rear: w - 0.01,
