@@ -1148,5 +1148,8 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
         .find(|f| f.name == "results.json")
         .expect("results.json");
     let back: StudyResults = serde_json::from_slice(&json.contents).expect("results.json parses");
-    assert_eq!(back, f.results);
+    // The phase-two jobs are the plan's, not results: results.json leaves them out.
+    let mut expected = f.results.clone();
+    expected.robust.phase_two.clear();
+    assert_eq!(back, expected);
 }
