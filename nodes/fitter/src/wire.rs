@@ -11,22 +11,36 @@ use railopt_messages::{
 
 use crate::{FitTask, RbfModel};
 
-/// Encodes a fit task; one too big for [`MAX_FIT_TASK_BYTES`] is an error.
-pub fn encode_task(task: &FitTask) -> Result<Box<FitTaskWire>, MessageError> {
-    let json = serde_json::to_vec(task).map_err(|e| MessageError::Capacity {
-        field: "fit task",
+/// The JSON of `value`, if it fits `capacity` bytes; `what` names the
+/// value and its size in the error (a payload is never cut).
+fn json_within<T: serde::Serialize>(
+    value: &T,
+    field: &'static str,
+    capacity: usize,
+    what: impl FnOnce() -> String,
+) -> Result<Vec<u8>, MessageError> {
+    let json = serde_json::to_vec(value).map_err(|e| MessageError::Capacity {
+        field,
         reason: e.to_string(),
     })?;
-    if json.len() > MAX_FIT_TASK_BYTES {
+    if json.len() > capacity {
         return Err(MessageError::Capacity {
-            field: "fit task",
+            field,
             reason: format!(
-                "{} bytes encoded ({} training jobs), the wire holds {MAX_FIT_TASK_BYTES}",
+                "{} bytes encoded ({}), the wire holds {capacity}",
                 json.len(),
-                task.fit.len()
+                what()
             ),
         });
     }
+    Ok(json)
+}
+
+/// Encodes a fit task; one too big for [`MAX_FIT_TASK_BYTES`] is an error.
+pub fn encode_task(task: &FitTask) -> Result<Box<FitTaskWire>, MessageError> {
+    let json = json_within(task, "fit task", MAX_FIT_TASK_BYTES, || {
+        format!("{} training jobs", task.fit.len())
+    })?;
     let mut wire = Box::new(FitTaskWire {
         len: json.len() as u32,
         reserved: 0,
@@ -45,20 +59,9 @@ pub fn decode_task(wire: &FitTaskWire) -> Result<FitTask, String> {
 /// Encodes a model; a model too big for [`MAX_MODEL_BYTES`] is an error,
 /// never cut.
 pub fn encode_model(model: &RbfModel) -> Result<Box<ModelWire>, MessageError> {
-    let json = serde_json::to_vec(model).map_err(|e| MessageError::Capacity {
-        field: "model",
-        reason: e.to_string(),
+    let json = json_within(model, "model", MAX_MODEL_BYTES, || {
+        format!("{} centres", model.centres.len())
     })?;
-    if json.len() > MAX_MODEL_BYTES {
-        return Err(MessageError::Capacity {
-            field: "model",
-            reason: format!(
-                "{} bytes encoded ({} centres), the wire holds {MAX_MODEL_BYTES}",
-                json.len(),
-                model.centres.len()
-            ),
-        });
-    }
     let mut wire = empty(1, "");
     wire.len = json.len() as u32;
     wire.bytes[..json.len()].copy_from_slice(&json);
@@ -131,5 +134,12 @@ mod tests {
                 .collect()
         };
         assert_eq!(bits(&back), bits(&task));
+        // A task larger than the payload is refused, never cut.
+        let huge = FitTask {
+            fit: (0..20_000).map(|id| (id, vec![1.0 / 3.0; 2])).collect(),
+            ..task
+        };
+        let error = encode_task(&huge).expect_err("too big for the wire");
+        assert!(error.to_string().contains("20000 training jobs"), "{error}");
     }
 }
