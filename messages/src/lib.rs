@@ -15,7 +15,8 @@
 //!
 //! Every data service has a companion event service of the same name whose
 //! notifier the sender fires after each send, so receivers sleep in a
-//! `WaitSet` instead of polling. Two exceptions save wake-ups: a worker's
+//! `WaitSet` instead of polling; every node waits the same way
+//! ([`node_loop`]). Two exceptions save wake-ups: a worker's
 //! result is announced by the `work` event of the request it sends right
 //! after, and `accepted` results are announced per batch.
 //!
@@ -27,11 +28,13 @@
 #![warn(missing_docs)]
 
 pub mod cleanup;
+pub mod node_loop;
 pub mod qos;
 pub mod services;
 pub mod wire;
 
 pub use cleanup::{cleanup_dead_nodes, join_study, sweep_ended_study, sweep_study_files};
+pub use node_loop::{LoopEnd, NodeWaitSet, Waiter, Wake, run_node_loop};
 pub use qos::*;
 pub use services::*;
 pub use wire::*;

@@ -10,12 +10,12 @@
 //!    publishes the completion, after which the planner ends the study.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::ops::ControlFlow;
 
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
+use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
-use iceoryx2::waitset::WaitSetRunResult;
 use railopt_fitter::RbfModel;
 use railopt_fitter::wire::decode_model;
 use railopt_messages::{
@@ -147,22 +147,6 @@ where
     )?;
     let complete_notifier = msg::notifier(&node, msg::COMPLETE)?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<S>()
-        .map_err(fail("waitset", "creating"))?;
-    let _a = waitset
-        .attach_notification(&accepted_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _m = waitset
-        .attach_notification(&model_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _s = waitset
-        .attach_notification(&status_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _t = waitset
-        .attach_interval(msg::IDLE_CHECK_INTERVAL)
-        .map_err(fail("waitset", "attaching"))?;
-
     let complete = |ok: bool, message: &str| -> Result<(), AnalyzerError> {
         let receivers = complete_pub
             .send_copy(Completion {
@@ -186,82 +170,77 @@ where
     let mut results: BTreeMap<u64, JobResult> = BTreeMap::new();
     let mut model: Option<RbfModel> = None;
     let mut done = false;
-    loop {
-        let run = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
-            .map_err(fail("waitset", "waiting"))?;
-        if matches!(
-            run,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
-            return Err(AnalyzerError::Interrupted);
-        }
-        for l in [&accepted_listener, &model_listener, &status_listener] {
-            l.try_wait(|_| {}).map_err(fail("listener", "draining"))?;
-        }
-        while let Some(sample) = accepted_sub
-            .receive()
-            .map_err(fail(msg::ACCEPTED, "receiving"))?
-        {
-            results.entry(sample.job_id).or_insert(*sample);
-        }
-        if model.is_none()
-            && let Some(sample) = model_sub.receive().map_err(fail(msg::MODEL, "receiving"))?
-        {
-            let fitted = match decode_model(&sample) {
-                Ok(fitted) => fitted,
-                Err(message) => {
-                    complete(false, &message)?;
-                    return Err(AnalyzerError::Analysis(message));
+    msg::run_node_loop(
+        &[&accepted_listener, &model_listener, &status_listener],
+        msg::IDLE_CHECK_INTERVAL,
+        || -> Result<ControlFlow<()>, AnalyzerError> {
+            while let Some(sample) = accepted_sub
+                .receive()
+                .map_err(fail(msg::ACCEPTED, "receiving"))?
+            {
+                results.entry(sample.job_id).or_insert(*sample);
+            }
+            if model.is_none()
+                && let Some(sample) = model_sub.receive().map_err(fail(msg::MODEL, "receiving"))?
+            {
+                let fitted = match decode_model(&sample) {
+                    Ok(fitted) => fitted,
+                    Err(message) => {
+                        complete(false, &message)?;
+                        return Err(AnalyzerError::Analysis(message));
+                    }
+                };
+                drop(sample);
+                match analysis.decide(&fitted) {
+                    Ok((decision, phase_two)) => {
+                        wanted.extend(phase_two);
+                        decision_pub
+                            .send_copy(decision)
+                            .map_err(fail(msg::DECISION, "publishing"))?;
+                        decision_notifier
+                            .notify_with_custom_event_id(EventId::new(event_id::SENT))
+                            .map_err(fail(msg::DECISION, "notifying"))?;
+                    }
+                    Err(message) => {
+                        complete(false, &message)?;
+                        return Err(AnalyzerError::Analysis(message));
+                    }
                 }
-            };
-            drop(sample);
-            match analysis.decide(&fitted) {
-                Ok((decision, phase_two)) => {
-                    wanted.extend(phase_two);
-                    decision_pub
-                        .send_copy(decision)
-                        .map_err(fail(msg::DECISION, "publishing"))?;
-                    decision_notifier
-                        .notify_with_custom_event_id(EventId::new(event_id::SENT))
-                        .map_err(fail(msg::DECISION, "notifying"))?;
+                model = Some(fitted);
+            }
+            if !done
+                && let Some(fitted) = &model
+                && wanted.iter().all(|id| results.contains_key(id))
+            {
+                done = true;
+                let used: BTreeMap<u64, JobResult> = wanted
+                    .iter()
+                    .filter_map(|id| results.get(id).map(|r| (*id, *r)))
+                    .collect();
+                match analysis.finish(fitted, &used) {
+                    Ok(()) => complete(true, "")?,
+                    Err(message) => {
+                        complete(false, &message)?;
+                        return Err(AnalyzerError::Analysis(message));
+                    }
                 }
-                Err(message) => {
-                    complete(false, &message)?;
-                    return Err(AnalyzerError::Analysis(message));
+                results = used;
+            }
+            while let Some(sample) = status_sub
+                .receive()
+                .map_err(fail(msg::STATUS, "receiving"))?
+            {
+                match sample.state {
+                    study_state::FINISHED if done => return Ok(ControlFlow::Break(())),
+                    study_state::FAILED => {
+                        return Err(AnalyzerError::StudyFailed(text_of(&sample.message)));
+                    }
+                    _ => {}
                 }
             }
-            model = Some(fitted);
-        }
-        if !done
-            && let Some(fitted) = &model
-            && wanted.iter().all(|id| results.contains_key(id))
-        {
-            done = true;
-            let used: BTreeMap<u64, JobResult> = wanted
-                .iter()
-                .filter_map(|id| results.get(id).map(|r| (*id, *r)))
-                .collect();
-            match analysis.finish(fitted, &used) {
-                Ok(()) => complete(true, "")?,
-                Err(message) => {
-                    complete(false, &message)?;
-                    return Err(AnalyzerError::Analysis(message));
-                }
-            }
-            results = used;
-        }
-        while let Some(sample) = status_sub
-            .receive()
-            .map_err(fail(msg::STATUS, "receiving"))?
-        {
-            match sample.state {
-                study_state::FINISHED if done => return Ok(results),
-                study_state::FAILED => {
-                    return Err(AnalyzerError::StudyFailed(text_of(&sample.message)));
-                }
-                _ => {}
-            }
-        }
-    }
+            Ok(ControlFlow::Continue(()))
+        },
+    )?
+    .done_or(AnalyzerError::Interrupted)?;
+    Ok(results)
 }

@@ -9,12 +9,12 @@
 //! options.
 
 use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
+use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
-use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
     self as msg, FitTaskWire, JobResult, MessageError, ModelWire, StudyStatus, event_id, fail,
     status, study_state, text_of,
@@ -64,89 +64,66 @@ where
     )?;
     let status_listener = msg::listener(&node, msg::STATUS)?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<S>()
-        .map_err(fail("waitset", "creating"))?;
-    let _a = waitset
-        .attach_notification(&accepted_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _s = waitset
-        .attach_notification(&status_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _t = waitset
-        .attach_interval(msg::IDLE_CHECK_INTERVAL)
-        .map_err(fail("waitset", "attaching"))?;
-
     let wanted: std::collections::BTreeSet<u64> = task.job_ids().collect();
     let mut results = BTreeMap::new();
     let mut model: Option<RbfModel> = None;
-    loop {
-        let run = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
-            .map_err(fail("waitset", "waiting"))?;
-        if matches!(
-            run,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
-            return Err(FitterError::Interrupted);
-        }
-        accepted_listener
-            .try_wait(|_| {})
-            .map_err(fail(msg::ACCEPTED, "draining"))?;
-        status_listener
-            .try_wait(|_| {})
-            .map_err(fail(msg::STATUS, "draining"))?;
-        while let Some(sample) = accepted_sub
-            .receive()
-            .map_err(fail(msg::ACCEPTED, "receiving"))?
-        {
-            if wanted.contains(&sample.job_id) {
-                results.entry(sample.job_id).or_insert(*sample);
+    msg::run_node_loop(
+        &[&accepted_listener, &status_listener],
+        msg::IDLE_CHECK_INTERVAL,
+        || -> Result<ControlFlow<()>, FitterError> {
+            while let Some(sample) = accepted_sub
+                .receive()
+                .map_err(fail(msg::ACCEPTED, "receiving"))?
+            {
+                if wanted.contains(&sample.job_id) {
+                    results.entry(sample.job_id).or_insert(*sample);
+                }
             }
-        }
-        if model.is_none() && results.len() == wanted.len() {
-            let fitted = task
-                .run(|id| {
-                    results.get(&id).map(|r: &JobResult| {
-                        if r.status == status::OK {
-                            Ok(r.outputs.w)
-                        } else {
-                            Err(text_of(&r.message))
-                        }
+            if model.is_none() && results.len() == wanted.len() {
+                let fitted = task
+                    .run(|id| {
+                        results.get(&id).map(|r: &JobResult| {
+                            if r.status == status::OK {
+                                Ok(r.outputs.w)
+                            } else {
+                                Err(text_of(&r.message))
+                            }
+                        })
                     })
-                })
-                .map_err(|e| e.to_string());
-            let wire = match &fitted {
-                Ok(m) => encode_model(m)?,
-                Err(message) => encode_failure(message),
-            };
-            let sample = model_pub
-                .loan_uninit()
-                .map_err(fail(msg::MODEL, "loaning"))?;
-            let sample = sample.write_payload(*wire);
-            sample.send().map_err(fail(msg::MODEL, "publishing"))?;
-            model_notifier
-                .notify_with_custom_event_id(EventId::new(event_id::SENT))
-                .map_err(fail(msg::MODEL, "notifying"))?;
-            model = Some(fitted.map_err(FitterError::Fit)?);
-        }
-        while let Some(sample) = status_sub
-            .receive()
-            .map_err(fail(msg::STATUS, "receiving"))?
-        {
-            match sample.state {
-                study_state::FINISHED => {
-                    return model.ok_or(FitterError::Fit(
-                        "the study finished before the surrogate was fitted".into(),
-                    ));
-                }
-                study_state::FAILED => {
-                    return Err(FitterError::StudyFailed(text_of(&sample.message)));
-                }
-                _ => {}
+                    .map_err(|e| e.to_string());
+                let wire = match &fitted {
+                    Ok(m) => encode_model(m)?,
+                    Err(message) => encode_failure(message),
+                };
+                let sample = model_pub
+                    .loan_uninit()
+                    .map_err(fail(msg::MODEL, "loaning"))?;
+                let sample = sample.write_payload(*wire);
+                sample.send().map_err(fail(msg::MODEL, "publishing"))?;
+                model_notifier
+                    .notify_with_custom_event_id(EventId::new(event_id::SENT))
+                    .map_err(fail(msg::MODEL, "notifying"))?;
+                model = Some(fitted.map_err(FitterError::Fit)?);
             }
-        }
-    }
+            while let Some(sample) = status_sub
+                .receive()
+                .map_err(fail(msg::STATUS, "receiving"))?
+            {
+                match sample.state {
+                    study_state::FINISHED => return Ok(ControlFlow::Break(())),
+                    study_state::FAILED => {
+                        return Err(FitterError::StudyFailed(text_of(&sample.message)));
+                    }
+                    _ => {}
+                }
+            }
+            Ok(ControlFlow::Continue(()))
+        },
+    )?
+    .done_or(FitterError::Interrupted)?;
+    model.ok_or(FitterError::Fit(
+        "the study finished before the surrogate was fitted".into(),
+    ))
 }
 
 /// Waits for the study's fit task, which the planner publishes once from

@@ -22,11 +22,10 @@ use iceoryx2::config::Config;
 use iceoryx2::node::Node;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{CallbackProgression, EventId, SynchronousMultiplexing, WaitSetBuilder};
+use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
-use iceoryx2::waitset::WaitSetRunResult;
 use railopt_messages::{
-    self as msg, CaseWire, JobResult, MessageError, RunOutputs, StudyStatus, WorkReply,
+    self as msg, CaseWire, JobResult, MessageError, RunOutputs, StudyStatus, Wake, WorkReply,
     WorkRequest, event_id, fail, reply_kind, status, study_state, wire_text,
 };
 
@@ -146,15 +145,9 @@ where
         .create()
         .map_err(fail(msg::STATUS, "creating a subscriber"))?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<S>()
-        .map_err(fail("waitset", "creating"))?;
-    let _reply_guard = waitset
-        .attach_notification(&listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _tick = waitset
-        .attach_interval(msg::IDLE_CHECK_INTERVAL)
-        .map_err(fail("waitset", "attaching"))?;
+    // Not `run_node_loop`: a worker with a reply in hand must not sleep.
+    let waitset = msg::NodeWaitSet::<S>::new()?;
+    let waiter = waitset.attach(&[&listener], msg::IDLE_CHECK_INTERVAL)?;
 
     let request = WorkRequest {
         node_id,
@@ -194,18 +187,12 @@ where
                     .map_err(fail(msg::WORK_EVENT, "notifying"))?;
                 owe_wake = false;
             }
-            let outcome = waitset
-                .wait_and_process_once(|_| CallbackProgression::Continue)
-                .map_err(fail("waitset", "waiting"))?;
-            if matches!(
-                outcome,
-                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-            ) {
+            // A wake-up carries no data: the replies are in the pending
+            // responses.
+            if waiter.wait()? == Wake::Signal {
                 summary.stop = WorkerStop::Signal;
                 return Ok(summary);
             }
-            // Drain the wake-ups; the data is in the pending responses.
-            let _ = listener.try_wait(|_| {});
             while let Some(sample) = status_sub
                 .receive()
                 .map_err(fail(msg::STATUS, "receiving"))?
