@@ -145,24 +145,14 @@ where
         msg::STATUS,
     )?;
     let status_listener = msg::listener(&node, msg::STATUS)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<S>()
-        .map_err(fail("waitset", "creating"))?;
-    let _t = waitset
-        .attach_notification(&task_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _s = waitset
-        .attach_notification(&status_listener)
-        .map_err(fail("waitset", "attaching"))?;
-    let _i = waitset
-        .attach_interval(msg::IDLE_CHECK_INTERVAL)
-        .map_err(fail("waitset", "attaching"))?;
-    loop {
+    let mut check = || -> Result<ControlFlow<FitTask>, FitterError> {
         if let Some(sample) = task_sub
             .receive()
             .map_err(fail(msg::FIT_TASK, "receiving"))?
         {
-            return decode_task(&sample).map_err(FitterError::Fit);
+            return decode_task(&sample)
+                .map(ControlFlow::Break)
+                .map_err(FitterError::Fit);
         }
         while let Some(sample) = status_sub
             .receive()
@@ -172,19 +162,16 @@ where
                 return Err(FitterError::StudyFailed(text_of(&sample.message)));
             }
         }
-        let run = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
-            .map_err(fail("waitset", "waiting"))?;
-        if matches!(
-            run,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
-            return Err(FitterError::Interrupted);
-        }
-        for listener in [&task_listener, &status_listener] {
-            listener
-                .try_wait(|_| {})
-                .map_err(fail("listener", "draining"))?;
-        }
+        Ok(ControlFlow::Continue(()))
+    };
+    // The task may be in the service's history already: no wake-up for it.
+    if let ControlFlow::Break(task) = check()? {
+        return Ok(task);
     }
+    msg::run_node_loop(
+        &[&task_listener, &status_listener],
+        msg::IDLE_CHECK_INTERVAL,
+        &mut check,
+    )?
+    .done_or(FitterError::Interrupted)
 }
