@@ -16,32 +16,36 @@
 //!   answered with "shutdown".
 //! * Resume: journaled jobs are not run again; they are replayed on
 //!   `accepted` as soon as their phase is planned.
+//!
+//! The rules live in `dispatch` (the `Planner`: one method per event, no
+//! IPC) and the file format in `journal`; [`run_planner`] is the IPC side:
+//! inside the shared node loop ([`railopt_messages::run_node_loop`]) it
+//! receives from the ports, calls the planner, and sends what it returns.
 
-use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet, VecDeque};
-use std::io::{BufRead, Write};
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::{ListenerKey, Notifier};
-use iceoryx2::prelude::{
-    CallbackProgression, EventId, PortFactory, SynchronousMultiplexing, WaitSetBuilder,
-};
+use iceoryx2::prelude::{CallbackProgression, EventId, PortFactory, SynchronousMultiplexing};
 use iceoryx2::service::Service;
 use iceoryx2::service::port_factory::server::ServerCreateError;
-use iceoryx2::waitset::WaitSetRunResult;
 use railopt_fitter::wire::encode_task;
 use railopt_messages::{
-    self as msg, CaseWire, Completion, DecisionWire, FitTaskWire, JobResult, MessageError,
-    StudyStatus, WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, text_of,
-    wire_text,
+    self as msg, Completion, DecisionWire, FitTaskWire, JobResult, MessageError, StudyStatus,
+    event_id, fail,
 };
-use railopt_simulator::RunFigures;
 use railopt_simulator::SimulationCase;
-use railopt_simulator::wire::encode_case;
-use serde::{Deserialize, Serialize};
+
+mod dispatch;
+mod journal;
+
+use dispatch::{Planner, Verdict};
+use journal::Journal;
+pub use journal::{JournalRecord, read_journal};
 
 /// One job as the dispatcher sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,257 +143,6 @@ pub enum PlannerError {
     AlreadyRunning,
 }
 
-/// One journal line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct JournalRecord {
-    /// Job id.
-    pub job_id: u64,
-    /// Stage, as the plan names it.
-    pub stage: serde_json::Value,
-    /// Track seed (also inside `inputs`; repeated for readers of the file).
-    pub seed: u64,
-    /// The complete simulation inputs.
-    pub inputs: SimulationCase,
-    /// `ok`, `invalid-input` or `failed`.
-    pub status: String,
-    /// Error message (empty when ok).
-    #[serde(default)]
-    pub message: String,
-    /// Outputs (`None` unless ok).
-    pub outputs: Option<RunFigures>,
-}
-
-fn status_name(code: u32) -> &'static str {
-    match code {
-        status::OK => "ok",
-        status::INVALID_INPUT => "invalid-input",
-        _ => "failed",
-    }
-}
-
-fn status_code(name: &str) -> u32 {
-    match name {
-        "ok" => status::OK,
-        "invalid-input" => status::INVALID_INPUT,
-        _ => status::FAILED,
-    }
-}
-
-impl JournalRecord {
-    /// The journal line of an accepted result.
-    pub fn new(job: &PlannedJob, result: &JobResult) -> Self {
-        Self {
-            job_id: job.id,
-            stage: job.stage.clone(),
-            seed: job.case.settings.track.seed,
-            inputs: job.case.clone(),
-            status: status_name(result.status).into(),
-            message: text_of(&result.message),
-            outputs: (result.status == status::OK).then(|| result.outputs.into()),
-        }
-    }
-
-    /// The result this record stands for (worker and timing are not kept).
-    pub fn to_result(&self) -> JobResult {
-        JobResult {
-            worker_node_id: 0,
-            job_id: self.job_id,
-            elapsed_ns: 0,
-            status: status_code(&self.status),
-            reserved: 0,
-            outputs: self.outputs.map(Into::into).unwrap_or_default(),
-            message: wire_text(&self.message),
-        }
-    }
-}
-
-/// Reads a journal; a torn last line (the planner died mid-write) is
-/// ignored, any other bad line is an error.
-pub fn read_journal(path: &std::path::Path) -> Result<BTreeMap<u64, JournalRecord>, PlannerError> {
-    let journal_err = |reason: String| PlannerError::Journal {
-        path: path.display().to_string(),
-        reason,
-    };
-    let file = match std::fs::File::open(path) {
-        Ok(file) => file,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
-        Err(e) => return Err(journal_err(e.to_string())),
-    };
-    let lines: Vec<String> = std::io::BufReader::new(file)
-        .lines()
-        .collect::<Result<_, _>>()
-        .map_err(|e| journal_err(e.to_string()))?;
-    let mut records = BTreeMap::new();
-    let count = lines.len();
-    for (index, line) in lines.iter().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        match serde_json::from_str::<JournalRecord>(line) {
-            Ok(record) => {
-                records.insert(record.job_id, record);
-            }
-            Err(_) if index + 1 == count => {}
-            Err(e) => return Err(journal_err(format!("line {}: {e}", index + 1))),
-        }
-    }
-    Ok(records)
-}
-
-struct Journal {
-    path: PathBuf,
-    file: std::fs::File,
-}
-
-impl Journal {
-    fn open(path: &std::path::Path, resume: bool) -> Result<Self, PlannerError> {
-        let mut options = std::fs::OpenOptions::new();
-        options.create(true);
-        if resume {
-            options.append(true);
-        } else {
-            options.write(true).truncate(true);
-        }
-        let file = options.open(path).map_err(|e| PlannerError::Journal {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        Ok(Self {
-            path: path.to_owned(),
-            file,
-        })
-    }
-
-    fn append(&mut self, record: &JournalRecord) -> Result<(), PlannerError> {
-        let err = |reason: String| PlannerError::Journal {
-            path: self.path.display().to_string(),
-            reason,
-        };
-        let mut line = serde_json::to_string(record).map_err(|e| err(e.to_string()))?;
-        line.push('\n');
-        self.file
-            .write_all(line.as_bytes())
-            .and_then(|()| self.file.flush())
-            .map_err(|e| err(e.to_string()))
-    }
-}
-
-type Request<S> = ActiveRequest<S, WorkRequest, (), WorkReply, ()>;
-
-struct Waiting<S: Service> {
-    request: Request<S>,
-    worker: WorkRequest,
-}
-
-/// A job handed out: to which worker node, since when.
-struct Lease {
-    node: u128,
-    since: Instant,
-}
-
-/// Dispatcher state: which jobs exist, which are pending, leased, done.
-#[derive(Default)]
-struct Book {
-    jobs: BTreeMap<u64, PlannedJob>,
-    wires: BTreeMap<u64, CaseWire>,
-    pending: BTreeSet<u64>,
-    leases: HashMap<u64, Lease>,
-    /// How many leases each worker node holds.
-    held: HashMap<u128, usize>,
-    /// Workers whose lease expired: served again once they deliver.
-    stuck: HashSet<u128>,
-    done: BTreeMap<u64, JobResult>,
-    /// The longest a finished job took, as its worker measured it.
-    slowest_job: std::time::Duration,
-}
-
-impl Book {
-    /// Jobs whose lease no longer holds: `(lost, expired)`, leased to a
-    /// node that is gone, or held longer than the stuck limit, which is
-    /// `timeout` or, for slow studies, a multiple of the slowest job.
-    fn void_leases(
-        &self,
-        alive: &HashSet<u128>,
-        now: Instant,
-        timeout: std::time::Duration,
-    ) -> (Vec<u64>, Vec<u64>) {
-        let limit = timeout.max(self.slowest_job * msg::LEASE_TIMEOUT_PER_SLOWEST_JOB);
-        let mut lost = Vec::new();
-        let mut expired = Vec::new();
-        for (job, lease) in &self.leases {
-            if !alive.contains(&lease.node) {
-                lost.push(*job);
-            } else if now.duration_since(lease.since) > limit {
-                expired.push(*job);
-            }
-        }
-        // Lowest id first, whatever the hash order.
-        lost.sort_unstable();
-        expired.sort_unstable();
-        (lost, expired)
-    }
-
-    fn lease(&mut self, job: u64, node: u128, now: Instant) {
-        self.leases.insert(job, Lease { node, since: now });
-        *self.held.entry(node).or_default() += 1;
-    }
-
-    fn release(&mut self, job: u64) {
-        let Some(lease) = self.leases.remove(&job) else {
-            return;
-        };
-        if let Some(count) = self.held.get_mut(&lease.node) {
-            *count -= 1;
-            if *count == 0 {
-                self.held.remove(&lease.node);
-            }
-        }
-    }
-
-    fn held_by(&self, node: u128) -> usize {
-        self.held.get(&node).copied().unwrap_or(0)
-    }
-
-    fn add(&mut self, jobs: Vec<PlannedJob>) {
-        for job in jobs {
-            self.wires.insert(job.id, encode_case(&job.case));
-            if !self.done.contains_key(&job.id) {
-                self.pending.insert(job.id);
-            }
-            self.jobs.insert(job.id, job);
-        }
-    }
-}
-
-/// Accepted results the consumers have not been woken for yet.
-///
-/// A wake-up per result would cost a context switch per job in every
-/// consumer; they only need complete sets, so they are woken per batch
-/// ([`ACCEPTED_WAKE_BATCH`](msg::ACCEPTED_WAKE_BATCH)), after a short delay
-/// ([`ACCEPTED_WAKE_DELAY`](msg::ACCEPTED_WAKE_DELAY)), or at once when no
-/// job is outstanding (a set may just have become complete).
-#[derive(Debug, Clone, Copy, Default)]
-struct WakeBatch {
-    count: usize,
-    oldest: Option<Instant>,
-}
-
-impl WakeBatch {
-    fn note(&mut self, now: Instant) {
-        self.count += 1;
-        self.oldest.get_or_insert(now);
-    }
-
-    fn due(&self, nothing_outstanding: bool, now: Instant) -> bool {
-        self.count > 0
-            && (nothing_outstanding
-                || self.count >= msg::ACCEPTED_WAKE_BATCH
-                || self
-                    .oldest
-                    .is_some_and(|t| now.duration_since(t) >= msg::ACCEPTED_WAKE_DELAY))
-    }
-}
-
 /// Runs the planner in the domain of `config` until the analyzer reports
 /// completion (Ok), the study fails, or a signal arrives.
 pub fn run_planner<S: Service>(
@@ -458,21 +211,6 @@ where
             .map_err(fail(msg::FIT_TASK, "notifying"))?;
     }
 
-    let waitset = WaitSetBuilder::new()
-        .create::<S>()
-        .map_err(fail("waitset", "creating"))?;
-    let attach = |l| {
-        waitset
-            .attach_notification(l)
-            .map_err(fail("waitset", "attaching"))
-    };
-    let _g1 = attach(&work_listener)?;
-    let _g3 = attach(&decision_listener)?;
-    let _g4 = attach(&complete_listener)?;
-    let _tick = waitset
-        .attach_interval(msg::LEASE_SCAN_INTERVAL)
-        .map_err(fail("waitset", "attaching"))?;
-
     // Journal and resume.
     let replay = match (&options.journal, options.resume) {
         (Some(path), true) => read_journal(path)?,
@@ -482,56 +220,13 @@ where
         Some(path) => Some(Journal::open(path, options.resume)?),
         None => None,
     };
-
-    let mut book = Book::default();
-    let mut summary = PlannerSummary::default();
-    let mut status_now = StudyStatus::default();
-    let mut idle: VecDeque<Waiting<S>> = VecDeque::new();
-    let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
-    let mut workers_seen: HashSet<u128> = HashSet::new();
-    let mut phase_two_planned = false;
-    let mut finished: Option<Result<(), String>> = None;
-    let mut finished_at: Option<Instant> = None;
-    let mut consumers_ready = options.consumers == 0;
-    let mut wake_batch = WakeBatch::default();
-    // Replayed results wait until the consumers are connected.
-    let mut to_replay: Vec<JobResult> = Vec::new();
-
-    let queue_jobs = |book: &mut Book,
-                      jobs: Vec<PlannedJob>,
-                      to_replay: &mut Vec<JobResult>|
-     -> Result<(), PlannerError> {
-        for job in &jobs {
-            if let Some(record) = replay.get(&job.id) {
-                if record.inputs != job.case {
-                    return Err(PlannerError::Journal {
-                        path: options
-                            .journal
-                            .as_ref()
-                            .map(|p| p.display().to_string())
-                            .unwrap_or_default(),
-                        reason: format!(
-                            "job {} in the journal has other inputs than the study config plans; \
-                             resume only with the config that started the study",
-                            job.id
-                        ),
-                    });
-                }
-                let result = record.to_result();
-                book.done.insert(job.id, result);
-                to_replay.push(result);
-            }
-        }
-        book.add(jobs);
-        Ok(())
+    let mut write_journal = |records: &[JournalRecord]| match journal.as_mut() {
+        Some(journal) => journal.append(records),
+        None => Ok(()),
     };
-    queue_jobs(&mut book, plan.phase_one(), &mut to_replay)?;
-    summary.replayed = to_replay.len() as u64;
-    status_now.replayed = summary.replayed;
+    let mut planner = Planner::new(plan, options, replay)?;
 
-    let publish_accepted = |result: &JobResult,
-                            batch: &mut WakeBatch|
-     -> Result<(), PlannerError> {
+    let publish_accepted = |result: &JobResult| -> Result<(), PlannerError> {
         let receivers = accepted_pub
             .send_copy(*result)
             .map_err(fail(msg::ACCEPTED, "publishing"))?;
@@ -541,251 +236,110 @@ where
                 result.job_id, options.consumers
             )));
         }
-        batch.note(Instant::now());
         Ok(())
     };
-    let wake_consumers = |batch: &mut WakeBatch, book: &Book| -> Result<(), PlannerError> {
-        if batch.due(book.leases.is_empty(), Instant::now()) {
-            accepted_notifier
-                .notify_with_custom_event_id(EventId::new(event_id::SENT))
-                .map_err(fail(msg::ACCEPTED, "notifying"))?;
-            *batch = WakeBatch::default();
-        }
-        Ok(())
-    };
-    let publish_status = |s: &StudyStatus| -> Result<(), PlannerError> {
+    let publish_status = |status: &StudyStatus| -> Result<(), PlannerError> {
         status_pub
-            .send_copy(*s)
+            .send_copy(*status)
             .map_err(fail(msg::STATUS, "publishing"))?;
         status_notifier
             .notify_with_custom_event_id(EventId::new(event_id::SENT))
             .map_err(fail(msg::STATUS, "notifying"))?;
         Ok(())
     };
-    let wake_worker = |keys: &mut HashMap<u128, ListenerKey>,
-                       n: &Notifier<S>,
-                       listener_id: u128| {
-        let id = EventId::new(event_id::REPLY);
-        if let Some(key) = keys.get(&listener_id)
-            && n.notify_single_listener_with_custom_event_id(key, id)
-                .is_ok()
-        {
-            return;
-        }
-        // Key unknown or stale: look it up. A worker not found here still
-        // picks its reply up at its next idle tick.
-        n.for_each_listener(|monofier, details| {
-            if details.listener_id.value() == listener_id {
-                keys.insert(listener_id, monofier.listener_key());
-                let _ = n.notify_single_listener_with_custom_event_id(&monofier.listener_key(), id);
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
-            }
-        });
-    };
+    let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
 
-    publish_status(&status_now)?;
+    publish_status(&planner.status())?;
     let mut last_scan = Instant::now();
-    let outcome = loop {
-        let run = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
-            .map_err(fail("waitset", "waiting"))?;
-        if matches!(
-            run,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
-            break Err(PlannerError::Interrupted);
-        }
-        for l in [&work_listener, &decision_listener, &complete_listener] {
-            l.try_wait(|_| {}).map_err(fail("listener", "draining"))?;
-        }
-
-        if !consumers_ready
-            && accepted.dynamic_config().number_of_subscribers() >= options.consumers
-        {
-            consumers_ready = true;
-        }
-        if consumers_ready && !to_replay.is_empty() {
-            for result in std::mem::take(&mut to_replay) {
-                publish_accepted(&result, &mut wake_batch)?;
+    let outcome = msg::run_node_loop(
+        &[&work_listener, &decision_listener, &complete_listener],
+        msg::LEASE_SCAN_INTERVAL,
+        || -> Result<ControlFlow<()>, PlannerError> {
+            let subscribers = accepted.dynamic_config().number_of_subscribers();
+            for result in planner.on_consumers(subscribers, Instant::now()) {
+                publish_accepted(&result)?;
             }
-        }
 
-        // New requests.
-        while let Some(request) = server.receive().map_err(fail(msg::WORK, "receiving"))? {
-            let worker = *request.payload();
-            idle.push_back(Waiting { request, worker });
-        }
-
-        // Results: de-duplicate, journal, re-publish.
-        if consumers_ready {
-            while let Some(sample) = results_sub
-                .receive()
-                .map_err(fail(msg::RESULTS, "receiving"))?
-            {
-                let result = *sample;
-                drop(sample);
-                let Some(job) = book.jobs.get(&result.job_id) else {
-                    // Not a job of this study (a foreign or corrupt peer).
-                    continue;
-                };
-                if book.done.contains_key(&result.job_id) {
-                    summary.duplicates += 1;
-                    continue;
-                }
-                if let Some(journal) = journal.as_mut() {
-                    journal.append(&JournalRecord::new(job, &result))?;
-                }
-                book.release(result.job_id);
-                book.pending.remove(&result.job_id);
-                book.stuck.remove(&result.worker_node_id);
-                book.slowest_job = book
-                    .slowest_job
-                    .max(std::time::Duration::from_nanos(result.elapsed_ns));
-                book.done.insert(result.job_id, result);
-                publish_accepted(&result, &mut wake_batch)?;
+            while let Some(request) = server.receive().map_err(fail(msg::WORK, "receiving"))? {
+                let worker = *request.payload();
+                planner.on_request(request, worker);
             }
-        }
 
-        // The decision adds phase two.
-        while let Some(sample) = decision_sub
-            .receive()
-            .map_err(fail(msg::DECISION, "receiving"))?
-        {
-            if !phase_two_planned {
-                let jobs = plan.phase_two(&sample).map_err(PlannerError::StudyFailed)?;
-                queue_jobs(&mut book, jobs, &mut to_replay)?;
-                summary.replayed += to_replay.len() as u64;
-                status_now.replayed = summary.replayed;
-                status_now.phase = 2;
-                phase_two_planned = true;
-                if consumers_ready {
-                    for result in std::mem::take(&mut to_replay) {
-                        publish_accepted(&result, &mut wake_batch)?;
+            if planner.accepts_results() {
+                while let Some(sample) = results_sub
+                    .receive()
+                    .map_err(fail(msg::RESULTS, "receiving"))?
+                {
+                    let result = *sample;
+                    drop(sample);
+                    if let Verdict::Accepted { journal } = planner.on_result(result, Instant::now())
+                    {
+                        write_journal(&journal)?;
+                        publish_accepted(&result)?;
                     }
                 }
             }
-        }
 
-        // Completion.
-        while let Some(sample) = complete_sub
-            .receive()
-            .map_err(fail(msg::COMPLETE, "receiving"))?
-        {
-            if finished.is_none() {
-                finished = Some(if sample.ok == 1 {
-                    Ok(())
-                } else {
-                    Err(text_of(&sample.message))
-                });
-                finished_at = Some(Instant::now());
-                status_now.state = if sample.ok == 1 {
-                    study_state::FINISHED
-                } else {
-                    status_now.message = sample.message;
-                    study_state::FAILED
-                };
-                publish_status_now(&mut status_now, &book, &summary, &publish_status)?;
+            while let Some(sample) = decision_sub
+                .receive()
+                .map_err(fail(msg::DECISION, "receiving"))?
+            {
+                for result in planner.on_decision(&sample, Instant::now())? {
+                    publish_accepted(&result)?;
+                }
             }
-        }
 
-        // Liveness scan, at most once per scan interval.
-        if last_scan.elapsed() >= msg::LEASE_SCAN_INTERVAL {
-            last_scan = Instant::now();
-            let census = msg::cleanup_dead_nodes::<S>(config)?;
-            let alive: HashSet<u128> = census.alive.into_iter().collect();
-            let (lost, expired) = book.void_leases(&alive, last_scan, options.lease_timeout);
-            summary.expired += expired.len() as u64;
-            // A worker that sat on a job gets no more until it answers.
-            for job in &expired {
-                if let Some(lease) = book.leases.get(job) {
-                    book.stuck.insert(lease.node);
+            while let Some(sample) = complete_sub
+                .receive()
+                .map_err(fail(msg::COMPLETE, "receiving"))?
+            {
+                if let Some(status) = planner.on_completion(&sample, Instant::now()) {
+                    publish_status(&status)?;
                 }
             }
-            for job in lost.into_iter().chain(expired) {
-                book.release(job);
-                if !book.done.contains_key(&job) {
-                    book.pending.insert(job);
-                    summary.requeued += 1;
-                }
-            }
-            idle.retain(|w| alive.contains(&w.worker.node_id) && w.request.is_connected());
-            publish_status_now(&mut status_now, &book, &summary, &publish_status)?;
-        }
 
-        // Dispatch, the least-loaded worker first: a request asked ahead
-        // waits while another worker has nothing to run.
-        idle.retain(|w| w.request.is_connected());
-        let mut woken: Vec<u128> = Vec::new();
-        while let Some(index) = (0..idle.len())
-            .filter(|&i| finished.is_some() || !book.stuck.contains(&idle[i].worker.node_id))
-            .min_by_key(|&i| book.held_by(idle[i].worker.node_id))
-        {
-            let Some(waiting) = idle.remove(index) else {
-                break;
-            };
-            let reply = if finished.is_some() {
-                WorkReply {
-                    kind: reply_kind::SHUTDOWN,
-                    stage: 0,
-                    job_id: 0,
-                    case: CaseWire::default(),
-                }
-            } else if consumers_ready && let Some(job_id) = book.pending.pop_first() {
-                book.lease(job_id, waiting.worker.node_id, Instant::now());
-                workers_seen.insert(waiting.worker.node_id);
-                WorkReply {
-                    kind: reply_kind::JOB,
-                    stage: 0,
-                    job_id,
-                    case: book.wires.get(&job_id).copied().unwrap_or_default(),
-                }
-            } else {
-                idle.insert(index, waiting);
-                break;
-            };
-            if waiting.request.send_copy(reply).is_err() {
-                if reply.kind == reply_kind::JOB {
-                    book.release(reply.job_id);
-                    book.pending.insert(reply.job_id);
-                }
-                continue;
+            // Wake-ups come far more often than the scan is worth.
+            if last_scan.elapsed() >= msg::LEASE_SCAN_INTERVAL {
+                last_scan = Instant::now();
+                let census = msg::cleanup_dead_nodes::<S>(config)?;
+                let alive: HashSet<u128> = census.alive.into_iter().collect();
+                publish_status(&planner.on_scan(&alive, last_scan))?;
             }
-            let listener_id = waiting.worker.listener_id;
-            if !woken.contains(&listener_id) {
-                woken.push(listener_id);
-                wake_worker(&mut listener_keys, &reply_notifier, listener_id);
-            }
-        }
-        // After dispatch, so that "nothing outstanding" means a set may be
-        // complete, not just that the next job has not gone out yet.
-        wake_consumers(&mut wake_batch, &book)?;
 
-        if let Some(at) = finished_at {
-            let clients = work.dynamic_config().number_of_clients();
-            if clients == 0 || at.elapsed() > msg::SHUTDOWN_GRACE {
-                break match finished.take() {
-                    Some(Err(message)) => Err(PlannerError::StudyFailed(message)),
-                    _ => Ok(()),
-                };
+            planner.forget_waiting(|request| !request.is_connected());
+            let mut woken: Vec<u128> = Vec::new();
+            while let Some((waiting, reply)) = planner.next_reply(Instant::now()) {
+                if waiting.handle.send_copy(reply).is_err() {
+                    planner.on_reply_lost(&reply);
+                    continue;
+                }
+                let listener_id = waiting.worker.listener_id;
+                if !woken.contains(&listener_id) {
+                    woken.push(listener_id);
+                    wake_worker(&mut listener_keys, &reply_notifier, listener_id);
+                }
             }
-        }
-    };
+            if planner.consumers_due(Instant::now()) {
+                accepted_notifier
+                    .notify_with_custom_event_id(EventId::new(event_id::SENT))
+                    .map_err(fail(msg::ACCEPTED, "notifying"))?;
+            }
+
+            match planner.end(work.dynamic_config().number_of_clients(), Instant::now()) {
+                Some(outcome) => outcome.map(ControlFlow::Break),
+                None => Ok(ControlFlow::Continue(())),
+            }
+        },
+    )
+    .and_then(|end| end.done_or(PlannerError::Interrupted));
 
     // Goodbye: waiting workers get "shutdown"; everyone learns the end state.
-    if let Err(error) = &outcome {
-        status_now.state = study_state::FAILED;
-        status_now.message = wire_text(&error.to_string());
-        let _ = publish_status_now(&mut status_now, &book, &summary, &publish_status);
+    let stop = planner.stop(&outcome);
+    if let Some(status) = &stop.status {
+        let _ = publish_status(status);
     }
-    for waiting in idle.drain(..) {
-        let _ = waiting.request.send_copy(WorkReply {
-            kind: reply_kind::SHUTDOWN,
-            stage: 0,
-            job_id: 0,
-            case: CaseWire::default(),
-        });
+    for waiting in stop.farewell {
+        let _ = waiting.handle.send_copy(dispatch::shutdown_reply());
         wake_worker(
             &mut listener_keys,
             &reply_notifier,
@@ -793,22 +347,35 @@ where
         );
     }
     outcome?;
-    summary.results = book.done;
-    summary.workers = workers_seen.len();
-    Ok(summary)
+    Ok(planner.into_summary())
 }
 
-fn publish_status_now(
-    s: &mut StudyStatus,
-    book: &Book,
-    summary: &PlannerSummary,
-    publish: &dyn Fn(&StudyStatus) -> Result<(), PlannerError>,
-) -> Result<(), PlannerError> {
-    s.done = book.done.len() as u64;
-    s.total = book.jobs.len() as u64;
-    s.requeued = summary.requeued;
-    s.duplicates = summary.duplicates;
-    publish(s)
+/// Wakes the one worker whose reply listener is `listener_id`.
+fn wake_worker<S: Service>(
+    keys: &mut HashMap<u128, ListenerKey>,
+    notifier: &Notifier<S>,
+    listener_id: u128,
+) {
+    let id = EventId::new(event_id::REPLY);
+    if let Some(key) = keys.get(&listener_id)
+        && notifier
+            .notify_single_listener_with_custom_event_id(key, id)
+            .is_ok()
+    {
+        return;
+    }
+    // Key unknown or stale: look it up. A worker not found here still
+    // picks its reply up at its next idle tick.
+    notifier.for_each_listener(|monofier, details| {
+        if details.listener_id.value() == listener_id {
+            keys.insert(listener_id, monofier.listener_key());
+            let _ =
+                notifier.notify_single_listener_with_custom_event_id(&monofier.listener_key(), id);
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
 }
 
 fn planned(job: crate::study::Job) -> PlannedJob {
@@ -859,13 +426,14 @@ impl JobPlan for FixedPlan {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use iceoryx2::node::NodeBuilder;
-
-    use iceoryx2::prelude::ipc;
-    use railopt_messages::RunOutputs;
-    use railopt_simulator::node::{WorkerOptions, WorkerStop, run_worker};
-    use railopt_simulator::wire::decode_case;
+    use std::collections::BTreeSet;
     use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use iceoryx2::node::NodeBuilder;
+    use iceoryx2::prelude::ipc;
+    use railopt_messages::{CaseWire, RunOutputs, status, text_of};
+    use railopt_simulator::node::{JobOutcome, WorkerOptions, WorkerStop, run_worker};
+    use railopt_simulator::wire::{decode_case, encode_case};
 
     static DOMAIN: AtomicUsize = AtomicUsize::new(0);
 
@@ -878,7 +446,7 @@ mod tests {
     }
 
     /// A stand-in simulation: outputs that depend on every job differently.
-    fn fake_exec(case: &CaseWire) -> railopt_simulator::node::JobOutcome {
+    fn fake_exec(case: &CaseWire) -> JobOutcome {
         let case = decode_case(case).map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
         if !case.suspension.kpz_kn_per_m.is_finite() {
             return Err((
@@ -1149,69 +717,6 @@ mod tests {
         }
     }
 
-    fn book_with_leases(leases: &[(u64, u128, Instant)]) -> Book {
-        let mut book = Book::default();
-        for &(job, node, since) in leases {
-            book.lease(job, node, since);
-        }
-        book
-    }
-
-    #[test]
-    fn leases_are_void_when_their_node_is_gone_or_they_outlive_the_stuck_limit() {
-        use std::time::Duration;
-        let start = Instant::now();
-        let now = start + Duration::from_secs(100);
-        let mut book = book_with_leases(&[
-            (1, 10, start),                           // old, node alive
-            (2, 11, start),                           // node gone
-            (3, 10, now - Duration::from_millis(10)), // fresh
-            (4, 12, now - Duration::from_secs(50)),   // 50 s old
-        ]);
-        assert_eq!(
-            (book.held_by(10), book.held_by(11), book.held_by(99)),
-            (2, 1, 0)
-        );
-        let alive: HashSet<u128> = [10, 12].into_iter().collect();
-        let timeout = Duration::from_secs(60);
-        assert_eq!(book.void_leases(&alive, now, timeout), (vec![2], vec![1]));
-        // Slow jobs stretch the limit: 20 × 6 s = 120 s keeps job 1's lease.
-        book.slowest_job = Duration::from_secs(6);
-        assert_eq!(book.void_leases(&alive, now, timeout), (vec![2], vec![]));
-        book.slowest_job = Duration::from_secs(2);
-        assert_eq!(
-            book.void_leases(&alive, now, Duration::from_secs(40)),
-            (vec![2], vec![1, 4])
-        );
-        book.release(1);
-        book.release(3);
-        book.release(3);
-        assert_eq!(book.held_by(10), 0);
-        assert!(!book.held.contains_key(&10), "no empty counters kept");
-    }
-
-    #[test]
-    fn consumers_are_woken_per_batch_after_a_delay_or_when_nothing_is_outstanding() {
-        use std::time::Duration;
-        let t0 = Instant::now();
-        let mut batch = WakeBatch::default();
-        assert!(!batch.due(true, t0), "nothing to announce");
-        batch.note(t0);
-        assert!(!batch.due(false, t0));
-        assert!(batch.due(true, t0), "a set may be complete");
-        assert!(batch.due(false, t0 + msg::ACCEPTED_WAKE_DELAY));
-        for _ in 1..msg::ACCEPTED_WAKE_BATCH - 1 {
-            batch.note(t0 + Duration::from_micros(1));
-        }
-        assert!(!batch.due(false, t0 + Duration::from_micros(1)));
-        batch.note(t0 + Duration::from_micros(1));
-        assert!(
-            batch.due(false, t0 + Duration::from_micros(1)),
-            "a full batch"
-        );
-        assert_eq!(batch.oldest, Some(t0), "the oldest result sets the delay");
-    }
-
     #[test]
     fn a_malformed_job_gets_an_error_result_and_the_worker_keeps_serving() {
         let mut first = jobs(0..6);
@@ -1281,82 +786,5 @@ mod tests {
             );
         }
         msg::sweep_study_files(&id).expect("sweep");
-    }
-
-    #[test]
-    fn journal_records_round_trip_bit_exactly() {
-        let job = PlannedJob {
-            id: 42,
-            stage: serde_json::json!({"stage": "training", "run": 3}),
-            case: SimulationCase::default(),
-        };
-        let result = JobResult {
-            worker_node_id: 7,
-            job_id: 42,
-            elapsed_ns: 5,
-            status: status::OK,
-            reserved: 0,
-            outputs: RunOutputs {
-                w: 2.345_678_901_234_567,
-                w_front: 0.1 + 0.2,
-                w_rear: 1e-300,
-                w_centre: f64::MIN_POSITIVE,
-                rms_front_m_s2: 1.0 / 3.0,
-                rms_centre_m_s2: 123_456.789,
-                rms_rear_m_s2: -0.0,
-            },
-            message: Default::default(),
-        };
-        let record = JournalRecord::new(&job, &result);
-        let line = serde_json::to_string(&record).expect("serialises");
-        let back: JournalRecord = serde_json::from_str(&line).expect("parses");
-        assert_eq!(back, record);
-        let again = back.to_result();
-        let (a, b) = (again.outputs, result.outputs);
-        for (x, y) in [
-            (a.w, b.w),
-            (a.w_front, b.w_front),
-            (a.w_rear, b.w_rear),
-            (a.w_centre, b.w_centre),
-            (a.rms_front_m_s2, b.rms_front_m_s2),
-            (a.rms_centre_m_s2, b.rms_centre_m_s2),
-            (a.rms_rear_m_s2, b.rms_rear_m_s2),
-        ] {
-            assert_eq!(x.to_bits(), y.to_bits());
-        }
-    }
-
-    #[test]
-    fn a_torn_last_journal_line_is_ignored() {
-        let dir = std::env::temp_dir().join(format!("railopt-journal-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let path = dir.join("runs.jsonl");
-        let job = PlannedJob {
-            id: 1,
-            stage: serde_json::Value::Null,
-            case: SimulationCase::default(),
-        };
-        let mut result =
-            JournalRecord::new(&job, &JournalRecord::new(&job, &unit_result()).to_result());
-        result.job_id = 1;
-        let line = serde_json::to_string(&result).expect("serialises");
-        std::fs::write(&path, format!("{line}\n{}", &line[..line.len() / 2])).expect("write");
-        let records = read_journal(&path).expect("reads");
-        assert_eq!(records.len(), 1);
-        std::fs::write(&path, format!("{}\n{line}\n", &line[..line.len() / 2])).expect("write");
-        assert!(read_journal(&path).is_err());
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    fn unit_result() -> JobResult {
-        JobResult {
-            worker_node_id: 0,
-            job_id: 1,
-            elapsed_ns: 0,
-            status: status::OK,
-            reserved: 0,
-            outputs: RunOutputs::default(),
-            message: Default::default(),
-        }
     }
 }

@@ -1,0 +1,950 @@
+//! The dispatcher's rules, apart from any IPC: [`Planner`] holds the book
+//! of jobs, leases and results and the study's progress, and has one
+//! method per event (a work request, a result, a decision, a
+//! completion, the consumers connecting, the liveness scan, a dispatch
+//! step, the stop). Each takes plain values and returns what the ports must
+//! send; `run_planner` only receives, calls, and sends.
+//!
+//! A waiting work request is kept as an opaque handle `R` (the IPC side's
+//! active request), so the rules can be exercised with any stand-in.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet, VecDeque};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use railopt_messages::{
+    self as msg, CaseWire, Completion, DecisionWire, JobResult, StudyStatus, WorkReply,
+    WorkRequest, reply_kind, study_state, text_of, wire_text,
+};
+use railopt_simulator::wire::encode_case;
+
+use super::journal::JournalRecord;
+use super::{JobPlan, PlannedJob, PlannerError, PlannerOptions, PlannerSummary};
+
+/// A job handed out: to which worker node, since when.
+#[derive(Debug)]
+struct Lease {
+    node: u128,
+    since: Instant,
+}
+
+/// Which jobs exist, which are pending, leased, done.
+#[derive(Debug, Default)]
+pub(super) struct Book {
+    jobs: BTreeMap<u64, PlannedJob>,
+    wires: BTreeMap<u64, CaseWire>,
+    pending: BTreeSet<u64>,
+    leases: HashMap<u64, Lease>,
+    /// How many leases each worker node holds.
+    held: HashMap<u128, usize>,
+    /// Workers whose lease expired: served again once they deliver.
+    stuck: HashSet<u128>,
+    done: BTreeMap<u64, JobResult>,
+    /// The longest a finished job took, as its worker measured it.
+    slowest_job: Duration,
+}
+
+impl Book {
+    /// Jobs whose lease no longer holds: `(lost, expired)`, leased to a
+    /// node that is gone, or held longer than the stuck limit, which is
+    /// `timeout` or, for slow studies, a multiple of the slowest job.
+    fn void_leases(
+        &self,
+        alive: &HashSet<u128>,
+        now: Instant,
+        timeout: Duration,
+    ) -> (Vec<u64>, Vec<u64>) {
+        let limit = timeout.max(self.slowest_job * msg::LEASE_TIMEOUT_PER_SLOWEST_JOB);
+        let mut lost = Vec::new();
+        let mut expired = Vec::new();
+        for (job, lease) in &self.leases {
+            if !alive.contains(&lease.node) {
+                lost.push(*job);
+            } else if now.duration_since(lease.since) > limit {
+                expired.push(*job);
+            }
+        }
+        // Lowest id first, whatever the hash order.
+        lost.sort_unstable();
+        expired.sort_unstable();
+        (lost, expired)
+    }
+
+    fn lease(&mut self, job: u64, node: u128, now: Instant) {
+        self.leases.insert(job, Lease { node, since: now });
+        *self.held.entry(node).or_default() += 1;
+    }
+
+    fn release(&mut self, job: u64) {
+        let Some(lease) = self.leases.remove(&job) else {
+            return;
+        };
+        if let Some(count) = self.held.get_mut(&lease.node) {
+            *count -= 1;
+            if *count == 0 {
+                self.held.remove(&lease.node);
+            }
+        }
+    }
+
+    fn held_by(&self, node: u128) -> usize {
+        self.held.get(&node).copied().unwrap_or(0)
+    }
+
+    fn add(&mut self, jobs: Vec<PlannedJob>) {
+        for job in jobs {
+            self.wires.insert(job.id, encode_case(&job.case));
+            if !self.done.contains_key(&job.id) {
+                self.pending.insert(job.id);
+            }
+            self.jobs.insert(job.id, job);
+        }
+    }
+}
+
+/// Accepted results the consumers have not been woken for yet.
+///
+/// A wake-up per result would cost a context switch per job in every
+/// consumer; they only need complete sets, so they are woken per batch
+/// ([`ACCEPTED_WAKE_BATCH`](msg::ACCEPTED_WAKE_BATCH)), after a short delay
+/// ([`ACCEPTED_WAKE_DELAY`](msg::ACCEPTED_WAKE_DELAY)), or at once when no
+/// job is outstanding (a set may just have become complete).
+#[derive(Debug, Clone, Copy, Default)]
+struct WakeBatch {
+    count: usize,
+    oldest: Option<Instant>,
+}
+
+impl WakeBatch {
+    fn note(&mut self, now: Instant) {
+        self.count += 1;
+        self.oldest.get_or_insert(now);
+    }
+
+    fn due(&self, nothing_outstanding: bool, now: Instant) -> bool {
+        self.count > 0
+            && (nothing_outstanding
+                || self.count >= msg::ACCEPTED_WAKE_BATCH
+                || self
+                    .oldest
+                    .is_some_and(|t| now.duration_since(t) >= msg::ACCEPTED_WAKE_DELAY))
+    }
+}
+
+/// A worker's request that waits for an answer.
+#[derive(Debug)]
+pub(super) struct Waiting<R> {
+    /// Where the answer goes (the IPC side's active request).
+    pub(super) handle: R,
+    /// What the worker said about itself.
+    pub(super) worker: WorkRequest,
+}
+
+/// What became of a worker's result.
+#[derive(Debug, PartialEq)]
+pub(super) enum Verdict {
+    /// A new result: append `journal`, then publish the result on
+    /// `accepted`.
+    Accepted {
+        /// Lines to append before the result is published.
+        journal: Vec<JournalRecord>,
+    },
+    /// The job was done already (it had been handed out again): dropped.
+    Duplicate,
+    /// Not a job of this plan (a foreign or corrupt peer): dropped.
+    Foreign,
+}
+
+/// What a stopping planner must still send and write.
+#[derive(Debug)]
+pub(super) struct Stop<R> {
+    /// The failed state, when the planner stops on an error or a signal.
+    pub(super) status: Option<StudyStatus>,
+    /// Requests still waiting: each gets "shutdown".
+    pub(super) farewell: Vec<Waiting<R>>,
+}
+
+/// How the analyzer ended the study, and when.
+#[derive(Debug)]
+struct Finished {
+    outcome: Result<(), String>,
+    at: Instant,
+}
+
+/// The dispatcher's state; see the module docs.
+pub(super) struct Planner<'p, R> {
+    plan: &'p dyn JobPlan,
+    journal_path: Option<PathBuf>,
+    consumers: usize,
+    lease_timeout: Duration,
+    /// Journal records of an earlier run, by job id.
+    replay: BTreeMap<u64, JournalRecord>,
+    book: Book,
+    summary: PlannerSummary,
+    status: StudyStatus,
+    workers_seen: HashSet<u128>,
+    phase_two_planned: bool,
+    finished: Option<Finished>,
+    consumers_ready: bool,
+    wake_batch: WakeBatch,
+    /// Replayed results wait until the consumers are connected.
+    to_replay: Vec<JobResult>,
+    waiting: VecDeque<Waiting<R>>,
+}
+
+/// The reply that tells a worker the study is over.
+pub(super) fn shutdown_reply() -> WorkReply {
+    WorkReply {
+        kind: reply_kind::SHUTDOWN,
+        stage: 0,
+        job_id: 0,
+        case: CaseWire::default(),
+    }
+}
+
+impl<'p, R> Planner<'p, R> {
+    /// A planner for `plan` with phase one queued. Jobs in `replay` (the
+    /// journal of an earlier run) count as done and are not run again.
+    pub(super) fn new(
+        plan: &'p dyn JobPlan,
+        options: &PlannerOptions,
+        replay: BTreeMap<u64, JournalRecord>,
+    ) -> Result<Self, PlannerError> {
+        let mut planner = Self {
+            plan,
+            journal_path: options.journal.clone(),
+            consumers: options.consumers,
+            lease_timeout: options.lease_timeout,
+            replay,
+            book: Book::default(),
+            summary: PlannerSummary::default(),
+            status: StudyStatus::default(),
+            workers_seen: HashSet::new(),
+            phase_two_planned: false,
+            finished: None,
+            consumers_ready: options.consumers == 0,
+            wake_batch: WakeBatch::default(),
+            to_replay: Vec::new(),
+            waiting: VecDeque::new(),
+        };
+        let jobs = plan.phase_one();
+        planner.queue(jobs)?;
+        Ok(planner)
+    }
+
+    /// Adds `jobs` to the book; those the journal holds are done and wait
+    /// to be replayed.
+    fn queue(&mut self, jobs: Vec<PlannedJob>) -> Result<(), PlannerError> {
+        let mut replayed = 0;
+        for job in &jobs {
+            let Some(record) = self.replay.get(&job.id) else {
+                continue;
+            };
+            if record.inputs != job.case {
+                return Err(PlannerError::Journal {
+                    path: self
+                        .journal_path
+                        .as_ref()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default(),
+                    reason: format!(
+                        "job {} in the journal has other inputs than the study config plans; \
+                         resume only with the config that started the study",
+                        job.id
+                    ),
+                });
+            }
+            let result = record.to_result();
+            self.book.done.insert(job.id, result);
+            self.to_replay.push(result);
+            replayed += 1;
+        }
+        self.book.add(jobs);
+        self.summary.replayed += replayed;
+        self.status.replayed = self.summary.replayed;
+        Ok(())
+    }
+
+    /// The progress to broadcast.
+    pub(super) fn status(&self) -> StudyStatus {
+        StudyStatus {
+            done: self.book.done.len() as u64,
+            total: self.book.jobs.len() as u64,
+            requeued: self.summary.requeued,
+            duplicates: self.summary.duplicates,
+            ..self.status
+        }
+    }
+
+    /// Whether results may be received: only once every consumer listens,
+    /// so that none of them misses one.
+    pub(super) fn accepts_results(&self) -> bool {
+        self.consumers_ready
+    }
+
+    /// `connected` subscribers listen on `accepted`. Returns the replayed
+    /// results to publish now (none until every consumer is there).
+    pub(super) fn on_consumers(&mut self, connected: usize, now: Instant) -> Vec<JobResult> {
+        if connected >= self.consumers {
+            self.consumers_ready = true;
+        }
+        self.take_replay(now)
+    }
+
+    fn take_replay(&mut self, now: Instant) -> Vec<JobResult> {
+        if !self.consumers_ready {
+            return Vec::new();
+        }
+        let replay = std::mem::take(&mut self.to_replay);
+        for _ in &replay {
+            self.wake_batch.note(now);
+        }
+        replay
+    }
+
+    /// A worker asks for work; `handle` is where the answer goes.
+    pub(super) fn on_request(&mut self, handle: R, worker: WorkRequest) {
+        self.waiting.push_back(Waiting { handle, worker });
+    }
+
+    /// A worker delivered `result`.
+    pub(super) fn on_result(&mut self, result: JobResult, now: Instant) -> Verdict {
+        let Some(job) = self.book.jobs.get(&result.job_id) else {
+            return Verdict::Foreign;
+        };
+        if self.book.done.contains_key(&result.job_id) {
+            self.summary.duplicates += 1;
+            return Verdict::Duplicate;
+        }
+        let record = JournalRecord::new(job, &result);
+        self.book.release(result.job_id);
+        self.book.pending.remove(&result.job_id);
+        self.book.stuck.remove(&result.worker_node_id);
+        self.book.slowest_job = self
+            .book
+            .slowest_job
+            .max(Duration::from_nanos(result.elapsed_ns));
+        self.book.done.insert(result.job_id, result);
+        self.wake_batch.note(now);
+        Verdict::Accepted {
+            journal: vec![record],
+        }
+    }
+
+    /// The analyzer decided: phase two is planned (on the first decision
+    /// only). Returns the replayed results of phase two to publish now.
+    pub(super) fn on_decision(
+        &mut self,
+        decision: &DecisionWire,
+        now: Instant,
+    ) -> Result<Vec<JobResult>, PlannerError> {
+        if self.phase_two_planned {
+            return Ok(Vec::new());
+        }
+        let jobs = self
+            .plan
+            .phase_two(decision)
+            .map_err(PlannerError::StudyFailed)?;
+        self.queue(jobs)?;
+        self.status.phase = 2;
+        self.phase_two_planned = true;
+        Ok(self.take_replay(now))
+    }
+
+    /// The analyzer ended the study. Returns the status to publish, on the
+    /// first completion only.
+    pub(super) fn on_completion(
+        &mut self,
+        completion: &Completion,
+        now: Instant,
+    ) -> Option<StudyStatus> {
+        if self.finished.is_some() {
+            return None;
+        }
+        let outcome = if completion.ok == 1 {
+            self.status.state = study_state::FINISHED;
+            Ok(())
+        } else {
+            self.status.state = study_state::FAILED;
+            self.status.message = completion.message;
+            Err(text_of(&completion.message))
+        };
+        self.finished = Some(Finished { outcome, at: now });
+        Some(self.status())
+    }
+
+    /// The liveness scan found the nodes `alive`: the jobs of nodes that are
+    /// gone and of leases that outlived the stuck limit are pending again,
+    /// and the requests of gone nodes are forgotten. Returns the status to
+    /// publish.
+    pub(super) fn on_scan(&mut self, alive: &HashSet<u128>, now: Instant) -> StudyStatus {
+        let (lost, expired) = self.book.void_leases(alive, now, self.lease_timeout);
+        self.summary.expired += expired.len() as u64;
+        // A worker that sat on a job gets no more until it answers.
+        for job in &expired {
+            if let Some(lease) = self.book.leases.get(job) {
+                self.book.stuck.insert(lease.node);
+            }
+        }
+        for job in lost.into_iter().chain(expired) {
+            self.book.release(job);
+            if !self.book.done.contains_key(&job) {
+                self.book.pending.insert(job);
+                self.summary.requeued += 1;
+            }
+        }
+        self.waiting.retain(|w| alive.contains(&w.worker.node_id));
+        self.status()
+    }
+
+    /// Forgets the waiting requests for which `gone` holds (their worker
+    /// no longer listens).
+    pub(super) fn forget_waiting(&mut self, gone: impl Fn(&R) -> bool) {
+        self.waiting.retain(|w| !gone(&w.handle));
+    }
+
+    /// The next request to answer and its answer, or `None` while nothing
+    /// can be answered. The least-loaded worker goes first: a request asked
+    /// ahead waits while another worker has nothing to run. Jobs go out
+    /// lowest id first, only once the consumers listen, and never to a
+    /// stuck worker; after the study ended every request gets "shutdown".
+    pub(super) fn next_reply(&mut self, now: Instant) -> Option<(Waiting<R>, WorkReply)> {
+        let finished = self.finished.is_some();
+        let index = (0..self.waiting.len())
+            .filter(|&i| finished || !self.book.stuck.contains(&self.waiting[i].worker.node_id))
+            .min_by_key(|&i| self.book.held_by(self.waiting[i].worker.node_id))?;
+        if finished {
+            return self.waiting.remove(index).map(|w| (w, shutdown_reply()));
+        }
+        if !self.consumers_ready {
+            return None;
+        }
+        let job_id = self.book.pending.pop_first()?;
+        let waiting = self.waiting.remove(index)?;
+        self.book.lease(job_id, waiting.worker.node_id, now);
+        self.workers_seen.insert(waiting.worker.node_id);
+        let reply = WorkReply {
+            kind: reply_kind::JOB,
+            stage: 0,
+            job_id,
+            case: self.book.wires.get(&job_id).copied().unwrap_or_default(),
+        };
+        Some((waiting, reply))
+    }
+
+    /// `reply` could not be sent: its job is pending again.
+    pub(super) fn on_reply_lost(&mut self, reply: &WorkReply) {
+        if reply.kind == reply_kind::JOB {
+            self.book.release(reply.job_id);
+            self.book.pending.insert(reply.job_id);
+        }
+    }
+
+    /// Whether the consumers are to be woken for the results published
+    /// since they last were. Asked after dispatch, so that "nothing
+    /// outstanding" means a set may be complete, not just that the next job
+    /// has not gone out yet.
+    pub(super) fn consumers_due(&mut self, now: Instant) -> bool {
+        let due = self.wake_batch.due(self.book.leases.is_empty(), now);
+        if due {
+            self.wake_batch = WakeBatch::default();
+        }
+        due
+    }
+
+    /// How the planner ends, once the study ended and every worker left
+    /// (`work_clients` is 0) or the grace for their goodbyes is over;
+    /// `None` while it runs on.
+    pub(super) fn end(
+        &self,
+        work_clients: usize,
+        now: Instant,
+    ) -> Option<Result<(), PlannerError>> {
+        let finished = self.finished.as_ref()?;
+        if work_clients > 0 && now.duration_since(finished.at) <= msg::SHUTDOWN_GRACE {
+            return None;
+        }
+        Some(finished.outcome.clone().map_err(PlannerError::StudyFailed))
+    }
+
+    /// The planner stops with `outcome`: what is left to send and write.
+    pub(super) fn stop(&mut self, outcome: &Result<(), PlannerError>) -> Stop<R> {
+        let status = outcome.as_ref().err().map(|error| {
+            self.status.state = study_state::FAILED;
+            self.status.message = wire_text(&error.to_string());
+            self.status()
+        });
+        Stop {
+            status,
+            farewell: self.waiting.drain(..).collect(),
+        }
+    }
+
+    /// What the planner did.
+    pub(super) fn into_summary(self) -> PlannerSummary {
+        PlannerSummary {
+            results: self.book.done,
+            workers: self.workers_seen.len(),
+            ..self.summary
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    use railopt_messages::{RunOutputs, status};
+    use railopt_simulator::SimulationCase;
+
+    fn jobs(range: std::ops::Range<u64>) -> Vec<PlannedJob> {
+        range
+            .map(|id| {
+                let mut case = SimulationCase::default();
+                case.suspension.kpz_kn_per_m = 900.0 + id as f64;
+                PlannedJob {
+                    id,
+                    stage: serde_json::json!({"n": id}),
+                    case,
+                }
+            })
+            .collect()
+    }
+
+    /// A fixed plan that counts how often phase two is asked for.
+    struct CountingPlan {
+        first: Vec<PlannedJob>,
+        second: Vec<PlannedJob>,
+        phase_two_calls: Cell<usize>,
+    }
+
+    impl CountingPlan {
+        fn new(first: std::ops::Range<u64>, second: std::ops::Range<u64>) -> Self {
+            Self {
+                first: jobs(first),
+                second: jobs(second),
+                phase_two_calls: Cell::new(0),
+            }
+        }
+    }
+
+    impl JobPlan for CountingPlan {
+        fn phase_one(&self) -> Vec<PlannedJob> {
+            self.first.clone()
+        }
+        fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
+            self.phase_two_calls.set(self.phase_two_calls.get() + 1);
+            Ok(self.second.clone())
+        }
+    }
+
+    fn planner<'p>(plan: &'p dyn JobPlan, options: &PlannerOptions) -> Planner<'p, &'static str> {
+        Planner::new(plan, options, BTreeMap::new()).expect("a plan without a journal")
+    }
+
+    fn request(node: u128) -> WorkRequest {
+        WorkRequest {
+            node_id: node,
+            listener_id: node + 1000,
+            pid: 0,
+            jobs_done: 0,
+        }
+    }
+
+    fn result(job_id: u64, node: u128) -> JobResult {
+        JobResult {
+            worker_node_id: node,
+            job_id,
+            elapsed_ns: 1_000,
+            status: status::OK,
+            reserved: 0,
+            outputs: RunOutputs {
+                w: 2.0 + job_id as f64,
+                ..RunOutputs::default()
+            },
+            message: Default::default(),
+        }
+    }
+
+    fn decision() -> DecisionWire {
+        let empty = msg::CandidateWire {
+            name: Default::default(),
+            kpz_kn_per_m: 0.0,
+            cpz_kns_per_m: 0.0,
+            ksz_kn_per_m: 0.0,
+            csz_kns_per_m: 0.0,
+        };
+        DecisionWire {
+            len: 0,
+            reserved: 0,
+            candidates: [empty; msg::DECISION_CAPACITY],
+        }
+    }
+
+    fn completion(ok: bool, message: &str) -> Completion {
+        Completion {
+            ok: u32::from(ok),
+            reserved: 0,
+            message: wire_text(message),
+        }
+    }
+
+    /// What `next_reply` answered: which request, and the job or 0 for
+    /// "shutdown".
+    fn next(
+        planner: &mut Planner<'_, &'static str>,
+        now: Instant,
+    ) -> Option<(&'static str, u32, u64)> {
+        planner
+            .next_reply(now)
+            .map(|(waiting, reply)| (waiting.handle, reply.kind, reply.job_id))
+    }
+
+    fn ask(
+        planner: &mut Planner<'_, &'static str>,
+        handle: &'static str,
+        node: u128,
+        now: Instant,
+    ) -> Option<(&'static str, u32, u64)> {
+        planner.on_request(handle, request(node));
+        next(planner, now)
+    }
+
+    fn journaled(verdict: Verdict) -> Vec<u64> {
+        match verdict {
+            Verdict::Accepted { journal } => journal.iter().map(|r| r.job_id).collect(),
+            other => panic!("expected an accepted result, got {other:?}"),
+        }
+    }
+
+    const JOB: u32 = reply_kind::JOB;
+    const SHUT: u32 = reply_kind::SHUTDOWN;
+
+    #[test]
+    fn a_result_for_a_job_outside_the_plan_is_dropped_as_foreign() {
+        let plan = CountingPlan::new(0..3, 3..4);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        // Job 3 exists only once phase two is planned.
+        for job in [3, 99] {
+            assert_eq!(p.on_result(result(job, 1), now), Verdict::Foreign);
+        }
+        assert_eq!(p.status().done, 0);
+        assert_eq!(p.status().duplicates, 0);
+        assert!(!p.consumers_due(now), "nothing to announce");
+        assert!(p.into_summary().results.is_empty());
+    }
+
+    #[test]
+    fn a_second_result_for_a_job_is_a_duplicate_counted_and_neither_published_nor_journaled() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(journaled(p.on_result(result(0, 1), now)), [0]);
+        assert_eq!(p.on_result(result(0, 2), now), Verdict::Duplicate);
+        assert_eq!(p.on_result(result(0, 1), now), Verdict::Duplicate);
+        let status = p.status();
+        assert_eq!((status.done, status.duplicates), (1, 2));
+        let summary = p.into_summary();
+        assert_eq!(summary.duplicates, 2);
+        assert_eq!(
+            summary.results[&0].worker_node_id, 1,
+            "the first result counts"
+        );
+    }
+
+    #[test]
+    fn a_lease_of_a_dead_node_is_requeued_once_and_handed_to_the_next_request() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let t0 = Instant::now();
+        assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
+        assert_eq!(ask(&mut p, "a2", 10, t0), Some(("a2", JOB, 1)));
+        // Node 10 is gone while it still asks (a request sent before it died).
+        p.on_request("a3", request(10));
+        let alive: HashSet<u128> = [20].into_iter().collect();
+        assert_eq!(p.on_scan(&alive, t0).requeued, 2);
+        assert_eq!(p.on_scan(&alive, t0).requeued, 2, "a lease is voided once");
+        // The dead node's request is forgotten; the next one gets the
+        // lowest re-queued job.
+        assert_eq!(ask(&mut p, "b1", 20, t0), Some(("b1", JOB, 0)));
+        assert_eq!(ask(&mut p, "b2", 20, t0), Some(("b2", JOB, 1)));
+        assert_eq!(ask(&mut p, "b3", 20, t0), Some(("b3", JOB, 2)));
+        assert_eq!(ask(&mut p, "b4", 20, t0), None, "nothing left");
+        let summary = p.into_summary();
+        assert_eq!((summary.requeued, summary.expired), (2, 0));
+    }
+
+    #[test]
+    fn a_stuck_worker_gets_no_job_until_it_delivers() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let options = PlannerOptions {
+            lease_timeout: Duration::from_secs(1),
+            ..PlannerOptions::default()
+        };
+        let mut p = planner(&plan, &options);
+        let t0 = Instant::now();
+        let late = t0 + Duration::from_secs(5);
+        assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
+        let alive: HashSet<u128> = [10, 20].into_iter().collect();
+        let status = p.on_scan(&alive, late);
+        assert_eq!(status.requeued, 1, "the expired job is pending again");
+        // Node 10 is alive but sat on its job: it asks, and gets nothing.
+        assert_eq!(ask(&mut p, "a2", 10, late), None);
+        // Another worker gets the expired job, the stuck one still waits.
+        assert_eq!(ask(&mut p, "b1", 20, late), Some(("b1", JOB, 0)));
+        assert_eq!(next(&mut p, late), None, "a2 still waits");
+        // Its late result is the first for job 0: accepted, and it is
+        // served again.
+        assert_eq!(journaled(p.on_result(result(0, 10), late)), [0]);
+        assert_eq!(next(&mut p, late), Some(("a2", JOB, 1)));
+        assert_eq!(p.on_result(result(0, 20), late), Verdict::Duplicate);
+        let summary = p.into_summary();
+        assert_eq!((summary.expired, summary.requeued), (1, 1));
+    }
+
+    #[test]
+    fn phase_two_is_planned_once_even_if_two_decisions_arrive() {
+        let plan = CountingPlan::new(0..2, 2..5);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!((p.status().phase, p.status().total), (1, 2));
+        assert!(p.on_decision(&decision(), now).expect("plans").is_empty());
+        assert!(p.on_decision(&decision(), now).expect("ignored").is_empty());
+        assert_eq!(plan.phase_two_calls.get(), 1);
+        assert_eq!((p.status().phase, p.status().total), (2, 5));
+        let handed: Vec<_> = (0..6).map(|_| ask(&mut p, "w", 10, now)).collect();
+        let jobs: Vec<u64> = handed.iter().flatten().map(|(_, _, job)| *job).collect();
+        assert_eq!(jobs, [0, 1, 2, 3, 4], "each job handed out once");
+    }
+
+    #[test]
+    fn after_completion_every_request_gets_shutdown() {
+        let plan = CountingPlan::new(0..4, 0..0);
+        let options = PlannerOptions {
+            lease_timeout: Duration::from_secs(1),
+            ..PlannerOptions::default()
+        };
+        let mut p = planner(&plan, &options);
+        let t0 = Instant::now();
+        assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
+        let alive: HashSet<u128> = [10, 20].into_iter().collect();
+        p.on_scan(&alive, t0 + Duration::from_secs(5));
+        p.on_request("a2", request(10)); // stuck
+        p.on_request("b1", request(20));
+        let status = p
+            .on_completion(&completion(true, ""), t0)
+            .expect("the first completion is announced");
+        assert_eq!(status.state, study_state::FINISHED);
+        assert!(p.on_completion(&completion(false, "late"), t0).is_none());
+        // Pending jobs stay pending: even the stuck worker is told to stop.
+        let mut replies = vec![next(&mut p, t0), next(&mut p, t0)];
+        replies.sort();
+        assert_eq!(replies, [Some(("a2", SHUT, 0)), Some(("b1", SHUT, 0))]);
+        assert_eq!(ask(&mut p, "c1", 30, t0), Some(("c1", SHUT, 0)));
+        // The planner ends once every worker left, or after the grace.
+        assert!(p.end(2, t0).is_none());
+        assert!(matches!(p.end(0, t0), Some(Ok(()))));
+        assert!(matches!(
+            p.end(2, t0 + msg::SHUTDOWN_GRACE + Duration::from_millis(1)),
+            Some(Ok(()))
+        ));
+    }
+
+    #[test]
+    fn a_failed_completion_ends_the_planner_with_the_analyzers_message() {
+        let plan = CountingPlan::new(0..1, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert!(p.end(0, now).is_none(), "running");
+        let status = p
+            .on_completion(&completion(false, "the fit failed"), now)
+            .expect("announced");
+        assert_eq!(status.state, study_state::FAILED);
+        assert_eq!(text_of(&status.message), "the fit failed");
+        assert!(matches!(
+            p.end(0, now),
+            Some(Err(PlannerError::StudyFailed(m))) if m == "the fit failed"
+        ));
+    }
+
+    #[test]
+    fn replayed_journal_records_are_published_once_the_consumers_listen_and_never_dispatched() {
+        let plan = CountingPlan::new(0..4, 4..6);
+        let record = |id: u64| {
+            let job = &jobs(id..id + 1)[0];
+            (id, JournalRecord::new(job, &result(id, 7)))
+        };
+        let replay: BTreeMap<u64, JournalRecord> = [record(0), record(2), record(4)].into();
+        let options = PlannerOptions {
+            consumers: 2,
+            ..PlannerOptions::default()
+        };
+        let mut p: Planner<'_, &'static str> =
+            Planner::new(&plan, &options, replay).expect("matching journal");
+        let now = Instant::now();
+        assert_eq!((p.status().replayed, p.status().done), (2, 2));
+        // Not before both consumers listen: neither a replay nor a job.
+        assert!(p.on_consumers(1, now).is_empty());
+        assert!(!p.accepts_results());
+        assert_eq!(ask(&mut p, "w1", 10, now), None);
+        let replayed: Vec<u64> = p.on_consumers(2, now).iter().map(|r| r.job_id).collect();
+        assert_eq!(replayed, [0, 2]);
+        assert!(p.on_consumers(2, now).is_empty(), "replayed once");
+        assert!(p.accepts_results());
+        assert_eq!(next(&mut p, now), Some(("w1", JOB, 1)));
+        assert_eq!(ask(&mut p, "w2", 10, now), Some(("w2", JOB, 3)));
+        assert_eq!(ask(&mut p, "w3", 10, now), None);
+        // A result for a replayed job is a duplicate.
+        assert_eq!(p.on_result(result(2, 10), now), Verdict::Duplicate);
+        assert_eq!(journaled(p.on_result(result(3, 10), now)), [3]);
+        assert_eq!(journaled(p.on_result(result(1, 10), now)), [1]);
+        // Phase two: job 4 is replayed, only job 5 runs.
+        let replayed: Vec<u64> = p
+            .on_decision(&decision(), now)
+            .expect("plans")
+            .iter()
+            .map(|r| r.job_id)
+            .collect();
+        assert_eq!(replayed, [4]);
+        assert_eq!(next(&mut p, now), Some(("w3", JOB, 5)));
+        assert_eq!(journaled(p.on_result(result(5, 10), now)), [5]);
+        assert_eq!(p.into_summary().replayed, 3);
+    }
+
+    #[test]
+    fn a_journal_from_another_config_is_refused() {
+        let plan = CountingPlan::new(0..2, 0..0);
+        let mut other = jobs(1..2).remove(0);
+        other.case.suspension.kpz_kn_per_m = 1.0;
+        let replay: BTreeMap<u64, JournalRecord> =
+            [(1, JournalRecord::new(&other, &result(1, 7)))].into();
+        let refused = Planner::<'_, ()>::new(&plan, &PlannerOptions::default(), replay);
+        assert!(matches!(refused, Err(PlannerError::Journal { .. })));
+    }
+
+    #[test]
+    fn the_least_loaded_worker_is_answered_first() {
+        let plan = CountingPlan::new(0..4, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
+        // Node 10 asks ahead before node 20 asks at all.
+        p.on_request("a2", request(10));
+        p.on_request("b1", request(20));
+        assert_eq!(next(&mut p, now), Some(("b1", JOB, 1)));
+        assert_eq!(next(&mut p, now), Some(("a2", JOB, 2)));
+    }
+
+    #[test]
+    fn a_reply_that_could_not_be_sent_puts_its_job_back() {
+        let plan = CountingPlan::new(0..2, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        p.on_request("a1", request(10));
+        let (_, reply) = p.next_reply(now).expect("a job");
+        p.on_reply_lost(&reply);
+        assert_eq!(ask(&mut p, "b1", 20, now), Some(("b1", JOB, 0)));
+        let alive: HashSet<u128> = [20].into_iter().collect();
+        assert_eq!(
+            p.on_scan(&alive, now).requeued,
+            0,
+            "no lease was left on node 10"
+        );
+    }
+
+    #[test]
+    fn a_stopping_planner_announces_the_failure_and_says_goodbye() {
+        let plan = CountingPlan::new(0..5, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
+        p.on_request("a2", request(10));
+        p.on_request("b1", request(20));
+        let stop = p.stop(&Err(PlannerError::Interrupted));
+        let status = stop.status.expect("the failure is announced");
+        assert_eq!(status.state, study_state::FAILED);
+        assert!(text_of(&status.message).contains("interrupted"));
+        let farewell: Vec<&str> = stop.farewell.iter().map(|w| w.handle).collect();
+        assert_eq!(farewell, ["a2", "b1"]);
+        // A clean stop announces nothing more.
+        let stop = p.stop(&Ok(()));
+        assert!(stop.status.is_none() && stop.farewell.is_empty());
+    }
+
+    #[test]
+    fn consumers_are_woken_at_once_when_no_job_is_outstanding() {
+        let plan = CountingPlan::new(0..2, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
+        assert_eq!(ask(&mut p, "a2", 10, now), Some(("a2", JOB, 1)));
+        p.on_result(result(0, 10), now);
+        assert!(!p.consumers_due(now), "job 1 is still out");
+        p.on_result(result(1, 10), now);
+        assert!(p.consumers_due(now), "the set may be complete");
+        assert!(!p.consumers_due(now), "woken once");
+    }
+
+    fn book_with_leases(leases: &[(u64, u128, Instant)]) -> Book {
+        let mut book = Book::default();
+        for &(job, node, since) in leases {
+            book.lease(job, node, since);
+        }
+        book
+    }
+
+    #[test]
+    fn leases_are_void_when_their_node_is_gone_or_they_outlive_the_stuck_limit() {
+        let start = Instant::now();
+        let now = start + Duration::from_secs(100);
+        let mut book = book_with_leases(&[
+            (1, 10, start),                           // old, node alive
+            (2, 11, start),                           // node gone
+            (3, 10, now - Duration::from_millis(10)), // fresh
+            (4, 12, now - Duration::from_secs(50)),   // 50 s old
+        ]);
+        assert_eq!(
+            (book.held_by(10), book.held_by(11), book.held_by(99)),
+            (2, 1, 0)
+        );
+        let alive: HashSet<u128> = [10, 12].into_iter().collect();
+        let timeout = Duration::from_secs(60);
+        assert_eq!(book.void_leases(&alive, now, timeout), (vec![2], vec![1]));
+        // Slow jobs stretch the limit: 20 × 6 s = 120 s keeps job 1's lease.
+        book.slowest_job = Duration::from_secs(6);
+        assert_eq!(book.void_leases(&alive, now, timeout), (vec![2], vec![]));
+        book.slowest_job = Duration::from_secs(2);
+        assert_eq!(
+            book.void_leases(&alive, now, Duration::from_secs(40)),
+            (vec![2], vec![1, 4])
+        );
+        book.release(1);
+        book.release(3);
+        book.release(3);
+        assert_eq!(book.held_by(10), 0);
+        assert!(!book.held.contains_key(&10), "no empty counters kept");
+    }
+
+    #[test]
+    fn consumers_are_woken_per_batch_after_a_delay_or_when_nothing_is_outstanding() {
+        let t0 = Instant::now();
+        let mut batch = WakeBatch::default();
+        assert!(!batch.due(true, t0), "nothing to announce");
+        batch.note(t0);
+        assert!(!batch.due(false, t0));
+        assert!(batch.due(true, t0), "a set may be complete");
+        assert!(batch.due(false, t0 + msg::ACCEPTED_WAKE_DELAY));
+        for _ in 1..msg::ACCEPTED_WAKE_BATCH - 1 {
+            batch.note(t0 + Duration::from_micros(1));
+        }
+        assert!(!batch.due(false, t0 + Duration::from_micros(1)));
+        batch.note(t0 + Duration::from_micros(1));
+        assert!(
+            batch.due(false, t0 + Duration::from_micros(1)),
+            "a full batch"
+        );
+        assert_eq!(batch.oldest, Some(t0), "the oldest result sets the delay");
+    }
+}
