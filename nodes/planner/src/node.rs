@@ -7,9 +7,11 @@
 //!   the planner lists the domain's nodes, cleans up the dead ones, and
 //!   re-queues every job leased to a node that is no longer alive
 //!   (at-least-once delivery; results are de-duplicated by job id).
-//! * Results: each accepted result is appended to the journal
-//!   (`runs.jsonl`, flushed per line) and re-published on `accepted`
-//!   (single publisher, nothing dropped) for the fitter and analyzer.
+//! * Results: each accepted result is re-published on `accepted` (single
+//!   publisher, nothing dropped) for the fitter and analyzer, and written
+//!   to the journal (`runs.jsonl`) in job-id order: as soon as every
+//!   lower-id job is written, and at the latest when the planner stops,
+//!   however it stops.
 //! * Phases: phase one runs the jobs that do not depend on the
 //!   robust-design decision; the analyzer's decision adds phase two; the
 //!   analyzer's completion ends the study, after which every request is
@@ -144,7 +146,8 @@ pub enum PlannerError {
 }
 
 /// Runs the planner in the domain of `config` until the analyzer reports
-/// completion (Ok), the study fails, or a signal arrives.
+/// completion (Ok), the study fails, or a signal arrives. However it stops,
+/// every accepted result is in the journal.
 pub fn run_planner<S: Service>(
     config: &Config,
     plan: &dyn JobPlan,
@@ -333,7 +336,8 @@ where
     )
     .and_then(|end| end.done_or(PlannerError::Interrupted));
 
-    // Goodbye: waiting workers get "shutdown"; everyone learns the end state.
+    // Goodbye: waiting workers get "shutdown", everyone learns the end
+    // state, and no accepted result stays out of the journal.
     let stop = planner.stop(&outcome);
     if let Some(status) = &stop.status {
         let _ = publish_status(status);
@@ -346,7 +350,9 @@ where
             waiting.worker.listener_id,
         );
     }
+    let flushed = write_journal(&stop.journal);
     outcome?;
+    flushed?;
     Ok(planner.into_summary())
 }
 
@@ -427,12 +433,13 @@ impl JobPlan for FixedPlan {
 mod tests {
     use super::*;
     use std::collections::BTreeSet;
-    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::time::Duration;
 
     use iceoryx2::node::NodeBuilder;
     use iceoryx2::prelude::ipc;
-    use railopt_messages::{CaseWire, RunOutputs, status, text_of};
-    use railopt_simulator::node::{JobOutcome, WorkerOptions, WorkerStop, run_worker};
+    use railopt_messages::{CaseWire, RunOutputs, status, text_of, wire_text};
+    use railopt_simulator::node::{JobOutcome, WorkerError, WorkerOptions, WorkerStop, run_worker};
     use railopt_simulator::wire::{decode_case, encode_case};
 
     static DOMAIN: AtomicUsize = AtomicUsize::new(0);
@@ -475,11 +482,14 @@ mod tests {
     }
 
     /// Plays fitter + analyzer: waits for all phase-one results, decides,
-    /// waits for phase two, reports completion. Returns what it received.
+    /// waits for phase two, reports completion. With `give_up_after`, it
+    /// reports a failed study instead once it has that many results.
+    /// Returns what it received.
     fn consumer(
         config: &Config,
         first: usize,
         second: usize,
+        give_up_after: Option<usize>,
     ) -> Result<Vec<JobResult>, MessageError> {
         let node = NodeBuilder::new()
             .config(config)
@@ -516,6 +526,19 @@ mod tests {
                 .map_err(fail(msg::ACCEPTED, "wait"))?;
             while let Some(sample) = sub.receive().map_err(fail(msg::ACCEPTED, "recv"))? {
                 got.push(*sample);
+            }
+            if give_up_after.is_some_and(|n| got.len() >= n) {
+                complete_pub
+                    .send_copy(Completion {
+                        ok: 0,
+                        reserved: 0,
+                        message: wire_text("giving up"),
+                    })
+                    .map_err(fail(msg::COMPLETE, "send"))?;
+                complete_notifier
+                    .notify()
+                    .map_err(fail(msg::COMPLETE, "notify"))?;
+                return Ok(got);
             }
             if !decided && got.len() >= first {
                 decided = true;
@@ -568,6 +591,15 @@ mod tests {
         workers: Vec<WorkerOptions>,
         options: PlannerOptions,
     ) -> Run {
+        run_study_on(plan, workers, options, fake_exec)
+    }
+
+    fn run_study_on(
+        plan: FixedPlan,
+        workers: Vec<WorkerOptions>,
+        options: PlannerOptions,
+        exec: fn(&CaseWire) -> JobOutcome,
+    ) -> Run {
         let id = domain();
         let config = msg::domain_config(&id).expect("domain");
         let (first, second) = (plan.first.len(), plan.second.len());
@@ -582,12 +614,12 @@ mod tests {
                     },
                 )
             });
-            let consumer = scope.spawn(|| consumer(&config, first, second));
+            let consumer = scope.spawn(|| consumer(&config, first, second, None));
             let workers: Vec<_> = workers
                 .into_iter()
                 .map(|options| {
                     let config = &config;
-                    scope.spawn(move || run_worker::<ipc::Service>(config, &options, fake_exec))
+                    scope.spawn(move || run_worker::<ipc::Service>(config, &options, exec))
                 })
                 .collect();
             Run {
@@ -786,5 +818,143 @@ mod tests {
             );
         }
         msg::sweep_study_files(&id).expect("sweep");
+    }
+
+    /// [`fake_exec`], slower for some jobs than for others, so that with
+    /// several workers results arrive out of id order.
+    fn uneven_exec(case: &CaseWire) -> JobOutcome {
+        let id = (case.kpz_kn_per_m - 900.0) as u64;
+        std::thread::sleep(Duration::from_millis([4, 0, 1][id as usize % 3]));
+        fake_exec(case)
+    }
+
+    fn journal_ids(bytes: &[u8]) -> Vec<u64> {
+        String::from_utf8_lossy(bytes)
+            .lines()
+            .map(|line| {
+                serde_json::from_str::<JournalRecord>(line)
+                    .expect("a whole journal line")
+                    .job_id
+            })
+            .collect()
+    }
+
+    fn scratch_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("railopt-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        dir
+    }
+
+    #[test]
+    fn the_journal_has_the_same_bytes_for_one_or_three_workers_whatever_the_arrival_order() {
+        let plan = FixedPlan {
+            first: jobs(0..24),
+            second: jobs(24..30),
+        };
+        let dir = scratch_dir("journal-order");
+        let journal_of = |workers: usize, attempt: usize| {
+            let path = dir.join(format!("runs-{workers}-{attempt}.jsonl"));
+            let run = run_study_on(
+                plan.clone(),
+                vec![WorkerOptions::default(); workers],
+                PlannerOptions {
+                    journal: Some(path.clone()),
+                    ..PlannerOptions::default()
+                },
+                uneven_exec,
+            );
+            let arrival: Vec<u64> = run.consumer.iter().map(|r| r.job_id).collect();
+            (std::fs::read(&path).expect("the journal"), arrival)
+        };
+        let (one, _) = journal_of(1, 0);
+        assert_eq!(journal_ids(&one), (0..30).collect::<Vec<_>>());
+        // Only a run whose results did arrive out of order tests the
+        // ordering; on a busy machine three workers may still take turns.
+        let (three, arrival) = (0..10)
+            .map(|attempt| journal_of(3, attempt))
+            .find(|(_, arrival)| arrival.windows(2).any(|w| w[1] < w[0]))
+            .expect("in ten runs results arrived out of order at least once");
+        assert_eq!(arrival.len(), 30);
+        assert!(three == one, "journal bytes differ between 1 and 3 workers");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_planner_stopped_by_a_failed_study_journals_every_result_it_accepted() {
+        let plan = FixedPlan {
+            first: jobs(0..12),
+            second: Vec::new(),
+        };
+        let dir = scratch_dir("journal-flush");
+        let path = dir.join("runs.jsonl");
+        let id = domain();
+        let config = msg::domain_config(&id).expect("domain");
+        // Job 0 does not finish before the planner is gone, so no accepted
+        // result can become due in id order: only the final flush writes them.
+        let release = AtomicBool::new(false);
+        let exec = |case: &CaseWire| {
+            if case.kpz_kn_per_m == 900.0 {
+                while !release.load(Ordering::Acquire) {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
+            fake_exec(case)
+        };
+        let (planner, received) = std::thread::scope(|scope| {
+            let planner = scope.spawn(|| {
+                run_planner::<ipc::Service>(
+                    &config,
+                    &plan,
+                    &PlannerOptions {
+                        consumers: 1,
+                        journal: Some(path.clone()),
+                        ..PlannerOptions::default()
+                    },
+                )
+            });
+            let consumer = scope.spawn(|| consumer(&config, 12, 0, Some(5)));
+            let workers: Vec<_> = (0..2)
+                .map(|_| {
+                    scope.spawn(|| {
+                        run_worker::<ipc::Service>(&config, &WorkerOptions::default(), exec)
+                    })
+                })
+                .collect();
+            let planner = planner.join().expect("planner thread");
+            release.store(true, Ordering::Release);
+            for worker in workers {
+                let outcome = worker.join().expect("worker thread");
+                assert!(
+                    matches!(outcome, Ok(_) | Err(WorkerError::StudyFailed(_))),
+                    "{outcome:?}"
+                );
+            }
+            let received = consumer.join().expect("consumer thread").expect("consumer");
+            (planner, received)
+        });
+        msg::sweep_study_files(&id).expect("sweep");
+        assert!(
+            matches!(&planner, Err(PlannerError::StudyFailed(m)) if m == "giving up"),
+            "{planner:?}"
+        );
+        let text = std::fs::read(&path).expect("the journal");
+        let lines = journal_ids(&text);
+        assert!(!lines.contains(&0), "job 0 never finished");
+        assert!(
+            lines.windows(2).all(|w| w[0] < w[1]),
+            "in id order: {lines:?}"
+        );
+        let published: BTreeSet<u64> = received.iter().map(|r| r.job_id).collect();
+        assert!(published.len() >= 5);
+        assert!(
+            published.iter().all(|id| lines.contains(id)),
+            "published {published:?}, journaled {lines:?}"
+        );
+        for line in String::from_utf8_lossy(&text).lines() {
+            let record: JournalRecord = serde_json::from_str(line).expect("a journal line");
+            let expected = fake_exec(&encode_case(&record.inputs)).expect("valid");
+            assert_eq!(record.to_result().outputs.w.to_bits(), expected.w.to_bits());
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

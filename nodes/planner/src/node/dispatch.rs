@@ -1,6 +1,6 @@
 //! The dispatcher's rules, apart from any IPC: [`Planner`] holds the book
-//! of jobs, leases and results and the study's progress, and has one
-//! method per event (a work request, a result, a decision, a
+//! of jobs, leases and results, the study's progress and the journal order,
+//! and has one method per event (a work request, a result, a decision, a
 //! completion, the consumers connecting, the liveness scan, a dispatch
 //! step, the stop). Each takes plain values and returns what the ports must
 //! send; `run_planner` only receives, calls, and sends.
@@ -18,7 +18,7 @@ use railopt_messages::{
 };
 use railopt_simulator::wire::encode_case;
 
-use super::journal::JournalRecord;
+use super::journal::{JournalOrder, JournalRecord};
 use super::{JobPlan, PlannedJob, PlannerError, PlannerOptions, PlannerSummary};
 
 /// A job handed out: to which worker node, since when.
@@ -143,8 +143,9 @@ pub(super) struct Waiting<R> {
 /// What became of a worker's result.
 #[derive(Debug, PartialEq)]
 pub(super) enum Verdict {
-    /// A new result: append `journal`, then publish the result on
-    /// `accepted`.
+    /// A new result: append `journal` (the lines now due in job-id order,
+    /// perhaps none, perhaps this and later ones), then publish the result
+    /// on `accepted`.
     Accepted {
         /// Lines to append before the result is published.
         journal: Vec<JournalRecord>,
@@ -162,6 +163,8 @@ pub(super) struct Stop<R> {
     pub(super) status: Option<StudyStatus>,
     /// Requests still waiting: each gets "shutdown".
     pub(super) farewell: Vec<Waiting<R>>,
+    /// Accepted results not yet journaled, in id order.
+    pub(super) journal: Vec<JournalRecord>,
 }
 
 /// How the analyzer ended the study, and when.
@@ -189,6 +192,7 @@ pub(super) struct Planner<'p, R> {
     wake_batch: WakeBatch,
     /// Replayed results wait until the consumers are connected.
     to_replay: Vec<JobResult>,
+    journal: JournalOrder,
     waiting: VecDeque<Waiting<R>>,
 }
 
@@ -215,6 +219,7 @@ impl<'p, R> Planner<'p, R> {
             journal_path: options.journal.clone(),
             consumers: options.consumers,
             lease_timeout: options.lease_timeout,
+            journal: JournalOrder::new(replay.keys().copied()),
             replay,
             book: Book::default(),
             summary: PlannerSummary::default(),
@@ -316,7 +321,7 @@ impl<'p, R> Planner<'p, R> {
             self.summary.duplicates += 1;
             return Verdict::Duplicate;
         }
-        let record = JournalRecord::new(job, &result);
+        self.journal.hold(JournalRecord::new(job, &result));
         self.book.release(result.job_id);
         self.book.pending.remove(&result.job_id);
         self.book.stuck.remove(&result.worker_node_id);
@@ -327,7 +332,7 @@ impl<'p, R> Planner<'p, R> {
         self.book.done.insert(result.job_id, result);
         self.wake_batch.note(now);
         Verdict::Accepted {
-            journal: vec![record],
+            journal: self.journal.due(&self.book.jobs),
         }
     }
 
@@ -477,6 +482,7 @@ impl<'p, R> Planner<'p, R> {
         Stop {
             status,
             farewell: self.waiting.drain(..).collect(),
+            journal: self.journal.flush(),
         }
     }
 
@@ -796,10 +802,14 @@ mod tests {
         assert_eq!(next(&mut p, now), Some(("w1", JOB, 1)));
         assert_eq!(ask(&mut p, "w2", 10, now), Some(("w2", JOB, 3)));
         assert_eq!(ask(&mut p, "w3", 10, now), None);
-        // A result for a replayed job is a duplicate.
+        // A result for a replayed job is a duplicate; the journal skips
+        // the lines it holds already.
         assert_eq!(p.on_result(result(2, 10), now), Verdict::Duplicate);
-        assert_eq!(journaled(p.on_result(result(3, 10), now)), [3]);
-        assert_eq!(journaled(p.on_result(result(1, 10), now)), [1]);
+        assert_eq!(
+            journaled(p.on_result(result(3, 10), now)),
+            Vec::<u64>::new()
+        );
+        assert_eq!(journaled(p.on_result(result(1, 10), now)), [1, 3]);
         // Phase two: job 4 is replayed, only job 5 runs.
         let replayed: Vec<u64> = p
             .on_decision(&decision(), now)
@@ -855,22 +865,45 @@ mod tests {
     }
 
     #[test]
-    fn a_stopping_planner_announces_the_failure_and_says_goodbye() {
+    fn the_journal_follows_job_ids_whatever_order_results_arrive_in() {
+        let plan = CountingPlan::new(0..5, 5..7);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        let mut lines = Vec::new();
+        for job in [3, 1, 0, 4, 2] {
+            lines.extend(journaled(p.on_result(result(job, 10), now)));
+        }
+        assert_eq!(lines, [0, 1, 2, 3, 4]);
+        p.on_decision(&decision(), now).expect("plans");
+        assert!(journaled(p.on_result(result(6, 10), now)).is_empty());
+        assert_eq!(journaled(p.on_result(result(5, 10), now)), [5, 6]);
+    }
+
+    #[test]
+    fn a_stopping_planner_journals_every_accepted_result_and_says_goodbye() {
         let plan = CountingPlan::new(0..5, 0..0);
         let mut p = planner(&plan, &PlannerOptions::default());
         let now = Instant::now();
         assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
+        for job in [3, 1, 4] {
+            assert!(
+                journaled(p.on_result(result(job, 10), now)).is_empty(),
+                "job 0 runs"
+            );
+        }
         p.on_request("a2", request(10));
         p.on_request("b1", request(20));
         let stop = p.stop(&Err(PlannerError::Interrupted));
+        let flushed: Vec<u64> = stop.journal.iter().map(|r| r.job_id).collect();
+        assert_eq!(flushed, [1, 3, 4]);
         let status = stop.status.expect("the failure is announced");
         assert_eq!(status.state, study_state::FAILED);
         assert!(text_of(&status.message).contains("interrupted"));
         let farewell: Vec<&str> = stop.farewell.iter().map(|w| w.handle).collect();
         assert_eq!(farewell, ["a2", "b1"]);
-        // A clean stop announces nothing more.
+        // A clean stop announces nothing more and has nothing left to write.
         let stop = p.stop(&Ok(()));
-        assert!(stop.status.is_none() && stop.farewell.is_empty());
+        assert!(stop.status.is_none() && stop.journal.is_empty() && stop.farewell.is_empty());
     }
 
     #[test]

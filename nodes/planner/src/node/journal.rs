@@ -1,7 +1,14 @@
-//! The journal (`runs.jsonl`): one line per accepted result. A resumed
-//! study reads it, does not run again what it holds, and appends.
+//! The journal (`runs.jsonl`): one line per accepted result, written in
+//! job-id order, so that its bytes depend on the plan and the results only,
+//! never on which worker finished first.
+//!
+//! A result that arrives before a lower-id job of the plan has finished is
+//! held in memory ([`JournalOrder`]) until that gap closes; when the planner
+//! stops for any reason, whatever is still held is written in id order, so
+//! no finished job is lost. A resumed study reads the journal, treats every
+//! line in it as written, and appends.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
@@ -156,6 +163,59 @@ impl Journal {
     }
 }
 
+/// Puts accepted results into job-id order for the journal: a record is
+/// due once every lower-id job of the plan is written.
+#[derive(Debug, Default)]
+pub(super) struct JournalOrder {
+    /// Jobs whose line is in the file: from an earlier run, or written now.
+    written: BTreeSet<u64>,
+    /// Accepted results waiting for a lower id.
+    held: BTreeMap<u64, JournalRecord>,
+    /// Every planned job below this id is written.
+    frontier: u64,
+}
+
+impl JournalOrder {
+    /// An order whose file already holds the lines of `on_file` (resume).
+    pub(super) fn new(on_file: impl IntoIterator<Item = u64>) -> Self {
+        Self {
+            written: on_file.into_iter().collect(),
+            ..Self::default()
+        }
+    }
+
+    /// Holds `record` until its turn.
+    pub(super) fn hold(&mut self, record: JournalRecord) {
+        self.held.insert(record.job_id, record);
+    }
+
+    /// The held records now due, in id order, given the jobs of the plan
+    /// (which grow when phase two is planned).
+    pub(super) fn due<V>(&mut self, planned: &BTreeMap<u64, V>) -> Vec<JournalRecord> {
+        let mut due = Vec::new();
+        for &id in planned.range(self.frontier..).map(|(id, _)| id) {
+            if !self.written.contains(&id) {
+                let Some(record) = self.held.remove(&id) else {
+                    self.frontier = id;
+                    return due;
+                };
+                self.written.insert(id);
+                due.push(record);
+            }
+            self.frontier = id.saturating_add(1);
+        }
+        due
+    }
+
+    /// Every held record, in id order, whatever is missing below it: what
+    /// a stopping planner must not lose.
+    pub(super) fn flush(&mut self) -> Vec<JournalRecord> {
+        let held = std::mem::take(&mut self.held);
+        self.written.extend(held.keys());
+        held.into_values().collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,6 +231,74 @@ mod tests {
             outputs: RunOutputs::default(),
             message: Default::default(),
         }
+    }
+
+    fn record(id: u64) -> JournalRecord {
+        let job = PlannedJob {
+            id,
+            stage: serde_json::Value::Null,
+            case: SimulationCase::default(),
+        };
+        JournalRecord::new(
+            &job,
+            &JobResult {
+                job_id: id,
+                ..unit_result()
+            },
+        )
+    }
+
+    fn ids(records: &[JournalRecord]) -> Vec<u64> {
+        records.iter().map(|r| r.job_id).collect()
+    }
+
+    fn plan(ids: impl IntoIterator<Item = u64>) -> BTreeMap<u64, ()> {
+        ids.into_iter().map(|id| (id, ())).collect()
+    }
+
+    #[test]
+    fn records_wait_for_every_lower_planned_id() {
+        let planned = plan(0..5);
+        let mut order = JournalOrder::default();
+        order.hold(record(2));
+        assert!(order.due(&planned).is_empty(), "0 and 1 are missing");
+        order.hold(record(0));
+        assert_eq!(ids(&order.due(&planned)), [0]);
+        order.hold(record(1));
+        assert_eq!(ids(&order.due(&planned)), [1, 2]);
+        order.hold(record(4));
+        assert!(order.due(&planned).is_empty());
+        order.hold(record(3));
+        assert_eq!(ids(&order.due(&planned)), [3, 4]);
+        assert!(order.flush().is_empty(), "nothing left behind");
+    }
+
+    #[test]
+    fn phase_two_continues_after_phase_one_and_lines_on_file_count_as_written() {
+        // Jobs 0 and 3 are in the file already (a resumed study).
+        let mut order = JournalOrder::new([0, 3]);
+        let mut planned = plan(0..3);
+        order.hold(record(1));
+        order.hold(record(2));
+        assert_eq!(ids(&order.due(&planned)), [1, 2]);
+        // Phase two adds 3..6; 3 is on file, so 4 is next.
+        planned.extend(plan(3..6));
+        order.hold(record(5));
+        assert!(order.due(&planned).is_empty());
+        order.hold(record(4));
+        assert_eq!(ids(&order.due(&planned)), [4, 5]);
+    }
+
+    #[test]
+    fn a_flush_writes_every_held_record_in_id_order_despite_gaps() {
+        let planned = plan(0..6);
+        let mut order = JournalOrder::default();
+        for id in [5, 1, 3] {
+            order.hold(record(id));
+            assert!(order.due(&planned).is_empty(), "job 0 never finished");
+        }
+        assert_eq!(ids(&order.flush()), [1, 3, 5]);
+        assert!(order.flush().is_empty(), "each record is written once");
     }
 
     #[test]
