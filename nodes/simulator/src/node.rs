@@ -31,7 +31,9 @@ use railopt_messages::{
 
 use crate::wire::decode_case;
 
-/// How long a worker waits for a planner to appear before giving up.
+/// How long a worker that has seen its planner waits for it to answer again
+/// before it takes the study for gone. A worker started before any planner
+/// waits for one as long as it takes (nodes start in any order).
 pub const ORPHAN_TIMEOUT: Duration = Duration::from_secs(15);
 
 /// Outcome of one job as the worker reports it.
@@ -162,6 +164,8 @@ where
     // Requests or results sent since the planner was last woken.
     let mut owe_wake = false;
     let mut last_planner_seen = Instant::now();
+    // Until a planner has been seen, the worker waits for one to start.
+    let mut planner_seen = false;
     let mut last_state = study_state::RUNNING;
     let mut last_message = String::new();
     loop {
@@ -228,6 +232,7 @@ where
             });
             if !pending.is_empty() {
                 last_planner_seen = Instant::now();
+                planner_seen = true;
                 continue;
             }
             if last_state == study_state::FINISHED {
@@ -236,7 +241,7 @@ where
             if last_state == study_state::FAILED {
                 return Err(WorkerError::StudyFailed(last_message));
             }
-            if last_planner_seen.elapsed() > ORPHAN_TIMEOUT {
+            if planner_seen && last_planner_seen.elapsed() > ORPHAN_TIMEOUT {
                 return Err(WorkerError::NoPlanner(format!(
                     "no planner answered for {} s; is the study running?",
                     ORPHAN_TIMEOUT.as_secs()
@@ -245,6 +250,7 @@ where
             continue;
         };
         last_planner_seen = Instant::now();
+        planner_seen = true;
         match reply.kind {
             reply_kind::SHUTDOWN => return Ok(summary),
             reply_kind::JOB => {
