@@ -467,7 +467,8 @@ mod tests {
         })
     }
 
-    fn jobs(range: std::ops::Range<u64>) -> Vec<PlannedJob> {
+    /// Jobs `range` of a stand-in plan: each case differs in Kpz.
+    pub(super) fn jobs(range: std::ops::Range<u64>) -> Vec<PlannedJob> {
         range
             .map(|id| {
                 let mut case = SimulationCase::default();

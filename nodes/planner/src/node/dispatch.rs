@@ -501,22 +501,8 @@ mod tests {
     use super::*;
     use std::cell::Cell;
 
+    use crate::node::tests::jobs;
     use railopt_messages::{RunOutputs, status};
-    use railopt_simulator::SimulationCase;
-
-    fn jobs(range: std::ops::Range<u64>) -> Vec<PlannedJob> {
-        range
-            .map(|id| {
-                let mut case = SimulationCase::default();
-                case.suspension.kpz_kn_per_m = 900.0 + id as f64;
-                PlannedJob {
-                    id,
-                    stage: serde_json::json!({"n": id}),
-                    case,
-                }
-            })
-            .collect()
-    }
 
     /// A fixed plan that counts how often phase two is asked for.
     struct CountingPlan {
