@@ -3,5 +3,6 @@
 //! binaries as separate processes.
 
 mod common;
+mod dispatch;
 mod pipeline;
 mod process;

@@ -501,8 +501,11 @@ mod tests {
     use super::*;
     use std::cell::Cell;
 
-    use crate::node::tests::jobs;
     use railopt_messages::{RunOutputs, status};
+
+    fn jobs(range: std::ops::Range<u64>) -> Vec<PlannedJob> {
+        PlannedJob::stand_ins(range)
+    }
 
     /// A fixed plan that counts how often phase two is asked for.
     struct CountingPlan {
