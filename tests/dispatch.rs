@@ -515,7 +515,8 @@ fn a_planner_stopped_by_a_failed_study_journals_every_result_it_accepted() {
     for line in String::from_utf8_lossy(&text).lines() {
         let record: JournalRecord = serde_json::from_str(line).expect("a journal line");
         let expected = fake_exec(&encode_case(&record.inputs)).expect("valid");
-        assert_eq!(record.to_result().outputs.w.to_bits(), expected.w.to_bits());
+        let result = record.to_result().expect("the outputs fit the wire");
+        assert_eq!(result.outputs.w.to_bits(), expected.w.to_bits());
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -10,6 +10,7 @@ use railopt_messages::{self as msg, JobResult, status};
 use railopt_planner::node::{PlannerOptions, run_planner};
 use railopt_planner::study::{StudyConfig, StudyPlan};
 use railopt_simulator::node::{WorkerOptions, WorkerStop, run_worker, simulate};
+use railopt_simulator::wire::decode_outputs;
 
 use crate::common::{domain, reduced_config};
 
@@ -115,25 +116,18 @@ fn run_with(
     outcome
 }
 
-fn bits(results: &BTreeMap<u64, JobResult>) -> Vec<(u64, u32, [u64; 7])> {
+/// A result's job id, status, and every output by name as bits.
+type ResultBits = (u64, u32, Vec<(String, u64)>);
+
+/// Every output of every result, as bits.
+fn bits(results: &BTreeMap<u64, JobResult>) -> Vec<ResultBits> {
     results
         .values()
         .map(|r| {
-            let o = r.outputs;
-            (
-                r.job_id,
-                r.status,
-                [
-                    o.w,
-                    o.w_front,
-                    o.w_rear,
-                    o.w_centre,
-                    o.rms_front_m_s2,
-                    o.rms_centre_m_s2,
-                    o.rms_rear_m_s2,
-                ]
-                .map(f64::to_bits),
-            )
+            let o = decode_outputs(&r.outputs).expect("outputs decode");
+            let mut all = vec![("w".to_owned(), o.w.to_bits())];
+            all.extend(o.extra.iter().map(|(k, v)| (k.clone(), v.to_bits())));
+            (r.job_id, r.status, all)
         })
         .collect()
 }

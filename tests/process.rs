@@ -11,11 +11,11 @@ use std::time::{Duration, Instant};
 use crate::common::reduced_config;
 
 /// Directory of the workspace binaries (this test runs from `deps/`).
-fn bin_dir() -> PathBuf {
+pub(crate) fn bin_dir() -> PathBuf {
     railopt::launcher::default_bin_dir().expect("binary directory")
 }
 
-fn railopt() -> Command {
+pub(crate) fn railopt() -> Command {
     Command::new(bin_dir().join("railopt"))
 }
 
@@ -60,7 +60,7 @@ fn wait_for_lines(out: &Path, n: usize) {
 }
 
 /// Journal content by job id (outputs as written, bit-exact text).
-fn journal(out: &Path) -> BTreeMap<u64, String> {
+pub(crate) fn journal(out: &Path) -> BTreeMap<u64, String> {
     let text = std::fs::read_to_string(out.join("runs.jsonl")).expect("journal");
     text.lines()
         .map(|line| {
@@ -72,7 +72,7 @@ fn journal(out: &Path) -> BTreeMap<u64, String> {
 }
 
 /// Pids of this study's worker processes (children of our launcher).
-fn worker_pids(study: &str) -> Vec<u32> {
+pub(crate) fn worker_pids(study: &str) -> Vec<u32> {
     let output = Command::new("pgrep")
         .args(["-f", &format!("railopt node worker --study {study} ")])
         .output()

@@ -4,5 +4,6 @@
 
 mod common;
 mod dispatch;
+mod external;
 mod pipeline;
 mod process;

@@ -323,8 +323,10 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
                 }
             }
             if let Some(failure) = failure {
+                // A failed study names its cause in the status; the node
+                // that happened to exit first is not it.
                 let reason = if last.state == study_state::FAILED {
-                    format!("{failure}: {}", text_of(&last.message))
+                    text_of(&last.message)
                 } else {
                     failure
                 };

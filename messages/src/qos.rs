@@ -58,7 +58,8 @@ pub const ACCEPTED_MAX_SUBSCRIBERS: usize = 4;
 /// stalls: while the fitter runs its leave-one-out fit it does not drain,
 /// and the planner replays a whole journal in one burst on resume. 2048
 /// holds every result of the default study (about 550 jobs) with room,
-/// for about 3 MB of shared memory (4 subscribers × 2048 × 368 B).
+/// for about 17 MB of shared memory (4 subscribers × 2048 × 2 KiB, the
+/// size of a `JobResult`, mostly its error text and output names).
 pub const ACCEPTED_BUFFER: usize = 2048;
 
 /// Model service: the fitter is the only publisher.
@@ -80,6 +81,16 @@ pub const FIT_TASK_MAX_SUBSCRIBERS: usize = 3;
 pub const FIT_TASK_HISTORY: usize = 1;
 /// Fit-task service buffer per subscriber.
 pub const FIT_TASK_BUFFER: usize = 1;
+
+/// Simulator service: the planner is the only publisher.
+pub const SIMULATOR_MAX_PUBLISHERS: usize = 1;
+/// Simulator service: every worker, and two monitors.
+pub const SIMULATOR_MAX_SUBSCRIBERS: usize = MAX_WORKERS + 2;
+/// Simulator service: the one description is kept as history, so a worker
+/// that joins at any time receives it.
+pub const SIMULATOR_HISTORY: usize = 1;
+/// Simulator service buffer per subscriber.
+pub const SIMULATOR_BUFFER: usize = 1;
 
 /// Decision service: the analyzer is the only publisher.
 pub const DECISION_MAX_PUBLISHERS: usize = 1;

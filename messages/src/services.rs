@@ -39,6 +39,8 @@ pub const RESULTS: &str = "railopt/results";
 pub const ACCEPTED: &str = "railopt/accepted";
 /// Fit task pub/sub: planner → fitter (history 1).
 pub const FIT_TASK: &str = "railopt/fit-task";
+/// Simulator pub/sub: planner → workers (history 1): which model runs the jobs.
+pub const SIMULATOR: &str = "railopt/simulator";
 /// Surrogate model pub/sub: fitter → analyzer.
 pub const MODEL: &str = "railopt/model";
 /// Decision pub/sub: analyzer → planner.
@@ -91,6 +93,15 @@ pub const FIT_TASK_SPEC: PubSubSpec = PubSubSpec {
     max_subscribers: FIT_TASK_MAX_SUBSCRIBERS,
     buffer: FIT_TASK_BUFFER,
     history: FIT_TASK_HISTORY,
+    safe_overflow: false,
+};
+/// [`SIMULATOR`]: planner → workers, history 1 for workers that join late.
+pub const SIMULATOR_SPEC: PubSubSpec = PubSubSpec {
+    name: SIMULATOR,
+    max_publishers: SIMULATOR_MAX_PUBLISHERS,
+    max_subscribers: SIMULATOR_MAX_SUBSCRIBERS,
+    buffer: SIMULATOR_BUFFER,
+    history: SIMULATOR_HISTORY,
     safe_overflow: false,
 };
 /// [`MODEL`]: fitter → analyzer, history 1 for late subscribers.

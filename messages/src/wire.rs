@@ -7,8 +7,9 @@
 use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2_bb_container::string::{StaticString, String as _};
 
-/// Capacity of error messages on the wire.
-pub const MESSAGE_CAPACITY: usize = 256;
+/// Capacity of error messages on the wire: room for what went wrong with a
+/// job, its inputs and the last lines of an external model's stderr.
+pub const MESSAGE_CAPACITY: usize = 1024;
 /// Capacity of a candidate name on the wire.
 pub const NAME_CAPACITY: usize = 32;
 /// Room for candidates in a [`DecisionWire`]: at least the study's own
@@ -205,33 +206,36 @@ pub mod status {
     pub const FAILED: u32 = 2;
 }
 
-/// Scalar outputs of one simulation (the ride indices and r.m.s.
-/// accelerations the study uses).
+/// Most named outputs a run may report beside `w` (the built-in model
+/// reports six; an external model up to this many).
+pub const MAX_EXTRA_OUTPUTS: usize = 16;
+/// Capacity of an output's name on the wire.
+pub const OUTPUT_NAME_CAPACITY: usize = 32;
+
+/// Scalar outputs of one run: the ride index `w` the study optimises, and
+/// named further outputs (`w_front`, r.m.s. accelerations, or whatever an
+/// external model reports), the first `extra_count` entries of the arrays.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/RunOutputs/v1")]
+#[type_name("railopt/RunOutputs/v2")]
 pub struct RunOutputs {
-    /// Ride index the study optimises (the worst of the measuring points).
+    /// Ride index the study optimises.
     pub w: f64,
-    /// Sperling W over the front bogie.
-    pub w_front: f64,
-    /// Sperling W over the rear bogie.
-    pub w_rear: f64,
-    /// Sperling W at the car-body centre.
-    pub w_centre: f64,
-    /// r.m.s. floor acceleration over the front bogie (m/s²).
-    pub rms_front_m_s2: f64,
-    /// r.m.s. floor acceleration at the centre (m/s²).
-    pub rms_centre_m_s2: f64,
-    /// r.m.s. floor acceleration over the rear bogie (m/s²).
-    pub rms_rear_m_s2: f64,
+    /// Valid entries in `extra_names` / `extra_values`.
+    pub extra_count: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// Names of the further outputs (ASCII).
+    pub extra_names: [StaticString<OUTPUT_NAME_CAPACITY>; MAX_EXTRA_OUTPUTS],
+    /// Values of the further outputs.
+    pub extra_values: [f64; MAX_EXTRA_OUTPUTS],
 }
 
 /// The result of one job, published by a worker and re-published by the
 /// planner once accepted.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/JobResult/v1")]
+#[type_name("railopt/JobResult/v2")]
 pub struct JobResult {
     /// The node that ran the job.
     pub worker_node_id: u128,
@@ -288,7 +292,7 @@ pub struct DecisionWire {
 /// with an error instead of being cut.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/ModelWire/v1")]
+#[type_name("railopt/ModelWire/v2")]
 pub struct ModelWire {
     /// 1 if the model is valid; 0 if the fit failed (`message` says why).
     pub ok: u32,
@@ -321,10 +325,51 @@ pub struct FitTaskWire {
     pub bytes: [u8; MAX_FIT_TASK_BYTES],
 }
 
+/// Capacity of an external model's command (its argv as a JSON array).
+pub const MAX_COMMAND_BYTES: usize = 8 * 1024;
+
+/// Kinds of simulator a study runs ([`SimulatorWire::kind`]).
+pub mod simulator_kind {
+    /// railopt's own linear vehicle model, in the worker process.
+    pub const BUILTIN: u32 = 0;
+    /// A user's model, run as a child process through the job protocol.
+    pub const EXTERNAL: u32 = 1;
+}
+
+/// How an external model's processes serve jobs ([`SimulatorWire::mode`]).
+pub mod simulator_mode {
+    /// One process per job: the job on stdin, the result on stdout.
+    pub const PER_JOB: u32 = 0;
+    /// One process per worker: one job per line in, one result per line out.
+    pub const PERSISTENT: u32 = 1;
+}
+
+/// The study's simulator, published once by the planner (history 1) so
+/// that a worker needs nothing but the study id: which model, and for an
+/// external one its command (absolute paths, as JSON), mode, per-job
+/// timeout and retries.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("railopt/SimulatorWire/v1")]
+pub struct SimulatorWire {
+    /// One of [`simulator_kind`].
+    pub kind: u32,
+    /// One of [`simulator_mode`].
+    pub mode: u32,
+    /// Per-job timeout in milliseconds.
+    pub timeout_ms: u64,
+    /// Further attempts after a failed one.
+    pub retries: u32,
+    /// Valid bytes in `command`.
+    pub command_len: u32,
+    /// The command's argv as a JSON array of strings (UTF-8).
+    pub command: [u8; MAX_COMMAND_BYTES],
+}
+
 /// The analyzer's "report written" signal to the planner.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/Completion/v1")]
+#[type_name("railopt/Completion/v2")]
 pub struct Completion {
     /// 1 if the study succeeded.
     pub ok: u32,
@@ -347,7 +392,7 @@ pub mod study_state {
 /// The planner's progress broadcast (latest wins).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/StudyStatus/v1")]
+#[type_name("railopt/StudyStatus/v2")]
 pub struct StudyStatus {
     /// Jobs accepted so far (both phases, replayed ones included).
     pub done: u64,
@@ -390,7 +435,7 @@ mod tests {
     fn wire_text_replaces_non_ascii_and_truncates() {
         let text: WireText = wire_text("W = 2.5 ± 0.1");
         assert_eq!(text_of(&text), "W = 2.5 ? 0.1");
-        let long = "é".repeat(300);
+        let long = "é".repeat(MESSAGE_CAPACITY + 44);
         let text: WireText = wire_text(&long);
         assert_eq!(text_of(&text), "?".repeat(MESSAGE_CAPACITY));
     }

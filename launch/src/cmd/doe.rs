@@ -10,7 +10,6 @@ use clap::ArgGroup;
 use railopt_planner::catalogue;
 use railopt_planner::design::Design;
 use railopt_planner::select::{self, Assignment};
-use railopt_planner::study::StudyConfig;
 use serde_json::{Value, json};
 
 /// Arguments of `railopt doe`.
@@ -293,12 +292,9 @@ fn print_design(title: &str, d: &Design) {
 }
 
 fn crossed(config: Option<&std::path::Path>, as_json: bool) -> anyhow::Result<()> {
-    let text = match config {
-        Some(path) => std::fs::read_to_string(path)
-            .with_context(|| format!("reading the study config `{}`", path.display()))?,
-        None => StudyConfig::default_toml().to_owned(),
-    };
-    let plan = StudyConfig::from_toml(&text)?.check()?;
+    let plan = railopt_planner::config_file::read_config(config)?
+        .config
+        .check()?;
     let c = plan.crossed_design();
     if as_json {
         let names: Vec<String> = c.factors().iter().map(|f| f.name.clone()).collect();

@@ -1,12 +1,16 @@
 //! `railopt simulate`: one run of the vehicle over the track, printing its
 //! Sperling ride index (text or `--json`), optionally writing the recorded
-//! floor accelerations as CSV.
+//! floor accelerations as CSV; or, with `--job`, the built-in model serving
+//! jobs of the protocol `railopt-job/1`, so it can stand as a study's
+//! external model.
 
 use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use railopt_simulator::{Load, ModelKind, RunOutput, SimulationCase, SolverKind};
+use railopt_simulator::{
+    Load, ModelKind, ModelOutputs, RunOutput, SimulationCase, SolverKind, protocol,
+};
 use serde::Serialize;
 
 /// Arguments of `railopt simulate`.
@@ -61,6 +65,14 @@ pub struct Args {
     /// (`time_s,front_m_s2,centre_m_s2,rear_m_s2`).
     #[arg(long, value_name = "FILE.csv")]
     pub write_history: Option<PathBuf>,
+    /// Run the jobs (protocol railopt-job/1) in FILE, `-` for stdin, one
+    /// after the other, printing one result line per job as soon as it is
+    /// done: the built-in model as an external model.
+    #[arg(long, value_name = "FILE|-", conflicts_with_all = [
+        "kpz", "cpz", "ksz", "csz", "speed", "load", "radius", "straight",
+        "solver", "model", "seed", "config", "json", "write_history",
+    ])]
+    pub job: Option<PathBuf>,
 }
 
 /// Parses `time|freq`.
@@ -144,8 +156,38 @@ fn case_from(args: &Args) -> anyhow::Result<SimulationCase> {
     Ok(case)
 }
 
+/// Serves the jobs of `source` (a file, or stdin for `-`).
+fn serve_jobs(source: &std::path::Path) -> anyhow::Result<()> {
+    let input: Box<dyn std::io::Read> = if source == std::path::Path::new("-") {
+        Box::new(std::io::stdin().lock())
+    } else {
+        Box::new(
+            std::fs::File::open(source)
+                .with_context(|| format!("cannot read the job file {}", source.display()))?,
+        )
+    };
+    let mut stdout = std::io::stdout().lock();
+    let served = protocol::serve_jobs(input, |job_id, case| {
+        let figures = case.check()?.run()?.figures;
+        let line = protocol::result_line(job_id, &ModelOutputs::from(figures))?;
+        // Each result goes out at once: a persistent caller waits for it.
+        writeln!(stdout, "{line}")
+            .and_then(|()| stdout.flush())
+            .map_err(|e| railopt_simulator::SimError::Protocol {
+                reason: format!("writing the result of job {job_id}: {e}"),
+            })
+    })?;
+    if served == 0 {
+        anyhow::bail!("no job in {}", source.display());
+    }
+    Ok(())
+}
+
 /// Runs `railopt simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(source) = &args.job {
+        return serve_jobs(source);
+    }
     let case = case_from(&args)?;
     let checked = case.check()?;
     let output = match &args.write_history {

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
+use railopt_planner::config_file::read_config;
 use railopt_planner::study::StudyConfig;
 
 use crate::launcher::{StudySpec, run_study};
@@ -37,14 +37,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(dir) => (dir, true),
         None => (args.out, false),
     };
-    let config_text = match (&args.config, resume) {
-        (Some(path), _) => std::fs::read_to_string(path)
-            .with_context(|| format!("reading the study config `{}`", path.display()))?,
+    let kept = out.join("study.toml");
+    let config_file = match (&args.config, resume) {
+        (Some(path), _) => Some(path.as_path()),
         // A resumed study runs the config it started with.
-        (None, true) => std::fs::read_to_string(out.join("study.toml"))
-            .with_context(|| format!("reading `{}`", out.join("study.toml").display()))?,
-        (None, false) => StudyConfig::default_toml().to_owned(),
+        (None, true) => Some(kept.as_path()),
+        (None, false) => None,
     };
+    let config_text = read_config(config_file)?.text_to_keep()?;
     let workers = args.workers.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(usize::from)

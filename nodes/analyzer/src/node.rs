@@ -79,7 +79,7 @@ impl StudyAnalysis for StudyReport<'_> {
             .iter()
             .map(|(id, r)| {
                 let outcome = if r.status == railopt_messages::status::OK {
-                    Ok(r.outputs.into())
+                    railopt_simulator::wire::decode_outputs(&r.outputs).map_err(|e| e.to_string())
                 } else {
                     Err(text_of(&r.message))
                 };

@@ -19,7 +19,7 @@ use railopt_planner::study::{
     Candidate, Decision, Job, MAX_CANDIDATES, ParamSet, SURROGATE_FACTORS, Stage, StudyPlan,
     SweepVariable,
 };
-use railopt_simulator::{RunCondition, RunFigures, Suspension};
+use railopt_simulator::{ModelOutputs, RunCondition, Suspension};
 use serde::{Deserialize, Serialize};
 
 use crate::optimize::{SearchSettings, maximize};
@@ -29,7 +29,7 @@ use crate::{
 };
 
 /// What became of one job: its figures, or the worker's error message.
-pub type JobOutcome = Result<RunFigures, String>;
+pub type JobOutcome = Result<ModelOutputs, String>;
 
 /// The analysis' view of a design: 0-based level codes per run and factor,
 /// with the repeated level of each dummy-level factor.
@@ -328,8 +328,8 @@ pub struct Sample {
     pub job: u64,
     /// Surrogate inputs (see [`SURROGATE_FACTORS`]).
     pub inputs: Vec<f64>,
-    /// Ride figures of the run.
-    pub ride: RunFigures,
+    /// Outputs of the run: `w` and whatever further outputs the model gave.
+    pub ride: ModelOutputs,
 }
 
 /// Stage 4: the crossed design simulated, against the surrogate.
@@ -474,7 +474,7 @@ pub fn samples(
                 Some(Ok(ride)) => Ok(Sample {
                     job: id,
                     inputs: plan.surrogate_point(&job.case),
-                    ride: *ride,
+                    ride: ride.clone(),
                 }),
                 Some(Err(reason)) => Err(AnalysisError::FailedJob {
                     job: id,

@@ -40,7 +40,7 @@ fn run(jobs: &[Job], results: &mut BTreeMap<u64, JobOutcome>) {
             .case
             .check()
             .and_then(|checked| checked.run())
-            .map(|output| output.figures)
+            .map(|output| output.figures.into())
             .map_err(|error| error.to_string());
         results.insert(job.id, outcome);
     }

@@ -5,8 +5,8 @@
 
 use std::path::PathBuf;
 
+use crate::config_file::read_config;
 use crate::node::{PlannerOptions, run_planner};
-use crate::study::StudyConfig;
 use anyhow::Context;
 use iceoryx2::prelude::ipc;
 
@@ -30,12 +30,7 @@ pub struct Args {
 
 /// Runs the node until its study ends.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let text = match &args.config {
-        Some(path) => std::fs::read_to_string(path)
-            .with_context(|| format!("reading the study config `{}`", path.display()))?,
-        None => StudyConfig::default_toml().to_owned(),
-    };
-    let plan = StudyConfig::from_toml(&text)?.check()?;
+    let plan = read_config(args.config.as_deref())?.config.check()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating `{}`", args.out.display()))?;
     let config = railopt_messages::domain_config(&args.study)?;

@@ -14,11 +14,14 @@
 //!
 //! These modules are pure (no files, no IPC). Two features add the rest:
 //! `wire` (the conversion of a decision to and from its wire form) and
-//! `node` (the dispatcher node and its command line, on by default).
+//! `node` (the dispatcher node, its command line, and [`config_file`], which
+//! reads a config from disk; on by default).
 
 pub mod catalogue;
 #[cfg(feature = "node")]
 pub mod cli;
+#[cfg(feature = "node")]
+pub mod config_file;
 pub mod construct;
 pub mod design;
 pub mod error;

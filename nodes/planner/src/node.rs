@@ -32,15 +32,17 @@ use std::time::Instant;
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::{ListenerKey, Notifier};
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{CallbackProgression, EventId, PortFactory, SynchronousMultiplexing};
 use iceoryx2::service::Service;
 use iceoryx2::service::port_factory::server::ServerCreateError;
 use railopt_fitter::wire::encode_task;
 use railopt_messages::{
-    self as msg, Completion, DecisionWire, FitTaskWire, JobResult, MessageError, StudyStatus,
-    event_id, fail,
+    self as msg, Completion, DecisionWire, FitTaskWire, JobResult, MessageError, SimulatorWire,
+    StudyStatus, event_id, fail,
 };
 use railopt_simulator::SimulationCase;
+use railopt_simulator::wire::encode_simulator;
 
 mod dispatch;
 mod journal;
@@ -70,6 +72,10 @@ pub trait JobPlan {
     /// when the plan has no fitter.
     fn fit_task(&self) -> Option<railopt_fitter::FitTask> {
         None
+    }
+    /// The model that runs the jobs, published once for the workers.
+    fn simulator(&self) -> railopt_simulator::Simulator {
+        railopt_simulator::Simulator::Builtin
     }
 }
 
@@ -214,6 +220,19 @@ where
             .map_err(fail(msg::FIT_TASK, "notifying"))?;
     }
 
+    // The study's simulator, once, with history: a worker that joins at
+    // any time learns from it which model runs the jobs.
+    let simulator_service = msg::open_pubsub::<S, SimulatorWire>(&node, &msg::SIMULATOR_SPEC)?;
+    let simulator_pub = msg::blocking_publisher(&simulator_service, msg::SIMULATOR)?;
+    let simulator_wire = encode_simulator(&plan.simulator())
+        .map_err(|e| PlannerError::StudyFailed(e.to_string()))?;
+    simulator_pub
+        .send_copy(simulator_wire)
+        .map_err(fail(msg::SIMULATOR, "publishing"))?;
+    msg::notifier(&node, msg::SIMULATOR)?
+        .notify_with_custom_event_id(EventId::new(event_id::SENT))
+        .map_err(fail(msg::SIMULATOR, "notifying"))?;
+
     // Journal and resume.
     let replay = match (&options.journal, options.resume) {
         (Some(path), true) => read_journal(path)?,
@@ -258,6 +277,14 @@ where
         &[&work_listener, &decision_listener, &complete_listener],
         msg::LEASE_SCAN_INTERVAL,
         || -> Result<ControlFlow<()>, PlannerError> {
+            // History reaches a subscriber that connected after the sample
+            // was sent only when its publisher updates its connections.
+            fit_task_pub
+                .update_connections()
+                .map_err(fail(msg::FIT_TASK, "connecting"))?;
+            simulator_pub
+                .update_connections()
+                .map_err(fail(msg::SIMULATOR, "connecting"))?;
             let subscribers = accepted.dynamic_config().number_of_subscribers();
             for result in planner.on_consumers(subscribers, Instant::now()) {
                 publish_accepted(&result)?;
@@ -275,10 +302,13 @@ where
                 {
                     let result = *sample;
                     drop(sample);
-                    if let Verdict::Accepted { journal } = planner.on_result(result, Instant::now())
-                    {
-                        write_journal(&journal)?;
-                        publish_accepted(&result)?;
+                    match planner.on_result(result, Instant::now()) {
+                        Verdict::Accepted { journal } => {
+                            write_journal(&journal)?;
+                            publish_accepted(&result)?;
+                        }
+                        Verdict::Failed => publish_status(&planner.status())?,
+                        Verdict::Duplicate | Verdict::Foreign => {}
                     }
                 }
             }
@@ -401,6 +431,9 @@ impl JobPlan for crate::study::StudyPlan {
     }
     fn fit_task(&self) -> Option<railopt_fitter::FitTask> {
         Some(crate::study::StudyPlan::fit_task(self))
+    }
+    fn simulator(&self) -> railopt_simulator::Simulator {
+        self.simulator.clone()
     }
     fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
         let decision = crate::wire::decode_decision(decision).map_err(|e| e.to_string())?;

@@ -14,10 +14,12 @@
 //! the [`Decision`] is known; its ids continue after phase one's.
 
 use std::collections::BTreeSet;
+use std::path::Path;
 
 use railopt_fitter::{FitOptions, FitTask};
 use railopt_simulator::{
-    Load, RunCondition, SimSettings, SimulationCase, SolverKind, Suspension, VehicleParams,
+    Load, RunCondition, SimSettings, SimulationCase, Simulator, SimulatorConfig, SolverKind,
+    Suspension, VehicleParams,
 };
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +46,14 @@ pub enum StudyError {
     #[error("study config does not parse: {reason}")]
     Parse {
         /// What the TOML parser said.
+        reason: String,
+    },
+    /// The config file could not be read.
+    #[error("cannot read the study config `{path}`: {reason}")]
+    Read {
+        /// The file.
+        path: String,
+        /// What the system said.
         reason: String,
     },
     /// A field holds a value the study cannot use.
@@ -407,6 +417,8 @@ pub struct StudyConfig {
     pub sweeps: SweepConfig,
     /// Continuous optimum.
     pub continuous: ContinuousConfig,
+    /// The model that runs the jobs: built-in or external.
+    pub simulator: SimulatorConfig,
 }
 
 impl StudyConfig {
@@ -427,6 +439,15 @@ impl StudyConfig {
         toml::to_string(self).map_err(|error| StudyError::Parse {
             reason: error.to_string(),
         })
+    }
+
+    /// The config as read from a file in `folder`: relative paths of the
+    /// external model's command are taken from there (see
+    /// [`SimulatorConfig::anchored_at`]; `exists` tells which files exist).
+    #[must_use]
+    pub fn anchored_at(mut self, folder: &Path, exists: impl Fn(&Path) -> bool) -> Self {
+        self.simulator = self.simulator.anchored_at(folder, exists);
+        self
     }
 
     /// Validates the whole config and builds the plan. Nothing runs before
@@ -541,6 +562,8 @@ pub struct Decision {
 pub struct StudyPlan {
     /// The validated config.
     pub config: StudyConfig,
+    /// The checked `[simulator]` section.
+    pub simulator: Simulator,
     training_levels: FactorLevels,
     training: Design,
     holdout: Vec<Vec<f64>>,
@@ -684,6 +707,8 @@ impl StudyPlan {
             ));
         }
 
+        let simulator = config.simulator.check()?;
+
         // One full check of a representative case catches bad vehicle or
         // settings values before anything runs; every job reuses them.
         let probe = SimulationCase {
@@ -736,6 +761,7 @@ impl StudyPlan {
 
         let mut plan = Self {
             config,
+            simulator,
             training_levels,
             training,
             holdout,

@@ -3,7 +3,9 @@
 //! Shared by the node's own binary and by `railopt node …`, the form in
 //! which the launcher starts it, so one executable can run every node.
 
-use crate::node::{WorkerOptions, run_worker, simulate};
+use crate::Simulator;
+use crate::node::external::ExternalModel;
+use crate::node::{WorkerOptions, WorkerStop, receive_simulator, run_worker, simulate};
 use iceoryx2::prelude::ipc;
 
 /// A simulator worker: asks the study's planner for jobs until told to stop.
@@ -14,7 +16,8 @@ pub struct Args {
     #[arg(long)]
     pub study: String,
     /// Study config (TOML). Accepted so every node takes the same
-    /// arguments; a worker needs none, every job carries its whole case.
+    /// arguments; a worker needs none: the planner publishes the study's
+    /// simulator and every job carries its whole case.
     #[arg(long)]
     pub config: Option<std::path::PathBuf>,
     /// Output directory (accepted for the same reason; a worker writes no file).
@@ -25,7 +28,22 @@ pub struct Args {
 /// Runs the node until its study ends.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let config = railopt_messages::domain_config(&args.study)?;
-    let summary = run_worker::<ipc::Service>(&config, &WorkerOptions::default(), simulate)?;
+    let options = WorkerOptions::default();
+    let summary = match receive_simulator::<ipc::Service>(&config)? {
+        None => {
+            eprintln!("railopt worker: study {} ended before it began", args.study);
+            return Ok(());
+        }
+        Some(Simulator::Builtin) => run_worker::<ipc::Service>(&config, &options, simulate)?,
+        // The model's processes end when the worker drops it, whatever
+        // made the worker stop.
+        Some(Simulator::External(spec)) => {
+            run_worker::<ipc::Service>(&config, &options, ExternalModel::new(spec))?
+        }
+    };
+    if summary.stop == WorkerStop::Signal {
+        eprintln!("railopt worker: stopped by a signal");
+    }
     eprintln!(
         "railopt worker: finished {} jobs of study {}, stopped: {:?}",
         summary.jobs.len(),

@@ -61,6 +61,20 @@ pub enum SimError {
         /// The limit.
         limit: u64,
     },
+    /// The `[simulator]` section is invalid.
+    #[error("study config field `simulator.{field}`: {reason}")]
+    Simulator {
+        /// The field inside `[simulator]`.
+        field: &'static str,
+        /// Why it is wrong.
+        reason: String,
+    },
+    /// A job or a result does not follow the job protocol.
+    #[error("{reason}")]
+    Protocol {
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The numbers went non-finite during a solve (should not happen for a
     /// checked case; reported rather than returned as NaN).
     #[error("numerical failure in {stage}")]

@@ -12,7 +12,9 @@
 //! * [`curve`]: tangent–transition–curve geometry with cant;
 //! * [`solver`]: exact harmonic solve and exact-discretisation time stepping;
 //! * [`ride`]: Sperling W, spectral and filter methods;
-//! * [`run`]: a checked case, its run and the frequency response.
+//! * [`run`]: a checked case, its run and the frequency response;
+//! * [`protocol`]: the job protocol `railopt-job/1` through which a study
+//!   drives an external vehicle model, and the `[simulator]` section.
 //!
 //! The science modules are pure: no files, no printing, no IPC. Two
 //! features add the rest: `wire` (the one conversion between a
@@ -27,6 +29,7 @@ pub mod error;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod params;
+pub mod protocol;
 pub mod ride;
 pub mod run;
 pub mod solver;
@@ -37,4 +40,5 @@ pub mod wire;
 
 pub use error::SimError;
 pub use params::*;
+pub use protocol::{ModelOutputs, Simulator, SimulatorConfig};
 pub use run::{CheckedCase, Frf, History, RunFigures, RunOutput, frf};

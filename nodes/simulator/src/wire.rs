@@ -1,17 +1,22 @@
 //! The one conversion between the simulator's types and their wire forms
 //! (`railopt_messages`): a [`SimulationCase`] travels as a flat
-//! [`CaseWire`], the [`RunFigures`] of a run as [`RunOutputs`].
+//! [`CaseWire`], the [`ModelOutputs`] of a run as [`RunOutputs`], the
+//! study's [`Simulator`] as a [`SimulatorWire`].
 //!
 //! Every node adapter that sends or reads a case or a run's figures (the
 //! planner, the worker, the analyzer) goes through these functions, so a
 //! field added to the case is added here once.
 
-use railopt_messages::{CaseWire, RunOutputs, codes};
+use iceoryx2_bb_container::string::{StaticString, String as _};
+use railopt_messages::{
+    CaseWire, MAX_COMMAND_BYTES, MAX_EXTRA_OUTPUTS, OUTPUT_NAME_CAPACITY, RunOutputs,
+    SimulatorWire, codes, simulator_kind, simulator_mode,
+};
 
+use crate::protocol::{self, ModelMode, ModelOutputs, Simulator, SimulatorConfig, SimulatorKind};
 use crate::{
-    CurveSettings, Load, ModelKind, RideMethod, RideSettings, RunCondition, RunFigures, SimError,
-    SimSettings, SimulationCase, SolverKind, Spectrum, Suspension, TrackSettings, VehicleParams,
-    Window,
+    CurveSettings, Load, ModelKind, RideMethod, RideSettings, RunCondition, SimError, SimSettings,
+    SimulationCase, SolverKind, Spectrum, Suspension, TrackSettings, VehicleParams, Window,
 };
 
 /// Flattens a case into its wire form (every field; nothing is defaulted).
@@ -241,32 +246,143 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
     })
 }
 
-impl From<RunFigures> for RunOutputs {
-    fn from(f: RunFigures) -> Self {
-        Self {
-            w: f.w,
-            w_front: f.w_front,
-            w_rear: f.w_rear,
-            w_centre: f.w_centre,
-            rms_front_m_s2: f.rms_front_m_s2,
-            rms_centre_m_s2: f.rms_centre_m_s2,
-            rms_rear_m_s2: f.rms_rear_m_s2,
-        }
-    }
+// The protocol's limits are the wire's room.
+const _: () = assert!(
+    protocol::MAX_EXTRA_OUTPUTS == MAX_EXTRA_OUTPUTS
+        && protocol::MAX_OUTPUT_NAME_BYTES <= OUTPUT_NAME_CAPACITY
+);
+
+fn outputs_error(reason: String) -> SimError {
+    SimError::Protocol { reason }
 }
 
-impl From<RunOutputs> for RunFigures {
-    fn from(o: RunOutputs) -> Self {
-        Self {
-            w: o.w,
-            w_front: o.w_front,
-            w_rear: o.w_rear,
-            w_centre: o.w_centre,
-            rms_front_m_s2: o.rms_front_m_s2,
-            rms_centre_m_s2: o.rms_centre_m_s2,
-            rms_rear_m_s2: o.rms_rear_m_s2,
-        }
+/// A run's outputs in their wire form. Fails (rather than cutting) when
+/// they do not fit: more than [`MAX_EXTRA_OUTPUTS`] further outputs or a
+/// name longer than the wire holds; [`protocol::parse_result`] refuses such
+/// results first.
+pub fn encode_outputs(outputs: &ModelOutputs) -> Result<RunOutputs, SimError> {
+    if outputs.extra.len() > MAX_EXTRA_OUTPUTS {
+        return Err(outputs_error(format!(
+            "{} outputs beside `w`; the wire holds {MAX_EXTRA_OUTPUTS}",
+            outputs.extra.len()
+        )));
     }
+    let mut wire = RunOutputs {
+        w: outputs.w,
+        extra_count: outputs.extra.len() as u32,
+        ..RunOutputs::default()
+    };
+    for (k, (name, value)) in outputs.extra.iter().enumerate() {
+        wire.extra_names[k] = StaticString::from_bytes(name.as_bytes()).map_err(|_| {
+            outputs_error(format!(
+                "output name `{name}` does not fit the wire ({OUTPUT_NAME_CAPACITY} ASCII bytes)"
+            ))
+        })?;
+        wire.extra_values[k] = *value;
+    }
+    Ok(wire)
+}
+
+/// A run's outputs from their wire form; a count beyond the arrays (a
+/// corrupt or foreign peer) is an error.
+pub fn decode_outputs(wire: &RunOutputs) -> Result<ModelOutputs, SimError> {
+    let count = wire.extra_count as usize;
+    if count > MAX_EXTRA_OUTPUTS {
+        return Err(outputs_error(format!(
+            "{count} outputs on the wire; it holds {MAX_EXTRA_OUTPUTS}"
+        )));
+    }
+    let extra = (0..count)
+        .map(|k| {
+            (
+                String::from_utf8_lossy(wire.extra_names[k].as_bytes()).into_owned(),
+                wire.extra_values[k],
+            )
+        })
+        .collect();
+    Ok(ModelOutputs { w: wire.w, extra })
+}
+
+/// The study's simulator in its wire form.
+pub fn encode_simulator(simulator: &Simulator) -> Result<SimulatorWire, SimError> {
+    let mut wire = SimulatorWire {
+        kind: simulator_kind::BUILTIN,
+        mode: simulator_mode::PERSISTENT,
+        timeout_ms: 0,
+        retries: 0,
+        command_len: 0,
+        command: [0; MAX_COMMAND_BYTES],
+    };
+    if let Simulator::External(spec) = simulator {
+        let command = serde_json::to_vec(&spec.command).map_err(|e| SimError::Simulator {
+            field: "command",
+            reason: e.to_string(),
+        })?;
+        if command.len() > MAX_COMMAND_BYTES {
+            return Err(SimError::Simulator {
+                field: "command",
+                reason: format!(
+                    "{} bytes long; at most {MAX_COMMAND_BYTES} are allowed",
+                    command.len()
+                ),
+            });
+        }
+        wire.kind = simulator_kind::EXTERNAL;
+        wire.mode = match spec.mode {
+            ModelMode::PerJob => simulator_mode::PER_JOB,
+            ModelMode::Persistent => simulator_mode::PERSISTENT,
+        };
+        wire.timeout_ms = u64::try_from(spec.timeout.as_millis()).unwrap_or(u64::MAX);
+        wire.retries = spec.retries;
+        wire.command_len = command.len() as u32;
+        wire.command[..command.len()].copy_from_slice(&command);
+    }
+    Ok(wire)
+}
+
+/// The study's simulator from its wire form.
+pub fn decode_simulator(wire: &SimulatorWire) -> Result<Simulator, SimError> {
+    let kind = code(
+        "simulator.kind",
+        wire.kind,
+        &[
+            (simulator_kind::BUILTIN, SimulatorKind::Builtin),
+            (simulator_kind::EXTERNAL, SimulatorKind::External),
+        ],
+    )?;
+    if kind == SimulatorKind::Builtin {
+        return Ok(Simulator::Builtin);
+    }
+    let mode = code(
+        "simulator.mode",
+        wire.mode,
+        &[
+            (simulator_mode::PER_JOB, ModelMode::PerJob),
+            (simulator_mode::PERSISTENT, ModelMode::Persistent),
+        ],
+    )?;
+    let bytes = wire
+        .command
+        .get(..wire.command_len as usize)
+        .ok_or_else(|| {
+            SimError::invalid(
+                "simulator.command_len",
+                f64::from(wire.command_len),
+                "beyond the wire's room",
+            )
+        })?;
+    let command: Vec<String> = serde_json::from_slice(bytes).map_err(|e| SimError::Simulator {
+        field: "command",
+        reason: format!("unreadable on the wire: {e}"),
+    })?;
+    SimulatorConfig {
+        kind,
+        command,
+        mode,
+        timeout_s: wire.timeout_ms as f64 / 1000.0,
+        retries: wire.retries,
+    }
+    .check()
 }
 
 #[cfg(test)]
@@ -359,6 +475,53 @@ mod tests {
             decode_case(&encode_case(&straight)).expect("decodes"),
             straight
         );
+    }
+
+    #[test]
+    fn outputs_round_trip_and_overflow_is_an_error() {
+        let figures = crate::SimulationCase::default()
+            .check()
+            .expect("default case")
+            .run()
+            .expect("runs")
+            .figures;
+        let outputs = ModelOutputs::from(figures);
+        assert_eq!(outputs.extra.len(), 6);
+        let back = decode_outputs(&encode_outputs(&outputs).expect("fits")).expect("decodes");
+        assert_eq!(back, outputs);
+        let mut many = outputs.clone();
+        for k in 0..MAX_EXTRA_OUTPUTS {
+            many.extra.insert(format!("x{k}"), 1.0);
+        }
+        assert!(encode_outputs(&many).is_err());
+        let mut long = outputs;
+        long.extra.insert("n".repeat(OUTPUT_NAME_CAPACITY + 1), 1.0);
+        assert!(encode_outputs(&long).is_err());
+        let corrupt = RunOutputs {
+            extra_count: MAX_EXTRA_OUTPUTS as u32 + 1,
+            ..RunOutputs::default()
+        };
+        assert!(decode_outputs(&corrupt).is_err());
+    }
+
+    #[test]
+    fn the_simulator_round_trips_through_the_wire() {
+        let external = SimulatorConfig {
+            kind: SimulatorKind::External,
+            command: vec!["/opt/models/run model".into(), "--fast".into(), "é".into()],
+            mode: ModelMode::PerJob,
+            timeout_s: 12.5,
+            retries: 3,
+        }
+        .check()
+        .expect("valid");
+        for simulator in [Simulator::Builtin, external] {
+            let back = decode_simulator(&encode_simulator(&simulator).expect("fits"));
+            assert_eq!(back.expect("decodes"), simulator);
+        }
+        let mut wire = encode_simulator(&Simulator::Builtin).expect("fits");
+        wire.kind = 9;
+        assert!(decode_simulator(&wire).is_err());
     }
 
     #[test]

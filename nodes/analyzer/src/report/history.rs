@@ -12,7 +12,7 @@ use std::fmt::Write as _;
 
 use railopt_planner::study::StudyPlan;
 use railopt_simulator::ride::{self, Direction, b_weighting};
-use railopt_simulator::{History, RunCondition};
+use railopt_simulator::{History, RunCondition, Simulator};
 
 use super::format::{fmt_condition, strings};
 use super::{Inputs, Section};
@@ -46,6 +46,11 @@ pub fn histories(
     plan: &StudyPlan,
     results: &StudyResults,
 ) -> Result<Vec<NamedHistory>, AnalysisError> {
+    if plan.simulator != Simulator::Builtin {
+        // Histories come from the built-in model only; drawing its
+        // histories beside an external model's W would compare two models.
+        return Ok(Vec::new());
+    }
     let condition = base_condition(plan);
     let mut sets = vec![("initial".to_owned(), plan.config.initial)];
     if let Some(first) = results.robust.candidates.first() {
@@ -95,6 +100,12 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, Analysis
     let mut section = Section::default();
     let histories = inputs.histories;
     if histories.is_empty() {
+        if inputs.plan.simulator != Simulator::Builtin {
+            let _ = writeln!(
+                section,
+                "### Floor acceleration (the paper's Fig. 8)\n\nNot drawn: this study ran an external model, which reports W, not time histories.\n"
+            );
+        }
         return Ok(section);
     }
     let base = fmt_condition(&base_condition(inputs.plan));

@@ -5,6 +5,7 @@
 use std::fmt::Write as _;
 
 use railopt_planner::study::{SURROGATE_FACTORS, SweepVariable};
+use railopt_simulator::Simulator;
 
 use super::format::{
     anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
@@ -191,8 +192,18 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
         &[
             vec!["simulations".into(), results.simulations.to_string()],
             vec![
-                "model / solver".into(),
-                format!("{:?} / {:?}", settings.model, settings.solver),
+                "vehicle model".into(),
+                match &plan.simulator {
+                    Simulator::Builtin => format!(
+                        "built-in, {:?} car body, {:?} solver",
+                        settings.model, settings.solver
+                    ),
+                    Simulator::External(spec) => format!(
+                        "external (railopt-job/1, {:?}): `{}`",
+                        spec.mode,
+                        spec.command.join(" ")
+                    ),
+                },
             ],
             vec![
                 "track".into(),
@@ -261,7 +272,9 @@ fn sample_rows(samples: &[Sample]) -> Vec<Vec<String>> {
         .map(|(k, s)| {
             let mut row = vec![(k + 1).to_string()];
             row.extend(s.inputs.iter().map(|v| format!("{v}")));
-            row.extend([f3(s.ride.w), f3(s.ride.w_front), f3(s.ride.w_rear)]);
+            // An external model may not report the bogie points.
+            let optional = |name: &str| s.ride.get(name).map_or_else(|| "–".to_owned(), f3);
+            row.extend([f3(s.ride.w), optional("w_front"), optional("w_rear")]);
             row
         })
         .collect()

@@ -53,7 +53,7 @@ fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>)
             rms_centre_m_s2: 0.08 * w,
             rms_rear_m_s2: 0.09 * w,
         };
-        outcomes.insert(job.id, Ok(ride));
+        outcomes.insert(job.id, Ok(ride.into()));
     }
 }
 
@@ -509,7 +509,11 @@ fn training_tables_list_every_sample() {
             let inputs: Vec<f64> = row[1..w].iter().map(|c| num(c)).collect();
             assert_eq!(inputs, sample.inputs);
             assert_cell(&row[w], sample.ride.w, 3);
-            assert_cell(&row[w + 2], sample.ride.w_rear, 3);
+            assert_cell(
+                &row[w + 2],
+                sample.ride.get("w_rear").expect("the built-in outputs"),
+                3,
+            );
         }
     }
     assert_figures(&s, &[]);

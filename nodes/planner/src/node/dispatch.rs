@@ -14,9 +14,11 @@ use std::time::{Duration, Instant};
 
 use railopt_messages::{
     self as msg, CaseWire, Completion, DecisionWire, JobResult, StudyStatus, WorkReply,
-    WorkRequest, reply_kind, study_state, text_of, wire_text,
+    WorkRequest, reply_kind, status, study_state, text_of, wire_text,
 };
-use railopt_simulator::wire::encode_case;
+use railopt_simulator::Simulator;
+use railopt_simulator::protocol::describe_inputs;
+use railopt_simulator::wire::{decode_outputs, encode_case};
 
 use super::journal::{JournalOrder, JournalRecord};
 use super::{JobPlan, PlannedJob, PlannerError, PlannerOptions, PlannerSummary};
@@ -150,6 +152,9 @@ pub(super) enum Verdict {
         /// Lines to append before the result is published.
         journal: Vec<JournalRecord>,
     },
+    /// The job failed (on every attempt its worker made): the study stops;
+    /// publish the status, which says why.
+    Failed,
     /// The job was done already (it had been handed out again): dropped.
     Duplicate,
     /// Not a job of this plan (a foreign or corrupt peer): dropped.
@@ -180,6 +185,9 @@ pub(super) struct Planner<'p, R> {
     journal_path: Option<PathBuf>,
     consumers: usize,
     lease_timeout: Duration,
+    /// The external model's command (empty for the built-in model), kept
+    /// on every journal line.
+    command: Vec<String>,
     /// Journal records of an earlier run, by job id.
     replay: BTreeMap<u64, JournalRecord>,
     book: Book,
@@ -195,6 +203,27 @@ pub(super) struct Planner<'p, R> {
     journal: JournalOrder,
     waiting: VecDeque<Waiting<R>>,
 }
+
+/// A job's stage as a reader names it: `{"stage": "training", "run": 3}`
+/// reads "training, run 3".
+fn stage_text(stage: &serde_json::Value) -> String {
+    let Some(fields) = stage.as_object() else {
+        return stage.to_string();
+    };
+    let plain = |v: &serde_json::Value| v.as_str().map_or_else(|| v.to_string(), str::to_owned);
+    let mut parts: Vec<String> = fields.get("stage").map(plain).into_iter().collect();
+    parts.extend(
+        fields
+            .iter()
+            .filter(|(k, _)| *k != "stage")
+            .map(|(k, v)| format!("{k} {}", plain(v))),
+    );
+    parts.join(", ")
+}
+
+/// Room beyond an external model's longest job (every attempt at its
+/// timeout) before its lease is presumed stuck: start-ups and hand-over.
+const EXTERNAL_LEASE_MARGIN: Duration = Duration::from_secs(30);
 
 /// The reply that tells a worker the study is over.
 pub(super) fn shutdown_reply() -> WorkReply {
@@ -212,13 +241,27 @@ impl<'p, R> Planner<'p, R> {
     pub(super) fn new(
         plan: &'p dyn JobPlan,
         options: &PlannerOptions,
-        replay: BTreeMap<u64, JournalRecord>,
+        mut replay: BTreeMap<u64, JournalRecord>,
     ) -> Result<Self, PlannerError> {
+        // A job that failed before runs again (the model may be fixed).
+        replay.retain(|_, record| record.finished());
+        let (command, lease_timeout) = match plan.simulator() {
+            Simulator::Builtin => (Vec::new(), options.lease_timeout),
+            // A slow model's job is not presumed stuck while its worker
+            // may still be within its attempts.
+            Simulator::External(spec) => (
+                spec.command.clone(),
+                options
+                    .lease_timeout
+                    .max(spec.longest_job() + EXTERNAL_LEASE_MARGIN),
+            ),
+        };
         let mut planner = Self {
             plan,
             journal_path: options.journal.clone(),
             consumers: options.consumers,
-            lease_timeout: options.lease_timeout,
+            lease_timeout,
+            command,
             journal: JournalOrder::new(replay.keys().copied()),
             replay,
             book: Book::default(),
@@ -237,6 +280,17 @@ impl<'p, R> Planner<'p, R> {
         Ok(planner)
     }
 
+    fn journal_error(&self, reason: String) -> PlannerError {
+        PlannerError::Journal {
+            path: self
+                .journal_path
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            reason,
+        }
+    }
+
     /// Adds `jobs` to the book; those the journal holds are done and wait
     /// to be replayed.
     fn queue(&mut self, jobs: Vec<PlannedJob>) -> Result<(), PlannerError> {
@@ -245,21 +299,32 @@ impl<'p, R> Planner<'p, R> {
             let Some(record) = self.replay.get(&job.id) else {
                 continue;
             };
-            if record.inputs != job.case {
-                return Err(PlannerError::Journal {
-                    path: self
-                        .journal_path
-                        .as_ref()
-                        .map(|p| p.display().to_string())
-                        .unwrap_or_default(),
-                    reason: format!(
-                        "job {} in the journal has other inputs than the study config plans; \
-                         resume only with the config that started the study",
-                        job.id
-                    ),
-                });
+            if record.command != self.command {
+                let name = |command: &[String]| {
+                    if command.is_empty() {
+                        "the built-in model".to_owned()
+                    } else {
+                        format!("the external model `{}`", command.join(" "))
+                    }
+                };
+                return Err(self.journal_error(format!(
+                    "job {} in the journal was run by {}, but this config runs {}; \
+                         resume only with the simulator that started the study",
+                    job.id,
+                    name(&record.command),
+                    name(&self.command)
+                )));
             }
-            let result = record.to_result();
+            if record.inputs != job.case {
+                return Err(self.journal_error(format!(
+                    "job {} in the journal has other inputs than the study config plans; \
+                         resume only with the config that started the study",
+                    job.id
+                )));
+            }
+            let result = record
+                .to_result()
+                .map_err(|reason| self.journal_error(format!("job {}: {reason}", job.id)))?;
             self.book.done.insert(job.id, result);
             self.to_replay.push(result);
             replayed += 1;
@@ -321,7 +386,32 @@ impl<'p, R> Planner<'p, R> {
             self.summary.duplicates += 1;
             return Verdict::Duplicate;
         }
-        self.journal.hold(JournalRecord::new(job, &result));
+        let failure = match decode_outputs(&result.outputs) {
+            _ if result.status != status::OK => Some(text_of(&result.message)),
+            Err(error) => Some(format!("its outputs are unreadable: {error}")),
+            Ok(_) => None,
+        };
+        if let Some(reason) = failure {
+            // Not journaled: a resumed study runs it again.
+            let message = format!(
+                "job {} ({}; {}) failed: {reason}",
+                job.id,
+                stage_text(&job.stage),
+                describe_inputs(&job.case)
+            );
+            self.status.state = study_state::FAILED;
+            self.status.message = wire_text(&message);
+            if self.finished.is_none() {
+                self.finished = Some(Finished {
+                    outcome: Err(message),
+                    at: now,
+                });
+            }
+            return Verdict::Failed;
+        }
+        let mut record = JournalRecord::new(job, &result);
+        record.command = self.command.clone();
+        self.journal.hold(record);
         self.book.release(result.job_id);
         self.book.pending.remove(&result.job_id);
         self.book.stuck.remove(&result.worker_node_id);
@@ -821,6 +911,75 @@ mod tests {
             [(1, JournalRecord::new(&other, &result(1, 7)))].into();
         let refused = Planner::<'_, ()>::new(&plan, &PlannerOptions::default(), replay);
         assert!(matches!(refused, Err(PlannerError::Journal { .. })));
+    }
+
+    #[test]
+    fn a_journal_run_by_another_simulator_is_refused() {
+        let plan = CountingPlan::new(0..2, 0..0);
+        let job = jobs(1..2).remove(0);
+        let mut record = JournalRecord::new(&job, &result(1, 7));
+        record.command = vec!["python3".into(), "/m/model.py".into()];
+        let replay: BTreeMap<u64, JournalRecord> = [(1, record)].into();
+        let refused = Planner::<'_, ()>::new(&plan, &PlannerOptions::default(), replay);
+        let Err(PlannerError::Journal { reason, .. }) = refused else {
+            panic!("a journal of an external model resumed with the built-in one");
+        };
+        assert!(reason.contains("python3 /m/model.py"), "{reason}");
+        assert!(reason.contains("the built-in model"), "{reason}");
+    }
+
+    #[test]
+    fn a_failed_job_stops_the_study_unjournaled_and_runs_again_on_resume() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 0)));
+        assert_eq!(ask(&mut p, "b", 20, now), Some(("b", JOB, 1)));
+        assert_eq!(journaled(p.on_result(result(0, 10), now)), [0]);
+        let failed = JobResult {
+            status: status::FAILED,
+            message: wire_text("the model ended (exit status 3) before answering"),
+            ..result(1, 20)
+        };
+        assert_eq!(p.on_result(failed, now), Verdict::Failed);
+        let status = p.status();
+        assert_eq!(status.state, study_state::FAILED);
+        let message = text_of(&status.message);
+        assert!(message.starts_with("job 1 (n 1; Kpz 901 kN/m"), "{message}");
+        assert!(
+            message.ends_with("exit status 3) before answering"),
+            "{message}"
+        );
+        // Every request now gets "shutdown"; the planner ends with the message.
+        assert_eq!(ask(&mut p, "c", 10, now), Some(("c", SHUT, 0)));
+        assert!(matches!(p.end(0, now), Some(Err(PlannerError::StudyFailed(m))) if m == message));
+        assert!(
+            p.stop(&Ok(())).journal.is_empty(),
+            "the failure is not journaled"
+        );
+
+        // A journal line of a failed job (an older journal) is run again.
+        let job = jobs(1..2).remove(0);
+        let failed_line = JournalRecord::new(
+            &job,
+            &JobResult {
+                status: status::FAILED,
+                ..result(1, 20)
+            },
+        );
+        assert!(!failed_line.finished());
+        let ok_line = JournalRecord::new(&jobs(0..1).remove(0), &result(0, 10));
+        let replay: BTreeMap<u64, JournalRecord> = [(0, ok_line), (1, failed_line)].into();
+        let mut resumed = Planner::new(&plan, &PlannerOptions::default(), replay).expect("resumes");
+        assert_eq!(ask(&mut resumed, "d", 10, now), Some(("d", JOB, 1)));
+        assert_eq!(resumed.into_summary().replayed, 1);
+    }
+
+    #[test]
+    fn stages_read_as_words() {
+        let stage = serde_json::json!({"stage": "training", "run": 3});
+        assert_eq!(stage_text(&stage), "training, run 3");
+        assert_eq!(stage_text(&serde_json::json!("sweep")), "\"sweep\"");
     }
 
     #[test]

@@ -6,14 +6,20 @@
 //! held in memory ([`JournalOrder`]) until that gap closes; when the planner
 //! stops for any reason, whatever is still held is written in id order, so
 //! no finished job is lost. A resumed study reads the journal, treats every
-//! line in it as written, and appends.
+//! successful line in it as written, and appends.
+//!
+//! A line's `outputs` are `w` and whatever further outputs the model gave
+//! (the built-in model's six, or an external model's own). A study run by
+//! an external model also records its `command` on every line, so a resume
+//! with another model is refused.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
 use railopt_messages::{JobResult, status, text_of, wire_text};
-use railopt_simulator::{RunFigures, SimulationCase};
+use railopt_simulator::wire::{decode_outputs, encode_outputs};
+use railopt_simulator::{ModelOutputs, SimulationCase};
 use serde::{Deserialize, Serialize};
 
 use super::{PlannedJob, PlannerError};
@@ -35,7 +41,11 @@ pub struct JournalRecord {
     #[serde(default)]
     pub message: String,
     /// Outputs (`None` unless ok).
-    pub outputs: Option<RunFigures>,
+    pub outputs: Option<ModelOutputs>,
+    /// The external model's command that ran the job; empty (and left out
+    /// of the line) for the built-in model.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub command: Vec<String>,
 }
 
 fn status_name(code: u32) -> &'static str {
@@ -55,7 +65,8 @@ fn status_code(name: &str) -> u32 {
 }
 
 impl JournalRecord {
-    /// The journal line of an accepted result.
+    /// The journal line of an accepted result (outputs that do not decode
+    /// are left out; the planner refuses such results before).
     pub fn new(job: &PlannedJob, result: &JobResult) -> Self {
         Self {
             job_id: job.id,
@@ -64,21 +75,34 @@ impl JournalRecord {
             inputs: job.case.clone(),
             status: status_name(result.status).into(),
             message: text_of(&result.message),
-            outputs: (result.status == status::OK).then(|| result.outputs.into()),
+            outputs: (result.status == status::OK)
+                .then(|| decode_outputs(&result.outputs).ok())
+                .flatten(),
+            command: Vec::new(),
         }
     }
 
-    /// The result this record stands for (worker and timing are not kept).
-    pub fn to_result(&self) -> JobResult {
-        JobResult {
+    /// Whether the job finished: a line that is not is run again on resume.
+    pub fn finished(&self) -> bool {
+        status_code(&self.status) == status::OK && self.outputs.is_some()
+    }
+
+    /// The result this record stands for (worker and timing are not kept);
+    /// an error when its outputs do not fit the wire.
+    pub fn to_result(&self) -> Result<JobResult, String> {
+        let outputs = match &self.outputs {
+            Some(outputs) => encode_outputs(outputs).map_err(|e| e.to_string())?,
+            None => Default::default(),
+        };
+        Ok(JobResult {
             worker_node_id: 0,
             job_id: self.job_id,
             elapsed_ns: 0,
             status: status_code(&self.status),
             reserved: 0,
-            outputs: self.outputs.map(Into::into).unwrap_or_default(),
+            outputs,
             message: wire_text(&self.message),
-        }
+        })
     }
 }
 
@@ -314,34 +338,42 @@ mod tests {
             elapsed_ns: 5,
             status: status::OK,
             reserved: 0,
-            outputs: RunOutputs {
+            outputs: encode_outputs(&ModelOutputs {
                 w: 2.345_678_901_234_567,
-                w_front: 0.1 + 0.2,
-                w_rear: 1e-300,
-                w_centre: f64::MIN_POSITIVE,
-                rms_front_m_s2: 1.0 / 3.0,
-                rms_centre_m_s2: 123_456.789,
-                rms_rear_m_s2: -0.0,
-            },
+                extra: [
+                    ("w_front", 0.1 + 0.2),
+                    ("w_rear", 1e-300),
+                    ("w_centre", f64::MIN_POSITIVE),
+                    ("rms_front_m_s2", 1.0 / 3.0),
+                    ("rms_centre_m_s2", 123_456.789),
+                    ("travel_mm", -0.0),
+                ]
+                .into_iter()
+                .map(|(k, v)| (k.to_owned(), v))
+                .collect(),
+            })
+            .expect("fits"),
             message: Default::default(),
         };
-        let record = JournalRecord::new(&job, &result);
+        let mut record = JournalRecord::new(&job, &result);
+        record.command = vec!["python3".into(), "/m/model.py".into()];
         let line = serde_json::to_string(&record).expect("serialises");
         let back: JournalRecord = serde_json::from_str(&line).expect("parses");
         assert_eq!(back, record);
-        let again = back.to_result();
-        let (a, b) = (again.outputs, result.outputs);
-        for (x, y) in [
-            (a.w, b.w),
-            (a.w_front, b.w_front),
-            (a.w_rear, b.w_rear),
-            (a.w_centre, b.w_centre),
-            (a.rms_front_m_s2, b.rms_front_m_s2),
-            (a.rms_centre_m_s2, b.rms_centre_m_s2),
-            (a.rms_rear_m_s2, b.rms_rear_m_s2),
-        ] {
-            assert_eq!(x.to_bits(), y.to_bits());
+        assert!(back.finished());
+        let again = back.to_result().expect("fits");
+        let (a, b) = (
+            decode_outputs(&again.outputs).expect("decodes"),
+            decode_outputs(&result.outputs).expect("decodes"),
+        );
+        assert_eq!(a.w.to_bits(), b.w.to_bits());
+        assert_eq!(a.extra.len(), 6);
+        for (name, x) in &a.extra {
+            assert_eq!(x.to_bits(), b.extra[name].to_bits(), "{name}");
         }
+        // A built-in study's lines carry no command.
+        let builtin = serde_json::to_string(&JournalRecord::new(&job, &result)).expect("line");
+        assert!(!builtin.contains("command"), "{builtin}");
     }
 
     #[test]
@@ -354,8 +386,12 @@ mod tests {
             stage: serde_json::Value::Null,
             case: SimulationCase::default(),
         };
-        let mut result =
-            JournalRecord::new(&job, &JournalRecord::new(&job, &unit_result()).to_result());
+        let mut result = JournalRecord::new(
+            &job,
+            &JournalRecord::new(&job, &unit_result())
+                .to_result()
+                .expect("fits"),
+        );
         result.job_id = 1;
         let line = serde_json::to_string(&result).expect("serialises");
         std::fs::write(&path, format!("{line}\n{}", &line[..line.len() / 2])).expect("write");

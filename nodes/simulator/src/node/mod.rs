@@ -15,6 +15,7 @@
 //! the same way. The worker keeps serving in every case.
 
 use std::collections::VecDeque;
+use std::ops::ControlFlow;
 use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
@@ -25,11 +26,14 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
 use railopt_messages::{
-    self as msg, CaseWire, JobResult, MessageError, RunOutputs, StudyStatus, Wake, WorkReply,
-    WorkRequest, event_id, fail, reply_kind, status, study_state, wire_text,
+    self as msg, CaseWire, JobResult, MessageError, RunOutputs, SimulatorWire, StudyStatus, Wake,
+    WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, wire_text,
 };
 
-use crate::wire::decode_case;
+use crate::protocol::ModelOutputs;
+use crate::wire::{decode_case, decode_simulator, encode_outputs};
+
+pub mod external;
 
 /// How long a worker that has seen its planner waits for it to answer again
 /// before it takes the study for gone. A worker started before any planner
@@ -39,15 +43,87 @@ pub const ORPHAN_TIMEOUT: Duration = Duration::from_secs(15);
 /// Outcome of one job as the worker reports it.
 pub type JobOutcome = Result<RunOutputs, (u32, String)>;
 
-/// Runs one wire job on the simulator: decode, check, run. Invalid input
-/// gives `status::INVALID_INPUT`, a failed run `status::FAILED`.
+/// Whatever runs a worker's jobs: the built-in model ([`simulate`], or any
+/// closure over a case) or an [`external::ExternalModel`].
+pub trait JobRunner {
+    /// Runs job `job_id`. `stop` turns true when the worker is asked to
+    /// stop; a long run should then give up (the worker drops its outcome).
+    fn run(&mut self, job_id: u64, case: &CaseWire, stop: &dyn Fn() -> bool) -> JobOutcome;
+}
+
+impl<F: FnMut(&CaseWire) -> JobOutcome> JobRunner for F {
+    fn run(&mut self, _job_id: u64, case: &CaseWire, _stop: &dyn Fn() -> bool) -> JobOutcome {
+        self(case)
+    }
+}
+
+/// Runs one wire job on the built-in simulator: decode, check, run.
+/// Invalid input gives `status::INVALID_INPUT`, a failed run
+/// `status::FAILED`.
 pub fn simulate(case: &CaseWire) -> JobOutcome {
     let case = decode_case(case).map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
     let checked = case
         .check()
         .map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
     let output = checked.run().map_err(|e| (status::FAILED, e.to_string()))?;
-    Ok(output.figures.into())
+    encode_outputs(&ModelOutputs::from(output.figures)).map_err(|e| (status::FAILED, e.to_string()))
+}
+
+/// Waits for the study's simulator (the planner publishes it with history,
+/// so a worker that joins at any time receives it). `Ok(None)`: a signal
+/// arrived or the study ended first.
+pub fn receive_simulator<S: Service>(
+    config: &Config,
+) -> Result<Option<crate::Simulator>, WorkerError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let node: Node<S> = msg::join_study::<S>(config, "railopt-worker-setup")?;
+    let simulator_sub = msg::subscriber(
+        &msg::open_pubsub::<S, SimulatorWire>(&node, &msg::SIMULATOR_SPEC)?,
+        msg::SIMULATOR,
+    )?;
+    let simulator_listener = msg::listener(&node, msg::SIMULATOR)?;
+    let status_sub = msg::subscriber(
+        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+        msg::STATUS,
+    )?;
+    let status_listener = msg::listener(&node, msg::STATUS)?;
+    let mut check = || -> Result<ControlFlow<Option<crate::Simulator>>, WorkerError> {
+        if let Some(sample) = simulator_sub
+            .receive()
+            .map_err(fail(msg::SIMULATOR, "receiving"))?
+        {
+            return decode_simulator(&sample)
+                .map(|s| ControlFlow::Break(Some(s)))
+                .map_err(|e| WorkerError::Simulator(e.to_string()));
+        }
+        while let Some(sample) = status_sub
+            .receive()
+            .map_err(fail(msg::STATUS, "receiving"))?
+        {
+            match sample.state {
+                study_state::FAILED => {
+                    return Err(WorkerError::StudyFailed(msg::text_of(&sample.message)));
+                }
+                study_state::FINISHED => return Ok(ControlFlow::Break(None)),
+                _ => {}
+            }
+        }
+        Ok(ControlFlow::Continue(()))
+    };
+    // The description may be in the service's history already.
+    if let ControlFlow::Break(simulator) = check()? {
+        return Ok(simulator);
+    }
+    Ok(msg::run_node_loop(
+        &[&simulator_listener, &status_listener],
+        msg::IDLE_CHECK_INTERVAL,
+        &mut check,
+    )?
+    .done_or(())
+    .ok()
+    .flatten())
 }
 
 /// Knobs of a worker (the defaults are what the binary uses).
@@ -101,18 +177,21 @@ pub enum WorkerError {
     /// The study failed.
     #[error("the study failed: {0}")]
     StudyFailed(String),
+    /// The study's simulator description is unusable.
+    #[error("the study's simulator: {0}")]
+    Simulator(String),
 }
 
 type Asked<S> = PendingResponse<S, WorkRequest, (), WorkReply, ()>;
 
 /// Runs a worker in the domain of `config` until the planner sends
 /// "shutdown", a signal arrives, or the study ends. `exec` runs one job
-/// (the binary passes [`simulate`]); it may panic, which is reported as a
-/// failed job.
+/// (the binary passes [`simulate`] or an external model); it may panic,
+/// which is reported as a failed job.
 pub fn run_worker<S: Service>(
     config: &Config,
     options: &WorkerOptions,
-    mut exec: impl FnMut(&CaseWire) -> JobOutcome,
+    mut exec: impl JobRunner,
 ) -> Result<WorkerSummary, WorkerError>
 where
     Listener<S>: SynchronousMultiplexing,
@@ -264,8 +343,17 @@ where
                     std::thread::sleep(pause);
                 }
                 let started = Instant::now();
-                let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| exec(&reply.case)))
-                    .unwrap_or_else(|_| Err((status::FAILED, "the simulator panicked".into())));
+                let stop = || node.wait(Duration::ZERO).is_err();
+                let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                    exec.run(reply.job_id, &reply.case, &stop)
+                }))
+                .unwrap_or_else(|_| Err((status::FAILED, "the simulator panicked".into())));
+                if stop() {
+                    // Stopped mid-job: the outcome is not a result; the
+                    // planner re-queues the job.
+                    summary.stop = WorkerStop::Signal;
+                    return Ok(summary);
+                }
                 let mut result = JobResult {
                     worker_node_id: node_id,
                     job_id: reply.job_id,
