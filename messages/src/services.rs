@@ -313,10 +313,15 @@ mod tests {
             type_name_of::<Completion>(),
             type_name_of::<StudyStatus>(),
             type_name_of::<CaseWire>(),
+            type_name_of::<RunOutputs>(),
+            type_name_of::<SimulatorWire>(),
         ];
         for name in names {
+            let version = name.rsplit_once("/v").map(|(_, v)| v).unwrap_or_default();
             assert!(
-                name.starts_with("railopt/") && name.ends_with("/v1"),
+                name.starts_with("railopt/")
+                    && !version.is_empty()
+                    && version.bytes().all(|b| b.is_ascii_digit()),
                 "{name}"
             );
         }

@@ -435,6 +435,10 @@ pub struct StudyResults {
     pub sweeps: Vec<Sweep>,
     /// Jobs that failed.
     pub failures: Vec<FailedJob>,
+    /// Every finished run's outputs by job id: `w` and the further outputs
+    /// its model gave (for an external model, whatever it reported).
+    #[serde(default)]
+    pub runs: BTreeMap<u64, ModelOutputs>,
 }
 
 struct Lookup<'a> {
@@ -602,6 +606,10 @@ pub fn assemble(
         extra_validation,
         sweeps,
         failures: lookup.failures,
+        runs: results
+            .iter()
+            .filter_map(|(id, outcome)| Some((*id, outcome.as_ref().ok()?.clone())))
+            .collect(),
     })
 }
 

@@ -1156,4 +1156,14 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     let mut expected = f.results.clone();
     expected.robust.phase_two.clear();
     assert_eq!(back, expected);
+    // Every run of the study is there with all its outputs.
+    let planned = f.plan.phase_one().len() + f.results.robust.phase_two.len();
+    assert_eq!(back.runs.len(), planned);
+    let first = back.training.first().expect("a training run");
+    assert_eq!(back.runs[&first.job], first.ride);
+    assert_eq!(
+        first.ride.extra.len(),
+        6,
+        "the built-in model's six outputs"
+    );
 }
