@@ -340,11 +340,11 @@ fn a_malformed_job_gets_an_error_result_and_the_worker_keeps_serving() {
 #[test]
 fn a_peer_with_another_schema_version_fails_to_connect_and_says_so() {
     use iceoryx2::prelude::ZeroCopySend;
-    // Same size and alignment as v1: only the versioned name differs,
-    // which is exactly the case the name must catch.
+    // Same size and alignment as the current version: only the versioned
+    // name differs, which is exactly the case the name must catch.
     #[derive(Debug, Clone, Copy, ZeroCopySend)]
     #[repr(C)]
-    #[type_name("railopt/JobResult/v2")]
+    #[type_name("railopt/JobResult/v999")]
     struct JobResultV2 {
         payload: [u128; core::mem::size_of::<JobResult>() / 16],
     }

@@ -36,13 +36,15 @@ fn external_config(
     mode: &str,
     timeout_s: f64,
 ) -> PathBuf {
-    let text = format!(
-        "{}\n[simulator]\nkind = \"external\"\ncommand = {}\nmode = \"{mode}\"\ntimeout_s = {timeout_s}\nretries = 1\n",
-        reduced_config(),
+    let mut config: toml::Table = toml::from_str(&reduced_config()).expect("TOML");
+    let simulator: toml::Table = toml::from_str(&format!(
+        "kind = \"external\"\ncommand = {}\nmode = \"{mode}\"\ntimeout_s = {timeout_s}\nretries = 1\n",
         toml_list(command)
-    );
+    ))
+    .expect("simulator TOML");
+    config.insert("simulator".into(), toml::Value::Table(simulator));
     let path = dir.join(format!("{name}.toml"));
-    std::fs::write(&path, text).expect("write config");
+    std::fs::write(&path, toml::to_string(&config).expect("serialises")).expect("write config");
     path
 }
 

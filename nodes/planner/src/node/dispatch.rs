@@ -386,10 +386,14 @@ impl<'p, R> Planner<'p, R> {
             self.summary.duplicates += 1;
             return Verdict::Duplicate;
         }
+        // A run that failed stops the study; a job its worker rejected as
+        // invalid input is journaled as such and left to the analysis.
         let failure = match decode_outputs(&result.outputs) {
-            _ if result.status != status::OK => Some(text_of(&result.message)),
-            Err(error) => Some(format!("its outputs are unreadable: {error}")),
-            Ok(_) => None,
+            _ if result.status == status::FAILED => Some(text_of(&result.message)),
+            Err(error) if result.status == status::OK => {
+                Some(format!("its outputs are unreadable: {error}"))
+            }
+            _ => None,
         };
         if let Some(reason) = failure {
             // Not journaled: a resumed study runs it again.
