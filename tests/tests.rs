@@ -1,7 +1,8 @@
 //! Cross-crate tests of the node set: the whole pipeline in one process
 //! (nodes as threads, each test in its own iceoryx2 domain) and the real
-//! binaries as separate processes.
+//! binaries as separate processes, and the HTML report in a browser.
 
+mod browser;
 mod common;
 mod dispatch;
 mod pipeline;

@@ -1,10 +1,8 @@
-//! The report's text conventions: number formats, markdown tables, CSV
-//! files, and the table rows that more than one section prints.
+//! The report's text conventions: number formats, CSV files, and the
+//! table rows that more than one section prints.
 //!
-//! A table appears twice, in `report.md` and as a CSV file, from the same
-//! header and rows, so the two can never disagree.
-
-use std::fmt::Write as _;
+//! A table appears in `report.md`, in `report.html` and as a CSV file, all
+//! from the same header and rows, so they can never disagree.
 
 use railopt_simulator::{RunCondition, Suspension};
 
@@ -59,20 +57,6 @@ pub(super) fn csv_bytes(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u
     writer.into_inner().map_err(|error| AnalysisError::Report {
         reason: error.to_string(),
     })
-}
-
-/// A markdown table followed by a blank line.
-pub(super) fn md_table(out: &mut String, header: &[String], rows: &[Vec<String>]) {
-    let _ = writeln!(out, "| {} |", header.join(" | "));
-    let _ = writeln!(
-        out,
-        "|{}|",
-        header.iter().map(|_| "---").collect::<Vec<_>>().join("|")
-    );
-    for row in rows {
-        let _ = writeln!(out, "| {} |", row.join(" | "));
-    }
-    out.push('\n');
 }
 
 /// The parameter sets in report order: the initial suspension, then the

@@ -8,8 +8,6 @@
 //! two runs; they come from the same deterministic simulator as every other
 //! number of the report.
 
-use std::fmt::Write as _;
-
 use railopt_planner::study::StudyPlan;
 use railopt_simulator::ride::{self, Direction, b_weighting};
 use railopt_simulator::{History, RunCondition};
@@ -98,6 +96,10 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, Analysis
         return Ok(section);
     }
     let base = fmt_condition(&base_condition(inputs.plan));
+    section.heading(
+        3,
+        format!("Floor acceleration at {base} (the paper's Fig. 8)"),
+    );
     let series: Vec<Series> = histories
         .iter()
         .map(|h| {
@@ -108,8 +110,9 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, Analysis
             )
         })
         .collect();
-    section.svg(
+    section.figure(
         "fig8_time_history.svg",
+        "time history",
         plot::time_history(
             &Chart::new(
                 format!("Floor acceleration above the front bogie, {base}"),
@@ -130,8 +133,9 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, Analysis
                 .map(|&f| b_weighting(Direction::Vertical, f))
                 .collect(),
         );
-        section.svg(
+        section.figure(
             "spectrum.svg",
+            "spectrum",
             plot::spectrum_with_weighting(
                 &Chart::new(
                     "Floor-acceleration amplitude spectrum above the front bogie",
@@ -143,10 +147,6 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, Analysis
             ),
         )?;
     }
-    let _ = writeln!(
-        section,
-        "### Floor acceleration at {base} (the paper's Fig. 8)\n\n![time history](fig8_time_history.svg)\n\n![spectrum](spectrum.svg)\n"
-    );
     let rows: Vec<Vec<String>> = histories
         .iter()
         .map(|h| {

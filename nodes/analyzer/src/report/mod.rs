@@ -1,17 +1,18 @@
-//! The study report: `report.md`, `results.json`, one CSV per table and
-//! the SVG figures, rendered from [`StudyResults`] as in-memory files.
+//! The study report: `report.md`, its self-contained twin `report.html`,
+//! `results.json`, one CSV per table and the SVG figures, rendered from
+//! [`StudyResults`] as in-memory files.
 //!
 //! The report is a sequence of sections (module `sections`, and module
-//! `history` for the paper's Fig. 8), each of which produces its markdown together with
-//! the CSV files and figures it tabulates or links, so one section can be
-//! built and checked on its own. [`render`] concatenates them in report
-//! order and adds `results.json`.
+//! `history` for the paper's Fig. 8), each of which produces its blocks
+//! (module `document`: headings, paragraphs, tables, figure references)
+//! together with the CSV files and figures it tabulates or shows, so one
+//! section can be built and checked on its own. [`render`] walks the blocks
+//! of every section in report order twice, once as markdown and once as
+//! HTML with the figures inline, and adds `results.json`.
 //!
 //! Rendering is pure: the node adapter writes the files (atomically). The
 //! only simulations are the two floor-acceleration histories of Fig. 8
 //! ([`histories`]), which the caller runs before rendering.
-
-use std::fmt;
 
 use railopt_planner::study::StudyPlan;
 
@@ -19,12 +20,16 @@ use crate::AnalysisError;
 use crate::plot;
 use crate::study::StudyResults;
 
+mod document;
 mod format;
 mod history;
+mod html;
+mod markdown;
 mod sections;
 #[cfg(test)]
 mod tests;
 
+use document::{Block, Span};
 pub use history::{NamedHistory, histories};
 
 /// The paper's reported validation figures (its Table 7 and abstract).
@@ -49,28 +54,57 @@ struct Inputs<'a> {
     histories: &'a [NamedHistory],
 }
 
-/// One part of `report.md` with the files it refers to. A section that has
+/// One part of the report with the files it refers to. A section that has
 /// nothing to say (no truth check, no failures) is empty.
 #[derive(Debug, Default)]
 struct Section {
-    markdown: String,
+    blocks: Vec<Block>,
     files: Vec<ReportFile>,
 }
 
-impl fmt::Write for Section {
-    fn write_str(&mut self, s: &str) -> fmt::Result {
-        self.markdown.push_str(s);
-        Ok(())
-    }
-}
-
 impl Section {
-    /// A markdown table.
-    fn table(&mut self, header: &[String], rows: &[Vec<String>]) {
-        format::md_table(&mut self.markdown, header, rows);
+    /// A heading of `level` (1 is the title).
+    fn heading(&mut self, level: u8, text: impl Into<String>) {
+        self.blocks.push(Block::Heading {
+            level,
+            text: text.into(),
+        });
     }
 
-    /// A markdown table and the same table as a CSV file.
+    /// A paragraph of plain text.
+    fn paragraph(&mut self, text: impl Into<String>) {
+        self.blocks.push(Block::Paragraph(vec![Span::text(text)]));
+    }
+
+    /// A paragraph with emphasis or code in it.
+    fn paragraph_spans(&mut self, spans: Vec<Span>) {
+        self.blocks.push(Block::Paragraph(spans));
+    }
+
+    /// An item of the bulleted list this section is writing; the first
+    /// item starts the list.
+    fn item(&mut self, spans: Vec<Span>) {
+        if let Some(Block::List(items)) = self.blocks.last_mut() {
+            items.push(spans);
+        } else {
+            self.blocks.push(Block::List(vec![spans]));
+        }
+    }
+
+    /// A horizontal rule.
+    fn rule(&mut self) {
+        self.blocks.push(Block::Rule);
+    }
+
+    /// A table.
+    fn table(&mut self, header: &[String], rows: &[Vec<String>]) {
+        self.blocks.push(Block::Table {
+            header: header.to_vec(),
+            rows: rows.to_vec(),
+        });
+    }
+
+    /// A table and the same table as a CSV file.
     fn table_and_csv(
         &mut self,
         name: &str,
@@ -81,7 +115,7 @@ impl Section {
         self.csv(name, header, rows)
     }
 
-    /// A CSV file without a markdown table.
+    /// A CSV file without a table in the report.
     fn csv(
         &mut self,
         name: &str,
@@ -93,16 +127,22 @@ impl Section {
         Ok(())
     }
 
-    /// A figure.
-    fn svg(
+    /// A figure at this point of the section, and its SVG file: the
+    /// reference and the file come into being together.
+    fn figure(
         &mut self,
         name: &str,
+        alt: &str,
         svg: Result<String, plot::PlotError>,
     ) -> Result<(), AnalysisError> {
         let svg = svg.map_err(|error| AnalysisError::Report {
             reason: error.to_string(),
         })?;
         self.file(name, svg.into_bytes());
+        self.blocks.push(Block::Figure {
+            file: name.to_owned(),
+            alt: alt.to_owned(),
+        });
         Ok(())
     }
 
@@ -111,6 +151,12 @@ impl Section {
             name: name.to_owned(),
             contents,
         });
+    }
+
+    /// This section's part of `report.md`.
+    #[cfg(test)]
+    fn markdown(&self) -> String {
+        markdown::render(&self.blocks)
     }
 }
 
@@ -139,8 +185,8 @@ const SECTIONS: [SectionFn; 18] = [
     sections::footer,
 ];
 
-/// Renders the whole report: every section in order, `report.md` from
-/// their markdown, then `results.json`.
+/// Renders the whole report: every section in order, `report.md` and
+/// `report.html` from their blocks, then `results.json`.
 pub fn render(
     plan: &StudyPlan,
     results: &StudyResults,
@@ -151,16 +197,21 @@ pub fn render(
         results,
         histories,
     };
-    let mut markdown = String::new();
+    let mut blocks = Vec::new();
     let mut files = Vec::new();
     for section in SECTIONS {
         let section = section(inputs)?;
-        markdown.push_str(&section.markdown);
+        blocks.extend(section.blocks);
         files.extend(section.files);
     }
+    let page = html::render(&blocks, &files)?;
     files.push(ReportFile {
         name: "report.md".to_owned(),
-        contents: markdown.into_bytes(),
+        contents: markdown::render(&blocks).into_bytes(),
+    });
+    files.push(ReportFile {
+        name: "report.html".to_owned(),
+        contents: page.into_bytes(),
     });
     let json = serde_json::to_vec_pretty(results).map_err(|error| AnalysisError::Report {
         reason: error.to_string(),

@@ -1,8 +1,6 @@
-//! The sections of `report.md` other than Fig. 8, in report order, one
+//! The sections of the report other than Fig. 8, in report order, one
 //! function each. Every function reads only the plan and the results and
-//! returns its markdown together with the CSV files and figures it owns.
-
-use std::fmt::Write as _;
+//! returns its blocks together with the CSV files and figures it owns.
 
 use railopt_planner::study::{SURROGATE_FACTORS, SweepVariable};
 
@@ -11,7 +9,7 @@ use super::format::{
     fmt_suspension, response_rows, set_names, strings,
 };
 use super::history::base_condition;
-use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section};
+use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
 use crate::AnalysisError;
 use crate::plot::{self, Chart, Series};
 use crate::study::{ConditionSet, Sample};
@@ -25,28 +23,31 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
     let analysis = &robust.analysis;
     let mut md = Section::default();
     let chosen = robust.candidates.first();
-    let _ = writeln!(md, "# railopt study report: {}\n", results.name);
-    let _ = writeln!(md, "## Conclusions\n");
+    md.heading(1, format!("railopt study report: {}", results.name));
+    md.heading(2, "Conclusions");
     if let (Some(chosen), Some(cmp)) = (chosen, results.validation.comparisons.first()) {
-        let _ = writeln!(
-            md,
-            "- **Robust choice ({}):** {}. Origin: {}.",
-            chosen.name,
-            fmt_suspension(&chosen.suspension),
-            chosen.origin
-        );
-        let _ = writeln!(
-            md,
-            "- **Checked on the simulator** at the {} outer-array conditions against the initial suspension ({}): mean W {} → {} ({:+.2} % improvement; the paper reports {PAPER_MEAN_IMPROVEMENT_PERCENT} %), range of W {} → {} ({:+.1} % reduction; the paper reports {PAPER_RANGE_REDUCTION_PERCENT} %).",
-            results.validation.conditions.len(),
-            fmt_suspension(&plan.config.initial),
-            f3(cmp.mean_before),
-            f3(cmp.mean_after),
-            cmp.mean_improvement_percent,
-            f3(cmp.range_before),
-            f3(cmp.range_after),
-            cmp.range_reduction_percent,
-        );
+        md.item(lead(
+            format!("Robust choice ({}):", chosen.name),
+            format!(
+                " {}. Origin: {}.",
+                fmt_suspension(&chosen.suspension),
+                chosen.origin
+            ),
+        ));
+        md.item(lead(
+            "Checked on the simulator",
+            format!(
+                " at the {} outer-array conditions against the initial suspension ({}): mean W {} → {} ({:+.2} % improvement; the paper reports {PAPER_MEAN_IMPROVEMENT_PERCENT} %), range of W {} → {} ({:+.1} % reduction; the paper reports {PAPER_RANGE_REDUCTION_PERCENT} %).",
+                results.validation.conditions.len(),
+                fmt_suspension(&plan.config.initial),
+                f3(cmp.mean_before),
+                f3(cmp.mean_after),
+                cmp.mean_improvement_percent,
+                f3(cmp.range_before),
+                f3(cmp.range_after),
+                cmp.range_reduction_percent,
+            ),
+        ));
     }
     for (candidate, cmp) in robust
         .candidates
@@ -54,14 +55,16 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
         .zip(&results.validation.comparisons)
         .skip(1)
     {
-        let _ = writeln!(
-            md,
-            "- Candidate **{}** ({}): mean W {:+.2} %, range {:+.1} % against the initial suspension.",
-            candidate.name,
-            fmt_suspension(&candidate.suspension),
-            cmp.mean_improvement_percent,
-            cmp.range_reduction_percent
-        );
+        md.item(vec![
+            Span::text("Candidate "),
+            Span::strong(&candidate.name),
+            Span::text(format!(
+                " ({}): mean W {:+.2} %, range {:+.1} % against the initial suspension.",
+                fmt_suspension(&candidate.suspension),
+                cmp.mean_improvement_percent,
+                cmp.range_reduction_percent
+            )),
+        ]);
     }
     if let Some((best, cmp)) = robust
         .candidates
@@ -72,11 +75,13 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
                 .total_cmp(&b.1.mean_improvement_percent)
         })
     {
-        let _ = writeln!(
-            md,
-            "- **Best on the simulator:** {} ({:+.2} % mean W at the outer-array conditions).",
-            best.name, cmp.mean_improvement_percent
-        );
+        md.item(lead(
+            "Best on the simulator:",
+            format!(
+                " {} ({:+.2} % mean W at the outer-array conditions).",
+                best.name, cmp.mean_improvement_percent
+            ),
+        ));
     }
     if let Some(chosen) = chosen {
         let bounds = plan.robust_box();
@@ -97,65 +102,78 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
         .map(|(_, name)| name)
         .collect();
         if !at_bound.is_empty() {
-            let _ = writeln!(
-                md,
-                "- **The chosen parameters sit on the edge of the design box** in {}: the bounds of the box, not an interior optimum, decide them; widen the levels (within what the standard allows) to see whether the trend goes on.",
-                at_bound.join(", ")
-            );
+            md.item(lead(
+                "The chosen parameters sit on the edge of the design box",
+                format!(
+                    " in {}: the bounds of the box, not an interior optimum, decide them; widen the levels (within what the standard allows) to see whether the trend goes on.",
+                    at_bound.join(", ")
+                ),
+            ));
         }
     }
     if let Some(extra) = &results.extra_validation {
         for (candidate, cmp) in robust.candidates.iter().zip(&extra.comparisons) {
-            let _ = writeln!(
-                md,
-                "- At {} further running conditions not used in the design, **{}**: mean W {:+.2} %, range {:+.1} %.",
-                extra.conditions.len(),
-                candidate.name,
-                cmp.mean_improvement_percent,
-                cmp.range_reduction_percent
-            );
+            md.item(vec![
+                Span::text(format!(
+                    "At {} further running conditions not used in the design, ",
+                    extra.conditions.len()
+                )),
+                Span::strong(&candidate.name),
+                Span::text(format!(
+                    ": mean W {:+.2} %, range {:+.1} %.",
+                    cmp.mean_improvement_percent, cmp.range_reduction_percent
+                )),
+            ]);
         }
     }
     let metrics = &results.surrogate.metrics;
-    let _ = writeln!(
-        md,
-        "- **Surrogate honesty:** leave-one-out RMSE {:.4} (Q² {:.3}){}{}.",
-        metrics.loo_rmse,
-        metrics.loo_q2,
-        metrics.holdout.as_ref().map_or(String::new(), |h| format!(
-            ", hold-out RMSE {:.4} (R² {:.3}, {} points)",
-            h.rmse, h.r2, h.n
-        )),
-        results.truth.as_ref().map_or(String::new(), |t| format!(
-            ", and against the simulator on all {} crossed-design points RMSE {:.4}, max error {:.4}, Kendall τ of the S/N ranking {:.3}",
-            results.extrapolation.points_total, t.rmse, t.max_abs, t.kendall_tau_sn
-        ))
-    );
+    md.item(lead(
+        "Surrogate honesty:",
+        format!(
+            " leave-one-out RMSE {:.4} (Q² {:.3}){}{}.",
+            metrics.loo_rmse,
+            metrics.loo_q2,
+            metrics.holdout.as_ref().map_or(String::new(), |h| format!(
+                ", hold-out RMSE {:.4} (R² {:.3}, {} points)",
+                h.rmse, h.r2, h.n
+            )),
+            results.truth.as_ref().map_or(String::new(), |t| format!(
+                ", and against the simulator on all {} crossed-design points RMSE {:.4}, max error {:.4}, Kendall τ of the S/N ranking {:.3}",
+                results.extrapolation.points_total, t.rmse, t.max_abs, t.kendall_tau_sn
+            ))
+        ),
+    ));
     if let Some(truth) = &results.truth {
         let same = |agrees: bool| if agrees { "same" } else { "different" };
-        let _ = writeln!(
-            md,
-            "- **Does the optimum survive the truth check?** Best inner run: surrogate T{}, simulator T{} ({}). Main-effects optimum levels: {}.",
-            analysis.best_run + 1,
-            truth.analysis.best_run + 1,
-            same(truth.best_run_agrees),
-            same(truth.main_effects_agrees)
-        );
+        md.item(lead(
+            "Does the optimum survive the truth check?",
+            format!(
+                " Best inner run: surrogate T{}, simulator T{} ({}). Main-effects optimum levels: {}.",
+                analysis.best_run + 1,
+                truth.analysis.best_run + 1,
+                same(truth.best_run_agrees),
+                same(truth.main_effects_agrees)
+            ),
+        ));
     }
     let ex = &results.extrapolation;
     if ex.points_outside > 0 {
-        let _ = writeln!(
-            md,
-            "- **Extrapolation:** {} of {} crossed-design points lie outside the surrogate's training box (in {}). Set `training.span = \"robust-box\"` to train over the whole robust-design box.",
-            ex.points_outside,
-            ex.points_total,
-            ex.factors_outside.join(", ")
-        );
+        md.item(vec![
+            Span::strong("Extrapolation:"),
+            Span::text(format!(
+                " {} of {} crossed-design points lie outside the surrogate's training box (in {}). Set ",
+                ex.points_outside,
+                ex.points_total,
+                ex.factors_outside.join(", ")
+            )),
+            Span::code("training.span = \"robust-box\""),
+            Span::text(" to train over the whole robust-design box."),
+        ]);
     } else {
-        let _ = writeln!(
-            md,
-            "- **Extrapolation:** none; every crossed-design point lies inside the training box."
-        );
+        md.item(lead(
+            "Extrapolation:",
+            " none; every crossed-design point lies inside the training box.",
+        ));
     }
     if let Some(top) = robust
         .noise_anova
@@ -163,21 +181,26 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
         .iter()
         .max_by(|a, b| a.percent.total_cmp(&b.percent))
     {
-        let _ = writeln!(
-            md,
-            "- **Which running condition drives W:** {} ({:.1} % of the variation of mean W over the outer array).",
-            top.source, top.percent
-        );
+        md.item(lead(
+            "Which running condition drives W:",
+            format!(
+                " {} ({:.1} % of the variation of mean W over the outer array).",
+                top.source, top.percent
+            ),
+        ));
     }
     if !results.failures.is_empty() {
-        let _ = writeln!(
-            md,
-            "- **{} simulations failed**; see the end of the report.",
-            results.failures.len()
-        );
+        md.item(lead(
+            format!("{} simulations failed", results.failures.len()),
+            "; see the end of the report.",
+        ));
     }
-    md.markdown.push('\n');
     Ok(md)
+}
+
+/// A list item that opens with its point in bold.
+fn lead(point: impl Into<String>, rest: impl Into<String>) -> Vec<Span> {
+    vec![Span::strong(point), Span::text(rest)]
 }
 
 /// Section 1: the settings and designs of the study.
@@ -185,7 +208,7 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
     let Inputs { plan, results, .. } = inputs;
     let settings = &plan.config.settings;
     let mut md = Section::default();
-    let _ = writeln!(md, "## 1. What was run\n");
+    md.heading(2, "1. What was run");
     md.table(
         &strings(&["item", "value"]),
         &[
@@ -273,10 +296,8 @@ pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, AnalysisEr
     let results = inputs.results;
     let mut md = Section::default();
     let header = sample_header();
-    let _ = writeln!(
-        md,
-        "## 2. Training samples (the paper's Table 3)\n\nLoad is the share of the passenger capacity (0, 0.5, 1); radius in m.\n"
-    );
+    md.heading(2, "2. Training samples (the paper's Table 3)");
+    md.paragraph("Load is the share of the passenger capacity (0, 0.5, 1); radius in m.");
     md.table_and_csv("training.csv", &header, &sample_rows(&results.training))?;
     md.csv("holdout.csv", &header, &sample_rows(&results.holdout))?;
     Ok(md)
@@ -288,7 +309,7 @@ pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let results = inputs.results;
     let metrics = &results.surrogate.metrics;
     let mut md = Section::default();
-    let _ = writeln!(md, "## 3. Surrogate\n");
+    md.heading(2, "3. Surrogate");
     let mut rows = vec![
         vec![
             "kernel, shape c".into(),
@@ -317,9 +338,8 @@ pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         ]);
     }
     md.table(&strings(&["metric", "value"]), &rows);
-    let _ = writeln!(
-        md,
-        "R² on the training points is not reported: an interpolant reproduces them exactly.\n\n![surrogate vs simulator](surrogate_vs_simulator.svg)\n"
+    md.paragraph(
+        "R² on the training points is not reported: an interpolant reproduces them exactly.",
     );
     let mut predicted = Vec::new();
     let mut actual = Vec::new();
@@ -349,8 +369,9 @@ pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         }
     }
     if !predicted.is_empty() {
-        md.svg(
+        md.figure(
             "surrogate_vs_simulator.svg",
+            "surrogate vs simulator",
             plot::scatter_predicted_actual(
                 &Chart::new("Surrogate against simulator", "simulated W", "predicted W"),
                 &predicted,
@@ -371,10 +392,10 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
     let crossed = plan.crossed_design();
     let outer = plan.outer_conditions().len();
     let mut md = Section::default();
-    let _ = writeln!(
-        md,
-        "## 4. Robust design on the surrogate (the paper's Table 5)\n\nOuter conditions S1…S{outer} are listed in section 7.\n"
-    );
+    md.heading(2, "4. Robust design on the surrogate (the paper's Table 5)");
+    md.paragraph(format!(
+        "Outer conditions S1…S{outer} are listed in section 7."
+    ));
     let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
     header.extend((1..=outer).map(|k| format!("S{k}")));
     header.extend(strings(&["mean", "S/N"]));
@@ -391,8 +412,9 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
     md.table_and_csv("crossed_surrogate.csv", &header, &rows)?;
     let mean: Vec<f64> = analysis.runs.iter().map(|r| r.mean).collect();
     let sn: Vec<f64> = analysis.runs.iter().map(|r| r.sn).collect();
-    md.svg(
+    md.figure(
         "fig6_mean_sn.svg",
+        "mean and S/N",
         plot::dual_axis_runs(
             &Chart::new(
                 "Mean and S/N over the inner runs (surrogate)",
@@ -403,7 +425,6 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
             &sn,
         ),
     )?;
-    let _ = writeln!(md, "![mean and S/N](fig6_mean_sn.svg)\n");
     Ok(md)
 }
 
@@ -419,7 +440,7 @@ fn response_section(
     let inner = &inputs.plan.crossed_design().inner;
     let mut md = Section::default();
     let (header, rows) = response_rows(table);
-    let _ = writeln!(md, "### {title}\n");
+    md.heading(3, title);
     md.table_and_csv(&format!("response_{key}.csv"), &header, &rows)?;
     let factors: Vec<(String, Vec<String>, Vec<f64>)> = table
         .factors
@@ -435,11 +456,11 @@ fn response_section(
         })
         .collect();
     let figure = format!("main_effects_{key}.svg");
-    md.svg(
+    md.figure(
         &figure,
+        "main effects",
         plot::main_effects(&format!("Main effects: {title}"), &factors, axis),
     )?;
-    let _ = writeln!(md, "![main effects]({figure})\n");
     Ok(md)
 }
 
@@ -459,10 +480,12 @@ pub(super) fn mean_response(inputs: Inputs<'_>) -> Result<Section, AnalysisError
 pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let mut md = Section::default();
     let (header, rows) = anova_rows(&inputs.results.robust.analysis.anova);
-    let _ = writeln!(
-        md,
-        "### ANOVA of S/N (effects under {} % pooled into error)\n",
-        inputs.plan.config.robust.pool_below_percent
+    md.heading(
+        3,
+        format!(
+            "ANOVA of S/N (effects under {} % pooled into error)",
+            inputs.plan.config.robust.pool_below_percent
+        ),
     );
     md.table_and_csv("anova_sn.csv", &header, &rows)?;
     Ok(md)
@@ -472,10 +495,7 @@ pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let mut md = Section::default();
     let (header, rows) = anova_rows(&inputs.results.robust.noise_anova);
-    let _ = writeln!(
-        md,
-        "### Noise factors: ANOVA of the mean W per outer condition\n"
-    );
+    md.heading(3, "Noise factors: ANOVA of the mean W per outer condition");
     md.table_and_csv("anova_noise.csv", &header, &rows)?;
     Ok(md)
 }
@@ -484,7 +504,7 @@ pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
 pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let robust = &inputs.results.robust;
     let mut md = Section::default();
-    let _ = writeln!(md, "### Candidates\n");
+    md.heading(3, "Candidates");
     let rows: Vec<Vec<String>> = robust
         .candidates
         .iter()
@@ -512,11 +532,10 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     );
     if let Some(c) = &robust.continuous {
         let analysis = &robust.analysis;
-        let _ = writeln!(
-            md,
-            "The continuous search used {} surrogate evaluations and reached S/N {:.3} dB (mean W {:.3}) against {:.3} dB for the best inner run.\n",
+        md.paragraph(format!(
+            "The continuous search used {} surrogate evaluations and reached S/N {:.3} dB (mean W {:.3}) against {:.3} dB for the best inner run.",
             c.evaluations, c.sn, c.mean, analysis.runs[analysis.best_run].sn
-        );
+        ));
     }
     Ok(md)
 }
@@ -531,10 +550,7 @@ pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
     };
     let analysis = &results.robust.analysis;
     let levels = |levels: &[usize]| levels.iter().map(|l| l + 1).collect::<Vec<_>>();
-    let _ = writeln!(
-        md,
-        "## 5. Truth check: the crossed design on the simulator\n"
-    );
+    md.heading(2, "5. Truth check: the crossed design on the simulator");
     md.table(
         &strings(&["measure", "value"]),
         &[
@@ -589,7 +605,7 @@ pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
 pub(super) fn extrapolation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let ex = &inputs.results.extrapolation;
     let mut md = Section::default();
-    let _ = writeln!(md, "## 6. Extrapolation\n");
+    md.heading(2, "6. Extrapolation");
     let rows: Vec<Vec<String>> = ex
         .factors
         .iter()
@@ -619,11 +635,10 @@ pub(super) fn extrapolation(inputs: Inputs<'_>) -> Result<Section, AnalysisError
         ]),
         &rows,
     );
-    let _ = writeln!(
-        md,
-        "{} of {} crossed-design points lie outside the training box.\n",
+    md.paragraph(format!(
+        "{} of {} crossed-design points lie outside the training box.",
         ex.points_outside, ex.points_total
-    );
+    ));
     Ok(md)
 }
 
@@ -646,15 +661,11 @@ pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let results = inputs.results;
     let set = &results.validation;
     let mut md = Section::default();
-    let _ = writeln!(
-        md,
-        "## 7. Validation on the simulator (the paper's Table 7)\n"
-    );
+    md.heading(2, "7. Validation on the simulator (the paper's Table 7)");
     condition_set_tables(&mut md, set, inputs, "validation.csv")?;
-    let _ = writeln!(
-        md,
-        "The paper reports a {PAPER_MEAN_IMPROVEMENT_PERCENT} % mean improvement and a {PAPER_RANGE_REDUCTION_PERCENT} % range reduction for its choice.\n\n![validation](fig7_validation.svg)\n"
-    );
+    md.paragraph(format!(
+        "The paper reports a {PAPER_MEAN_IMPROVEMENT_PERCENT} % mean improvement and a {PAPER_RANGE_REDUCTION_PERCENT} % range reduction for its choice."
+    ));
     let categories: Vec<String> = (1..=set.conditions.len())
         .map(|k| format!("S{k}"))
         .collect();
@@ -662,8 +673,9 @@ pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     for (name, w) in set_names(results).iter().skip(1).zip(&set.candidates) {
         series.push(Series::new(name.clone(), Vec::new(), w.clone()));
     }
-    md.svg(
+    md.figure(
         "fig7_validation.svg",
+        "validation",
         plot::grouped_bars(
             &Chart::new("W at the outer-array conditions", "condition", "W"),
             &categories,
@@ -678,10 +690,12 @@ pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 pub(super) fn second_set(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let mut md = Section::default();
     if let Some(extra) = &inputs.results.extra_validation {
-        let _ = writeln!(
-            md,
-            "### Second set: {} running conditions not used in the design\n",
-            extra.conditions.len()
+        md.heading(
+            3,
+            format!(
+                "Second set: {} running conditions not used in the design",
+                extra.conditions.len()
+            ),
         );
         condition_set_tables(&mut md, extra, inputs, "extra_validation.csv")?;
     }
@@ -694,10 +708,12 @@ pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let Inputs { plan, results, .. } = inputs;
     let names = set_names(results);
     let mut md = Section::default();
-    let _ = writeln!(
-        md,
-        "## 8. Noise sweeps around {} (the paper's Fig. 9)\n",
-        fmt_condition(&base_condition(plan))
+    md.heading(
+        2,
+        format!(
+            "8. Noise sweeps around {} (the paper's Fig. 9)",
+            fmt_condition(&base_condition(plan))
+        ),
     );
     let mut rows = Vec::new();
     for sweep in &results.sweeps {
@@ -717,8 +733,9 @@ pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         for (name, w) in names.iter().skip(1).zip(&sweep.candidates) {
             series.push(Series::new(name.clone(), sweep.values.clone(), w.clone()));
         }
-        md.svg(
+        md.figure(
             file,
+            &format!("{label} sweep"),
             plot::line_chart(
                 &Chart::new(
                     format!("W against {label}"),
@@ -729,7 +746,6 @@ pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
                 true,
             ),
         )?;
-        let _ = writeln!(md, "![{label} sweep]({file})\n");
         for (k, value) in sweep.values.iter().enumerate() {
             let mut row = vec![label.to_owned(), format!("{value}"), f3(sweep.initial[k])];
             row.extend(sweep.candidates.iter().map(|w| f3(w[k])));
@@ -747,7 +763,7 @@ pub(super) fn failures(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let results = inputs.results;
     let mut md = Section::default();
     if !results.failures.is_empty() {
-        let _ = writeln!(md, "## Failed simulations\n");
+        md.heading(2, "Failed simulations");
         let rows: Vec<Vec<String>> = results
             .failures
             .iter()
@@ -777,10 +793,14 @@ pub(super) fn footer(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
             }
         })
         .collect();
-    let _ = writeln!(
-        md,
-        "---\nEvery number above is also in `results.json`; every table is also a CSV file beside this report. Parameter sets: {}.",
-        sets.join("; ")
-    );
+    md.rule();
+    md.paragraph_spans(vec![
+        Span::text("Every number above is also in "),
+        Span::code("results.json"),
+        Span::text(format!(
+            "; every table is also a CSV file beside this report. Parameter sets: {}.",
+            sets.join("; ")
+        )),
+    ]);
     Ok(md)
 }

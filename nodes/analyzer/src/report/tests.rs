@@ -17,6 +17,8 @@ use super::sections::*;
 use super::{Inputs, NamedHistory, ReportFile, SECTIONS, Section, render};
 use crate::study::{FailedJob, JobOutcome, StudyResults, assemble, decide, samples};
 
+mod html;
+
 /// The default study with fewer hold-out points, extra conditions, sweep
 /// values and optimiser starts.
 const SMALL: &str = r#"
@@ -141,12 +143,27 @@ impl Table {
     }
 }
 
+/// The cells of a markdown table row, unescaped. An escaped `|` has a
+/// backslash before it, so it never reads as " | ".
 fn cells(line: &str) -> Vec<String> {
     let inner = line
         .strip_prefix("| ")
         .and_then(|l| l.strip_suffix(" |"))
         .unwrap_or_else(|| panic!("not a table row: {line:?}"));
-    inner.split(" | ").map(str::to_owned).collect()
+    inner.split(" | ").map(unescape).collect()
+}
+
+/// Markdown text with its backslash escapes resolved.
+fn unescape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        match c {
+            '\\' => out.extend(chars.next()),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// The markdown tables of a text, in order.
@@ -172,8 +189,8 @@ fn tables(markdown: &str) -> Vec<Table> {
 }
 
 fn only_table(section: &Section) -> Table {
-    let mut all = tables(&section.markdown);
-    assert_eq!(all.len(), 1, "{}", section.markdown);
+    let mut all = tables(&section.markdown());
+    assert_eq!(all.len(), 1, "{}", section.markdown());
     all.remove(0)
 }
 
@@ -216,7 +233,7 @@ fn figure_links(markdown: &str) -> Vec<String> {
 /// Every linked figure is an SVG of the section, every SVG is linked, and
 /// the section's links are `expected`.
 fn assert_figures(section: &Section, expected: &[&str]) {
-    let links = figure_links(&section.markdown);
+    let links = figure_links(&section.markdown());
     assert_eq!(links, expected);
     for link in &links {
         let text = std::str::from_utf8(&file(section, link).contents).expect("UTF-8 SVG");
@@ -324,7 +341,7 @@ fn cosine_history(name: &str, amplitude: f64, f: f64, offset: f64) -> NamedHisto
 fn conclusions_state_the_fixtures_comparisons() {
     let f = fixture();
     let results = &f.results;
-    let md = section(conclusions, results).markdown;
+    let md = section(conclusions, results).markdown();
     assert_eq!(
         md.lines().next(),
         Some(format!("# railopt study report: {}", results.name).as_str())
@@ -680,7 +697,7 @@ fn sn_anova_is_the_analysis_anova() {
     let s = section(sn_anova, &f.results);
     check_anova(&s, "anova_sn.csv", &f.results.robust.analysis.anova);
     assert_eq!(
-        number_after(&s.markdown, "effects under "),
+        number_after(&s.markdown(), "effects under "),
         f.plan.config.robust.pool_below_percent
     );
 }
@@ -709,12 +726,16 @@ fn candidates_table_has_one_row_per_candidate() {
     }
     let continuous = robust.continuous.as_ref().expect("a continuous search");
     assert_eq!(
-        number_after(&s.markdown, "search used ") as usize,
+        number_after(&s.markdown(), "search used ") as usize,
         continuous.evaluations
     );
-    assert_printed(number_after(&s.markdown, "reached S/N "), continuous.sn, 3);
     assert_printed(
-        number_before(&s.markdown, " dB for the best"),
+        number_after(&s.markdown(), "reached S/N "),
+        continuous.sn,
+        3,
+    );
+    assert_printed(
+        number_before(&s.markdown(), " dB for the best"),
         robust.analysis.runs[robust.analysis.best_run].sn,
         3,
     );
@@ -726,7 +747,7 @@ fn truth_check_tables_are_the_simulated_w() {
     let results = &fixture().results;
     let truth = results.truth.as_ref().expect("a truth check");
     let s = section(truth_check, results);
-    let all = tables(&s.markdown);
+    let all = tables(&s.markdown());
     assert_eq!(all.len(), 2);
     let measures = &all[0];
     assert_printed(measures.value("RMSE surrogate − simulator"), truth.rmse, 4);
@@ -775,7 +796,7 @@ fn truth_check_tables_are_the_simulated_w() {
     let mut without = results.clone();
     without.truth = None;
     let s = section(truth_check, &without);
-    assert!(s.markdown.is_empty() && s.files.is_empty());
+    assert!(s.markdown().is_empty() && s.files.is_empty());
 }
 
 #[test]
@@ -803,11 +824,11 @@ fn extrapolation_marks_the_inputs_outside_the_training_box() {
     }
     assert!(ex.factors_outside.iter().any(|f| f == "kpz"));
     assert_eq!(
-        number_before(&s.markdown, " of ") as usize,
+        number_before(&s.markdown(), " of ") as usize,
         ex.points_outside
     );
     assert_eq!(
-        number_before(&s.markdown, " crossed-design points lie") as usize,
+        number_before(&s.markdown(), " crossed-design points lie") as usize,
         ex.points_total
     );
     assert_figures(&s, &[]);
@@ -817,7 +838,7 @@ fn extrapolation_marks_the_inputs_outside_the_training_box() {
 /// the CSV file, and comparisons that follow from those W.
 fn check_condition_set(s: &Section, csv: &str, set: &crate::study::ConditionSet) {
     let results = &fixture().results;
-    let all = tables(&s.markdown);
+    let all = tables(&s.markdown());
     assert_eq!(all.len(), 2);
     let (per_condition, comparisons) = (&all[0], &all[1]);
     assert_eq!(per_condition, &csv_table(s, csv));
@@ -877,7 +898,7 @@ fn second_set_tables_agree_with_the_comparisons() {
     let s = section(second_set, results);
     check_condition_set(&s, "extra_validation.csv", extra);
     assert_eq!(
-        number_after(&s.markdown, "Second set: ") as usize,
+        number_after(&s.markdown(), "Second set: ") as usize,
         extra.conditions.len()
     );
     assert_figures(&s, &[]);
@@ -885,7 +906,7 @@ fn second_set_tables_agree_with_the_comparisons() {
     let mut without = results.clone();
     without.extra_validation = None;
     let s = section(second_set, &without);
-    assert!(s.markdown.is_empty() && s.files.is_empty());
+    assert!(s.markdown().is_empty() && s.files.is_empty());
 }
 
 #[test]
@@ -908,7 +929,7 @@ fn sweeps_table_covers_every_swept_value() {
         }
     }
     let base = &fixture().plan.config.sweeps;
-    assert_eq!(number_after(&s.markdown, "around "), base.base_speed_kmh);
+    assert_eq!(number_after(&s.markdown(), "around "), base.base_speed_kmh);
     assert_figures(&s, &["fig9_speed.svg", "fig9_radius.svg", "fig9_load.svg"]);
 
     // A sweep without values has no figure and no rows.
@@ -945,7 +966,7 @@ fn floor_acceleration_reports_rms_peak_and_the_ride_spectrum() {
     assert_figures(&s, &["fig8_time_history.svg", "spectrum.svg"]);
 
     let empty = floor_acceleration(inputs(results, &[])).expect("the section renders");
-    assert!(empty.markdown.is_empty() && empty.files.is_empty());
+    assert!(empty.markdown().is_empty() && empty.files.is_empty());
 }
 
 #[test]
@@ -1030,7 +1051,7 @@ fn the_spectrum_figure_uses_the_studys_ride_index_windows() {
 fn failures_are_listed_with_their_stage_and_reason() {
     let results = &fixture().results;
     let s = section(failures, results);
-    assert!(s.markdown.is_empty() && s.files.is_empty());
+    assert!(s.markdown().is_empty() && s.files.is_empty());
 
     let mut failed = results.clone();
     failed.failures = vec![
@@ -1052,7 +1073,7 @@ fn failures_are_listed_with_their_stage_and_reason() {
         assert_eq!(row[1], format!("{:?}", failure.stage));
         assert_eq!(row[2], failure.reason);
     }
-    let md = section(conclusions, &failed).markdown;
+    let md = section(conclusions, &failed).markdown();
     assert_eq!(
         number_after(line_with(&md, "simulations failed"), "- **") as usize,
         2
@@ -1062,7 +1083,7 @@ fn failures_are_listed_with_their_stage_and_reason() {
 #[test]
 fn footer_names_every_parameter_set() {
     let f = fixture();
-    let md = section(footer, &f.results).markdown;
+    let md = section(footer, &f.results).markdown();
     let sets = md
         .split("Parameter sets: ")
         .nth(1)
@@ -1107,14 +1128,14 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     let inputs = inputs(&f.results, &histories);
     let mut offset = 0;
     for build in SECTIONS {
-        let s = build(inputs).expect("the section renders");
+        let md = build(inputs).expect("the section renders").markdown();
         let found = report[offset..]
-            .find(&s.markdown)
+            .find(&md)
             .expect("the section is in the report");
         assert_eq!(found, 0, "sections follow each other");
-        offset += s.markdown.len();
-        if !s.markdown.is_empty() && offset < report.len() {
-            assert!(s.markdown.ends_with("\n\n"), "{}", s.markdown);
+        offset += md.len();
+        if !md.is_empty() && offset < report.len() {
+            assert!(md.ends_with("\n\n"), "{md}");
         }
     }
     assert_eq!(offset, report.len());
