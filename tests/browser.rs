@@ -18,6 +18,7 @@ use std::time::Duration;
 use serde_json::{Value, json};
 
 use crate::common::reduced_config;
+use crate::process::study_to;
 
 /// Long enough for a slow, shared machine; only a hung browser hits it.
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(120);
@@ -260,26 +261,6 @@ fn markdown_figures(markdown: &str) -> Vec<(String, String)> {
         .collect()
 }
 
-fn study(out: &Path) {
-    let config = out.with_extension("toml");
-    std::fs::write(&config, reduced_config()).expect("write config");
-    let railopt = railopt::launcher::default_bin_dir()
-        .expect("binary directory")
-        .join("railopt");
-    let output = Command::new(railopt)
-        .args(["study", "--workers", "2", "--out"])
-        .arg(out)
-        .arg("--config")
-        .arg(&config)
-        .output()
-        .expect("railopt study runs");
-    assert!(
-        output.status.success(),
-        "railopt study failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
 /// Measures, in the page, the document and every figure.
 const MEASURE: &str = r#"JSON.stringify({
   title: document.title,
@@ -322,7 +303,9 @@ fn the_html_report_loads_offline_in_chromium_with_every_figure_and_prints() {
     };
     let dir = tempfile::tempdir().expect("scratch dir");
     let out = dir.path().join("out");
-    study(&out);
+    let config = dir.path().join("study.toml");
+    std::fs::write(&config, reduced_config()).expect("write config");
+    study_to(&out, Some(&config));
     let page = out.join("report.html");
     let html = std::fs::read_to_string(&page).expect("report.html");
     let markdown = std::fs::read_to_string(out.join("report.md")).expect("report.md");

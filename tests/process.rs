@@ -349,7 +349,7 @@ fn sigterm_stops_every_node_and_resume_finishes_the_study_without_rerunning() {
 }
 
 /// Runs `railopt study` on `config` with two workers into `out`.
-fn study_to(out: &Path, config: Option<&Path>) {
+pub(crate) fn study_to(out: &Path, config: Option<&Path>) {
     let mut command = railopt();
     command.args(["study", "--workers", "2", "--out"]).arg(out);
     if let Some(config) = config {

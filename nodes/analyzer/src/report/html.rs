@@ -26,7 +26,7 @@ const STYLE: &str = r#"
 :root { color-scheme: light; }
 body { margin: 0; color: #1d2329; background: #fff; line-height: 1.45;
   font-family: system-ui, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
-main { max-width: 1100px; margin: 0 auto; padding: 24px 32px 48px; }
+main { max-width: 1160px; margin: 0 auto; padding: 24px 32px 48px; }
 h1 { font-size: 1.7rem; border-bottom: 3px solid #0072b2; padding-bottom: .3em; }
 h2 { font-size: 1.3rem; margin-top: 2em; border-bottom: 1px solid #d0d7de; padding-bottom: .2em; }
 h3 { font-size: 1.08rem; margin-top: 1.6em; }
@@ -34,11 +34,11 @@ li { margin: .3em 0; }
 code { font-family: ui-monospace, Menlo, Consolas, monospace; font-size: .92em;
   background: #f2f4f7; padding: 0 .25em; border-radius: 3px; }
 .table { overflow-x: auto; margin: .8em 0 1.2em; }
-table { border-collapse: collapse; font-size: .86rem; font-variant-numeric: tabular-nums; }
-th, td { border: 1px solid #d0d7de; padding: .25em .55em; text-align: left; vertical-align: top; }
+table { border-collapse: collapse; font-size: .82rem; font-variant-numeric: tabular-nums; }
+th, td { border: 1px solid #d0d7de; padding: .22em .35em; text-align: left; vertical-align: top; }
 th { background: #eef2f6; font-weight: 600; }
 tbody tr:nth-child(even) { background: #f8fafc; }
-td.num { text-align: right; white-space: nowrap; }
+th.num, td.num { text-align: right; white-space: nowrap; }
 figure { margin: 1em 0 1.6em; }
 figure svg { display: block; max-width: 100%; height: auto; }
 hr { border: 0; border-top: 1px solid #d0d7de; margin: 2.5em 0 1em; }
@@ -139,21 +139,37 @@ fn inline(spans: &[Span]) -> String {
 }
 
 fn table(out: &mut String, header: &[String], rows: &[Vec<String>]) {
+    // A column of figures aligns on the right so its numbers compare; a
+    // missing value ("–", "failed", empty) does not make it a text column.
+    let is_number = |cell: &str| cell.trim().parse::<f64>().is_ok();
+    let is_missing = |cell: &str| matches!(cell.trim(), "" | "–" | "failed");
+    let numeric: Vec<bool> = (0..header.len())
+        .map(|k| {
+            let column: Vec<&str> = rows
+                .iter()
+                .filter_map(|row| row.get(k))
+                .map(String::as_str)
+                .collect();
+            column.iter().any(|c| is_number(c))
+                && column.iter().all(|c| is_number(c) || is_missing(c))
+        })
+        .collect();
+    let class = |k: usize| {
+        if numeric.get(k).copied().unwrap_or(false) {
+            " class=\"num\""
+        } else {
+            ""
+        }
+    };
     out.push_str("<div class=\"table\"><table>\n<thead><tr>");
-    for cell in header {
-        let _ = write!(out, "<th>{}</th>", escape(cell));
+    for (k, cell) in header.iter().enumerate() {
+        let _ = write!(out, "<th{}>{}</th>", class(k), escape(cell));
     }
     out.push_str("</tr></thead>\n<tbody>\n");
     for row in rows {
         out.push_str("<tr>");
-        for cell in row {
-            // Numbers align on their right so columns of figures compare.
-            let class = if cell.trim().parse::<f64>().is_ok() {
-                " class=\"num\""
-            } else {
-                ""
-            };
-            let _ = write!(out, "<td{class}>{}</td>", escape(cell));
+        for (k, cell) in row.iter().enumerate() {
+            let _ = write!(out, "<td{}>{}</td>", class(k), escape(cell));
         }
         out.push_str("</tr>\n");
     }
