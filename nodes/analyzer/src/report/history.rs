@@ -99,9 +99,9 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, Analysis
     let histories = inputs.histories;
     if histories.is_empty() {
         if inputs.plan.simulator != Simulator::Builtin {
-            let _ = writeln!(
-                section,
-                "### Floor acceleration (the paper's Fig. 8)\n\nNot drawn: this study ran an external model, which reports W, not time histories.\n"
+            section.heading(3, "Floor acceleration (the paper's Fig. 8)");
+            section.paragraph(
+                "Not drawn: this study ran an external model, which reports W, not time histories.",
             );
         }
         return Ok(section);
