@@ -304,8 +304,11 @@ mod tests {
             type_name_of::<CaseWire>(),
         ];
         for name in names {
+            let version = name.rsplit_once("/v").map(|(_, v)| v).unwrap_or("");
             assert!(
-                name.starts_with("railopt/") && name.ends_with("/v1"),
+                name.starts_with("railopt/")
+                    && !version.is_empty()
+                    && version.bytes().all(|b| b.is_ascii_digit()),
                 "{name}"
             );
         }

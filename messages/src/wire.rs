@@ -344,14 +344,57 @@ pub mod study_state {
     pub const FAILED: u32 = 3;
 }
 
+/// What a study is busy with, as [`StudyStatus::stage`] reports it: the
+/// stage of the lowest job not yet done, or what the study waits for once
+/// every planned job is done. Codes index [`study_stage::NAMES`]; a code
+/// outside it comes from a newer or foreign peer.
+pub mod study_stage {
+    /// Jobs of a plan whose jobs name no stage (test and benchmark plans).
+    pub const JOBS: u32 = 0;
+    /// Training runs of the surrogate.
+    pub const TRAINING: u32 = 1;
+    /// Hold-out runs that judge the surrogate.
+    pub const HOLDOUT: u32 = 2;
+    /// The crossed design re-simulated to check the surrogate's ranking.
+    pub const TRUTH_CHECK: u32 = 3;
+    /// The initial suspension's validation runs: the outer-design
+    /// conditions, the second set of conditions, the noise sweeps.
+    pub const VALIDATION: u32 = 4;
+    /// Every planned job is done; the fitter and the analyzer decide.
+    pub const DECISION: u32 = 5;
+    /// The candidates' validation runs, candidate by candidate.
+    pub const CANDIDATE_VALIDATION: u32 = 6;
+    /// Every job is done; the analyzer writes the report.
+    pub const REPORT: u32 = 7;
+
+    /// The name of each code, indexed by code.
+    pub const NAMES: [&str; 8] = [
+        "jobs",
+        "training",
+        "hold-out",
+        "truth check",
+        "validation",
+        "fit and decision",
+        "candidate validation",
+        "report",
+    ];
+
+    /// The name of `code`, `None` for a code this version does not know.
+    pub fn name(code: u32) -> Option<&'static str> {
+        NAMES.get(usize::try_from(code).ok()?).copied()
+    }
+}
+
 /// The planner's progress broadcast (latest wins).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/StudyStatus/v1")]
+#[type_name("railopt/StudyStatus/v2")]
 pub struct StudyStatus {
     /// Jobs accepted so far (both phases, replayed ones included).
     pub done: u64,
-    /// Jobs known so far (phase two adds its jobs once decided).
+    /// Jobs in the study: phase one, plus phase two as predicted from the
+    /// number of candidates the config asks for until the decision plans
+    /// it, exactly from then on (fewer when candidates coincide).
     pub total: u64,
     /// Jobs replayed from a journal on resume.
     pub replayed: u64,
@@ -363,6 +406,10 @@ pub struct StudyStatus {
     pub phase: u32,
     /// One of [`study_state`].
     pub state: u32,
+    /// One of [`study_stage`].
+    pub stage: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
     /// Why the study failed (empty otherwise).
     pub message: WireText,
 }
@@ -377,6 +424,8 @@ impl Default for StudyStatus {
             duplicates: 0,
             phase: 1,
             state: study_state::RUNNING,
+            stage: study_stage::JOBS,
+            reserved: 0,
             message: WireText::default(),
         }
     }

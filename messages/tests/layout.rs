@@ -1,0 +1,522 @@
+//! The wire contract: the memory layout of every wire type, frozen under
+//! its versioned type name.
+//!
+//! iceoryx2 connects two processes when the payload's type name, size and
+//! alignment agree; it never looks at the fields. A peer built from another
+//! layout under the same name would connect and read garbage, and so would
+//! a tool outside railopt (the Python example's ctypes mirror, a C++
+//! struct). So [`TABLE`] records, per type name, the size, the alignment
+//! and every field's offset and size, and this test fails when a type's
+//! layout differs from the entry of its name.
+//!
+//! To change a wire type:
+//! 1. change the struct in `messages/src/wire.rs` and bump the version in
+//!    its `#[type_name("railopt/<Type>/vN")]`, and in that of every wire
+//!    type that embeds it (their layouts change too);
+//! 2. name its fields in [`wire_types`] (the list must name every field:
+//!    it does not compile otherwise);
+//! 3. run `cargo test -p railopt-messages --test layout`: it fails and
+//!    prints the new entry; put it in [`TABLE`] in place of the old one;
+//! 4. update the mirrors outside Rust (`examples/watch_study.py` for
+//!    `StudyStatus`, whose layout a test here compares).
+//!
+//! A layout that changed under an unchanged type name fails with "changed
+//! without a version bump"; no entry can be edited to match instead, since
+//! the old layout is what running peers of that version still send.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::Command;
+
+use railopt_messages::*;
+
+/// One frozen layout: a type name and where each field lies.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Layout {
+    name: &'static str,
+    size: usize,
+    align: usize,
+    /// Name, offset and size of each field, in declaration order.
+    fields: Vec<(&'static str, usize, usize)>,
+}
+
+fn field_size<T, F>(_: fn(&T) -> &F) -> usize {
+    core::mem::size_of::<F>()
+}
+
+/// The layout of a wire type as this build lays it out. The destructuring
+/// lists every field without `..`, so a field added or removed does not
+/// compile until it is named here.
+macro_rules! layout {
+    ($ty:ident { $($field:ident),* $(,)? }) => {{
+        let _every_field_is_named = |value: $ty| {
+            let $ty { $($field: _),* } = value;
+        };
+        Layout {
+            name: type_name_of::<$ty>(),
+            size: core::mem::size_of::<$ty>(),
+            align: core::mem::align_of::<$ty>(),
+            fields: vec![$((
+                stringify!($field),
+                core::mem::offset_of!($ty, $field),
+                field_size(|value: &$ty| &value.$field),
+            )),*],
+        }
+    }};
+}
+
+/// Every wire type of `messages/src/wire.rs`.
+fn wire_types() -> Vec<Layout> {
+    vec![
+        layout!(WorkRequest {
+            node_id,
+            listener_id,
+            pid,
+            jobs_done
+        }),
+        layout!(WorkReply {
+            kind,
+            stage,
+            job_id,
+            case
+        }),
+        layout!(CaseWire {
+            car_body_mass_t,
+            car_body_pitch_inertia_t_m2,
+            car_body_roll_inertia_t_m2,
+            bogie_mass_t,
+            bogie_pitch_inertia_t_m2,
+            bogie_roll_inertia_t_m2,
+            wheelset_mass_t,
+            bogie_centre_distance_m,
+            wheelbase_m,
+            wheel_diameter_m,
+            primary_lateral_semi_spacing_m,
+            secondary_lateral_semi_spacing_m,
+            contact_semi_spacing_m,
+            sensor_lateral_offset_m,
+            car_body_length_m,
+            car_body_width_m,
+            car_body_cg_height_m,
+            secondary_height_m,
+            mass_per_passenger_kg,
+            bending_frequency_hz,
+            bending_damping_ratio,
+            kpz_kn_per_m,
+            cpz_kns_per_m,
+            ksz_kn_per_m,
+            csz_kns_per_m,
+            speed_kmh,
+            radius_m,
+            min_wavelength_m,
+            max_wavelength_m,
+            section_length_m,
+            design_speed_kmh,
+            max_cant_mm,
+            max_cant_rate_mm_per_s,
+            tangent_length_m,
+            ride_window_s,
+            ride_overlap,
+            ride_min_frequency_hz,
+            ride_max_frequency_hz,
+            sample_rate_hz,
+            time_step_s,
+            warmup_s,
+            track_seed,
+            passenger_capacity,
+            load,
+            has_radius,
+            model,
+            solver,
+            spectrum,
+            ride_method,
+            ride_window,
+            unbalanced_roll_moment,
+        }),
+        layout!(RunOutputs {
+            w,
+            w_front,
+            w_rear,
+            w_centre,
+            rms_front_m_s2,
+            rms_centre_m_s2,
+            rms_rear_m_s2,
+        }),
+        layout!(JobResult {
+            worker_node_id,
+            job_id,
+            elapsed_ns,
+            status,
+            reserved,
+            outputs,
+            message,
+        }),
+        layout!(CandidateWire {
+            name,
+            kpz_kn_per_m,
+            cpz_kns_per_m,
+            ksz_kn_per_m,
+            csz_kns_per_m,
+        }),
+        layout!(DecisionWire {
+            len,
+            reserved,
+            candidates
+        }),
+        layout!(ModelWire {
+            ok,
+            len,
+            message,
+            bytes
+        }),
+        layout!(FitTaskWire {
+            len,
+            reserved,
+            bytes
+        }),
+        layout!(Completion {
+            ok,
+            reserved,
+            message
+        }),
+        layout!(StudyStatus {
+            done,
+            total,
+            replayed,
+            requeued,
+            duplicates,
+            phase,
+            state,
+            stage,
+            reserved,
+            message,
+        }),
+    ]
+}
+
+/// A frozen entry of [`TABLE`].
+struct Entry {
+    name: &'static str,
+    size: usize,
+    align: usize,
+    fields: &'static [(&'static str, usize, usize)],
+}
+
+/// The contract: one entry per type name in use (see the module docs for
+/// how to bump one).
+const TABLE: &[Entry] = &[
+    Entry {
+        name: "railopt/WorkRequest/v1",
+        size: 48,
+        align: 16,
+        fields: &[
+            ("node_id", 0, 16),
+            ("listener_id", 16, 16),
+            ("pid", 32, 4),
+            ("jobs_done", 36, 4),
+        ],
+    },
+    Entry {
+        name: "railopt/WorkReply/v1",
+        size: 392,
+        align: 8,
+        fields: &[
+            ("kind", 0, 4),
+            ("stage", 4, 4),
+            ("job_id", 8, 8),
+            ("case", 16, 376),
+        ],
+    },
+    Entry {
+        name: "railopt/CaseWire/v1",
+        size: 376,
+        align: 8,
+        fields: &[
+            ("car_body_mass_t", 0, 8),
+            ("car_body_pitch_inertia_t_m2", 8, 8),
+            ("car_body_roll_inertia_t_m2", 16, 8),
+            ("bogie_mass_t", 24, 8),
+            ("bogie_pitch_inertia_t_m2", 32, 8),
+            ("bogie_roll_inertia_t_m2", 40, 8),
+            ("wheelset_mass_t", 48, 8),
+            ("bogie_centre_distance_m", 56, 8),
+            ("wheelbase_m", 64, 8),
+            ("wheel_diameter_m", 72, 8),
+            ("primary_lateral_semi_spacing_m", 80, 8),
+            ("secondary_lateral_semi_spacing_m", 88, 8),
+            ("contact_semi_spacing_m", 96, 8),
+            ("sensor_lateral_offset_m", 104, 8),
+            ("car_body_length_m", 112, 8),
+            ("car_body_width_m", 120, 8),
+            ("car_body_cg_height_m", 128, 8),
+            ("secondary_height_m", 136, 8),
+            ("mass_per_passenger_kg", 144, 8),
+            ("bending_frequency_hz", 152, 8),
+            ("bending_damping_ratio", 160, 8),
+            ("kpz_kn_per_m", 168, 8),
+            ("cpz_kns_per_m", 176, 8),
+            ("ksz_kn_per_m", 184, 8),
+            ("csz_kns_per_m", 192, 8),
+            ("speed_kmh", 200, 8),
+            ("radius_m", 208, 8),
+            ("min_wavelength_m", 216, 8),
+            ("max_wavelength_m", 224, 8),
+            ("section_length_m", 232, 8),
+            ("design_speed_kmh", 240, 8),
+            ("max_cant_mm", 248, 8),
+            ("max_cant_rate_mm_per_s", 256, 8),
+            ("tangent_length_m", 264, 8),
+            ("ride_window_s", 272, 8),
+            ("ride_overlap", 280, 8),
+            ("ride_min_frequency_hz", 288, 8),
+            ("ride_max_frequency_hz", 296, 8),
+            ("sample_rate_hz", 304, 8),
+            ("time_step_s", 312, 8),
+            ("warmup_s", 320, 8),
+            ("track_seed", 328, 8),
+            ("passenger_capacity", 336, 4),
+            ("load", 340, 4),
+            ("has_radius", 344, 4),
+            ("model", 348, 4),
+            ("solver", 352, 4),
+            ("spectrum", 356, 4),
+            ("ride_method", 360, 4),
+            ("ride_window", 364, 4),
+            ("unbalanced_roll_moment", 368, 4),
+        ],
+    },
+    Entry {
+        name: "railopt/RunOutputs/v1",
+        size: 56,
+        align: 8,
+        fields: &[
+            ("w", 0, 8),
+            ("w_front", 8, 8),
+            ("w_rear", 16, 8),
+            ("w_centre", 24, 8),
+            ("rms_front_m_s2", 32, 8),
+            ("rms_centre_m_s2", 40, 8),
+            ("rms_rear_m_s2", 48, 8),
+        ],
+    },
+    Entry {
+        name: "railopt/JobResult/v1",
+        size: 368,
+        align: 16,
+        fields: &[
+            ("worker_node_id", 0, 16),
+            ("job_id", 16, 8),
+            ("elapsed_ns", 24, 8),
+            ("status", 32, 4),
+            ("reserved", 36, 4),
+            ("outputs", 40, 56),
+            ("message", 96, 272),
+        ],
+    },
+    Entry {
+        name: "railopt/CandidateWire/v1",
+        size: 80,
+        align: 8,
+        fields: &[
+            ("name", 0, 48),
+            ("kpz_kn_per_m", 48, 8),
+            ("cpz_kns_per_m", 56, 8),
+            ("ksz_kn_per_m", 64, 8),
+            ("csz_kns_per_m", 72, 8),
+        ],
+    },
+    Entry {
+        name: "railopt/DecisionWire/v1",
+        size: 328,
+        align: 8,
+        fields: &[("len", 0, 4), ("reserved", 4, 4), ("candidates", 8, 320)],
+    },
+    Entry {
+        name: "railopt/ModelWire/v1",
+        size: 262424,
+        align: 8,
+        fields: &[
+            ("ok", 0, 4),
+            ("len", 4, 4),
+            ("message", 8, 272),
+            ("bytes", 280, 262144),
+        ],
+    },
+    Entry {
+        name: "railopt/FitTaskWire/v1",
+        size: 262152,
+        align: 4,
+        fields: &[("len", 0, 4), ("reserved", 4, 4), ("bytes", 8, 262144)],
+    },
+    Entry {
+        name: "railopt/Completion/v1",
+        size: 280,
+        align: 8,
+        fields: &[("ok", 0, 4), ("reserved", 4, 4), ("message", 8, 272)],
+    },
+    Entry {
+        name: "railopt/StudyStatus/v2",
+        size: 328,
+        align: 8,
+        fields: &[
+            ("done", 0, 8),
+            ("total", 8, 8),
+            ("replayed", 16, 8),
+            ("requeued", 24, 8),
+            ("duplicates", 32, 8),
+            ("phase", 40, 4),
+            ("state", 44, 4),
+            ("stage", 48, 4),
+            ("reserved", 52, 4),
+            ("message", 56, 272),
+        ],
+    },
+];
+
+fn entry_text(layout: &Layout) -> String {
+    let fields: Vec<String> = layout
+        .fields
+        .iter()
+        .map(|(name, offset, size)| format!("(\"{name}\", {offset}, {size})"))
+        .collect();
+    format!(
+        "Entry {{ name: \"{}\", size: {}, align: {}, fields: &[{}] }},",
+        layout.name,
+        layout.size,
+        layout.align,
+        fields.join(", ")
+    )
+}
+
+#[test]
+fn every_wire_type_keeps_the_layout_of_its_type_name() {
+    let mut failures = Vec::new();
+    for layout in wire_types() {
+        match TABLE.iter().find(|entry| entry.name == layout.name) {
+            None => failures.push(format!(
+                "{} has no entry in TABLE; if you bumped its version, replace the old entry with\n    {}",
+                layout.name,
+                entry_text(&layout)
+            )),
+            Some(entry) => {
+                let frozen = Layout {
+                    name: entry.name,
+                    size: entry.size,
+                    align: entry.align,
+                    fields: entry.fields.to_vec(),
+                };
+                if frozen != layout {
+                    failures.push(format!(
+                        "the layout of {} changed without a version bump: bump the version in its \
+                         #[type_name], then record the new layout\n    {}",
+                        layout.name,
+                        entry_text(&layout)
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn the_table_holds_exactly_the_type_names_in_use() {
+    let in_use: BTreeSet<&str> = wire_types().iter().map(|layout| layout.name).collect();
+    let frozen: BTreeSet<&str> = TABLE.iter().map(|entry| entry.name).collect();
+    assert_eq!(
+        frozen.len(),
+        TABLE.len(),
+        "a type name appears twice in TABLE"
+    );
+    assert_eq!(
+        frozen, in_use,
+        "TABLE holds the layouts of the type names in use, and no retired one"
+    );
+}
+
+/// Every `#[type_name("…")]` in the crate's sources.
+fn declared_type_names() -> BTreeSet<String> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut names = BTreeSet::new();
+    let entries = std::fs::read_dir(&src).expect("the crate's sources");
+    for entry in entries {
+        let path = entry.expect("a directory entry").path();
+        if path.extension().is_none_or(|ext| ext != "rs") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).expect("a source file");
+        let mut rest = text.as_str();
+        while let Some(start) = rest.find("#[type_name(\"") {
+            rest = &rest[start + "#[type_name(\"".len()..];
+            let end = rest.find('"').expect("a closing quote");
+            names.insert(rest[..end].to_owned());
+            rest = &rest[end..];
+        }
+    }
+    names
+}
+
+#[test]
+fn every_declared_wire_type_is_in_the_contract() {
+    let declared = declared_type_names();
+    assert!(
+        declared.contains(type_name_of::<StudyStatus>()),
+        "the scan finds the type names: {declared:?}"
+    );
+    let listed: BTreeSet<String> = wire_types()
+        .iter()
+        .map(|layout| layout.name.to_owned())
+        .collect();
+    assert_eq!(
+        declared, listed,
+        "every #[type_name] of messages/src is listed in wire_types() and frozen in TABLE"
+    );
+}
+
+/// The Python example's mirror of `StudyStatus` as it reports itself with
+/// `--layout`: one fact a line.
+fn python_layout() -> Option<Vec<String>> {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch_study.py");
+    let output = match Command::new("python3")
+        .arg(&script)
+        .arg("--layout")
+        .output()
+    {
+        Ok(output) => output,
+        Err(error) => {
+            eprintln!("skipped: python3 cannot be run ({error}); the Python mirror is not checked");
+            return None;
+        }
+    };
+    assert!(
+        output.status.success(),
+        "{} --layout failed: {}",
+        script.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = String::from_utf8_lossy(&output.stdout);
+    Some(text.lines().map(|line| line.trim().to_owned()).collect())
+}
+
+#[test]
+fn the_python_example_mirrors_study_status_and_its_stages() {
+    let Some(python) = python_layout() else {
+        return;
+    };
+    let rust = wire_types()
+        .into_iter()
+        .find(|layout| layout.name == type_name_of::<StudyStatus>())
+        .expect("StudyStatus is a wire type");
+    let mut expected = vec![
+        format!("type_name {}", rust.name),
+        format!("size {}", rust.size),
+        format!("align {}", rust.align),
+    ];
+    for (name, offset, size) in &rust.fields {
+        expected.push(format!("field {name} {offset} {size}"));
+    }
+    for (code, name) in study_stage::NAMES.iter().enumerate() {
+        expected.push(format!("stage {code} {name}"));
+    }
+    assert_eq!(python, expected);
+}
