@@ -39,6 +39,8 @@ pub use qos::*;
 pub use services::*;
 pub use wire::*;
 
+use std::path::{Path, PathBuf};
+
 use iceoryx2::config::Config;
 use iceoryx2::prelude::FileName;
 use iceoryx2_bb_container::semantic_string::SemanticString;
@@ -156,6 +158,42 @@ pub fn domain_config(study_id: &str) -> Result<Config, MessageError> {
     Ok(config)
 }
 
+/// Where a study's output folder keeps its domain config, relative to the
+/// folder: iceoryx2 looks for `config/iceoryx2.toml` under the working
+/// directory before any other config file, and its `iox2` tools take no
+/// config argument, so `cd OUT && iox2 service list` sees the study.
+pub const DOMAIN_CONFIG_FILE: &str = "config/iceoryx2.toml";
+
+/// [`domain_config`] as the text of an iceoryx2 config file, so that tools
+/// outside railopt (the `iox2` CLI, the Python and C++ bindings) can join
+/// the study's domain.
+pub fn domain_config_toml(study_id: &str) -> Result<String, MessageError> {
+    toml::to_string(&domain_config(study_id)?).map_err(|e| MessageError::Ipc {
+        service: "config",
+        what: "writing the domain config as TOML",
+        detail: e.to_string(),
+    })
+}
+
+/// Writes [`domain_config_toml`] to [`DOMAIN_CONFIG_FILE`] under `out` and
+/// returns its path. Written to a temporary file and renamed, so a tool
+/// never reads half a config.
+pub fn write_domain_config(study_id: &str, out: &Path) -> Result<PathBuf, MessageError> {
+    let text = domain_config_toml(study_id)?;
+    let path = out.join(DOMAIN_CONFIG_FILE);
+    let io = |path: &Path| {
+        let path = path.display().to_string();
+        move |source| MessageError::Io { path, source }
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+    }
+    let partial = path.with_extension("toml.partial");
+    std::fs::write(&partial, text).map_err(io(&partial))?;
+    std::fs::rename(&partial, &path).map_err(io(&path))?;
+    Ok(path)
+}
+
 /// A `map_err` adapter: `.map_err(fail(SERVICE, "sending"))`.
 pub fn fail<E: std::fmt::Debug>(
     service: &'static str,
@@ -189,6 +227,19 @@ mod tests {
         assert!(check_study_id("a_b").is_err());
         assert!(check_study_id(&"x".repeat(33)).is_err());
         assert!(check_study_id(&"x".repeat(32)).is_ok());
+    }
+
+    #[test]
+    fn the_written_domain_config_is_the_domain_config() {
+        let dir = std::env::temp_dir().join(format!("railopt-config-{}", std::process::id()));
+        let path = write_domain_config("s1", &dir).expect("written");
+        assert_eq!(path, dir.join(DOMAIN_CONFIG_FILE));
+        let file = iceoryx2::prelude::FilePath::new(path.to_string_lossy().as_bytes())
+            .expect("a valid path");
+        let read = Config::from_file(&file).expect("iceoryx2 reads it");
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(read, domain_config("s1").expect("valid id"));
+        assert_ne!(read, Config::default(), "the prefix is in the file");
     }
 
     #[test]

@@ -20,7 +20,8 @@ pub struct Args {
     /// Study config (TOML); the embedded default when absent.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Output directory; the journal goes to `<out>/runs.jsonl`.
+    /// Output directory; the journal goes to `<out>/runs.jsonl`, the
+    /// study's iceoryx2 config to `<out>/config/iceoryx2.toml`.
     #[arg(long, default_value = "study-out")]
     pub out: PathBuf,
     /// Continue the journal in `<out>` instead of starting afresh.
@@ -39,6 +40,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating `{}`", args.out.display()))?;
     let config = railopt_messages::domain_config(&args.study)?;
+    // For tools outside railopt (iox2, the Python bindings): however the
+    // node set was started, its output folder tells how to reach it.
+    railopt_messages::write_domain_config(&args.study, &args.out)?;
     let options = PlannerOptions {
         journal: Some(args.out.join("runs.jsonl")),
         resume: args.resume,

@@ -71,6 +71,15 @@ pub trait JobPlan {
     fn fit_task(&self) -> Option<railopt_fitter::FitTask> {
         None
     }
+    /// Phase two's size as known before the decision (the progress shows
+    /// it from the start; the decision corrects it).
+    fn planned_phase_two_jobs(&self) -> usize {
+        0
+    }
+    /// The [`study_stage`](msg::study_stage) code of a job, for progress.
+    fn stage_code(&self, _job: &PlannedJob) -> u32 {
+        msg::study_stage::JOBS
+    }
 }
 
 /// Planner settings.
@@ -252,7 +261,9 @@ where
     };
     let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
 
-    publish_status(&planner.status())?;
+    if let Some(status) = planner.stage_change() {
+        publish_status(&status)?;
+    }
     let mut last_scan = Instant::now();
     let outcome = msg::run_node_loop(
         &[&work_listener, &decision_listener, &complete_listener],
@@ -299,6 +310,10 @@ where
                 if let Some(status) = planner.on_completion(&sample, Instant::now()) {
                     publish_status(&status)?;
                 }
+            }
+
+            if let Some(status) = planner.stage_change() {
+                publish_status(&status)?;
             }
 
             // Wake-ups come far more often than the scan is worth.
@@ -408,6 +423,15 @@ impl JobPlan for crate::study::StudyPlan {
             .map(|jobs| jobs.into_iter().map(planned).collect())
             .map_err(|e| e.to_string())
     }
+    fn planned_phase_two_jobs(&self) -> usize {
+        crate::study::StudyPlan::planned_phase_two_jobs(self)
+    }
+    fn stage_code(&self, job: &PlannedJob) -> u32 {
+        // The stage was serialised from a `Stage` by `planned`.
+        serde_json::from_value::<crate::study::Stage>(job.stage.clone())
+            .map(|stage| crate::wire::stage_code(&stage))
+            .unwrap_or(msg::study_stage::JOBS)
+    }
 }
 
 /// A fixed list of jobs with an optional second phase, for tests and
@@ -444,5 +468,8 @@ impl JobPlan for FixedPlan {
     }
     fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
         Ok(self.second.clone())
+    }
+    fn planned_phase_two_jobs(&self) -> usize {
+        self.second.len()
     }
 }

@@ -1022,6 +1022,19 @@ impl StudyPlan {
             .len()
     }
 
+    /// Candidates a decision names unless some coincide: the best inner
+    /// run, the main-effects optimum, and the continuous optimum when
+    /// `[continuous]` is enabled. Phase two's size depends on nothing else,
+    /// so progress can show the study's total from the start.
+    pub fn planned_candidates(&self) -> usize {
+        2 + usize::from(self.config.continuous.enabled)
+    }
+
+    /// Phase two's jobs if the decision names [`Self::planned_candidates`].
+    pub fn planned_phase_two_jobs(&self) -> usize {
+        self.planned_candidates() * self.jobs_per_candidate()
+    }
+
     /// Ids of the training jobs, in design order.
     pub fn fit_job_ids(&self) -> Vec<u64> {
         self.ids_where(|stage| matches!(stage, Stage::Training { .. }))
@@ -1109,6 +1122,19 @@ mod tests {
             assert_eq!(job.id, k as u64, "ids are the job's position");
             assert_eq!(plan.job(job.id), Some(job));
         }
+    }
+
+    #[test]
+    fn the_default_study_plans_its_499_jobs_before_the_decision() {
+        let plan = default_plan();
+        assert_eq!(plan.phase_one().len(), 352);
+        assert_eq!(plan.planned_candidates(), 3);
+        assert_eq!(plan.phase_one().len() + plan.planned_phase_two_jobs(), 499);
+        let mut config = StudyConfig::default();
+        config.continuous.enabled = false;
+        let plan = config.check().unwrap();
+        assert_eq!(plan.planned_candidates(), 2);
+        assert_eq!(plan.planned_phase_two_jobs(), 2 * plan.jobs_per_candidate());
     }
 
     #[test]

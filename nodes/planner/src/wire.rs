@@ -1,12 +1,14 @@
 //! The one conversion between a robust-design [`Decision`] and its wire
-//! form ([`DecisionWire`]): the analyzer encodes it, the planner decodes it.
+//! form ([`DecisionWire`]): the analyzer encodes it, the planner decodes it;
+//! and the [`study_stage`] code of a job's [`Stage`] for the progress
+//! broadcast.
 
 use railopt_messages::{
-    CandidateWire, DECISION_CAPACITY, DecisionWire, MessageError, text_of, wire_text,
+    CandidateWire, DECISION_CAPACITY, DecisionWire, MessageError, study_stage, text_of, wire_text,
 };
 use railopt_simulator::Suspension;
 
-use crate::study::{Candidate, Decision, MAX_CANDIDATES};
+use crate::study::{Candidate, Decision, MAX_CANDIDATES, ParamSet, Stage};
 
 // Every decision the study may make must fit the wire.
 const _: () = assert!(MAX_CANDIDATES <= DECISION_CAPACITY);
@@ -74,6 +76,23 @@ pub fn decode_decision(wire: &DecisionWire) -> Result<Decision, MessageError> {
     })
 }
 
+/// The [`study_stage`] code of a job's stage: the validation runs of the
+/// initial suspension and those of the candidates are told apart, so the
+/// stage alone says which phase runs.
+pub fn stage_code(stage: &Stage) -> u32 {
+    match stage {
+        Stage::Training { .. } => study_stage::TRAINING,
+        Stage::Holdout { .. } => study_stage::HOLDOUT,
+        Stage::Truth { .. } => study_stage::TRUTH_CHECK,
+        Stage::Validation { set, .. } | Stage::Extra { set, .. } | Stage::Sweep { set, .. } => {
+            match set {
+                ParamSet::Initial => study_stage::VALIDATION,
+                ParamSet::Candidate(_) => study_stage::CANDIDATE_VALIDATION,
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -98,5 +117,36 @@ mod tests {
         let mut corrupt = wire;
         corrupt.len = DECISION_CAPACITY as u32 + 1;
         assert!(decode_decision(&corrupt).is_err());
+    }
+
+    /// The stage codes of a plan's jobs in id order, runs of one code
+    /// folded.
+    fn stages(jobs: &[crate::study::Job]) -> Vec<u32> {
+        let mut codes: Vec<u32> = jobs.iter().map(|job| stage_code(&job.stage)).collect();
+        codes.dedup();
+        codes
+    }
+
+    #[test]
+    fn jobs_go_through_the_stages_in_the_order_progress_reports_them() {
+        let plan = crate::study::StudyConfig::default().check().expect("valid");
+        use study_stage::*;
+        assert_eq!(
+            stages(&plan.phase_one()),
+            [TRAINING, HOLDOUT, TRUTH_CHECK, VALIDATION]
+        );
+        let candidate = |run: usize| Candidate {
+            name: format!("run-{run}"),
+            suspension: plan.inner_suspension(run),
+        };
+        let decision = Decision {
+            candidates: vec![candidate(0), candidate(1)],
+        };
+        let two = plan.phase_two(&decision).expect("plans");
+        assert_eq!(stages(&two), [CANDIDATE_VALIDATION]);
+        for code in [TRAINING, VALIDATION, DECISION, CANDIDATE_VALIDATION, REPORT] {
+            assert!(name(code).is_some(), "code {code} has a name");
+        }
+        assert_eq!(name(NAMES.len() as u32), None);
     }
 }

@@ -1153,3 +1153,19 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     expected.robust.phase_two.clear();
     assert_eq!(back, expected);
 }
+
+/// The planner shows phase two's size before the decision, from the
+/// candidates the config asks for; the decision names exactly those (the
+/// ones that coincide with another as its `same_as`).
+#[test]
+fn the_decision_names_the_candidates_the_plan_predicts() {
+    let fx = fixture();
+    let robust = &fx.results.robust;
+    let named: usize = robust.candidates.iter().map(|c| 1 + c.same_as.len()).sum();
+    assert_eq!(named, fx.plan.planned_candidates());
+    assert_eq!(
+        robust.phase_two.len(),
+        robust.decision.candidates.len() * fx.plan.jobs_per_candidate()
+    );
+    assert!(robust.phase_two.len() <= fx.plan.planned_phase_two_jobs());
+}

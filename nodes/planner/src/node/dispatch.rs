@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use railopt_messages::{
     self as msg, CaseWire, Completion, DecisionWire, JobResult, StudyStatus, WorkReply,
-    WorkRequest, reply_kind, study_state, text_of, wire_text,
+    WorkRequest, reply_kind, study_stage, study_state, text_of, wire_text,
 };
 use railopt_simulator::wire::encode_case;
 
@@ -42,6 +42,8 @@ pub(super) struct Book {
     done: BTreeMap<u64, JobResult>,
     /// The longest a finished job took, as its worker measured it.
     slowest_job: Duration,
+    /// Each job's [`study_stage`] code.
+    stages: HashMap<u64, u32>,
 }
 
 impl Book {
@@ -89,6 +91,16 @@ impl Book {
 
     fn held_by(&self, node: u128) -> usize {
         self.held.get(&node).copied().unwrap_or(0)
+    }
+
+    /// The lowest job not done yet: pending or leased.
+    fn first_unfinished(&self) -> Option<u64> {
+        let pending = self.pending.first().copied();
+        let leased = self.leases.keys().min().copied();
+        match (pending, leased) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     }
 
     fn add(&mut self, jobs: Vec<PlannedJob>) {
@@ -185,6 +197,8 @@ pub(super) struct Planner<'p, R> {
     book: Book,
     summary: PlannerSummary,
     status: StudyStatus,
+    /// The stage of the last status handed out, to announce each change.
+    announced_stage: Option<u32>,
     workers_seen: HashSet<u128>,
     phase_two_planned: bool,
     finished: Option<Finished>,
@@ -224,6 +238,7 @@ impl<'p, R> Planner<'p, R> {
             book: Book::default(),
             summary: PlannerSummary::default(),
             status: StudyStatus::default(),
+            announced_stage: None,
             workers_seen: HashSet::new(),
             phase_two_planned: false,
             finished: None,
@@ -264,21 +279,55 @@ impl<'p, R> Planner<'p, R> {
             self.to_replay.push(result);
             replayed += 1;
         }
+        for job in &jobs {
+            self.book.stages.insert(job.id, self.plan.stage_code(job));
+        }
         self.book.add(jobs);
         self.summary.replayed += replayed;
         self.status.replayed = self.summary.replayed;
         Ok(())
     }
 
-    /// The progress to broadcast.
+    /// The progress to broadcast. Its total counts phase two as the plan
+    /// predicts it until the decision plans it; its stage is that of the
+    /// lowest job not done, or what the study waits for once every planned
+    /// job is done.
     pub(super) fn status(&self) -> StudyStatus {
+        let predicted = if self.phase_two_planned {
+            0
+        } else {
+            self.plan.planned_phase_two_jobs()
+        };
+        let stage = match self.book.first_unfinished() {
+            Some(job) => self
+                .book
+                .stages
+                .get(&job)
+                .copied()
+                .unwrap_or(study_stage::JOBS),
+            None if self.phase_two_planned => study_stage::REPORT,
+            None => study_stage::DECISION,
+        };
         StudyStatus {
             done: self.book.done.len() as u64,
-            total: self.book.jobs.len() as u64,
+            total: (self.book.jobs.len() + predicted) as u64,
             requeued: self.summary.requeued,
             duplicates: self.summary.duplicates,
+            stage,
             ..self.status
         }
+    }
+
+    /// The status to broadcast now, when the stage changed since the last
+    /// one handed out: quick stages are announced too, not only those
+    /// that outlast a scan interval.
+    pub(super) fn stage_change(&mut self) -> Option<StudyStatus> {
+        let status = self.status();
+        if self.announced_stage == Some(status.stage) {
+            return None;
+        }
+        self.announced_stage = Some(status.stage);
+        Some(status)
     }
 
     /// Whether results may be received: only once every consumer listens,
@@ -399,7 +448,9 @@ impl<'p, R> Planner<'p, R> {
             }
         }
         self.waiting.retain(|w| alive.contains(&w.worker.node_id));
-        self.status()
+        let status = self.status();
+        self.announced_stage = Some(status.stage);
+        status
     }
 
     /// Forgets the waiting requests for which `gone` holds (their worker
@@ -507,11 +558,15 @@ mod tests {
         PlannedJob::stand_ins(range)
     }
 
-    /// A fixed plan that counts how often phase two is asked for.
+    /// A fixed plan that counts how often phase two is asked for. Its
+    /// first two jobs are training, the rest of phase one hold-out, phase
+    /// two candidate validation.
     struct CountingPlan {
         first: Vec<PlannedJob>,
         second: Vec<PlannedJob>,
         phase_two_calls: Cell<usize>,
+        /// What the plan predicts of phase two before the decision.
+        predicted_two: usize,
     }
 
     impl CountingPlan {
@@ -520,6 +575,7 @@ mod tests {
                 first: jobs(first),
                 second: jobs(second),
                 phase_two_calls: Cell::new(0),
+                predicted_two: 0,
             }
         }
     }
@@ -531,6 +587,16 @@ mod tests {
         fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
             self.phase_two_calls.set(self.phase_two_calls.get() + 1);
             Ok(self.second.clone())
+        }
+        fn planned_phase_two_jobs(&self) -> usize {
+            self.predicted_two
+        }
+        fn stage_code(&self, job: &PlannedJob) -> u32 {
+            match job.id {
+                0 | 1 => study_stage::TRAINING,
+                id if id < self.first.len() as u64 => study_stage::HOLDOUT,
+                _ => study_stage::CANDIDATE_VALIDATION,
+            }
         }
     }
 
@@ -712,6 +778,63 @@ mod tests {
         let handed: Vec<_> = (0..6).map(|_| ask(&mut p, "w", 10, now)).collect();
         let jobs: Vec<u64> = handed.iter().flatten().map(|(_, _, job)| *job).collect();
         assert_eq!(jobs, [0, 1, 2, 3, 4], "each job handed out once");
+    }
+
+    #[test]
+    fn the_total_counts_the_predicted_phase_two_until_the_decision_corrects_it() {
+        // Three candidates were expected; two coincided, so phase two is
+        // smaller than predicted.
+        let plan = CountingPlan {
+            predicted_two: 3,
+            ..CountingPlan::new(0..3, 3..5)
+        };
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(p.status().total, 6, "the predicted total from the start");
+        for job in 0..3 {
+            p.on_result(result(job, 10), now);
+        }
+        assert_eq!((p.status().done, p.status().total), (3, 6));
+        p.on_decision(&decision(), now).expect("plans");
+        assert_eq!((p.status().done, p.status().total), (3, 5));
+    }
+
+    #[test]
+    fn the_stage_is_the_lowest_unfinished_jobs_and_each_change_is_announced_once() {
+        let plan = CountingPlan::new(0..3, 3..5);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        let stage = |p: &mut Planner<'_, &'static str>| p.stage_change().map(|s| s.stage);
+        assert_eq!(stage(&mut p), Some(study_stage::TRAINING));
+        assert_eq!(stage(&mut p), None, "announced once");
+        assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
+        assert_eq!(ask(&mut p, "a2", 10, now), Some(("a2", JOB, 1)));
+        assert_eq!(ask(&mut p, "b1", 20, now), Some(("b1", JOB, 2)));
+        p.on_result(result(1, 10), now);
+        p.on_result(result(2, 20), now);
+        assert_eq!(stage(&mut p), None, "job 0 is still out: still training");
+        p.on_result(result(0, 10), now);
+        assert_eq!(
+            stage(&mut p),
+            Some(study_stage::DECISION),
+            "phase one is done; the decision is awaited"
+        );
+        p.on_decision(&decision(), now).expect("plans");
+        assert_eq!(stage(&mut p), Some(study_stage::CANDIDATE_VALIDATION));
+        assert_eq!(p.status().phase, 2);
+        p.on_result(result(3, 10), now);
+        assert_eq!(stage(&mut p), None);
+        p.on_result(result(4, 10), now);
+        assert_eq!(stage(&mut p), Some(study_stage::REPORT));
+        // A scan's status counts as announced.
+        let plan = CountingPlan::new(0..3, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let alive = HashSet::new();
+        assert_eq!(p.on_scan(&alive, now).stage, study_stage::TRAINING);
+        assert_eq!(stage(&mut p), None);
+        p.on_result(result(0, 10), now);
+        p.on_result(result(1, 10), now);
+        assert_eq!(stage(&mut p), Some(study_stage::HOLDOUT));
     }
 
     #[test]
