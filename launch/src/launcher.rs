@@ -12,20 +12,27 @@
 //!   goes on as long as some worker is left;
 //! * SIGINT/SIGTERM → every node is stopped; the journal allows `--resume`.
 //!
+//! Progress goes to stderr (stdout carries only the `study <id>` line that
+//! scripts read): a bar with the running stage when stderr is a terminal,
+//! one plain line per stage otherwise ([`Progress`]).
+//!
 //! After the end the study's leftover shared-memory files (of killed
 //! processes) are swept, so `/dev/shm` is left clean.
 
+use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use iceoryx2::node::NodeBuilder;
 use iceoryx2::prelude::{CallbackProgression, NodeName, WaitSetBuilder, ipc};
 use iceoryx2::waitset::WaitSetRunResult;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use railopt_messages::{self as msg, StudyStatus, fail, study_state, text_of};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
+use railopt_messages::{self as msg, StudyStatus, fail, study_stage, study_state, text_of};
 use railopt_planner::study::StudyConfig;
 
 /// How often the launcher reaps children and redraws progress.
@@ -49,7 +56,7 @@ pub struct StudySpec {
     /// Directory of the `railopt` executable that runs the nodes (default:
     /// the current executable).
     pub bin_dir: Option<PathBuf>,
-    /// Show a progress bar (only drawn when stderr is a terminal).
+    /// Show progress on stderr: a bar on a terminal, plain lines otherwise.
     pub progress: bool,
 }
 
@@ -159,6 +166,140 @@ fn reap(procs: &mut [Proc]) {
     }
 }
 
+/// A job rate with as many digits as it is worth: three significant ones,
+/// per second, or per minute below one a second ("104 jobs/s",
+/// "12.3 jobs/s"; 0.75 a second is "45.0 jobs/min").
+pub fn format_rate(per_sec: f64) -> String {
+    if !(per_sec.is_finite() && per_sec > 0.0) {
+        return "0 jobs/s".to_owned();
+    }
+    let (value, unit) = if per_sec >= 1.0 {
+        (per_sec, "s")
+    } else {
+        (per_sec * 60.0, "min")
+    };
+    let decimals = if value >= 99.95 {
+        0
+    } else if value >= 9.995 {
+        1
+    } else {
+        2
+    };
+    format!("{value:.decimals$} jobs/{unit}")
+}
+
+/// The name of a status's stage.
+fn stage_name(status: &StudyStatus) -> &'static str {
+    study_stage::name(status.stage).unwrap_or("unknown stage")
+}
+
+/// The plain progress line of a status: when, which stage, how far, how
+/// fast. The rate counts only the jobs run in this launch, not replayed ones.
+pub fn stage_line(elapsed: Duration, status: &StudyStatus) -> String {
+    let run = status.done.saturating_sub(status.replayed);
+    let seconds = elapsed.as_secs_f64();
+    let width = status.total.to_string().len();
+    format!(
+        "railopt: {seconds:6.1} s  {:<20}  {:>width$}/{} jobs  {}",
+        stage_name(status),
+        status.done,
+        status.total,
+        format_rate(run as f64 / seconds)
+    )
+}
+
+/// How the launcher shows a study's progress.
+pub enum Progress {
+    /// Nothing.
+    Hidden,
+    /// An `indicatif` bar on a terminal.
+    Bar {
+        /// The bar.
+        bar: ProgressBar,
+        /// Jobs replayed from the journal, left out of the rate.
+        replayed: Arc<AtomicU64>,
+    },
+    /// One line per stage, for logs and pipes.
+    Lines {
+        /// When the study started.
+        started: Instant,
+        /// The stage of the last line printed.
+        stage: Option<u32>,
+    },
+}
+
+impl Progress {
+    /// A bar when `terminal`, plain lines otherwise; nothing unless `show`.
+    pub fn new(show: bool, terminal: bool) -> Self {
+        if !show {
+            return Self::Hidden;
+        }
+        if !terminal {
+            return Self::Lines {
+                started: Instant::now(),
+                stage: None,
+            };
+        }
+        let bar = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+        let replayed = Arc::new(AtomicU64::new(0));
+        let seen = Arc::clone(&replayed);
+        // Like the plain lines: jobs run since the launch, not replayed ones
+        // (indicatif's own rate would count a resume's replay as a burst).
+        let rate = move |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+            let run = state.pos().saturating_sub(seen.load(Ordering::Relaxed));
+            let _ = w.write_str(&format_rate(run as f64 / state.elapsed().as_secs_f64()));
+        };
+        if let Ok(style) = ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} jobs  {rate}  ETA {eta}  {msg}",
+        ) {
+            bar.set_style(style.with_key("rate", rate).progress_chars("=> "));
+        }
+        Self::Bar { bar, replayed }
+    }
+
+    /// Shows `status`; returns the plain line it printed, if any.
+    pub fn update(&mut self, status: &StudyStatus) -> Option<String> {
+        match self {
+            Self::Hidden => None,
+            Self::Bar { bar, replayed } => {
+                replayed.store(status.replayed, Ordering::Relaxed);
+                bar.set_length(status.total);
+                bar.set_position(status.done);
+                let mut message = stage_name(status).to_owned();
+                if status.requeued > 0 {
+                    let _ = write!(message, ", {} re-queued", status.requeued);
+                }
+                bar.set_message(message);
+                None
+            }
+            Self::Lines { started, stage } => {
+                if *stage == Some(status.stage) {
+                    return None;
+                }
+                *stage = Some(status.stage);
+                let line = stage_line(started.elapsed(), status);
+                eprintln!("{line}");
+                Some(line)
+            }
+        }
+    }
+
+    /// Prints `text` on stderr without tearing the bar.
+    pub fn say(&self, text: &str) {
+        match self {
+            Self::Bar { bar, .. } => bar.suspend(|| eprintln!("{text}")),
+            _ => eprintln!("{text}"),
+        }
+    }
+
+    /// Removes the bar.
+    pub fn finish(&self) {
+        if let Self::Bar { bar, .. } = self {
+            bar.finish_and_clear();
+        }
+    }
+}
+
 /// Starts and supervises a whole study. Prints `study <id>` on stdout first.
 pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     // Reject a bad config before anything runs.
@@ -187,6 +328,14 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     std::fs::write(&config_path, &spec.config_text)
         .with_context(|| format!("writing `{}`", config_path.display()))?;
     println!("study {study_id}");
+    if spec.progress {
+        // iceoryx2's tools read `config/iceoryx2.toml` under the working
+        // directory, which the planner writes into the output folder.
+        eprintln!(
+            "railopt: watch it with iceoryx2's tools from its folder: cd {} && iox2 service list",
+            spec.out.display()
+        );
+    }
 
     let exe = match &spec.bin_dir {
         Some(dir) => railopt_executable(dir)?,
@@ -257,16 +406,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
             });
         }
 
-        let bar = if spec.progress && std::io::stderr().is_terminal() {
-            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
-        } else {
-            ProgressBar::hidden()
-        };
-        if let Ok(style) = ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} jobs  {per_sec}  ETA {eta}  {msg}",
-        ) {
-            bar.set_style(style.progress_chars("=> "));
-        }
+        let mut progress = Progress::new(spec.progress, std::io::stderr().is_terminal());
 
         let mut last = StudyStatus::default();
         let mut planner_done_at: Option<Instant> = None;
@@ -286,13 +426,14 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
                 Ok(_) => {}
             }
             let _ = status_listener.try_wait(|_| {});
+            let mut heard = false;
             while let Ok(Some(sample)) = status_sub.receive() {
                 last = *sample;
+                heard = true;
             }
-            bar.set_length(last.total);
-            bar.set_position(last.done);
-            if last.requeued > 0 {
-                bar.set_message(format!("{} re-queued", last.requeued));
+            // Nothing to show before the planner's first status.
+            if heard {
+                progress.update(&last);
             }
 
             let before: Vec<bool> = procs.iter().map(|p| p.status.is_some()).collect();
@@ -306,13 +447,11 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
                 match p.role {
                     Role::Worker if !status.success() => {
                         workers_lost += 1;
-                        bar.suspend(|| {
-                            eprintln!(
-                                "railopt: {} (pid {}) died ({status}); its jobs are re-queued",
-                                p.name,
-                                p.child.id()
-                            );
-                        });
+                        progress.say(&format!(
+                            "railopt: {} (pid {}) died ({status}); its jobs are re-queued",
+                            p.name,
+                            p.child.id()
+                        ));
                     }
                     Role::Worker => {}
                     Role::Planner if status.success() => planner_done_at = Some(Instant::now()),
@@ -339,12 +478,10 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
                 && !warned_no_workers
             {
                 warned_no_workers = true;
-                bar.suspend(|| {
-                    eprintln!(
-                        "railopt: no launched worker is left; the study waits for workers \
-                         (add one with `railopt worker --study {study_id}`)"
-                    );
-                });
+                progress.say(&format!(
+                    "railopt: no launched worker is left; the study waits for workers \
+                     (add one with `railopt worker --study {study_id}`)"
+                ));
             }
             if procs.iter().all(|p| p.status.is_some()) {
                 break Ok(());
@@ -358,7 +495,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
                 ));
             }
         };
-        bar.finish_and_clear();
+        progress.finish();
         if result.is_err() {
             stop_all(&mut procs);
         }
@@ -374,4 +511,67 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         requeued: last.requeued,
         workers_lost,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rate_has_three_significant_digits_and_drops_to_minutes_below_one_a_second() {
+        assert_eq!(format_rate(104.4558), "104 jobs/s");
+        assert_eq!(format_rate(99.96), "100 jobs/s");
+        assert_eq!(format_rate(12.345), "12.3 jobs/s");
+        assert_eq!(format_rate(4.5678), "4.57 jobs/s");
+        assert_eq!(format_rate(1.0), "1.00 jobs/s");
+        assert_eq!(format_rate(0.75), "45.0 jobs/min");
+        assert_eq!(format_rate(0.001), "0.06 jobs/min");
+        assert_eq!(format_rate(0.0), "0 jobs/s");
+        assert_eq!(format_rate(f64::NAN), "0 jobs/s");
+        assert_eq!(format_rate(f64::INFINITY), "0 jobs/s");
+    }
+
+    #[test]
+    fn a_stage_line_names_the_stage_and_counts_only_jobs_run_in_this_launch() {
+        let status = StudyStatus {
+            done: 75,
+            total: 499,
+            replayed: 50,
+            stage: study_stage::TRUTH_CHECK,
+            ..StudyStatus::default()
+        };
+        assert_eq!(
+            stage_line(Duration::from_millis(2500), &status),
+            "railopt:    2.5 s  truth check            75/499 jobs  10.0 jobs/s"
+        );
+        let unknown = StudyStatus {
+            stage: 99,
+            ..status
+        };
+        assert!(stage_line(Duration::from_secs(1), &unknown).contains("unknown stage"));
+    }
+
+    #[test]
+    fn plain_progress_prints_a_line_only_when_the_stage_changes() {
+        let mut progress = Progress::new(true, false);
+        let mut status = StudyStatus {
+            total: 10,
+            stage: study_stage::TRAINING,
+            ..StudyStatus::default()
+        };
+        assert!(
+            progress
+                .update(&status)
+                .is_some_and(|l| l.contains("training"))
+        );
+        status.done = 3;
+        assert_eq!(progress.update(&status), None, "same stage");
+        status.stage = study_stage::HOLDOUT;
+        assert!(
+            progress
+                .update(&status)
+                .is_some_and(|l| l.contains("hold-out"))
+        );
+        assert_eq!(Progress::new(false, false).update(&status), None);
+    }
 }
