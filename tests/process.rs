@@ -15,7 +15,7 @@ fn bin_dir() -> PathBuf {
     railopt::launcher::default_bin_dir().expect("binary directory")
 }
 
-fn railopt() -> Command {
+pub(crate) fn railopt() -> Command {
     Command::new(bin_dir().join("railopt"))
 }
 
@@ -348,26 +348,25 @@ fn sigterm_stops_every_node_and_resume_finishes_the_study_without_rerunning() {
     assert!(out.join("report.md").is_file());
 }
 
-/// Runs `railopt study` on `config` with two workers into `out`.
-fn study_to(out: &Path, config: Option<&Path>) {
+/// Runs `railopt study` on `config` with two workers into `out`; returns
+/// what it said on stderr.
+fn study_to(out: &Path, config: Option<&Path>) -> String {
     let mut command = railopt();
     command.args(["study", "--workers", "2", "--out"]).arg(out);
     if let Some(config) = config {
         command.arg("--config").arg(config);
     }
     let output = command.output().expect("railopt study runs");
-    assert!(
-        output.status.success(),
-        "railopt study failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "railopt study failed: {stderr}");
+    stderr
 }
 
 #[test]
 fn the_node_set_script_runs_the_default_study_byte_identically_to_railopt_study() {
     let dir = tempfile::tempdir().expect("temp dir");
     let front_door = dir.path().join("front-door");
-    study_to(&front_door, None);
+    let progress = study_to(&front_door, None);
     let scripted = dir.path().join("scripted");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/node-set.sh");
     let output = Command::new("sh")
@@ -395,6 +394,17 @@ fn the_node_set_script_runs_the_default_study_byte_identically_to_railopt_study(
             "{log} has its own log"
         );
     }
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(front_door.join("results.json")).expect("results"))
+            .expect("JSON");
+    let simulations = results["simulations"].as_u64().expect("simulations");
+    crate::watch::the_plain_progress_has_one_line_per_stage(&progress, &front_door, simulations);
+    assert!(
+        scripted
+            .join(railopt_messages::DOMAIN_CONFIG_FILE)
+            .is_file(),
+        "a node set started without the launcher leaves its domain config too"
+    );
     for name in ["results.json", "report.md", "runs.jsonl"] {
         let a = std::fs::read(front_door.join(name)).expect("front-door file");
         let b = std::fs::read(scripted.join(name)).expect("scripted file");
@@ -411,7 +421,7 @@ fn the_node_set_script_runs_the_default_study_byte_identically_to_railopt_study(
 }
 
 /// Starts one node of a study as its own process, as a script would.
-fn node(role: &str, study: &str, config: &Path, out: &Path) -> Child {
+pub(crate) fn node(role: &str, study: &str, config: &Path, out: &Path) -> Child {
     railopt()
         .args(["node", role, "--study", study, "--config"])
         .arg(config)
