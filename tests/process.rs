@@ -394,11 +394,11 @@ fn the_node_set_script_runs_the_default_study_byte_identically_to_railopt_study(
             "{log} has its own log"
         );
     }
-    let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(front_door.join("results.json")).expect("results"))
-            .expect("JSON");
-    let simulations = results["simulations"].as_u64().expect("simulations");
-    crate::watch::the_plain_progress_has_one_line_per_stage(&progress, &front_door, simulations);
+    crate::watch::the_plain_progress_has_one_line_per_stage(
+        &progress,
+        &front_door,
+        simulations(&front_door),
+    );
     assert!(
         scripted
             .join(railopt_messages::DOMAIN_CONFIG_FILE)
@@ -467,7 +467,17 @@ fn nodes_started_in_reverse_order_complete_the_study_and_a_second_planner_is_ref
         .expect("clean runs");
     assert!(!early.status.success(), "clean must refuse a running study");
     assert!(String::from_utf8_lossy(&early.stderr).contains("still running"));
-    for (role, child) in started {
+    wait_for_nodes(started);
+    let simulations = simulations(&out) as usize;
+    assert_eq!(journal_lines(&out), simulations, "every job journaled once");
+    assert_eq!(journal(&out).len(), simulations);
+    // Started without the launcher, the study is swept the way a script does.
+    clean_study(&study);
+}
+
+/// Waits for nodes started with [`node`]; each must succeed.
+pub(crate) fn wait_for_nodes<'a>(nodes: impl IntoIterator<Item = (&'a str, Child)>) {
+    for (role, child) in nodes {
         let output = child.wait_with_output().expect("node ends");
         assert!(
             output.status.success(),
@@ -475,15 +485,21 @@ fn nodes_started_in_reverse_order_complete_the_study_and_a_second_planner_is_ref
             String::from_utf8_lossy(&output.stderr)
         );
     }
+}
+
+/// The simulations a finished study in `out` counts in its results.
+pub(crate) fn simulations(out: &Path) -> u64 {
     let results: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
             .expect("JSON");
-    let simulations = results["simulations"].as_u64().expect("simulations") as usize;
-    assert_eq!(journal_lines(&out), simulations, "every job journaled once");
-    assert_eq!(journal(&out).len(), simulations);
-    // Started without the launcher, the study is swept the way a script does.
+    results["simulations"].as_u64().expect("simulations")
+}
+
+/// `railopt clean --study` after a node set started without the launcher:
+/// nothing of the study is left in shared memory.
+pub(crate) fn clean_study(study: &str) {
     let clean = railopt()
-        .args(["clean", "--study", &study])
+        .args(["clean", "--study", study])
         .output()
         .expect("clean runs");
     assert!(
@@ -492,7 +508,7 @@ fn nodes_started_in_reverse_order_complete_the_study_and_a_second_planner_is_ref
         String::from_utf8_lossy(&clean.stderr)
     );
     assert_eq!(
-        railopt_messages::cleanup::count_shm_files(&study).expect("count"),
+        railopt_messages::cleanup::count_shm_files(study).expect("count"),
         0
     );
 }

@@ -20,7 +20,7 @@ use iceoryx2::service::Service;
 use railopt_messages::{self as msg, study_stage};
 
 use crate::common::reduced_config;
-use crate::process::{node, railopt};
+use crate::process::{clean_study, node, simulations, wait_for_nodes};
 
 /// Waits until `ready` holds; a study that never gets there fails the test.
 fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
@@ -265,18 +265,8 @@ fn a_running_study_is_seen_by_iox2_and_followed_by_the_python_example() {
     };
 
     let worker = node("worker", &study, &config, &out);
-    for (role, child) in nodes.into_iter().chain([("worker", worker)]) {
-        let output = child.wait_with_output().expect("node ends");
-        assert!(
-            output.status.success(),
-            "{role} failed: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-    }
-    let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
-            .expect("JSON");
-    let simulations = results["simulations"].as_u64().expect("simulations");
+    wait_for_nodes(nodes.into_iter().chain([("worker", worker)]));
+    let simulations = simulations(&out);
 
     if let Some((mut child, lines)) = watcher {
         let seen: Vec<Watched> = lines.map(|line| watched(&line.expect("text"))).collect();
@@ -303,16 +293,7 @@ fn a_running_study_is_seen_by_iox2_and_followed_by_the_python_example() {
         }
     }
 
-    let clean = railopt()
-        .args(["clean", "--study", &study])
-        .output()
-        .expect("clean runs");
-    assert!(
-        clean.status.success(),
-        "{}",
-        String::from_utf8_lossy(&clean.stderr)
-    );
-    assert_eq!(msg::cleanup::count_shm_files(&study).expect("count"), 0);
+    clean_study(&study);
 }
 
 /// What `railopt study` prints on stderr when it is not a terminal: the
