@@ -22,8 +22,12 @@
 //!
 //! The cross-process type check of iceoryx2 compares only the type name,
 //! size and alignment, so every wire type carries a schema version in its
-//! `type_name` (`railopt/<Type>/v1`): a peer built with another schema
+//! `type_name` (`railopt/<Type>/vN`): a peer built with another schema
 //! version fails to open the service with [`MessageError::SchemaMismatch`].
+//! The layout behind each type name is frozen by `tests/layout.rs`, so a
+//! changed layout cannot keep its name; outside tools (iceoryx2's `iox2`,
+//! its Python and C++ bindings) reach a study through the config file of
+//! [`write_domain_config`].
 
 #![warn(missing_docs)]
 
