@@ -1,6 +1,7 @@
 //! Cross-crate tests of the node set: the whole pipeline in one process
-//! (nodes as threads, each test in its own iceoryx2 domain) and the real
-//! binaries as separate processes, and the HTML report in a browser.
+//! (nodes as threads, each test in its own iceoryx2 domain), the real
+//! binaries as separate processes, a running study seen from outside and
+//! the HTML report in a browser.
 
 mod browser;
 mod common;
@@ -8,3 +9,4 @@ mod dispatch;
 mod external;
 mod pipeline;
 mod process;
+mod watch;

@@ -77,6 +77,15 @@ pub trait JobPlan {
     fn simulator(&self) -> railopt_simulator::Simulator {
         railopt_simulator::Simulator::Builtin
     }
+    /// Phase two's size as known before the decision (the progress shows
+    /// it from the start; the decision corrects it).
+    fn planned_phase_two_jobs(&self) -> usize {
+        0
+    }
+    /// The [`study_stage`](msg::study_stage) code of a job, for progress.
+    fn stage_code(&self, _job: &PlannedJob) -> u32 {
+        msg::study_stage::JOBS
+    }
 }
 
 /// Planner settings.
@@ -271,7 +280,9 @@ where
     };
     let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
 
-    publish_status(&planner.status())?;
+    if let Some(status) = planner.stage_change() {
+        publish_status(&status)?;
+    }
     let mut last_scan = Instant::now();
     let outcome = msg::run_node_loop(
         &[&work_listener, &decision_listener, &complete_listener],
@@ -329,6 +340,10 @@ where
                 if let Some(status) = planner.on_completion(&sample, Instant::now()) {
                     publish_status(&status)?;
                 }
+            }
+
+            if let Some(status) = planner.stage_change() {
+                publish_status(&status)?;
             }
 
             // Wake-ups come far more often than the scan is worth.
@@ -441,6 +456,15 @@ impl JobPlan for crate::study::StudyPlan {
             .map(|jobs| jobs.into_iter().map(planned).collect())
             .map_err(|e| e.to_string())
     }
+    fn planned_phase_two_jobs(&self) -> usize {
+        crate::study::StudyPlan::planned_phase_two_jobs(self)
+    }
+    fn stage_code(&self, job: &PlannedJob) -> u32 {
+        // The stage was serialised from a `Stage` by `planned`.
+        serde_json::from_value::<crate::study::Stage>(job.stage.clone())
+            .map(|stage| crate::wire::stage_code(&stage))
+            .unwrap_or(msg::study_stage::JOBS)
+    }
 }
 
 /// A fixed list of jobs with an optional second phase, for tests and
@@ -477,5 +501,8 @@ impl JobPlan for FixedPlan {
     }
     fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
         Ok(self.second.clone())
+    }
+    fn planned_phase_two_jobs(&self) -> usize {
+        self.second.len()
     }
 }
