@@ -1,6 +1,6 @@
 //! One straight-track run of the default section (2000 m, German high,
 //! 1–80 m, 200 Hz record) at 300 km/h with each solver and model.
-//! Targets: frequency domain ≤ 2 ms, time domain (rigid) ≤ 10 ms per run.
+//! Targets: frequency domain ≤ 0.8 ms, time domain (rigid) ≤ 3 ms per run.
 
 use std::hint::black_box;
 

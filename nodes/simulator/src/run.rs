@@ -17,24 +17,27 @@
 //!   equilibrium on the (periodic) track and is stepped with the exact
 //!   first-order-hold scheme of [`crate::solver`]. The step is
 //!   `time_step_s` shortened so that a sample interval holds a whole number
-//!   of steps. Rail heights between the points of the track grid (8 points
-//!   per shortest wavelength) are cubic Hermite interpolations with the
-//!   exact slopes. Curve geometry ([`crate::curve`]) is added to the left
-//!   (outer) rail and the roll moment acts on the car body.
+//!   of steps, and so does the period. The track's forces at the steps are
+//!   exact: harmonic k drives the vehicle with `(K_u + iω C_u) u` as in the
+//!   frequency domain and lands on bin k of the period of steps, so one
+//!   inverse FFT per forced DOF gives the forces at every step (the scheme
+//!   holds them linear between steps). Curve geometry ([`crate::curve`]) is
+//!   added to the left (outer) rail at each step and the roll moment acts on
+//!   the car body.
 //!
 //! Measuring points ([`crate::vehicle::measuring_points`]): above the front
 //! and rear bogie centres `sensor_lateral_offset_m` to the left, and the car
 //! centre on the centreline. A run's W is `max(W_front, W_rear)`.
 
 use num_complex::Complex64;
-use realfft::RealFftPlanner;
+use realfft::{ComplexToReal, RealFftPlanner};
 use serde::{Deserialize, Serialize};
 
 use crate::curve::CurveGeometry;
 use crate::error::SimError;
 use crate::params::{Load, ModelKind, SimulationCase, SolverKind, Suspension, VehicleParams};
 use crate::ride::{self, Direction};
-use crate::solver::{Discretised, harmonic_response};
+use crate::solver::{Discretised, HarmonicSolver};
 use crate::track::{self, Harmonics};
 use crate::vehicle::{
     BODY_ROLL, CheckedVehicle, Model, Point, RAIL_INPUTS, measuring_points, non_negative, positive,
@@ -44,8 +47,11 @@ use crate::vehicle::{
 pub const MAX_SAMPLES: u64 = 20_000_000;
 /// Largest number of time steps of one run.
 pub const MAX_STEPS: u64 = 200_000_000;
-/// Track-grid points per shortest wavelength for the time solver.
-const GRID_PER_WAVELENGTH: usize = 8;
+/// Most time steps the stepper takes in one block. Between two samples it
+/// takes a sample interval at a time, through the warm-up (nothing
+/// recorded) this many; a block's matrices are stored for every length up
+/// to this.
+const MAX_BLOCK: usize = 64;
 
 /// A validated simulation case, ready to run any number of times.
 #[derive(Clone, Debug, PartialEq)]
@@ -323,8 +329,11 @@ impl CheckedCase {
 
     fn run_freq(&self, harmonics: &Harmonics) -> Result<Signals, SimError> {
         let n = self.samples;
-        let rows = self.output_rows();
+        let rows = sparse_rows(&self.output_rows());
         let dofs = self.model.dofs();
+        let solver = harmonic_solver(&self.model, &rows);
+        let coupling = RailCoupling::new(&self.model);
+        let phasors = DelayPhasors::new(&self.model.delays_m, harmonics);
         let mut planner = RealFftPlanner::<f64>::new();
         let inverse = planner.plan_fft_inverse(n);
         let mut spectra: Vec<Vec<Complex64>> = (0..3).map(|_| inverse.make_input_vec()).collect();
@@ -335,38 +344,22 @@ impl CheckedCase {
             let k = harmonics.first_k + i;
             let big_omega = harmonics.omega(i);
             let omega = self.speed_m_s * big_omega;
-            for (j, &a) in self.model.delays_m.iter().enumerate() {
-                let delay = Complex64::from_polar(1.0, -big_omega * a);
-                inputs[2 * j] = harmonics.left[i] * delay;
-                inputs[2 * j + 1] = harmonics.right[i] * delay;
-            }
-            rail_force(&self.model, omega, &inputs, &mut force);
-            harmonic_response(
-                &self.model.mass,
-                &self.model.damping,
-                &self.model.stiffness,
-                omega,
-                &mut force,
-                &mut work,
-            )?;
+            coupling.delayed(
+                phasors.at(k),
+                [harmonics.left[i], harmonics.right[i]],
+                &mut inputs,
+            );
+            coupling.force(omega, &inputs, &mut force);
+            solver.solve(omega, &mut force, &mut work)?;
             for (spectrum, row) in spectra.iter_mut().zip(&rows) {
-                let q: Complex64 = row.iter().zip(&force).map(|(r, q)| *r * q).sum();
-                add_harmonic(spectrum, n, k, -omega * omega * q);
+                add_harmonic(spectrum, n, k, -omega * omega * response(row, &force));
             }
         }
         let mut out = Vec::with_capacity(3);
         for mut spectrum in spectra {
             let mut signal = inverse.make_output_vec();
-            // The DC and Nyquist bins must be real for a real signal.
-            spectrum[0].im = 0.0;
-            if n.is_multiple_of(2) {
-                spectrum[n / 2].im = 0.0;
-            }
-            inverse
-                .process(&mut spectrum, &mut signal)
-                .map_err(|_| SimError::Numerical {
-                    stage: "inverse FFT of the response",
-                })?;
+            let stage = "inverse FFT of the response";
+            inverse_fft(inverse.as_ref(), &mut spectrum, &mut signal, stage)?;
             out.push(signal);
         }
         let rear = out.pop().unwrap_or_default();
@@ -380,6 +373,61 @@ impl CheckedCase {
         })
     }
 
+    /// The track's generalised forces on the `forced` DOFs at each of the
+    /// `period` steps of one period, step after step: harmonic k of the
+    /// track drives them with `(K_u + iω C_u) u` (as in the frequency
+    /// domain) and lands on bin k of the period, so an inverse FFT gives
+    /// their exact values at the steps.
+    fn track_forces(
+        &self,
+        harmonics: &Harmonics,
+        forced: &[usize],
+        period: usize,
+    ) -> Result<Vec<f64>, SimError> {
+        if period as u64 > track::MAX_POINTS {
+            return Err(SimError::TooLarge {
+                what: "time steps per period of the track",
+                count: period as u64,
+                limit: track::MAX_POINTS,
+            });
+        }
+        let m = forced.len();
+        let coupling = RailCoupling::new(&self.model);
+        let phasors = DelayPhasors::new(&self.model.delays_m, harmonics);
+        let mut force = vec![Complex64::new(0.0, 0.0); self.model.dofs()];
+        let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
+        // Per harmonic, the amplitudes of the forced rows.
+        let mut amplitudes = Vec::with_capacity(harmonics.left.len() * m);
+        for i in 0..harmonics.left.len() {
+            let k = harmonics.first_k + i;
+            let omega = self.speed_m_s * harmonics.omega(i);
+            let rails = [harmonics.left[i], harmonics.right[i]];
+            coupling.delayed(phasors.at(k), rails, &mut inputs);
+            coupling.force(omega, &inputs, &mut force);
+            amplitudes.extend(forced.iter().map(|&dof| force[dof]));
+        }
+        let inverse = RealFftPlanner::<f64>::new().plan_fft_inverse(period);
+        let mut spectrum = inverse.make_input_vec();
+        let mut signal = inverse.make_output_vec();
+        let mut out = vec![0.0; period * m];
+        for c in 0..m {
+            let column = amplitudes.iter().skip(c).step_by(m);
+            if column.clone().all(|a| *a == Complex64::new(0.0, 0.0)) {
+                continue;
+            }
+            spectrum.fill(Complex64::new(0.0, 0.0));
+            for (i, &a) in column.enumerate() {
+                add_harmonic(&mut spectrum, period, harmonics.first_k + i, a);
+            }
+            let stage = "inverse FFT of the track forces";
+            inverse_fft(inverse.as_ref(), &mut spectrum, &mut signal, stage)?;
+            for (slot, &value) in out.iter_mut().skip(c).step_by(m).zip(&signal) {
+                *slot = value;
+            }
+        }
+        Ok(out)
+    }
+
     fn run_time(&self, harmonics: &Harmonics) -> Result<Signals, SimError> {
         let settings = &self.case.settings;
         let v = self.speed_m_s;
@@ -389,27 +437,6 @@ impl CheckedCase {
         let per_sample = ((sample_dt / settings.time_step_s).round() as usize).max(1);
         let dt = sample_dt / per_sample as f64;
         let warmup_steps = (settings.warmup_s / dt).ceil() as usize;
-
-        let grid_n = {
-            let wanted = GRID_PER_WAVELENGTH * harmonics.last_k();
-            (wanted + wanted % 2).max(2 * harmonics.last_k() + 2)
-        };
-        if grid_n as u64 > track::MAX_POINTS {
-            return Err(SimError::TooLarge {
-                what: "track grid points",
-                count: grid_n as u64,
-                limit: track::MAX_POINTS,
-            });
-        }
-        let [left, right, left_slope, right_slope] = harmonics.sample_grid(grid_n)?;
-        let rails = RailGrid {
-            step: harmonics.section_length_m / grid_n as f64,
-            length: harmonics.section_length_m,
-            left,
-            right,
-            left_slope,
-            right_slope,
-        };
 
         let model = &self.model;
         let dofs = model.dofs();
@@ -426,92 +453,72 @@ impl CheckedCase {
             forced.push(BODY_ROLL);
             forced.sort_unstable();
         }
-        let disc = Discretised::new(&model.mass, &model.damping, &model.stiffness, &forced, dt)?;
+        let block = MAX_BLOCK;
+        let disc = Discretised::new(
+            &model.mass,
+            &model.damping,
+            &model.stiffness,
+            &forced,
+            dt,
+            block,
+        )?;
 
-        // The forced rows of the rail-input matrices, flat for the inner loop.
-        let rail_rows: Vec<([f64; RAIL_INPUTS], [f64; RAIL_INPUTS])> = forced
+        // A period of the track holds a whole number of steps.
+        let period = n * per_sample;
+        let track_forces = self.track_forces(harmonics, &forced, period)?;
+        let m = forced.len();
+        let left_rows: Vec<[f64; 2 * WHEELSETS]> = forced
             .iter()
             .map(|&dof| {
-                (
-                    std::array::from_fn(|j| model.rail_stiffness[(dof, j)]),
-                    std::array::from_fn(|j| model.rail_damping[(dof, j)]),
-                )
+                std::array::from_fn(|i| {
+                    let matrix = if i < WHEELSETS {
+                        &model.rail_stiffness
+                    } else {
+                        &model.rail_damping
+                    };
+                    matrix[(dof, 2 * (i % WHEELSETS))]
+                })
             })
             .collect();
         let body_offset = self.vehicle.l_c + self.vehicle.l_t;
         let roll_arm = self.vehicle.cg_height - self.vehicle.secondary_height;
-        let force_at = |t: f64, f: &mut [f64]| {
-            let mut u = [0.0; RAIL_INPUTS];
-            let mut du = [0.0; RAIL_INPUTS];
+        let time_of = |step: usize| {
+            if step >= warmup_steps {
+                (step - warmup_steps) as f64 * dt
+            } else {
+                -((warmup_steps - step) as f64) * dt
+            }
+        };
+        // The inputs after `step` steps: the track's, and on a curve the
+        // cant under each wheelset (left rail) and the roll moment.
+        let force_at = |step: usize, f: &mut [f64]| {
+            let index = (step as i64 - warmup_steps as i64).rem_euclid(period as i64) as usize;
+            f.copy_from_slice(&track_forces[index * m..(index + 1) * m]);
+            let Some(curve) = &self.curve else {
+                return;
+            };
+            let t = time_of(step);
+            let mut cant = [0.0; 2 * WHEELSETS];
             for (j, &a) in model.delays_m.iter().enumerate() {
                 let s = v * t - a;
-                let (zl, sl, zr, sr) = rails.at(s);
-                let (cant, cant_slope) = match &self.curve {
-                    Some(c) => (c.outer_rail_m(s), c.outer_rail_slope(s)),
-                    None => (0.0, 0.0),
-                };
-                u[2 * j] = zl + cant;
-                du[2 * j] = v * (sl + cant_slope);
-                u[2 * j + 1] = zr;
-                du[2 * j + 1] = v * sr;
+                cant[j] = curve.outer_rail_m(s);
+                cant[WHEELSETS + j] = v * curve.outer_rail_slope(s);
             }
-            for ((slot, &dof), (ku, cu)) in f.iter_mut().zip(&forced).zip(&rail_rows) {
-                let mut sum = 0.0;
-                for j in 0..RAIL_INPUTS {
-                    sum += ku[j] * u[j] + cu[j] * du[j];
+            for ((slot, &dof), row) in f.iter_mut().zip(&forced).zip(&left_rows) {
+                *slot += row.iter().zip(&cant).map(|(k, u)| k * u).sum::<f64>();
+                if dof == BODY_ROLL && roll_moment {
+                    let a_u = curve.unbalanced_acceleration(v * t - body_offset, v, self.vehicle.b);
+                    *slot -= self.vehicle.body_mass_kg * a_u * roll_arm;
                 }
-                if dof == BODY_ROLL
-                    && roll_moment
-                    && let Some(c) = &self.curve
-                {
-                    let a_u = c.unbalanced_acceleration(v * t - body_offset, v, self.vehicle.b);
-                    sum -= self.vehicle.body_mass_kg * a_u * roll_arm;
-                }
-                *slot = sum;
             }
         };
 
-        // Acceleration outputs: r·q̈ with q̈ = M⁻¹(E f − K q − C q̇).
-        let inv_mass = model
-            .mass
-            .clone()
-            .try_inverse()
-            .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
-        let out_state: Vec<Vec<f64>> = self
-            .output_rows()
-            .iter()
-            .map(|row| {
-                let r = nalgebra::DVector::from_row_slice(row).transpose() * &inv_mass;
-                let mut coeff = vec![0.0; 2 * dofs];
-                for j in 0..dofs {
-                    let mut k = 0.0;
-                    let mut c = 0.0;
-                    for i in 0..dofs {
-                        k += r[i] * model.stiffness[(i, j)];
-                        c += r[i] * model.damping[(i, j)];
-                    }
-                    coeff[j] = -k;
-                    coeff[dofs + j] = -c;
-                }
-                coeff
-            })
-            .collect();
-        let out_force: Vec<Vec<f64>> = self
-            .output_rows()
-            .iter()
-            .map(|row| {
-                let r = nalgebra::DVector::from_row_slice(row).transpose() * &inv_mass;
-                forced.iter().map(|&dof| r[dof]).collect()
-            })
-            .collect();
-
-        // Start in static equilibrium with the rail under the vehicle.
-        let t0 = -(warmup_steps as f64) * dt;
-        let mut f_now = vec![0.0; forced.len()];
-        force_at(t0, &mut f_now);
+        // Static equilibrium with the rail under the vehicle at the start.
+        let mut forces = vec![0.0; (block + 1) * m];
+        force_at(0, &mut forces[..m]);
         let mut full = nalgebra::DVector::zeros(dofs);
         for (c, &dof) in forced.iter().enumerate() {
-            full[dof] = f_now[c];
+            full[dof] = forces[c];
         }
         let q0 = model
             .stiffness
@@ -521,37 +528,63 @@ impl CheckedCase {
             .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
         let mut x = vec![0.0; disc.states()];
         x[..dofs].copy_from_slice(q0.as_slice());
-        let mut next = vec![0.0; disc.states()];
-        let mut f_next = vec![0.0; forced.len()];
+        let mut stepping = disc.start(&x, &forces[..m]);
+
+        // Acceleration outputs r·q̈ with q̈ = M⁻¹(E f − K q − C q̇), as
+        // functions of the shifted state and the input.
+        let inv_mass = model
+            .mass
+            .clone()
+            .try_inverse()
+            .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
+        let outputs: Vec<(Vec<f64>, Vec<f64>)> = self
+            .output_rows()
+            .iter()
+            .map(|row| {
+                let r = nalgebra::DVector::from_row_slice(row).transpose() * &inv_mass;
+                let mut state_row = vec![0.0; 2 * dofs];
+                for j in 0..dofs {
+                    let mut k = 0.0;
+                    let mut c = 0.0;
+                    for i in 0..dofs {
+                        k += r[i] * model.stiffness[(i, j)];
+                        c += r[i] * model.damping[(i, j)];
+                    }
+                    state_row[j] = -k;
+                    state_row[dofs + j] = -c;
+                }
+                let force_row: Vec<f64> = forced.iter().map(|&dof| r[dof]).collect();
+                disc.shifted_output(&state_row, &force_row)
+            })
+            .collect();
 
         let mut signals = [
             Vec::with_capacity(n),
             Vec::with_capacity(n),
             Vec::with_capacity(n),
         ];
-        let record = |x: &[f64], f: &[f64], signals: &mut [Vec<f64>; 3]| {
-            for ((sig, cs), cf) in signals.iter_mut().zip(&out_state).zip(&out_force) {
-                let a: f64 = cs.iter().zip(x).map(|(c, x)| c * x).sum::<f64>()
-                    + cf.iter().zip(f).map(|(c, f)| c * f).sum::<f64>();
-                sig.push(a);
+        // `step` steps are done and `forces` starts with the input of that
+        // instant; sample j is taken after warmup + j·per_sample steps.
+        let mut step = 0;
+        for sample in 0..n {
+            let record_at = warmup_steps + sample * per_sample;
+            while step < record_at {
+                let len = block.min(record_at - step);
+                for k in 1..=len {
+                    force_at(step + k, &mut forces[k * m..(k + 1) * m]);
+                }
+                disc.advance(&mut stepping, len, &forces);
+                forces.copy_within(len * m..(len + 1) * m, 0);
+                step += len;
             }
-        };
-        let total_steps = warmup_steps + (n - 1) * per_sample;
-        for step in 0..total_steps {
-            if step >= warmup_steps && (step - warmup_steps).is_multiple_of(per_sample) {
-                record(&x, &f_now, &mut signals);
+            let f = &forces[..m];
+            for (signal, (a, b)) in signals.iter_mut().zip(&outputs) {
+                let shifted = stepping.shifted();
+                let value: f64 = a.iter().zip(shifted).map(|(a, x)| a * x).sum::<f64>()
+                    + b.iter().zip(f).map(|(b, f)| b * f).sum::<f64>();
+                signal.push(value);
             }
-            let t_next = if step + 1 >= warmup_steps {
-                (step + 1 - warmup_steps) as f64 * dt
-            } else {
-                -((warmup_steps - step - 1) as f64) * dt
-            };
-            force_at(t_next, &mut f_next);
-            disc.step(&x, &f_now, &f_next, &mut next);
-            std::mem::swap(&mut x, &mut next);
-            std::mem::swap(&mut f_now, &mut f_next);
         }
-        record(&x, &f_now, &mut signals);
         let [front, centre, rear] = signals;
         Ok(Signals {
             rate_hz: rate,
@@ -562,25 +595,138 @@ impl CheckedCase {
     }
 }
 
-/// Generalised force amplitude `(K_u + iω C_u) u` into `force`.
-fn rail_force(model: &Model, omega: f64, inputs: &[Complex64], force: &mut [Complex64]) {
-    for (i, slot) in force.iter_mut().enumerate() {
-        let mut sum = Complex64::new(0.0, 0.0);
-        for (j, u) in inputs.iter().enumerate() {
-            let k = model.rail_stiffness[(i, j)];
-            let c = model.rail_damping[(i, j)];
-            if k != 0.0 || c != 0.0 {
-                sum += Complex64::new(k, omega * c) * u;
-            }
-        }
-        *slot = sum;
+/// The harmonic solve for the DOFs that the output rows read.
+fn harmonic_solver(model: &Model, rows: &[Vec<(usize, f64)>]) -> HarmonicSolver {
+    let wanted: Vec<usize> = rows.iter().flatten().map(|&(d, _)| d).collect();
+    HarmonicSolver::new(&model.mass, &model.damping, &model.stiffness, &wanted)
+}
+
+/// `r · Q` for a sparse output row.
+fn response(row: &[(usize, f64)], q: &[Complex64]) -> Complex64 {
+    row.iter().map(|&(d, r)| r * q[d]).sum()
+}
+
+/// The non-zero entries `(dof, r_dof)` of each row.
+fn sparse_rows(rows: &[Vec<f64>]) -> Vec<Vec<(usize, f64)>> {
+    rows.iter()
+        .map(|row| {
+            row.iter()
+                .enumerate()
+                .filter(|&(_, &r)| r != 0.0)
+                .map(|(d, &r)| (d, r))
+                .collect()
+        })
+        .collect()
+}
+
+/// The rail-input matrices K_u, C_u by rows, zeros dropped.
+struct RailCoupling {
+    /// Per DOF: (rail input, stiffness, damping).
+    rows: Vec<Vec<(usize, f64, f64)>>,
+}
+
+impl RailCoupling {
+    fn new(model: &Model) -> Self {
+        let rows = (0..model.dofs())
+            .map(|i| {
+                (0..RAIL_INPUTS)
+                    .map(|j| (j, model.rail_stiffness[(i, j)], model.rail_damping[(i, j)]))
+                    .filter(|&(_, k, c)| k != 0.0 || c != 0.0)
+                    .collect()
+            })
+            .collect();
+        Self { rows }
     }
+
+    /// The rail inputs `z e^{−iΩ a_j}` of one harmonic of the (left,
+    /// right) rails under each wheelset, given the `phasors` e^{−iΩ a_j}.
+    fn delayed(
+        &self,
+        phasors: [Complex64; WHEELSETS],
+        [left, right]: [Complex64; 2],
+        inputs: &mut [Complex64],
+    ) {
+        for (pair, delay) in inputs.chunks_exact_mut(2).zip(phasors) {
+            pair[0] = left * delay;
+            pair[1] = right * delay;
+        }
+    }
+
+    /// Generalised force amplitude `(K_u + iω C_u) u` into `force`.
+    fn force(&self, omega: f64, inputs: &[Complex64], force: &mut [Complex64]) {
+        for (slot, row) in force.iter_mut().zip(&self.rows) {
+            let mut sum = Complex64::new(0.0, 0.0);
+            for &(j, k, c) in row {
+                sum += Complex64::new(k, omega * c) * inputs[j];
+            }
+            *slot = sum;
+        }
+    }
+}
+
+/// `e^{−iΩ a_j}` for each wheelset delay a_j (exactly 1 for a_j = 0).
+fn delay_phasors(delays_m: &[f64; WHEELSETS], big_omega: f64) -> [Complex64; WHEELSETS] {
+    delays_m.map(|a| Complex64::from_polar(1.0, -big_omega * a))
+}
+
+/// Harmonics per row of [`DelayPhasors`]' tables.
+const PHASOR_ROW: usize = 64;
+
+/// The phasors `e^{−iΩ_k a_j}` of the harmonics `Ω_k = 2πk/L` of a section:
+/// with k = PHASOR_ROW·p + r, the product of the phasors of PHASOR_ROW·p and
+/// of r, each from a correctly rounded sine and cosine. Every value is then
+/// within a few units in the last place, for a sine and cosine pair per
+/// row and per remainder instead of per harmonic.
+struct DelayPhasors {
+    rows: Vec<[Complex64; WHEELSETS]>,
+    remainders: Vec<[Complex64; WHEELSETS]>,
+}
+
+impl DelayPhasors {
+    fn new(delays_m: &[f64; WHEELSETS], harmonics: &Harmonics) -> Self {
+        let at = |k: usize| {
+            let big_omega = k as f64 * std::f64::consts::TAU / harmonics.section_length_m;
+            delay_phasors(delays_m, big_omega)
+        };
+        Self {
+            rows: (0..=harmonics.last_k() / PHASOR_ROW)
+                .map(|p| at(p * PHASOR_ROW))
+                .collect(),
+            remainders: (0..PHASOR_ROW).map(at).collect(),
+        }
+    }
+
+    /// The phasors of harmonic k (at most the last harmonic).
+    fn at(&self, k: usize) -> [Complex64; WHEELSETS] {
+        let row = &self.rows[k / PHASOR_ROW];
+        let remainder = &self.remainders[k % PHASOR_ROW];
+        std::array::from_fn(|j| row[j] * remainder[j])
+    }
+}
+
+/// The real signal of a half spectrum built with [`add_harmonic`].
+fn inverse_fft(
+    inverse: &dyn ComplexToReal<f64>,
+    spectrum: &mut [Complex64],
+    signal: &mut [f64],
+    stage: &'static str,
+) -> Result<(), SimError> {
+    // The DC and Nyquist bins must be real for a real signal.
+    let n = signal.len();
+    spectrum[0].im = 0.0;
+    if n.is_multiple_of(2) {
+        spectrum[n / 2].im = 0.0;
+    }
+    inverse
+        .process(spectrum, signal)
+        .map_err(|_| SimError::Numerical { stage })
 }
 
 /// Adds `Re(a e^{iω t})` with ω on bin k of an n-sample period to the
 /// half spectrum of an inverse real FFT, folding aliases.
 fn add_harmonic(spectrum: &mut [Complex64], n: usize, k: usize, a: Complex64) {
-    let bin = k % n;
+    // Most harmonics lie below the sampling rate: no division for them.
+    let bin = if k < n { k } else { k % n };
     if bin == 0 {
         spectrum[0] += a.re;
     } else if 2 * bin == n {
@@ -592,47 +738,8 @@ fn add_harmonic(spectrum: &mut [Complex64], n: usize, k: usize, a: Complex64) {
     }
 }
 
-/// The rails on a periodic grid with exact slopes.
-struct RailGrid {
-    step: f64,
-    length: f64,
-    left: Vec<f64>,
-    right: Vec<f64>,
-    left_slope: Vec<f64>,
-    right_slope: Vec<f64>,
-}
-
-impl RailGrid {
-    /// Cubic Hermite interpolation: (left, left slope, right, right slope).
-    fn at(&self, s: f64) -> (f64, f64, f64, f64) {
-        let n = self.left.len();
-        let wrapped = s.rem_euclid(self.length);
-        let pos = wrapped / self.step;
-        let i = (pos.floor() as usize).min(n - 1);
-        let t = pos - i as f64;
-        let j = if i + 1 == n { 0 } else { i + 1 };
-        let h = self.step;
-        let t2 = t * t;
-        let t3 = t2 * t;
-        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-        let h10 = t3 - 2.0 * t2 + t;
-        let h01 = -2.0 * t3 + 3.0 * t2;
-        let h11 = t3 - t2;
-        // Derivatives of the basis with respect to t.
-        let d00 = 6.0 * t2 - 6.0 * t;
-        let d10 = 3.0 * t2 - 4.0 * t + 1.0;
-        let d01 = -6.0 * t2 + 6.0 * t;
-        let d11 = 3.0 * t2 - 2.0 * t;
-        let interp = |z: &[f64], dz: &[f64]| {
-            let value = h00 * z[i] + h10 * h * dz[i] + h01 * z[j] + h11 * h * dz[j];
-            let slope = (d00 * z[i] + d01 * z[j]) / h + d10 * dz[i] + d11 * dz[j];
-            (value, slope)
-        };
-        let (zl, sl) = interp(&self.left, &self.left_slope);
-        let (zr, sr) = interp(&self.right, &self.right_slope);
-        (zl, sl, zr, sr)
-    }
-}
+/// Wheelsets of the car: rail input 2j is the left rail under wheelset j.
+const WHEELSETS: usize = RAIL_INPUTS / 2;
 
 /// Frequency response of the floor acceleration on the centreline to the
 /// same rail displacement under both rails (each wheelset delayed by a_j/v),
@@ -656,36 +763,30 @@ pub fn frf(
         .iter()
         .map(|&x| model.output_row(&checked, Point { x, y: 0.0 }))
         .collect();
+    let rows = sparse_rows(&rows);
     let mut out = Frf {
         freq_hz: freqs_hz.to_vec(),
         front: Vec::with_capacity(freqs_hz.len()),
         centre: Vec::with_capacity(freqs_hz.len()),
         rear: Vec::with_capacity(freqs_hz.len()),
     };
+    let solver = harmonic_solver(&model, &rows);
+    let coupling = RailCoupling::new(&model);
     let mut work = Vec::with_capacity(dofs * dofs);
     let mut force = vec![Complex64::new(0.0, 0.0); dofs];
     let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
     for &f in freqs_hz {
         let omega = std::f64::consts::TAU * f;
         let big_omega = omega / v;
-        for (j, &a) in model.delays_m.iter().enumerate() {
-            let delay = Complex64::from_polar(1.0, -big_omega * a);
-            inputs[2 * j] = delay;
-            inputs[2 * j + 1] = delay;
-        }
-        rail_force(&model, omega, &inputs, &mut force);
-        harmonic_response(
-            &model.mass,
-            &model.damping,
-            &model.stiffness,
-            omega,
-            &mut force,
-            &mut work,
-        )?;
-        let mag = |row: &[f64]| {
-            let q: Complex64 = row.iter().zip(&force).map(|(r, q)| *r * q).sum();
-            omega * omega * q.norm()
-        };
+        let one = Complex64::new(1.0, 0.0);
+        coupling.delayed(
+            delay_phasors(&model.delays_m, big_omega),
+            [one, one],
+            &mut inputs,
+        );
+        coupling.force(omega, &inputs, &mut force);
+        solver.solve(omega, &mut force, &mut work)?;
+        let mag = |row: &[(usize, f64)]| omega * omega * response(row, &force).norm();
         out.front.push(mag(&rows[0]));
         out.centre.push(mag(&rows[1]));
         out.rear.push(mag(&rows[2]));

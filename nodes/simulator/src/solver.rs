@@ -1,9 +1,24 @@
 //! The two solvers for `M q̈ + C q̇ + K q = E f(t)`.
 //!
-//! * Frequency domain ([`harmonic_response`]): for a periodic input every
-//!   harmonic is solved exactly, `(K − ω² M + iω C) Q = F`, by complex
-//!   Gaussian elimination with partial pivoting. Summing the harmonics (an
-//!   inverse real FFT in [`crate::run`]) gives the exact periodic steady state.
+//! Both first split the model into its independent subsystems
+//! ([`subsystems`]): the connected components of the graph that links two
+//! degrees of freedom whenever M, C or K couples them. The car's roll and
+//! vertical motions decouple exactly (its matrices are left/right
+//! symmetric), and so does each bogie's pitch (the secondary suspension
+//! acts at the bogie centre): the rigid model falls apart into body and
+//! bogie bounce with body pitch (4 DOFs), the three rolls, and the two
+//! bogie pitches. Solving each part on its own is the same mathematics as
+//! solving the whole, for a fraction of the work.
+//!
+//! * Frequency domain ([`HarmonicSolver`]; [`harmonic_response`] for one
+//!   dense solve): for a periodic input every harmonic is solved exactly,
+//!   `(K − ω² M + iω C) Q = F`, by complex Gaussian elimination with partial
+//!   pivoting. Summing the harmonics (an inverse real FFT in [`crate::run`])
+//!   gives the exact periodic steady state. Elimination on a subsystem
+//!   performs exactly the operations that elimination on the whole matrix
+//!   performs on its rows (the couplings to the other subsystems are exact
+//!   zeros), so the split changes no digit; subsystems whose response is not
+//!   wanted are not solved at all.
 //! * Time domain ([`Discretised`]): the first-order form `ẋ = A x + B f`,
 //!   `x = [q; q̇]`, is discretised exactly for an input that is linear
 //!   between steps (first-order hold):
@@ -12,15 +27,83 @@
 //!   Powell & Workman, *Digital Control*). The only error is the linear
 //!   interpolation of the input inside a step, O(h²); the scheme is
 //!   unconditionally stable and has no numerical damping.
+//!
+//! # How the time stepper evaluates the recursion
+//! The recursion above is evaluated in an equivalent form that needs each
+//! input once and the state only where it is wanted:
+//! * with the shifted state `x̃_n = x_n − Γ₂ f_n` one step reads
+//!   `x̃_{n+1} = Φ x̃_n + H f_n`, `H = Φ Γ₂ + Γ₁ − Γ₂`;
+//! * L steps at once (a block, L ≤ [`Discretised::max_block`]) read
+//!   `x̃_{n+L} = Φ^L x̃_n + Σ_{k<L} Φ^{L−1−k} H f_{n+k}`, with the powers
+//!   and the products `Φ^j H` formed once per case;
+//! * each subsystem carries its own, smaller matrices, driven only by the
+//!   inputs that act on it.
+//!
+//! A caller that records every P-th step advances in blocks of P and reads
+//! `x = x̃ + Γ₂ f` (or an output of it, [`Discretised::shifted_output`])
+//! only there. Per step that is one product of the subsystem's gains with
+//! its inputs, and per block one product with Φ^L, instead of a product with
+//! the whole Φ, Γ₁ and Γ₂ every step. The results equal the step-by-step
+//! recursion up to round-off; nothing depends on timing or threads, so they
+//! are the same from run to run.
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::error::SimError;
 
+/// The independent subsystems of (M, C, K): each a sorted list of degrees
+/// of freedom, no two coupled by any of the three matrices, in the order of
+/// their first degree of freedom.
+pub fn subsystems(
+    mass: &DMatrix<f64>,
+    damping: &DMatrix<f64>,
+    stiffness: &DMatrix<f64>,
+) -> Vec<Vec<usize>> {
+    let n = mass.nrows();
+    // Each DOF points at a smaller DOF of its group; roots point at themselves.
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &[usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            i = parent[i];
+        }
+        i
+    }
+    for i in 0..n {
+        for j in 0..n {
+            let coupled = [mass, damping, stiffness]
+                .iter()
+                .any(|m| m[(i, j)] != 0.0 || m[(j, i)] != 0.0);
+            if i != j && coupled {
+                let (a, b) = (root(&parent, i), root(&parent, j));
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut group_of_root = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = root(&parent, i);
+        if group_of_root[r] == usize::MAX {
+            group_of_root[r] = groups.len();
+            groups.push(Vec::new());
+        }
+        groups[group_of_root[r]].push(i);
+    }
+    groups
+}
+
 /// Solves `a x = b` in place for a dense row-major `n × n` complex matrix;
 /// `b` becomes x. Returns false when a pivot vanishes.
 pub fn solve_complex(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool {
+    eliminate(a, b, n)
+}
+
+/// Gaussian elimination with partial pivoting, the body of
+/// [`solve_complex`]; always inlined so that a caller with a fixed size
+/// gets it unrolled and without bounds checks.
+#[inline(always)]
+fn eliminate(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool {
     for col in 0..n {
         let mut pivot = col;
         let mut best = a[col * n + col].norm_sqr();
@@ -41,17 +124,19 @@ pub fn solve_complex(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool
             b.swap(col, pivot);
         }
         let inv = 1.0 / a[col * n + col];
-        for row in col + 1..n {
-            let factor = a[row * n + col] * inv;
+        let (upper_rows, lower_rows) = a.split_at_mut((col + 1) * n);
+        let upper = &upper_rows[col * n + col + 1..];
+        let (b_upper, b_lower) = b.split_at_mut(col + 1);
+        let b_pivot = b_upper[col];
+        for (row, b_row) in lower_rows.chunks_exact_mut(n).zip(b_lower.iter_mut()) {
+            let factor = row[col] * inv;
             if factor == Complex64::new(0.0, 0.0) {
                 continue;
             }
-            for j in col + 1..n {
-                let upper = a[col * n + j];
-                a[row * n + j] -= factor * upper;
+            for (x, &u) in row[col + 1..].iter_mut().zip(upper) {
+                *x -= factor * u;
             }
-            let upper = b[col];
-            b[row] -= factor * upper;
+            *b_row -= factor * b_pivot;
         }
     }
     for row in (0..n).rev() {
@@ -64,8 +149,95 @@ pub fn solve_complex(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool
     true
 }
 
+/// M, C and K restricted to some degrees of freedom, row-major.
+#[derive(Clone, Debug, PartialEq)]
+struct Restricted {
+    dofs: Vec<usize>,
+    mass: Vec<f64>,
+    damping: Vec<f64>,
+    stiffness: Vec<f64>,
+}
+
+impl Restricted {
+    fn new(
+        mass: &DMatrix<f64>,
+        damping: &DMatrix<f64>,
+        stiffness: &DMatrix<f64>,
+        dofs: Vec<usize>,
+    ) -> Self {
+        let rows = |matrix: &DMatrix<f64>| {
+            dofs.iter()
+                .flat_map(|&i| dofs.iter().map(move |&j| matrix[(i, j)]))
+                .collect()
+        };
+        Self {
+            mass: rows(mass),
+            damping: rows(damping),
+            stiffness: rows(stiffness),
+            dofs,
+        }
+    }
+
+    /// The dynamic stiffness `K − ω² M + iω C`, row-major, into `out`.
+    #[inline(always)]
+    fn dynamic_stiffness(&self, omega: f64, out: &mut [Complex64]) {
+        let entries = self.stiffness.iter().zip(&self.mass).zip(&self.damping);
+        for (slot, ((&k, &m), &c)) in out.iter_mut().zip(entries) {
+            *slot = Complex64::new(k - omega * omega * m, omega * c);
+        }
+    }
+
+    /// Replaces the entries of `force` at its DOFs by the response; false
+    /// when the dynamic stiffness is singular. Small systems are solved
+    /// with their size fixed at compile time.
+    fn solve(&self, omega: f64, force: &mut [Complex64], work: &mut Vec<Complex64>) -> bool {
+        match self.dofs.len() {
+            1 => self.solve_fixed::<1>(omega, force),
+            2 => self.solve_fixed::<2>(omega, force),
+            3 => self.solve_fixed::<3>(omega, force),
+            4 => self.solve_fixed::<4>(omega, force),
+            5 => self.solve_fixed::<5>(omega, force),
+            6 => self.solve_fixed::<6>(omega, force),
+            7 => self.solve_fixed::<7>(omega, force),
+            8 => self.solve_fixed::<8>(omega, force),
+            n => {
+                work.clear();
+                work.resize(n * n, Complex64::new(0.0, 0.0));
+                self.dynamic_stiffness(omega, work);
+                work.extend(self.dofs.iter().map(|&i| force[i]));
+                let (a, b) = work.split_at_mut(n * n);
+                self.finish(eliminate(a, b, n), b, force)
+            }
+        }
+    }
+
+    fn solve_fixed<const N: usize>(&self, omega: f64, force: &mut [Complex64]) -> bool {
+        let mut a = [[Complex64::new(0.0, 0.0); N]; N];
+        self.dynamic_stiffness(omega, a.as_flattened_mut());
+        let mut b: [Complex64; N] = std::array::from_fn(|i| force[self.dofs[i]]);
+        let solved = eliminate(a.as_flattened_mut(), &mut b, N);
+        self.finish(solved, &b, force)
+    }
+
+    /// Scatters the solution `q` back into `force` when `solved`.
+    fn finish(&self, solved: bool, q: &[Complex64], force: &mut [Complex64]) -> bool {
+        if solved {
+            for (&i, &value) in self.dofs.iter().zip(q) {
+                force[i] = value;
+            }
+        }
+        solved
+    }
+}
+
+fn singular(omega: f64) -> SimError {
+    SimError::SingularSystem {
+        freq_hz: omega / std::f64::consts::TAU,
+    }
+}
+
 /// Complex amplitude Q of `q = Re(Q e^{iωt})` for the generalised force
-/// amplitude `force` (length n). `work` is scratch of length n².
+/// amplitude `force` (length n), by one dense solve. `work` is scratch.
 pub fn harmonic_response(
     mass: &DMatrix<f64>,
     damping: &DMatrix<f64>,
@@ -74,40 +246,193 @@ pub fn harmonic_response(
     force: &mut [Complex64],
     work: &mut Vec<Complex64>,
 ) -> Result<(), SimError> {
-    let n = mass.nrows();
-    work.clear();
-    for i in 0..n {
-        for j in 0..n {
-            work.push(Complex64::new(
-                stiffness[(i, j)] - omega * omega * mass[(i, j)],
-                omega * damping[(i, j)],
-            ));
-        }
-    }
-    if solve_complex(work, force, n) {
+    let all = Restricted::new(mass, damping, stiffness, (0..mass.nrows()).collect());
+    if all.solve(omega, force, work) {
         Ok(())
     } else {
-        Err(SimError::SingularSystem {
-            freq_hz: omega / std::f64::consts::TAU,
-        })
+        Err(singular(omega))
     }
 }
 
-/// A sparse row of a dense matrix: (column, value) for the non-zeros.
-type SparseRow = Vec<(usize, f64)>;
+/// The harmonic solve of one model at many frequencies, subsystem by
+/// subsystem; the same numbers as [`harmonic_response`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct HarmonicSolver {
+    parts: Vec<Restricted>,
+}
 
-/// The exact first-order-hold discretisation of `M q̈ + C q̇ + K q = E f`.
+impl HarmonicSolver {
+    /// Splits (M, C, K) into its subsystems and keeps those that hold a
+    /// DOF of `wanted`, the DOFs whose response is asked for.
+    pub fn new(
+        mass: &DMatrix<f64>,
+        damping: &DMatrix<f64>,
+        stiffness: &DMatrix<f64>,
+        wanted: &[usize],
+    ) -> Self {
+        let parts = subsystems(mass, damping, stiffness)
+            .into_iter()
+            .filter(|dofs| dofs.iter().any(|d| wanted.contains(d)))
+            .map(|dofs| Restricted::new(mass, damping, stiffness, dofs))
+            .collect();
+        Self { parts }
+    }
+
+    /// Replaces the force amplitude `force` (length n) by the response Q
+    /// on the kept subsystems (the other entries stay as they are);
+    /// `work` is scratch.
+    pub fn solve(
+        &self,
+        omega: f64,
+        force: &mut [Complex64],
+        work: &mut Vec<Complex64>,
+    ) -> Result<(), SimError> {
+        for part in &self.parts {
+            if !part.solve(omega, force, work) {
+                return Err(singular(omega));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Rows of a subsystem that the stepper updates together: a short
+/// fixed-length accumulator that the compiler keeps in a vector register.
+const LANES: usize = 4;
+/// Most groups of [`LANES`] rows that one pass over the columns updates
+/// (eight vector registers of accumulators).
+const SLAB: usize = 4;
+
+/// One subsystem of [`Discretised`].
+#[derive(Clone, Debug, PartialEq)]
+struct StepPart {
+    /// The subsystem's DOFs; its s = 2·len states are `[q; q̇]` of these.
+    dofs: Vec<usize>,
+    /// Positions in the input vector f of the m inputs that drive it.
+    inputs: Vec<usize>,
+    /// Offset of its states in the shifted state.
+    offset: usize,
+    /// Γ₂ (s × m).
+    hold: DMatrix<f64>,
+    /// Where the columns of Φ^L find their factor in [`Stepping::values`]:
+    /// the subsystem's own states.
+    power_index: Vec<usize>,
+    /// Where the B·m columns of `[Φ^{B−1} H, …, H]` (B = max_block) find
+    /// theirs: column `b·m + c` multiplies input c in slot b of the block.
+    gain_index: Vec<usize>,
+    /// Its rows, [`SLAB`] groups at a time.
+    slabs: Vec<Slab>,
+}
+
+/// Rows `row0..row0 + groups·LANES` of a subsystem's matrices (rows past
+/// its s states are zero), column by column.
+#[derive(Clone, Debug, PartialEq)]
+struct Slab {
+    row0: usize,
+    groups: usize,
+    /// Φ^L for L = 1..=B, s columns each.
+    powers: Vec<f64>,
+    /// The B·m columns of `[Φ^{B−1} H, …, H]`.
+    gains: Vec<f64>,
+}
+
+impl StepPart {
+    fn states(&self) -> usize {
+        2 * self.dofs.len()
+    }
+
+    /// Index in the state vector `[q; q̇]` of the whole model of local state i.
+    fn global(&self, i: usize, dofs: usize) -> usize {
+        let n = self.dofs.len();
+        if i < n {
+            self.dofs[i]
+        } else {
+            dofs + self.dofs[i - n]
+        }
+    }
+
+    /// `(Γ₂ f)_i`.
+    fn held(&self, i: usize, f: &[f64]) -> f64 {
+        self.inputs
+            .iter()
+            .enumerate()
+            .map(|(c, &input)| self.hold[(i, c)] * f[input])
+            .sum()
+    }
+
+    /// One slab of `Φ^L x̃ + Σ_k Φ^{L−1−k} H f_{n+k}` into `out`.
+    fn slab<const G: usize>(&self, slab: &Slab, steps: usize, values: &[f64], out: &mut [f64]) {
+        let s = self.states();
+        let height = G * LANES;
+        let accumulate = |columns: &[f64], index: &[usize]| {
+            let mut acc = [[0.0; LANES]; G];
+            for (column, &i) in columns.chunks_exact(height).zip(index) {
+                let value = values[i];
+                let (lanes, _) = column.as_chunks::<LANES>();
+                for (a, c) in acc.iter_mut().zip(lanes) {
+                    for (a, c) in a.iter_mut().zip(c) {
+                        *a += c * value;
+                    }
+                }
+            }
+            acc
+        };
+        // Two independent sums, the state's and the inputs', so that the
+        // processor can work on both at once.
+        let from_state = accumulate(
+            &slab.powers[(steps - 1) * s * height..steps * s * height],
+            &self.power_index,
+        );
+        // The block fills the last `steps` slots: columns Φ^{L−1} H, …, H.
+        let skip = self.gain_index.len() - steps * self.inputs.len();
+        let from_inputs = accumulate(&slab.gains[skip * height..], &self.gain_index[skip..]);
+        let sums = from_state
+            .as_flattened()
+            .iter()
+            .zip(from_inputs.as_flattened());
+        for (o, (a, b)) in out[slab.row0..slab.row0 + height].iter_mut().zip(sums) {
+            *o = a + b;
+        }
+    }
+}
+
+/// Rows `row0..row0 + height` of the matrix (zero past its last row),
+/// column by column.
+fn rows_of(matrix: &DMatrix<f64>, row0: usize, height: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(height * matrix.ncols());
+    for column in matrix.column_iter() {
+        out.extend((row0..row0 + height).map(|r| if r < matrix.nrows() { column[r] } else { 0.0 }));
+    }
+    out
+}
+
+/// The state of a time-stepping run: the shifted state, room for the
+/// inputs of one block, and scratch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stepping {
+    /// `[x̃ | B input slots of f | scratch]`.
+    values: Vec<f64>,
+    states: usize,
+}
+
+impl Stepping {
+    /// The shifted state x̃, subsystem by subsystem (see
+    /// [`Discretised::shifted_output`]).
+    pub fn shifted(&self) -> &[f64] {
+        &self.values[..self.states]
+    }
+}
+
+/// The exact first-order-hold discretisation of `M q̈ + C q̇ + K q = E f`,
+/// advanced in blocks on the shifted state (see the module doc).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Discretised {
-    states: usize,
+    dofs: usize,
     inputs: usize,
-    /// Φ by rows, zeros dropped (the roll and vertical subsystems decouple,
-    /// so Φ is about half zeros).
-    phi: Vec<SparseRow>,
-    /// Γ₁ − Γ₂ (row-major states × inputs): weight of f_n.
-    g_now: Vec<f64>,
-    /// Γ₂: weight of f_{n+1}.
-    g_next: Vec<f64>,
+    max_block: usize,
+    parts: Vec<StepPart>,
+    /// Rows of the largest subsystem, rounded up to whole slabs.
+    scratch: usize,
     /// Step (s).
     pub step_s: f64,
 }
@@ -115,92 +440,232 @@ pub struct Discretised {
 impl Discretised {
     /// Discretises with step `step_s`; `forced` lists the DOFs that the
     /// input vector f drives (E has a 1 in row `forced[i]`, column i).
+    /// [`Discretised::advance`] takes up to `max_block` (at least 1) steps
+    /// at a time.
     pub fn new(
         mass: &DMatrix<f64>,
         damping: &DMatrix<f64>,
         stiffness: &DMatrix<f64>,
         forced: &[usize],
         step_s: f64,
+        max_block: usize,
     ) -> Result<Self, SimError> {
-        let n = mass.nrows();
-        let m = forced.len();
-        let states = 2 * n;
-        let inv_mass = mass
-            .clone()
-            .try_inverse()
-            .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
-        let mk = &inv_mass * stiffness;
-        let mc = &inv_mass * damping;
-        let size = states + 2 * m;
-        let mut aug = DMatrix::<f64>::zeros(size, size);
-        for i in 0..n {
-            aug[(i, n + i)] = step_s;
-            for j in 0..n {
-                aug[(n + i, j)] = -mk[(i, j)] * step_s;
-                aug[(n + i, n + j)] = -mc[(i, j)] * step_s;
-            }
-            for (col, &dof) in forced.iter().enumerate() {
-                aug[(n + i, states + col)] = inv_mass[(i, dof)] * step_s;
-            }
-        }
-        for col in 0..m {
-            aug[(states + col, states + m + col)] = 1.0;
-        }
-        let e = aug.exp();
-        if e.iter().any(|x| !x.is_finite()) {
-            return Err(SimError::Numerical {
-                stage: "matrix exponential of the state matrix",
+        let max_block = max_block.max(1);
+        let dofs = mass.nrows();
+        let states = 2 * dofs;
+        let mut parts = Vec::new();
+        let mut offset = 0;
+        let mut scratch = 0;
+        for part_dofs in subsystems(mass, damping, stiffness) {
+            let inputs: Vec<usize> = (0..forced.len())
+                .filter(|&c| part_dofs.contains(&forced[c]))
+                .collect();
+            let slot_of = |b: usize, c: usize| states + b * forced.len() + inputs[c];
+            let m = inputs.len();
+            let gain_index = (0..max_block * m).map(|j| slot_of(j / m, j % m)).collect();
+            let s = 2 * part_dofs.len();
+            let (slabs, hold) = discretise_part(
+                [mass, damping, stiffness],
+                &part_dofs,
+                &inputs,
+                forced,
+                step_s,
+                max_block,
+            )?;
+            scratch = slabs
+                .iter()
+                .map(|b| b.row0 + b.groups * LANES)
+                .fold(scratch, usize::max);
+            parts.push(StepPart {
+                dofs: part_dofs,
+                inputs,
+                offset,
+                hold,
+                power_index: (offset..offset + s).collect(),
+                gain_index,
+                slabs,
             });
-        }
-        let phi = (0..states)
-            .map(|i| {
-                (0..states)
-                    .filter_map(|j| {
-                        let v = e[(i, j)];
-                        (v != 0.0).then_some((j, v))
-                    })
-                    .collect()
-            })
-            .collect();
-        let mut g_now = vec![0.0; states * m];
-        let mut g_next = vec![0.0; states * m];
-        for i in 0..states {
-            for col in 0..m {
-                let g1 = e[(i, states + col)];
-                let g2 = e[(i, states + m + col)];
-                g_now[i * m + col] = g1 - g2;
-                g_next[i * m + col] = g2;
-            }
+            offset += s;
         }
         Ok(Self {
-            states,
-            inputs: m,
-            phi,
-            g_now,
-            g_next,
+            dofs,
+            inputs: forced.len(),
+            max_block,
+            parts,
+            scratch,
             step_s,
         })
     }
 
-    /// Length of the state vector.
+    /// Length of the state vector `[q; q̇]`.
     pub fn states(&self) -> usize {
-        self.states
+        2 * self.dofs
     }
 
-    /// One step: `next = Φ x + (Γ₁ − Γ₂) f_now + Γ₂ f_next`.
-    pub fn step(&self, x: &[f64], f_now: &[f64], f_next: &[f64], next: &mut [f64]) {
+    /// Length of the input vector f.
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// The most steps one [`Discretised::advance`] takes.
+    pub fn max_block(&self) -> usize {
+        self.max_block
+    }
+
+    /// Starts a run from the state `x = [q; q̇]` under the input `f` of
+    /// the same instant.
+    pub fn start(&self, x: &[f64], f: &[f64]) -> Stepping {
+        let states = self.states();
+        let mut values = vec![0.0; states + self.max_block * self.inputs + self.scratch];
+        for part in &self.parts {
+            for i in 0..part.states() {
+                values[part.offset + i] = x[part.global(i, self.dofs)] - part.held(i, f);
+            }
+        }
+        Stepping { values, states }
+    }
+
+    /// The state `x = [q; q̇]` of a run whose latest input is `f`.
+    pub fn state(&self, run: &Stepping, f: &[f64]) -> Vec<f64> {
+        let mut x = vec![0.0; self.states()];
+        for part in &self.parts {
+            for i in 0..part.states() {
+                x[part.global(i, self.dofs)] = run.values[part.offset + i] + part.held(i, f);
+            }
+        }
+        x
+    }
+
+    /// A linear output `y = a·x + b·f` of the state and the input as
+    /// `y = ã·x̃ + b̃·f` of the shifted state [`Stepping::shifted`]:
+    /// returns (ã, b̃).
+    pub fn shifted_output(&self, state_row: &[f64], force_row: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let mut a = vec![0.0; self.states()];
+        let mut b = force_row.to_vec();
+        for part in &self.parts {
+            for i in 0..part.states() {
+                let r = state_row[part.global(i, self.dofs)];
+                a[part.offset + i] = r;
+                for (c, &input) in part.inputs.iter().enumerate() {
+                    b[input] += r * part.hold[(i, c)];
+                }
+            }
+        }
+        (a, b)
+    }
+
+    /// Advances a run by `steps` steps (at most [`Discretised::max_block`])
+    /// given the inputs of the first `steps` instants: `forces` holds
+    /// f_n, …, f_{n+steps−1}, one after the other.
+    pub fn advance(&self, run: &mut Stepping, steps: usize, forces: &[f64]) {
+        let steps = steps.min(self.max_block);
+        if steps == 0 {
+            return;
+        }
+        let states = self.states();
         let m = self.inputs;
-        for (i, (row, out)) in self.phi.iter().zip(next.iter_mut()).enumerate() {
-            let mut sum = 0.0;
-            for &(j, v) in row {
-                sum += v * x[j];
+        let slots = states + self.max_block * m;
+        let (values, scratch) = run.values.split_at_mut(slots);
+        values[slots - steps * m..].copy_from_slice(&forces[..steps * m]);
+        for part in &self.parts {
+            for slab in &part.slabs {
+                match slab.groups {
+                    1 => part.slab::<1>(slab, steps, values, scratch),
+                    2 => part.slab::<2>(slab, steps, values, scratch),
+                    3 => part.slab::<3>(slab, steps, values, scratch),
+                    _ => part.slab::<SLAB>(slab, steps, values, scratch),
+                }
             }
-            let g0 = &self.g_now[i * m..(i + 1) * m];
-            let g1 = &self.g_next[i * m..(i + 1) * m];
-            for c in 0..m {
-                sum += g0[c] * f_now[c] + g1[c] * f_next[c];
-            }
-            *out = sum;
+            let s = part.states();
+            values[part.offset..part.offset + s].copy_from_slice(&scratch[..s]);
         }
     }
+}
+
+/// The slabs and Γ₂ of one subsystem: the augmented exponential, then the
+/// powers of Φ and the block gains.
+fn discretise_part(
+    [mass, damping, stiffness]: [&DMatrix<f64>; 3],
+    dofs: &[usize],
+    inputs: &[usize],
+    forced: &[usize],
+    step_s: f64,
+    max_block: usize,
+) -> Result<(Vec<Slab>, DMatrix<f64>), SimError> {
+    let n = dofs.len();
+    let m = inputs.len();
+    let s = 2 * n;
+    let local = |matrix: &DMatrix<f64>| DMatrix::from_fn(n, n, |i, j| matrix[(dofs[i], dofs[j])]);
+    let inv_mass = local(mass)
+        .try_inverse()
+        .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
+    let mk = &inv_mass * local(stiffness);
+    let mc = &inv_mass * local(damping);
+    let size = s + 2 * m;
+    let mut aug = DMatrix::<f64>::zeros(size, size);
+    for i in 0..n {
+        aug[(i, n + i)] = step_s;
+        for j in 0..n {
+            aug[(n + i, j)] = -mk[(i, j)] * step_s;
+            aug[(n + i, n + j)] = -mc[(i, j)] * step_s;
+        }
+        for (col, &input) in inputs.iter().enumerate() {
+            if let Some(dof) = dofs.iter().position(|&d| d == forced[input]) {
+                aug[(n + i, s + col)] = inv_mass[(i, dof)] * step_s;
+            }
+        }
+    }
+    for col in 0..m {
+        aug[(s + col, s + m + col)] = 1.0;
+    }
+    let e = aug.exp();
+    if e.iter().any(|x| !x.is_finite()) {
+        return Err(SimError::Numerical {
+            stage: "matrix exponential of the state matrix",
+        });
+    }
+    let phi = e.view((0, 0), (s, s)).into_owned();
+    let gamma1 = e.view((0, s), (s, m)).into_owned();
+    let gamma2 = e.view((0, s + m), (s, m)).into_owned();
+
+    // Φ^L for L = 1..=B, and Φ^j H for j = 0..B stored from j = B − 1 down.
+    let mut powers = vec![phi.clone()];
+    let mut step_gains = vec![&phi * &gamma2 + gamma1 - &gamma2];
+    for _ in 1..max_block {
+        let next_power = &phi * &powers[powers.len() - 1];
+        let next_gain = &phi * &step_gains[step_gains.len() - 1];
+        powers.push(next_power);
+        step_gains.push(next_gain);
+    }
+    let mut gains = DMatrix::<f64>::zeros(s, max_block * m);
+    for (j, g) in step_gains.iter().rev().enumerate() {
+        gains.columns_mut(j * m, m).copy_from(g);
+    }
+    let all_finite = powers
+        .iter()
+        .chain([&gains])
+        .all(|p| p.iter().all(|x| x.is_finite()));
+    if !all_finite {
+        return Err(SimError::Numerical {
+            stage: "powers of the transition matrix",
+        });
+    }
+    let groups = s.div_ceil(LANES);
+    let slabs = (0..groups)
+        .step_by(SLAB)
+        .map(|g0| {
+            let groups = SLAB.min(groups - g0);
+            let (row0, height) = (g0 * LANES, groups * LANES);
+            Slab {
+                row0,
+                groups,
+                powers: powers
+                    .iter()
+                    .flat_map(|p| rows_of(p, row0, height))
+                    .collect(),
+                gains: rows_of(&gains, row0, height),
+            }
+        })
+        .collect();
+    Ok((slabs, gamma2))
 }

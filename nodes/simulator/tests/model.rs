@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
-use railopt_simulator::solver::{Discretised, harmonic_response};
+use railopt_simulator::solver::{Discretised, HarmonicSolver, harmonic_response, subsystems};
 use railopt_simulator::vehicle::{self, BODY_ROLL, CheckedVehicle, FRONT_BOGIE, Model, REAR_BOGIE};
 use railopt_simulator::*;
 
@@ -32,32 +32,34 @@ fn one_dof_time_stepping_matches_free_decay_and_steady_state() {
     let cc = DMatrix::from_element(1, 1, c);
     let kk = DMatrix::from_element(1, 1, k);
     let dt = 0.002;
-    let disc = Discretised::new(&mm, &cc, &kk, &[0], dt).expect("discretised");
-    // Free decay from x0 = 1: exact discretisation, so round-off only.
+    let disc = Discretised::new(&mm, &cc, &kk, &[0], dt, 7).expect("discretised");
+    // Free decay from x0 = 1: exact discretisation, so round-off only, in
+    // single steps and in blocks alike.
     let wn = (k / m).sqrt();
     let zeta = c / (2.0 * (k * m).sqrt());
     let wd = wn * (1.0 - zeta * zeta).sqrt();
-    let mut x = vec![1.0, 0.0];
-    let mut next = vec![0.0; 2];
-    for step in 1..=2000 {
-        disc.step(&x, &[0.0], &[0.0], &mut next);
-        std::mem::swap(&mut x, &mut next);
+    let zeros = [0.0; 7];
+    let mut run = disc.start(&[1.0, 0.0], &[0.0]);
+    let mut step = 0;
+    while step < 2000 {
+        let len = if step < 1000 { 1 } else { 7.min(2000 - step) };
+        disc.advance(&mut run, len, &zeros[..len]);
+        step += len;
+        let x = disc.state(&run, &[0.0]);
         let t = step as f64 * dt;
         let exact = (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin());
         assert!((x[0] - exact).abs() < 1e-9, "t = {t}: {} vs {exact}", x[0]);
     }
     // Harmonic force: after the transient the amplitude is |F/(k − mω² + icω)|.
     let omega = 7.0;
-    let mut x = vec![0.0, 0.0];
+    let mut run = disc.start(&[0.0, 0.0], &[0.0]);
     let mut peak: f64 = 0.0;
     let steps = 40_000;
+    let force = |step: usize| (omega * step as f64 * dt).sin();
     for step in 0..steps {
-        let f0 = (omega * step as f64 * dt).sin();
-        let f1 = (omega * (step + 1) as f64 * dt).sin();
-        disc.step(&x, &[f0], &[f1], &mut next);
-        std::mem::swap(&mut x, &mut next);
+        disc.advance(&mut run, 1, &[force(step)]);
         if step > steps / 2 {
-            peak = peak.max(x[0].abs());
+            peak = peak.max(disc.state(&run, &[force(step + 1)])[0].abs());
         }
     }
     let exact = 1.0 / Complex64::new(k - m * omega * omega, c * omega).norm();
@@ -215,5 +217,75 @@ fn model_matrices_are_symmetric() {
     let m = Model::new(&default_vehicle(Load::Half), ModelKind::Flexible);
     for a in [&m.stiffness, &m.damping, &m.mass] {
         assert!((a - a.transpose()).norm() < 1e-9 * a.norm());
+    }
+}
+
+#[test]
+fn subsystems_split_the_model_where_nothing_couples() {
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        let m = Model::new(&default_vehicle(Load::Half), model);
+        let n = m.dofs();
+        let parts = subsystems(&m.mass, &m.damping, &m.stiffness);
+        let mut seen: Vec<usize> = parts.iter().flatten().copied().collect();
+        seen.sort_unstable();
+        assert_eq!(
+            seen,
+            (0..n).collect::<Vec<_>>(),
+            "not a partition: {parts:?}"
+        );
+        for (a, part) in parts.iter().enumerate() {
+            for other in &parts[a + 1..] {
+                for (&i, &j) in part.iter().flat_map(|i| other.iter().map(move |j| (i, j))) {
+                    for matrix in [&m.mass, &m.damping, &m.stiffness] {
+                        assert_eq!(matrix[(i, j)], 0.0, "{i} and {j} coupled");
+                    }
+                }
+            }
+        }
+        // Left/right symmetry: the three rolls form a part of their own.
+        assert!(parts.contains(&vec![BODY_ROLL, FRONT_BOGIE + 2, REAR_BOGIE + 2]));
+    }
+}
+
+#[test]
+fn the_subsystem_solve_gives_the_dense_solve_bit_for_bit() {
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        let m = Model::new(&default_vehicle(Load::Full), model);
+        let n = m.dofs();
+        let all: Vec<usize> = (0..n).collect();
+        let solver = HarmonicSolver::new(&m.mass, &m.damping, &m.stiffness, &all);
+        let roll_only = HarmonicSolver::new(&m.mass, &m.damping, &m.stiffness, &[BODY_ROLL]);
+        let mut work = Vec::new();
+        for omega in [0.3, 4.0, 41.0, 66.6, 500.0] {
+            let force: Vec<Complex64> = (0..n)
+                .map(|i| Complex64::new(1.0 + i as f64, 0.5 - 0.1 * i as f64))
+                .collect();
+            let mut dense = force.clone();
+            harmonic_response(
+                &m.mass,
+                &m.damping,
+                &m.stiffness,
+                omega,
+                &mut dense,
+                &mut work,
+            )
+            .expect("regular");
+            let mut split = force.clone();
+            solver.solve(omega, &mut split, &mut work).expect("regular");
+            assert_eq!(split, dense, "omega = {omega}");
+            // Asked for the body roll only, it solves the rolls alone.
+            let mut partial = force.clone();
+            roll_only
+                .solve(omega, &mut partial, &mut work)
+                .expect("regular");
+            for i in 0..n {
+                let roll = [BODY_ROLL, FRONT_BOGIE + 2, REAR_BOGIE + 2].contains(&i);
+                assert_eq!(
+                    partial[i],
+                    if roll { dense[i] } else { force[i] },
+                    "dof {i}"
+                );
+            }
+        }
     }
 }

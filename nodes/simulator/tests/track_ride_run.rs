@@ -207,6 +207,28 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
 }
 
 #[test]
+fn the_time_solver_converges_on_the_frequency_solver_at_second_order() {
+    // The first-order hold interpolates the forces linearly inside a step:
+    // an O(h²) error, 1.3e-5 (rigid) and 2.3e-5 (flexible) in W at 1 ms.
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        let mut case = SimulationCase::default();
+        case.settings.model = model;
+        case.settings.solver = SolverKind::Freq;
+        let exact = run(&case).figures.w;
+        case.settings.solver = SolverKind::Time;
+        let gap = |case: &SimulationCase| (run(case).figures.w / exact - 1.0).abs();
+        let coarse = gap(&case);
+        case.settings.time_step_s = 0.0005;
+        let fine = gap(&case);
+        assert!(coarse < 5e-5, "{model:?}: {coarse:e} at 1 ms");
+        assert!(
+            fine < coarse / 3.0,
+            "{model:?}: {coarse:e} at 1 ms, {fine:e} at 0.5 ms"
+        );
+    }
+}
+
+#[test]
 fn halving_the_time_step_moves_w_by_less_than_half_a_percent() {
     let mut case = SimulationCase::default();
     case.settings.time_step_s = 0.001;
