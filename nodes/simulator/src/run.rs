@@ -455,9 +455,7 @@ impl CheckedCase {
         }
         let block = MAX_BLOCK;
         let disc = Discretised::new(
-            &model.mass,
-            &model.damping,
-            &model.stiffness,
+            [&model.mass, &model.damping, &model.stiffness],
             &forced,
             dt,
             block,
@@ -598,7 +596,7 @@ impl CheckedCase {
 /// The harmonic solve for the DOFs that the output rows read.
 fn harmonic_solver(model: &Model, rows: &[Vec<(usize, f64)>]) -> HarmonicSolver {
     let wanted: Vec<usize> = rows.iter().flatten().map(|&(d, _)| d).collect();
-    HarmonicSolver::new(&model.mass, &model.damping, &model.stiffness, &wanted)
+    HarmonicSolver::new([&model.mass, &model.damping, &model.stiffness], &wanted)
 }
 
 /// `r · Q` for a sparse output row.

@@ -159,12 +159,7 @@ struct Restricted {
 }
 
 impl Restricted {
-    fn new(
-        mass: &DMatrix<f64>,
-        damping: &DMatrix<f64>,
-        stiffness: &DMatrix<f64>,
-        dofs: Vec<usize>,
-    ) -> Self {
+    fn new([mass, damping, stiffness]: [&DMatrix<f64>; 3], dofs: Vec<usize>) -> Self {
         let rows = |matrix: &DMatrix<f64>| {
             dofs.iter()
                 .flat_map(|&i| dofs.iter().map(move |&j| matrix[(i, j)]))
@@ -246,7 +241,7 @@ pub fn harmonic_response(
     force: &mut [Complex64],
     work: &mut Vec<Complex64>,
 ) -> Result<(), SimError> {
-    let all = Restricted::new(mass, damping, stiffness, (0..mass.nrows()).collect());
+    let all = Restricted::new([mass, damping, stiffness], (0..mass.nrows()).collect());
     if all.solve(omega, force, work) {
         Ok(())
     } else {
@@ -262,18 +257,13 @@ pub struct HarmonicSolver {
 }
 
 impl HarmonicSolver {
-    /// Splits (M, C, K) into its subsystems and keeps those that hold a
+    /// Splits `[M, C, K]` into its subsystems and keeps those that hold a
     /// DOF of `wanted`, the DOFs whose response is asked for.
-    pub fn new(
-        mass: &DMatrix<f64>,
-        damping: &DMatrix<f64>,
-        stiffness: &DMatrix<f64>,
-        wanted: &[usize],
-    ) -> Self {
+    pub fn new([mass, damping, stiffness]: [&DMatrix<f64>; 3], wanted: &[usize]) -> Self {
         let parts = subsystems(mass, damping, stiffness)
             .into_iter()
             .filter(|dofs| dofs.iter().any(|d| wanted.contains(d)))
-            .map(|dofs| Restricted::new(mass, damping, stiffness, dofs))
+            .map(|dofs| Restricted::new([mass, damping, stiffness], dofs))
             .collect();
         Self { parts }
     }
@@ -438,18 +428,17 @@ pub struct Discretised {
 }
 
 impl Discretised {
-    /// Discretises with step `step_s`; `forced` lists the DOFs that the
-    /// input vector f drives (E has a 1 in row `forced[i]`, column i).
-    /// [`Discretised::advance`] takes up to `max_block` (at least 1) steps
-    /// at a time.
+    /// Discretises `[M, C, K]` with step `step_s`; `forced` lists the DOFs
+    /// that the input vector f drives (E has a 1 in row `forced[i]`,
+    /// column i). [`Discretised::advance`] takes up to `max_block` (at
+    /// least 1) steps at a time.
     pub fn new(
-        mass: &DMatrix<f64>,
-        damping: &DMatrix<f64>,
-        stiffness: &DMatrix<f64>,
+        matrices: [&DMatrix<f64>; 3],
         forced: &[usize],
         step_s: f64,
         max_block: usize,
     ) -> Result<Self, SimError> {
+        let [mass, damping, stiffness] = matrices;
         let max_block = max_block.max(1);
         let dofs = mass.nrows();
         let states = 2 * dofs;
@@ -464,14 +453,8 @@ impl Discretised {
             let m = inputs.len();
             let gain_index = (0..max_block * m).map(|j| slot_of(j / m, j % m)).collect();
             let s = 2 * part_dofs.len();
-            let (slabs, hold) = discretise_part(
-                [mass, damping, stiffness],
-                &part_dofs,
-                &inputs,
-                forced,
-                step_s,
-                max_block,
-            )?;
+            let (slabs, hold) =
+                discretise_part(matrices, &part_dofs, &inputs, forced, step_s, max_block)?;
             scratch = slabs
                 .iter()
                 .map(|b| b.row0 + b.groups * LANES)
@@ -582,25 +565,24 @@ impl Discretised {
     }
 }
 
-/// The slabs and Γ₂ of one subsystem: the augmented exponential, then the
-/// powers of Φ and the block gains.
-fn discretise_part(
+/// The exact first-order-hold matrices `(Φ, Γ₁, Γ₂)` of
+/// `M q̈ + C q̇ + K q = E f` for `[M, C, K]` and the step `step_s`, the
+/// state `[q; q̇]` and `forced` as in [`Discretised::new`]: blocks of the
+/// exponential of the augmented matrix (see the module doc).
+pub fn hold_matrices(
     [mass, damping, stiffness]: [&DMatrix<f64>; 3],
-    dofs: &[usize],
-    inputs: &[usize],
     forced: &[usize],
     step_s: f64,
-    max_block: usize,
-) -> Result<(Vec<Slab>, DMatrix<f64>), SimError> {
-    let n = dofs.len();
-    let m = inputs.len();
+) -> Result<[DMatrix<f64>; 3], SimError> {
+    let n = mass.nrows();
+    let m = forced.len();
     let s = 2 * n;
-    let local = |matrix: &DMatrix<f64>| DMatrix::from_fn(n, n, |i, j| matrix[(dofs[i], dofs[j])]);
-    let inv_mass = local(mass)
+    let inv_mass = mass
+        .clone()
         .try_inverse()
         .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
-    let mk = &inv_mass * local(stiffness);
-    let mc = &inv_mass * local(damping);
+    let mk = &inv_mass * stiffness;
+    let mc = &inv_mass * damping;
     let size = s + 2 * m;
     let mut aug = DMatrix::<f64>::zeros(size, size);
     for i in 0..n {
@@ -609,10 +591,8 @@ fn discretise_part(
             aug[(n + i, j)] = -mk[(i, j)] * step_s;
             aug[(n + i, n + j)] = -mc[(i, j)] * step_s;
         }
-        for (col, &input) in inputs.iter().enumerate() {
-            if let Some(dof) = dofs.iter().position(|&d| d == forced[input]) {
-                aug[(n + i, s + col)] = inv_mass[(i, dof)] * step_s;
-            }
+        for (col, &dof) in forced.iter().enumerate() {
+            aug[(n + i, s + col)] = inv_mass[(i, dof)] * step_s;
         }
     }
     for col in 0..m {
@@ -624,9 +604,35 @@ fn discretise_part(
             stage: "matrix exponential of the state matrix",
         });
     }
-    let phi = e.view((0, 0), (s, s)).into_owned();
-    let gamma1 = e.view((0, s), (s, m)).into_owned();
-    let gamma2 = e.view((0, s + m), (s, m)).into_owned();
+    Ok([
+        e.view((0, 0), (s, s)).into_owned(),
+        e.view((0, s), (s, m)).into_owned(),
+        e.view((0, s + m), (s, m)).into_owned(),
+    ])
+}
+
+/// The slabs and Γ₂ of one subsystem: its hold matrices, then the powers
+/// of Φ and the block gains.
+fn discretise_part(
+    matrices: [&DMatrix<f64>; 3],
+    dofs: &[usize],
+    inputs: &[usize],
+    forced: &[usize],
+    step_s: f64,
+    max_block: usize,
+) -> Result<(Vec<Slab>, DMatrix<f64>), SimError> {
+    let n = dofs.len();
+    let m = inputs.len();
+    let s = 2 * n;
+    let local = |matrix: &DMatrix<f64>| DMatrix::from_fn(n, n, |i, j| matrix[(dofs[i], dofs[j])]);
+    let [mass, damping, stiffness] = matrices.map(local);
+    // Each input drives a DOF of the subsystem (that is how it was chosen).
+    let local_forced: Vec<usize> = inputs
+        .iter()
+        .filter_map(|&input| dofs.iter().position(|&d| d == forced[input]))
+        .collect();
+    let [phi, gamma1, gamma2] =
+        hold_matrices([&mass, &damping, &stiffness], &local_forced, step_s)?;
 
     // Φ^L for L = 1..=B, and Φ^j H for j = 0..B stored from j = B − 1 down.
     let mut powers = vec![phi.clone()];

@@ -32,7 +32,7 @@ fn one_dof_time_stepping_matches_free_decay_and_steady_state() {
     let cc = DMatrix::from_element(1, 1, c);
     let kk = DMatrix::from_element(1, 1, k);
     let dt = 0.002;
-    let disc = Discretised::new(&mm, &cc, &kk, &[0], dt, 7).expect("discretised");
+    let disc = Discretised::new([&mm, &cc, &kk], &[0], dt, 7).expect("discretised");
     // Free decay from x0 = 1: exact discretisation, so round-off only, in
     // single steps and in blocks alike.
     let wn = (k / m).sqrt();
@@ -253,8 +253,8 @@ fn the_subsystem_solve_gives_the_dense_solve_bit_for_bit() {
         let m = Model::new(&default_vehicle(Load::Full), model);
         let n = m.dofs();
         let all: Vec<usize> = (0..n).collect();
-        let solver = HarmonicSolver::new(&m.mass, &m.damping, &m.stiffness, &all);
-        let roll_only = HarmonicSolver::new(&m.mass, &m.damping, &m.stiffness, &[BODY_ROLL]);
+        let solver = HarmonicSolver::new([&m.mass, &m.damping, &m.stiffness], &all);
+        let roll_only = HarmonicSolver::new([&m.mass, &m.damping, &m.stiffness], &[BODY_ROLL]);
         let mut work = Vec::new();
         for omega in [0.3, 4.0, 41.0, 66.6, 500.0] {
             let force: Vec<Complex64> = (0..n)

@@ -12,9 +12,9 @@
 
 use nalgebra::{DMatrix, DVector};
 use railopt_simulator::ride::{self, Direction};
-use railopt_simulator::solver::Discretised;
+use railopt_simulator::solver::{Discretised, hold_matrices};
 use railopt_simulator::track::Harmonics;
-use railopt_simulator::vehicle::{BODY_ROLL, RAIL_INPUTS, measuring_points};
+use railopt_simulator::vehicle::{self, BODY_ROLL, RAIL_INPUTS, measuring_points};
 use railopt_simulator::*;
 
 /// The dense one-step recursion.
@@ -27,38 +27,11 @@ struct DenseHold {
 }
 
 impl DenseHold {
-    fn new(
-        mass: &DMatrix<f64>,
-        damping: &DMatrix<f64>,
-        stiffness: &DMatrix<f64>,
-        forced: &[usize],
-        h: f64,
-    ) -> Self {
-        let n = mass.nrows();
-        let m = forced.len();
-        let s = 2 * n;
-        let inv_mass = mass.clone().try_inverse().expect("regular mass");
-        let mk = &inv_mass * stiffness;
-        let mc = &inv_mass * damping;
-        let mut aug = DMatrix::<f64>::zeros(s + 2 * m, s + 2 * m);
-        for i in 0..n {
-            aug[(i, n + i)] = h;
-            for j in 0..n {
-                aug[(n + i, j)] = -mk[(i, j)] * h;
-                aug[(n + i, n + j)] = -mc[(i, j)] * h;
-            }
-            for (c, &dof) in forced.iter().enumerate() {
-                aug[(n + i, s + c)] = inv_mass[(i, dof)] * h;
-            }
-        }
-        for c in 0..m {
-            aug[(s + c, s + m + c)] = 1.0;
-        }
-        let e = aug.exp();
-        let gamma1 = e.view((0, s), (s, m)).into_owned();
-        let gamma2 = e.view((0, s + m), (s, m)).into_owned();
+    fn new(model: &vehicle::Model, forced: &[usize], h: f64) -> Self {
+        let matrices = [&model.mass, &model.damping, &model.stiffness];
+        let [phi, gamma1, gamma2] = hold_matrices(matrices, forced, h).expect("hold matrices");
         Self {
-            phi: e.view((0, 0), (s, s)).into_owned(),
+            phi,
             now: gamma1 - &gamma2,
             next: gamma2,
         }
@@ -256,13 +229,7 @@ impl<'a> Reference<'a> {
     /// The recorded floor accelerations [front, centre, rear].
     fn run(&self) -> [Vec<f64>; 3] {
         let model = self.checked.model();
-        let hold = DenseHold::new(
-            &model.mass,
-            &model.damping,
-            &model.stiffness,
-            &self.forced,
-            self.dt,
-        );
+        let hold = DenseHold::new(model, &self.forced, self.dt);
         let mut x = self.equilibrium(0);
         let mut f_now = self.forces(0);
         let mut out: [Vec<f64>; 3] = Default::default();
@@ -324,17 +291,9 @@ fn block_steps_on_the_subsystems_equal_the_dense_recursion() {
         let reference = Reference::new(&checked, 8);
         let model = checked.model();
         let forced = &reference.forced;
-        let dense = DenseHold::new(
-            &model.mass,
-            &model.damping,
-            &model.stiffness,
-            forced,
-            reference.dt,
-        );
+        let dense = DenseHold::new(model, forced, reference.dt);
         let disc = Discretised::new(
-            &model.mass,
-            &model.damping,
-            &model.stiffness,
+            [&model.mass, &model.damping, &model.stiffness],
             forced,
             reference.dt,
             64,
