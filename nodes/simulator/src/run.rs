@@ -29,6 +29,9 @@
 //! and rear bogie centres `sensor_lateral_offset_m` to the left, and the car
 //! centre on the centreline. A run's W is `max(W_front, W_rear)`.
 
+use std::cell::RefCell;
+use std::sync::Arc;
+
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner};
 use serde::{Deserialize, Serialize};
@@ -332,10 +335,9 @@ impl CheckedCase {
         let rows = sparse_rows(&self.output_rows());
         let dofs = self.model.dofs();
         let solver = harmonic_solver(&self.model, &rows);
-        let coupling = RailCoupling::new(&self.model);
-        let phasors = DelayPhasors::new(&self.model.delays_m, harmonics);
-        let mut planner = RealFftPlanner::<f64>::new();
-        let inverse = planner.plan_fft_inverse(n);
+        let coupling = RailCoupling::new(&self.model, &solver.dofs());
+        let phasors = delay_table(&self.model.delays_m, harmonics);
+        let inverse = inverse_plan(n);
         let mut spectra: Vec<Vec<Complex64>> = (0..3).map(|_| inverse.make_input_vec()).collect();
         let mut work = Vec::with_capacity(dofs * dofs);
         let mut force = vec![Complex64::new(0.0, 0.0); dofs];
@@ -373,17 +375,22 @@ impl CheckedCase {
         })
     }
 
-    /// The track's generalised forces on the `forced` DOFs at each of the
-    /// `period` steps of one period, step after step: harmonic k of the
-    /// track drives them with `(K_u + iω C_u) u` (as in the frequency
-    /// domain) and lands on bin k of the period, so an inverse FFT gives
-    /// their exact values at the steps.
+    /// The track's generalised forces on the `forced` DOFs after each of
+    /// the `samples · per_sample` steps of one period, step after step.
+    /// Harmonic k of the track drives them with `(K_u + iω C_u) u` (as in
+    /// the frequency domain), `ω t = 2π k j / (samples · per_sample)` after
+    /// j steps. The steps `q · per_sample + r` (q = 0..samples) sample it at
+    /// bin k of `samples` points with the phase `2π k r / (samples ·
+    /// per_sample)`, so per r one inverse FFT of the sample count gives the
+    /// exact forces at those steps.
     fn track_forces(
         &self,
         harmonics: &Harmonics,
         forced: &[usize],
-        period: usize,
+        per_sample: usize,
     ) -> Result<Vec<f64>, SimError> {
+        let samples = self.samples;
+        let period = samples * per_sample;
         if period as u64 > track::MAX_POINTS {
             return Err(SimError::TooLarge {
                 what: "time steps per period of the track",
@@ -392,37 +399,47 @@ impl CheckedCase {
             });
         }
         let m = forced.len();
-        let coupling = RailCoupling::new(&self.model);
-        let phasors = DelayPhasors::new(&self.model.delays_m, harmonics);
+        let coupling = RailCoupling::new(&self.model, forced);
+        let delays = delay_table(&self.model.delays_m, harmonics);
         let mut force = vec![Complex64::new(0.0, 0.0); self.model.dofs()];
         let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
-        // Per harmonic, the amplitudes of the forced rows.
-        let mut amplitudes = Vec::with_capacity(harmonics.left.len() * m);
+        // Per forced row, the amplitude of each harmonic.
+        let mut amplitudes = vec![Vec::with_capacity(harmonics.left.len()); m];
         for i in 0..harmonics.left.len() {
             let k = harmonics.first_k + i;
             let omega = self.speed_m_s * harmonics.omega(i);
             let rails = [harmonics.left[i], harmonics.right[i]];
-            coupling.delayed(phasors.at(k), rails, &mut inputs);
+            coupling.delayed(delays.at(k), rails, &mut inputs);
             coupling.force(omega, &inputs, &mut force);
-            amplitudes.extend(forced.iter().map(|&dof| force[dof]));
+            for (row, &dof) in amplitudes.iter_mut().zip(forced) {
+                row.push(force[dof]);
+            }
         }
-        let inverse = RealFftPlanner::<f64>::new().plan_fft_inverse(period);
+        let inverse = inverse_plan(samples);
         let mut spectrum = inverse.make_input_vec();
         let mut signal = inverse.make_output_vec();
         let mut out = vec![0.0; period * m];
-        for c in 0..m {
-            let column = amplitudes.iter().skip(c).step_by(m);
-            if column.clone().all(|a| *a == Complex64::new(0.0, 0.0)) {
-                continue;
-            }
-            spectrum.fill(Complex64::new(0.0, 0.0));
-            for (i, &a) in column.enumerate() {
-                add_harmonic(&mut spectrum, period, harmonics.first_k + i, a);
-            }
-            let stage = "inverse FFT of the track forces";
-            inverse_fft(inverse.as_ref(), &mut spectrum, &mut signal, stage)?;
-            for (slot, &value) in out.iter_mut().skip(c).step_by(m).zip(&signal) {
-                *slot = value;
+        for r in 0..per_sample {
+            let angle = std::f64::consts::TAU * r as f64 / period as f64;
+            let shift = Phasors::new(harmonics.last_k(), |k| {
+                [Complex64::from_polar(1.0, angle * k as f64)]
+            });
+            for (c, row) in amplitudes.iter().enumerate() {
+                if row.iter().all(|a| *a == Complex64::new(0.0, 0.0)) {
+                    continue;
+                }
+                spectrum.fill(Complex64::new(0.0, 0.0));
+                for (i, &a) in row.iter().enumerate() {
+                    let k = harmonics.first_k + i;
+                    let [phasor] = shift.at(k);
+                    add_harmonic(&mut spectrum, samples, k, a * phasor);
+                }
+                let stage = "inverse FFT of the track forces";
+                inverse_fft(inverse.as_ref(), &mut spectrum, &mut signal, stage)?;
+                let steps = out.chunks_exact_mut(m).skip(r).step_by(per_sample);
+                for (step, &value) in steps.zip(&signal) {
+                    step[c] = value;
+                }
             }
         }
         Ok(out)
@@ -463,7 +480,7 @@ impl CheckedCase {
 
         // A period of the track holds a whole number of steps.
         let period = n * per_sample;
-        let track_forces = self.track_forces(harmonics, &forced, period)?;
+        let track_forces = self.track_forces(harmonics, &forced, per_sample)?;
         let m = forced.len();
         let left_rows: Vec<[f64; 2 * WHEELSETS]> = forced
             .iter()
@@ -487,10 +504,13 @@ impl CheckedCase {
                 -((warmup_steps - step) as f64) * dt
             }
         };
+        // Where in the period the track is after `step` steps.
+        let period_index =
+            |step: usize| (step as i64 - warmup_steps as i64).rem_euclid(period as i64) as usize;
         // The inputs after `step` steps: the track's, and on a curve the
         // cant under each wheelset (left rail) and the roll moment.
         let force_at = |step: usize, f: &mut [f64]| {
-            let index = (step as i64 - warmup_steps as i64).rem_euclid(period as i64) as usize;
+            let index = period_index(step);
             f.copy_from_slice(&track_forces[index * m..(index + 1) * m]);
             let Some(curve) = &self.curve else {
                 return;
@@ -512,7 +532,7 @@ impl CheckedCase {
         };
 
         // Static equilibrium with the rail under the vehicle at the start.
-        let mut forces = vec![0.0; (block + 1) * m];
+        let mut forces = vec![0.0; block * m];
         force_at(0, &mut forces[..m]);
         let mut full = nalgebra::DVector::zeros(dofs);
         for (c, &dof) in forced.iter().enumerate() {
@@ -561,25 +581,31 @@ impl CheckedCase {
             Vec::with_capacity(n),
             Vec::with_capacity(n),
         ];
-        // `step` steps are done and `forces` starts with the input of that
-        // instant; sample j is taken after warmup + j·per_sample steps.
+        // Sample j is taken after warmup + j·per_sample steps.
         let mut step = 0;
+        let mut f = vec![0.0; m];
         for sample in 0..n {
             let record_at = warmup_steps + sample * per_sample;
             while step < record_at {
                 let len = block.min(record_at - step);
-                for k in 1..=len {
-                    force_at(step + k, &mut forces[k * m..(k + 1) * m]);
+                let index = period_index(step);
+                if self.curve.is_none() && index + len <= period {
+                    // The track's inputs as they are: no copy.
+                    let inputs = &track_forces[index * m..(index + len) * m];
+                    disc.advance(&mut stepping, len, inputs);
+                } else {
+                    for (k, slot) in forces.chunks_exact_mut(m.max(1)).take(len).enumerate() {
+                        force_at(step + k, slot);
+                    }
+                    disc.advance(&mut stepping, len, &forces);
                 }
-                disc.advance(&mut stepping, len, &forces);
-                forces.copy_within(len * m..(len + 1) * m, 0);
                 step += len;
             }
-            let f = &forces[..m];
+            force_at(step, &mut f);
             for (signal, (a, b)) in signals.iter_mut().zip(&outputs) {
                 let shifted = stepping.shifted();
                 let value: f64 = a.iter().zip(shifted).map(|(a, x)| a * x).sum::<f64>()
-                    + b.iter().zip(f).map(|(b, f)| b * f).sum::<f64>();
+                    + b.iter().zip(&f).map(|(b, f)| b * f).sum::<f64>();
                 signal.push(value);
             }
         }
@@ -624,12 +650,14 @@ struct RailCoupling {
 }
 
 impl RailCoupling {
-    fn new(model: &Model) -> Self {
+    /// The rows of the DOFs in `wanted`; the others are left out (their
+    /// force is zero).
+    fn new(model: &Model, wanted: &[usize]) -> Self {
         let rows = (0..model.dofs())
             .map(|i| {
                 (0..RAIL_INPUTS)
                     .map(|j| (j, model.rail_stiffness[(i, j)], model.rail_damping[(i, j)]))
-                    .filter(|&(_, k, c)| k != 0.0 || c != 0.0)
+                    .filter(|&(_, k, c)| wanted.contains(&i) && (k != 0.0 || c != 0.0))
                     .collect()
             })
             .collect();
@@ -667,39 +695,57 @@ fn delay_phasors(delays_m: &[f64; WHEELSETS], big_omega: f64) -> [Complex64; WHE
     delays_m.map(|a| Complex64::from_polar(1.0, -big_omega * a))
 }
 
-/// Harmonics per row of [`DelayPhasors`]' tables.
+/// Harmonics per row of a [`Phasors`] table.
 const PHASOR_ROW: usize = 64;
 
-/// The phasors `e^{−iΩ_k a_j}` of the harmonics `Ω_k = 2πk/L` of a section:
-/// with k = PHASOR_ROW·p + r, the product of the phasors of PHASOR_ROW·p and
-/// of r, each from a correctly rounded sine and cosine. Every value is then
-/// within a few units in the last place, for a sine and cosine pair per
-/// row and per remainder instead of per harmonic.
-struct DelayPhasors {
-    rows: Vec<[Complex64; WHEELSETS]>,
-    remainders: Vec<[Complex64; WHEELSETS]>,
+/// `e^{iφ(k)}` for harmonics k = 0..=last of phases φ linear in k (N of
+/// them at a time): with k = PHASOR_ROW·p + r, the product of the phasors of
+/// PHASOR_ROW·p and of r, each from a correctly rounded sine and cosine.
+/// Every value is then within a few units in the last place, for a sine
+/// and cosine per row and per remainder instead of per harmonic.
+struct Phasors<const N: usize> {
+    rows: Vec<[Complex64; N]>,
+    remainders: Vec<[Complex64; N]>,
 }
 
-impl DelayPhasors {
-    fn new(delays_m: &[f64; WHEELSETS], harmonics: &Harmonics) -> Self {
-        let at = |k: usize| {
-            let big_omega = k as f64 * std::f64::consts::TAU / harmonics.section_length_m;
-            delay_phasors(delays_m, big_omega)
-        };
+impl<const N: usize> Phasors<N> {
+    /// `phasors(k)` gives the N phasors of harmonic k directly.
+    fn new(last: usize, phasors: impl Fn(usize) -> [Complex64; N]) -> Self {
         Self {
-            rows: (0..=harmonics.last_k() / PHASOR_ROW)
-                .map(|p| at(p * PHASOR_ROW))
+            rows: (0..=last / PHASOR_ROW)
+                .map(|p| phasors(p * PHASOR_ROW))
                 .collect(),
-            remainders: (0..PHASOR_ROW).map(at).collect(),
+            remainders: (0..PHASOR_ROW).map(&phasors).collect(),
         }
     }
 
-    /// The phasors of harmonic k (at most the last harmonic).
-    fn at(&self, k: usize) -> [Complex64; WHEELSETS] {
+    /// The phasors of harmonic k (at most `last`).
+    fn at(&self, k: usize) -> [Complex64; N] {
         let row = &self.rows[k / PHASOR_ROW];
         let remainder = &self.remainders[k % PHASOR_ROW];
         std::array::from_fn(|j| row[j] * remainder[j])
     }
+}
+
+/// The wheelset delays' phasors `e^{−iΩ_k a_j}` of a section's harmonics.
+fn delay_table(delays_m: &[f64; WHEELSETS], harmonics: &Harmonics) -> Phasors<WHEELSETS> {
+    Phasors::new(harmonics.last_k(), |k| {
+        let big_omega = k as f64 * std::f64::consts::TAU / harmonics.section_length_m;
+        delay_phasors(delays_m, big_omega)
+    })
+}
+
+thread_local! {
+    /// One FFT planner per thread: it keeps the plans it made, so a worker
+    /// that runs many cases computes the twiddle factors of a record length
+    /// once. A plan depends on nothing but its length, so the results do
+    /// not depend on what ran before on the thread.
+    static PLANNER: RefCell<RealFftPlanner<f64>> = RefCell::new(RealFftPlanner::new());
+}
+
+/// The inverse real FFT of length n.
+fn inverse_plan(n: usize) -> Arc<dyn ComplexToReal<f64>> {
+    PLANNER.with_borrow_mut(|planner| planner.plan_fft_inverse(n))
 }
 
 /// The real signal of a half spectrum built with [`add_harmonic`].
@@ -769,7 +815,7 @@ pub fn frf(
         rear: Vec::with_capacity(freqs_hz.len()),
     };
     let solver = harmonic_solver(&model, &rows);
-    let coupling = RailCoupling::new(&model);
+    let coupling = RailCoupling::new(&model, &solver.dofs());
     let mut work = Vec::with_capacity(dofs * dofs);
     let mut force = vec![Complex64::new(0.0, 0.0); dofs];
     let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];

@@ -94,7 +94,7 @@ pub fn subsystems(
 }
 
 /// Solves `a x = b` in place for a dense row-major `n × n` complex matrix;
-/// `b` becomes x. Returns false when a pivot vanishes.
+/// `b` becomes x and `a` is used up. Returns false when a pivot vanishes.
 pub fn solve_complex(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool {
     eliminate(a, b, n)
 }
@@ -123,7 +123,9 @@ fn eliminate(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool {
             }
             b.swap(col, pivot);
         }
-        let inv = 1.0 / a[col * n + col];
+        let inv = a[col * n + col].inv();
+        // The pivot is only needed again as a divisor: keep its inverse.
+        a[col * n + col] = inv;
         let (upper_rows, lower_rows) = a.split_at_mut((col + 1) * n);
         let upper = &upper_rows[col * n + col + 1..];
         let (b_upper, b_lower) = b.split_at_mut(col + 1);
@@ -144,7 +146,7 @@ fn eliminate(a: &mut [Complex64], b: &mut [Complex64], n: usize) -> bool {
         for j in row + 1..n {
             sum -= a[row * n + j] * b[j];
         }
-        b[row] = sum / a[row * n + row];
+        b[row] = sum * a[row * n + row];
     }
     true
 }
@@ -268,6 +270,14 @@ impl HarmonicSolver {
         Self { parts }
     }
 
+    /// The DOFs of the kept subsystems.
+    pub fn dofs(&self) -> Vec<usize> {
+        self.parts
+            .iter()
+            .flat_map(|p| p.dofs.iter().copied())
+            .collect()
+    }
+
     /// Replaces the force amplitude `force` (length n) by the response Q
     /// on the kept subsystems (the other entries stay as they are);
     /// `work` is scratch.
@@ -304,12 +314,18 @@ struct StepPart {
     offset: usize,
     /// Γ₂ (s × m).
     hold: DMatrix<f64>,
-    /// Where the columns of Φ^L find their factor in [`Stepping::values`]:
+    /// Where the columns of Φ^L find their factor in the shifted state:
     /// the subsystem's own states.
     power_index: Vec<usize>,
     /// Where the B·m columns of `[Φ^{B−1} H, …, H]` (B = max_block) find
-    /// theirs: column `b·m + c` multiplies input c in slot b of the block.
+    /// theirs, with the inputs of a block of L steps taken as the last L of
+    /// B slots of the whole input vector f: column `b·m + c` multiplies
+    /// entry `b·len(f) + inputs[c]`.
     gain_index: Vec<usize>,
+    /// B.
+    max_block: usize,
+    /// The length of the whole input vector f.
+    all_inputs: usize,
     /// Its rows, [`SLAB`] groups at a time.
     slabs: Vec<Slab>,
 }
@@ -350,14 +366,23 @@ impl StepPart {
             .sum()
     }
 
-    /// One slab of `Φ^L x̃ + Σ_k Φ^{L−1−k} H f_{n+k}` into `out`.
-    fn slab<const G: usize>(&self, slab: &Slab, steps: usize, values: &[f64], out: &mut [f64]) {
+    /// One slab of `Φ^L x̃ + Σ_k Φ^{L−1−k} H f_{n+k}` into `out`, for the
+    /// shifted state `state` and the block's inputs `forces`.
+    fn slab<const G: usize>(
+        &self,
+        slab: &Slab,
+        state: &[f64],
+        forces: &[f64],
+        steps: usize,
+        out: &mut [f64],
+    ) {
         let s = self.states();
         let height = G * LANES;
-        let accumulate = |columns: &[f64], index: &[usize]| {
+        // Column j takes its factor from values[index[j] − offset].
+        let accumulate = |columns: &[f64], index: &[usize], values: &[f64], offset: usize| {
             let mut acc = [[0.0; LANES]; G];
             for (column, &i) in columns.chunks_exact(height).zip(index) {
-                let value = values[i];
+                let value = values[i - offset];
                 let (lanes, _) = column.as_chunks::<LANES>();
                 for (a, c) in acc.iter_mut().zip(lanes) {
                     for (a, c) in a.iter_mut().zip(c) {
@@ -369,13 +394,13 @@ impl StepPart {
         };
         // Two independent sums, the state's and the inputs', so that the
         // processor can work on both at once.
-        let from_state = accumulate(
-            &slab.powers[(steps - 1) * s * height..steps * s * height],
-            &self.power_index,
-        );
-        // The block fills the last `steps` slots: columns Φ^{L−1} H, …, H.
-        let skip = self.gain_index.len() - steps * self.inputs.len();
-        let from_inputs = accumulate(&slab.gains[skip * height..], &self.gain_index[skip..]);
+        let powers = &slab.powers[(steps - 1) * s * height..steps * s * height];
+        let from_state = accumulate(powers, &self.power_index, state, 0);
+        // A block of L steps takes the last L slots: columns Φ^{L−1} H, …, H.
+        let skip = (self.max_block - steps) * self.inputs.len();
+        let offset = (self.max_block - steps) * self.all_inputs;
+        let gains = &slab.gains[skip * height..];
+        let from_inputs = accumulate(gains, &self.gain_index[skip..], forces, offset);
         let sums = from_state
             .as_flattened()
             .iter()
@@ -396,11 +421,10 @@ fn rows_of(matrix: &DMatrix<f64>, row0: usize, height: usize) -> Vec<f64> {
     out
 }
 
-/// The state of a time-stepping run: the shifted state, room for the
-/// inputs of one block, and scratch.
+/// The state of a time-stepping run: the shifted state, and scratch.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stepping {
-    /// `[x̃ | B input slots of f | scratch]`.
+    /// `[x̃ | scratch]`.
     values: Vec<f64>,
     states: usize,
 }
@@ -441,7 +465,6 @@ impl Discretised {
         let [mass, damping, stiffness] = matrices;
         let max_block = max_block.max(1);
         let dofs = mass.nrows();
-        let states = 2 * dofs;
         let mut parts = Vec::new();
         let mut offset = 0;
         let mut scratch = 0;
@@ -449,7 +472,7 @@ impl Discretised {
             let inputs: Vec<usize> = (0..forced.len())
                 .filter(|&c| part_dofs.contains(&forced[c]))
                 .collect();
-            let slot_of = |b: usize, c: usize| states + b * forced.len() + inputs[c];
+            let slot_of = |b: usize, c: usize| b * forced.len() + inputs[c];
             let m = inputs.len();
             let gain_index = (0..max_block * m).map(|j| slot_of(j / m, j % m)).collect();
             let s = 2 * part_dofs.len();
@@ -466,6 +489,8 @@ impl Discretised {
                 hold,
                 power_index: (offset..offset + s).collect(),
                 gain_index,
+                max_block,
+                all_inputs: forced.len(),
                 slabs,
             });
             offset += s;
@@ -499,7 +524,7 @@ impl Discretised {
     /// the same instant.
     pub fn start(&self, x: &[f64], f: &[f64]) -> Stepping {
         let states = self.states();
-        let mut values = vec![0.0; states + self.max_block * self.inputs + self.scratch];
+        let mut values = vec![0.0; states + self.scratch];
         for part in &self.parts {
             for i in 0..part.states() {
                 values[part.offset + i] = x[part.global(i, self.dofs)] - part.held(i, f);
@@ -545,22 +570,18 @@ impl Discretised {
         if steps == 0 {
             return;
         }
-        let states = self.states();
-        let m = self.inputs;
-        let slots = states + self.max_block * m;
-        let (values, scratch) = run.values.split_at_mut(slots);
-        values[slots - steps * m..].copy_from_slice(&forces[..steps * m]);
+        let (state, scratch) = run.values.split_at_mut(self.states());
         for part in &self.parts {
             for slab in &part.slabs {
                 match slab.groups {
-                    1 => part.slab::<1>(slab, steps, values, scratch),
-                    2 => part.slab::<2>(slab, steps, values, scratch),
-                    3 => part.slab::<3>(slab, steps, values, scratch),
-                    _ => part.slab::<SLAB>(slab, steps, values, scratch),
+                    1 => part.slab::<1>(slab, state, forces, steps, scratch),
+                    2 => part.slab::<2>(slab, state, forces, steps, scratch),
+                    3 => part.slab::<3>(slab, state, forces, steps, scratch),
+                    _ => part.slab::<SLAB>(slab, state, forces, steps, scratch),
                 }
             }
             let s = part.states();
-            values[part.offset..part.offset + s].copy_from_slice(&scratch[..s]);
+            state[part.offset..part.offset + s].copy_from_slice(&scratch[..s]);
         }
     }
 }

@@ -279,10 +279,11 @@ fn cases() -> Vec<SimulationCase> {
     ]
 }
 
-/// Per-step round-off of either recursion, relative to a state's range:
-/// the two evaluate the same sums in different orders, each step adds a
-/// few ulps, and the damped recursion forgets them within ~10³ steps.
-const ROUND_OFF: f64 = 1e-10;
+/// Round-off of either recursion, relative to a state's range: the two
+/// evaluate the same sums in different orders, each step adds a few ulps,
+/// and the damped recursion forgets them within about a time constant
+/// (measured: 3e-15 at 1 ms steps, 3e-13 at 0.07 ms).
+const ROUND_OFF: f64 = 1e-12;
 
 #[test]
 fn block_steps_on_the_subsystems_equal_the_dense_recursion() {
