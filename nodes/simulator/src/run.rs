@@ -54,7 +54,7 @@ pub const MAX_STEPS: u64 = 200_000_000;
 /// takes a sample interval at a time, through the warm-up (nothing
 /// recorded) this many; a block's matrices are stored for every length up
 /// to this.
-const MAX_BLOCK: usize = 64;
+const MAX_BLOCK: usize = 32;
 
 /// A validated simulation case, ready to run any number of times.
 #[derive(Clone, Debug, PartialEq)]
