@@ -78,6 +78,7 @@ STAGES = [
     "validation",
     "fit and decision",
     "candidate validation",
+    "monte carlo",
     "report",
 ]
 

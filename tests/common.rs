@@ -14,7 +14,8 @@ pub fn domain() -> String {
 }
 
 /// The default study shrunk to seconds: short track, short windows, no
-/// truth check, few hold-out and validation runs, no continuous search.
+/// truth check, few hold-out, validation and Monte Carlo runs, no
+/// continuous search.
 pub fn reduced_config() -> String {
     let mut config: toml::Table =
         toml::from_str(railopt_planner::study::StudyConfig::default_toml())
@@ -41,6 +42,7 @@ pub fn reduced_config() -> String {
     set(&mut config, &["robust", "truth_check"], false.into());
     set(&mut config, &["validation", "extra_conditions"], 2.into());
     set(&mut config, &["continuous", "enabled"], false.into());
+    set(&mut config, &["montecarlo", "runs"], 8.into());
     set(
         &mut config,
         &["sweeps", "speed_kmh"],

@@ -409,11 +409,13 @@ pub mod study_stage {
     pub const DECISION: u32 = 5;
     /// The candidates' validation runs, candidate by candidate.
     pub const CANDIDATE_VALIDATION: u32 = 6;
+    /// The Monte Carlo stage: every parameter set at sampled conditions.
+    pub const MONTE_CARLO: u32 = 7;
     /// Every job is done; the analyzer writes the report.
-    pub const REPORT: u32 = 7;
+    pub const REPORT: u32 = 8;
 
     /// The name of each code, indexed by code.
-    pub const NAMES: [&str; 8] = [
+    pub const NAMES: [&str; 9] = [
         "jobs",
         "training",
         "hold-out",
@@ -421,6 +423,7 @@ pub mod study_stage {
         "validation",
         "fit and decision",
         "candidate validation",
+        "monte carlo",
         "report",
     ];
 

@@ -12,6 +12,7 @@ pub mod anova;
 #[cfg(feature = "node")]
 pub mod cli;
 pub mod error;
+pub mod montecarlo;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod optimize;

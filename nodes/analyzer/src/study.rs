@@ -22,6 +22,7 @@ use railopt_planner::study::{
 use railopt_simulator::{ModelOutputs, RunCondition, Suspension};
 use serde::{Deserialize, Serialize};
 
+use crate::montecarlo::MonteCarloResults;
 use crate::optimize::{SearchSettings, maximize};
 use crate::{
     AnalysisError, Anova, Comparison, Goal, InnerArray, TaguchiAnalysis, analyze, compare,
@@ -433,6 +434,9 @@ pub struct StudyResults {
     pub extra_validation: Option<ConditionSet>,
     /// Stage 7.
     pub sweeps: Vec<Sweep>,
+    /// The Monte Carlo stage, when the config runs it.
+    #[serde(default)]
+    pub montecarlo: Option<MonteCarloResults>,
     /// Jobs that failed.
     pub failures: Vec<FailedJob>,
     /// Every finished run's outputs by job id: `w` and the further outputs
@@ -543,6 +547,7 @@ pub fn assemble(
         })
         .collect();
 
+    let mut montecarlo_w = vec![vec![f64::NAN; plan.montecarlo_samples().len()]; candidates + 1];
     let mut truth_seen = false;
     for job in plan.phase_one().iter().chain(phase_two) {
         let slot: Option<&mut f64> = match job.stage {
@@ -550,6 +555,13 @@ pub fn assemble(
             Stage::Truth { inner, outer } => {
                 truth_seen = true;
                 simulated.get_mut(inner).and_then(|row| row.get_mut(outer))
+            }
+            Stage::MonteCarlo { set, sample } => {
+                let row = match set {
+                    ParamSet::Initial => 0,
+                    ParamSet::Candidate(k) => k + 1,
+                };
+                montecarlo_w.get_mut(row).and_then(|w| w.get_mut(sample))
             }
             Stage::Validation { set, condition } => set_slot(&mut validation, set, condition),
             Stage::Extra { set, condition } => set_slot(&mut extra, set, condition),
@@ -585,6 +597,7 @@ pub fn assemble(
     } else {
         None
     };
+    let montecarlo = montecarlo(plan, robust, montecarlo_w)?;
     let points_total = inner_runs * outer_runs;
     Ok(StudyResults {
         name: plan.config.study.name.clone(),
@@ -605,12 +618,48 @@ pub fn assemble(
         validation,
         extra_validation,
         sweeps,
+        montecarlo,
         failures: lookup.failures,
         runs: results
             .iter()
             .filter_map(|(id, outcome)| Some((*id, outcome.as_ref().ok()?.clone())))
             .collect(),
     })
+}
+
+/// The Monte Carlo statistics of every set; `w[0]` holds the initial
+/// suspension's samples, `w[k + 1]` candidate k's. A sample whose run
+/// failed in some set is left out of every set, so the comparison stays
+/// paired.
+fn montecarlo(
+    plan: &StudyPlan,
+    robust: &RobustOutcome,
+    w: Vec<Vec<f64>>,
+) -> Result<Option<MonteCarloResults>, AnalysisError> {
+    if plan.montecarlo_samples().is_empty() {
+        return Ok(None);
+    }
+    let samples = plan.montecarlo_samples().len();
+    let complete: Vec<usize> = (0..samples)
+        .filter(|&i| w.iter().all(|set| set[i].is_finite()))
+        .collect();
+    let pick = |set: &[f64]| complete.iter().map(|&i| set[i]).collect::<Vec<f64>>();
+    let candidates: Vec<(String, f64, Vec<f64>)> = robust
+        .candidates
+        .iter()
+        .zip(&w[1..])
+        .map(|(info, set)| (info.name.clone(), info.predicted_sn, pick(set)))
+        .collect();
+    let config = &plan.config.montecarlo;
+    let mut results = crate::montecarlo::analyse(
+        &pick(&w[0]),
+        &candidates,
+        config.limit_w,
+        config.bootstrap_resamples,
+        config.seed,
+    )?;
+    results.samples_dropped = samples - complete.len();
+    Ok(Some(results))
 }
 
 fn set_slot(set: &mut ConditionSet, which: ParamSet, condition: usize) -> Option<&mut f64> {

@@ -10,6 +10,7 @@
 //! * [`design`] — factors with physical levels, designs, crossed designs, the
 //!   paper's Tables 2 and 4.
 //! * [`lhs`] — seeded maximin Latin hypercubes for surrogate testing.
+//! * [`montecarlo`] — the Monte Carlo stage: its distributions and seeded samples.
 //! * [`study`] — a study's config, checked once, and the plan of jobs it implies.
 //!
 //! These modules are pure (no files, no IPC). Two features add the rest:
@@ -28,6 +29,7 @@ pub mod error;
 pub mod gf;
 pub mod lhs;
 pub mod mixed;
+pub mod montecarlo;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod oa;

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::design::{CrossedDesign, Design, Factor, Goal, Level};
 use crate::error::DoeError;
+use crate::montecarlo::{MonteCarloConfig, MonteCarloSample};
 
 /// The embedded default study (Tables 1, 2 and 4 of the paper).
 const DEFAULT_TOML: &str = include_str!("../default-study.toml");
@@ -88,7 +89,7 @@ pub enum StudyError {
     },
 }
 
-fn invalid(field: &str, reason: impl Into<String>) -> StudyError {
+pub(crate) fn invalid(field: &str, reason: impl Into<String>) -> StudyError {
     StudyError::InvalidField {
         field: field.to_owned(),
         reason: reason.into(),
@@ -419,6 +420,8 @@ pub struct StudyConfig {
     pub continuous: ContinuousConfig,
     /// The model that runs the jobs: built-in or external.
     pub simulator: SimulatorConfig,
+    /// The Monte Carlo stage.
+    pub montecarlo: MonteCarloConfig,
 }
 
 impl StudyConfig {
@@ -519,6 +522,13 @@ pub enum Stage {
         /// Condition index (0-based).
         condition: usize,
     },
+    /// A parameter set at sample `sample` of the Monte Carlo stage.
+    MonteCarlo {
+        /// Parameter set.
+        set: ParamSet,
+        /// Sample (0-based), the same conditions and track for every set.
+        sample: usize,
+    },
     /// A parameter set at point `index` of a noise sweep.
     Sweep {
         /// Parameter set.
@@ -569,6 +579,7 @@ pub struct StudyPlan {
     holdout: Vec<Vec<f64>>,
     crossed: CrossedDesign,
     extra_conditions: Vec<RunCondition>,
+    montecarlo: Vec<MonteCarloSample>,
     phase_one: Vec<Job>,
 }
 
@@ -759,6 +770,8 @@ impl StudyPlan {
                 .collect()
         };
 
+        let montecarlo = config.montecarlo.samples(config.settings.track.seed)?;
+
         let mut plan = Self {
             config,
             simulator,
@@ -767,6 +780,7 @@ impl StudyPlan {
             holdout,
             crossed,
             extra_conditions,
+            montecarlo,
             phase_one: Vec::new(),
         };
         plan.phase_one = plan.build_phase_one();
@@ -1039,7 +1053,44 @@ impl StudyPlan {
                 id += 1;
             }
         }
+        // The Monte Carlo stage comes last and holds every set, the initial
+        // suspension too: all sets then run while the same workers are busy,
+        // and the stage's progress is one stretch.
+        let sets = std::iter::once((ParamSet::Initial, self.config.initial)).chain(
+            decision
+                .candidates
+                .iter()
+                .enumerate()
+                .map(|(k, candidate)| (ParamSet::Candidate(k), candidate.suspension)),
+        );
+        for (set, suspension) in sets {
+            for (sample, case) in self.montecarlo_cases(suspension).into_iter().enumerate() {
+                jobs.push(Job {
+                    id,
+                    stage: Stage::MonteCarlo { set, sample },
+                    case,
+                });
+                id += 1;
+            }
+        }
         Ok(jobs)
+    }
+
+    /// The Monte Carlo stage's samples (empty when it is off).
+    pub fn montecarlo_samples(&self) -> &[MonteCarloSample] {
+        &self.montecarlo
+    }
+
+    /// `suspension` at every Monte Carlo sample, each on its own track.
+    fn montecarlo_cases(&self, suspension: Suspension) -> Vec<SimulationCase> {
+        self.montecarlo
+            .iter()
+            .map(|sample| {
+                let mut case = self.case(suspension, sample.condition);
+                case.settings.track.seed = sample.track_seed;
+                case
+            })
+            .collect()
     }
 
     /// Number of phase-two jobs per candidate.
@@ -1058,7 +1109,14 @@ impl StudyPlan {
 
     /// Phase two's jobs if the decision names [`Self::planned_candidates`].
     pub fn planned_phase_two_jobs(&self) -> usize {
-        self.planned_candidates() * self.jobs_per_candidate()
+        self.phase_two_jobs(self.planned_candidates())
+    }
+
+    /// Phase two's jobs for a decision of `candidates` candidates: their
+    /// validation runs, and the Monte Carlo stage for them and the initial
+    /// suspension.
+    pub fn phase_two_jobs(&self, candidates: usize) -> usize {
+        candidates * self.jobs_per_candidate() + (candidates + 1) * self.montecarlo.len()
     }
 
     /// Ids of the training jobs, in design order.
@@ -1151,16 +1209,55 @@ mod tests {
     }
 
     #[test]
-    fn the_default_study_plans_its_499_jobs_before_the_decision() {
+    fn the_default_study_plans_every_job_before_the_decision() {
         let plan = default_plan();
         assert_eq!(plan.phase_one().len(), 352);
         assert_eq!(plan.planned_candidates(), 3);
-        assert_eq!(plan.phase_one().len() + plan.planned_phase_two_jobs(), 499);
+        // 3 candidates × 49 validation runs, and 4 sets × 250 Monte Carlo runs.
+        assert_eq!(plan.montecarlo_samples().len(), 250);
+        assert_eq!(plan.jobs_per_candidate(), 49);
+        assert_eq!(
+            plan.phase_one().len() + plan.planned_phase_two_jobs(),
+            352 + 3 * 49 + 4 * 250
+        );
         let mut config = StudyConfig::default();
         config.continuous.enabled = false;
+        config.montecarlo.enabled = false;
         let plan = config.check().unwrap();
         assert_eq!(plan.planned_candidates(), 2);
         assert_eq!(plan.planned_phase_two_jobs(), 2 * plan.jobs_per_candidate());
+    }
+
+    #[test]
+    fn every_set_runs_the_same_monte_carlo_samples_each_on_its_own_track() {
+        let plan = default_plan();
+        let candidates: Vec<Candidate> = (0..2)
+            .map(|k| Candidate {
+                name: format!("c{k}"),
+                suspension: plan.inner_suspension(k),
+            })
+            .collect();
+        let jobs = plan
+            .phase_two(&Decision { candidates })
+            .expect("a valid decision");
+        assert_eq!(jobs.len(), plan.phase_two_jobs(2));
+        let samples = plan.montecarlo_samples();
+        let mut seen = std::collections::BTreeMap::new();
+        for job in &jobs {
+            if let Stage::MonteCarlo { set, sample } = job.stage {
+                let drawn = samples[sample];
+                assert_eq!(job.case.condition, drawn.condition);
+                assert_eq!(job.case.settings.track.seed, drawn.track_seed);
+                let suspension = match set {
+                    ParamSet::Initial => plan.config.initial,
+                    ParamSet::Candidate(k) => plan.inner_suspension(k),
+                };
+                assert_eq!(job.case.suspension, suspension);
+                *seen.entry(set).or_insert(0) += 1;
+            }
+        }
+        assert_eq!(seen.len(), 3, "the initial suspension and both candidates");
+        assert!(seen.values().all(|&n| n == samples.len()));
     }
 
     #[test]
@@ -1179,7 +1276,7 @@ mod tests {
             ],
         };
         let two = plan.phase_two(&decision).unwrap();
-        assert_eq!(two.len(), 2 * plan.jobs_per_candidate());
+        assert_eq!(two.len(), plan.phase_two_jobs(2));
         let first = plan.phase_one().len() as u64;
         for (k, job) in two.iter().enumerate() {
             assert_eq!(job.id, first + k as u64);

@@ -90,6 +90,7 @@ pub fn stage_code(stage: &Stage) -> u32 {
                 ParamSet::Candidate(_) => study_stage::CANDIDATE_VALIDATION,
             }
         }
+        Stage::MonteCarlo { .. } => study_stage::MONTE_CARLO,
     }
 }
 
@@ -143,8 +144,15 @@ mod tests {
             candidates: vec![candidate(0), candidate(1)],
         };
         let two = plan.phase_two(&decision).expect("plans");
-        assert_eq!(stages(&two), [CANDIDATE_VALIDATION]);
-        for code in [TRAINING, VALIDATION, DECISION, CANDIDATE_VALIDATION, REPORT] {
+        assert_eq!(stages(&two), [CANDIDATE_VALIDATION, MONTE_CARLO]);
+        for code in [
+            TRAINING,
+            VALIDATION,
+            DECISION,
+            CANDIDATE_VALIDATION,
+            REPORT,
+            MONTE_CARLO,
+        ] {
             assert!(name(code).is_some(), "code {code} has a name");
         }
         assert_eq!(name(NAMES.len() as u32), None);

@@ -25,6 +25,7 @@ mod format;
 mod history;
 mod html;
 mod markdown;
+mod montecarlo;
 mod sections;
 #[cfg(test)]
 mod tests;
@@ -164,7 +165,7 @@ type SectionFn = fn(Inputs<'_>) -> Result<Section, AnalysisError>;
 
 /// The sections in the order of `report.md`: the headline figures first,
 /// then the stages of the study in the order they ran.
-const SECTIONS: [SectionFn; 18] = [
+const SECTIONS: [SectionFn; 19] = [
     sections::conclusions,
     sections::what_was_run,
     sections::training_samples,
@@ -180,6 +181,7 @@ const SECTIONS: [SectionFn; 18] = [
     sections::validation,
     sections::second_set,
     sections::sweeps,
+    montecarlo::montecarlo,
     history::floor_acceleration,
     sections::failures,
     sections::footer,

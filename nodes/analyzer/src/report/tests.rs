@@ -7,12 +7,13 @@ use std::collections::BTreeMap;
 use std::sync::LazyLock;
 
 use railopt_fitter::{RbfModel, fit};
-use railopt_planner::study::{Job, Stage, StudyConfig, StudyPlan, SweepVariable};
+use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, SweepVariable};
 use railopt_simulator::RunFigures;
 use railopt_simulator::{History, Window};
 
 use super::format::fmt_suspension;
 use super::history::{floor_acceleration, spectra};
+use super::montecarlo::montecarlo;
 use super::sections::*;
 use super::{Inputs, NamedHistory, ReportFile, SECTIONS, Section, render};
 use crate::study::{FailedJob, JobOutcome, StudyResults, assemble, decide, samples};
@@ -33,6 +34,10 @@ speed_kmh = [200.0, 260.0, 300.0]
 radius_m = [6000.0, 9000.0]
 [continuous]
 starts = 1
+[montecarlo]
+runs = 40
+bootstrap_resamples = 200
+limit_w = 3.2
 "#;
 
 /// W of a design point (the surrogate inputs kpz, cpz, ksz, csz, speed,
@@ -1127,7 +1132,7 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
             last = number;
         }
     }
-    assert_eq!(last, 8);
+    assert_eq!(last, 9);
     // Every section contributes its markdown, separated by blank lines.
     let inputs = inputs(&f.results, &histories);
     let mut offset = 0;
@@ -1164,6 +1169,7 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
         "validation.csv",
         "extra_validation.csv",
         "sweeps.csv",
+        "montecarlo.csv",
     ] {
         assert!(names.contains(&csv), "{csv} missing");
     }
@@ -1200,7 +1206,52 @@ fn the_decision_names_the_candidates_the_plan_predicts() {
     assert_eq!(named, fx.plan.planned_candidates());
     assert_eq!(
         robust.phase_two.len(),
-        robust.decision.candidates.len() * fx.plan.jobs_per_candidate()
+        fx.plan.phase_two_jobs(robust.decision.candidates.len())
     );
     assert!(robust.phase_two.len() <= fx.plan.planned_phase_two_jobs());
+}
+
+/// The Monte Carlo table against the W of the stage's runs, gathered here
+/// from the plan's jobs and the runs' outputs alone.
+#[test]
+fn the_monte_carlo_table_is_the_statistics_of_the_stages_runs() {
+    let f = fixture();
+    let md = section(montecarlo, &f.results).markdown();
+    let table = &tables(&md)[0];
+    let sets = set_names(&f.results);
+    assert_eq!(table.rows.len(), sets.len());
+    let mut by_set: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
+    for job in &f.results.robust.phase_two {
+        if let Stage::MonteCarlo { set, sample } = job.stage {
+            let name = match set {
+                ParamSet::Initial => "initial".to_owned(),
+                ParamSet::Candidate(k) => f.results.robust.decision.candidates[k].name.clone(),
+            };
+            by_set
+                .entry(name)
+                .or_default()
+                .push((sample, f.results.runs[&job.id].w));
+        }
+    }
+    let limit = f.plan.config.montecarlo.limit_w;
+    for (name, mut runs) in by_set {
+        runs.sort_by_key(|(sample, _)| *sample);
+        let w: Vec<f64> = runs.iter().map(|(_, w)| *w).collect();
+        let row = table.row(&name);
+        let cell = |column: &str| row[table.column(column)].clone();
+        assert_eq!(cell("runs"), w.len().to_string());
+        let mean = w.iter().sum::<f64>() / w.len() as f64;
+        assert_eq!(cell("mean W"), format!("{mean:.3}"));
+        let mut sorted = w.clone();
+        sorted.sort_by(f64::total_cmp);
+        // ⌈0.95 · 40⌉ = 38: the 38th smallest.
+        assert_eq!(cell("p95 W"), format!("{:.3}", sorted[37]));
+        let above = w.iter().filter(|&&x| x > limit).count();
+        assert_eq!(
+            cell("P(W > limit)"),
+            format!("{:.1} %", 100.0 * above as f64 / w.len() as f64)
+        );
+    }
+    assert!(md.contains("Taguchi's ranking of the candidates"));
+    assert!(md.contains("fig_montecarlo_ecdf.svg"));
 }
