@@ -480,7 +480,8 @@ impl CheckedCase {
 
         // A period of the track holds a whole number of steps.
         let period = n * per_sample;
-        let track_forces = self.track_forces(harmonics, &forced, per_sample)?;
+        let held = harmonics.hold_compensated(v, dt);
+        let track_forces = self.track_forces(&held, &forced, per_sample)?;
         let m = forced.len();
         let left_rows: Vec<[f64; 2 * WHEELSETS]> = forced
             .iter()

@@ -165,6 +165,43 @@ impl Harmonics {
         })
     }
 
+    /// The realisation whose first-order hold at `speed_m_s` and time step
+    /// `step_s` reproduces this one: every harmonic divided by
+    /// `sinc²(ω h / 2)` (with `ω = v Ω_k`).
+    ///
+    /// A first-order-hold scheme sees the forces as the piecewise-linear
+    /// interpolant of their values at the steps, whose component at the
+    /// harmonic's own frequency is `sinc²(ω h / 2) ≈ 1 − (ω h)²/12` of the
+    /// true one: an O(h²) loss of amplitude that grows with frequency and
+    /// is the leading error of a time-domain run against the exact
+    /// harmonic solution. Scaling the harmonics up by its inverse removes
+    /// it; what remains are the interpolant's images near multiples of the
+    /// step rate, `(ω h / 2π m)²` smaller and filtered out by the
+    /// suspension.
+    pub fn hold_compensated(&self, speed_m_s: f64, step_s: f64) -> Self {
+        let gain = |i: usize| {
+            let x = 0.5 * speed_m_s * self.omega(i) * step_s;
+            if x == 0.0 {
+                1.0
+            } else {
+                (x / x.sin()).powi(2)
+            }
+        };
+        let scale = |amplitudes: &[Complex64]| -> Vec<Complex64> {
+            amplitudes
+                .iter()
+                .enumerate()
+                .map(|(i, a)| a * gain(i))
+                .collect()
+        };
+        Self {
+            section_length_m: self.section_length_m,
+            first_k: self.first_k,
+            left: scale(&self.left),
+            right: scale(&self.right),
+        }
+    }
+
     /// Index of the last harmonic.
     pub fn last_k(&self) -> usize {
         self.first_k + self.left.len() - 1

@@ -116,7 +116,10 @@ impl<'a> Reference<'a> {
         let per_sample = ((1.0 / rate / settings.time_step_s).round() as usize).max(1);
         let dt = 1.0 / rate / per_sample as f64;
         let warmup_steps = (settings.warmup_s / dt).ceil() as usize;
-        let harmonics = Harmonics::new(&settings.track, checked.vehicle().b).expect("harmonics");
+        // The same compensation of the first-order hold as the run.
+        let harmonics = Harmonics::new(&settings.track, checked.vehicle().b)
+            .expect("harmonics")
+            .hold_compensated(speed, dt);
         let wanted = per_wavelength * harmonics.last_k();
         let grid = (wanted + wanted % 2).max(2 * harmonics.last_k() + 2);
         let rails = HermiteRails {

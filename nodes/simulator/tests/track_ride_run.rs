@@ -207,9 +207,12 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
 }
 
 #[test]
-fn the_time_solver_converges_on_the_frequency_solver_at_second_order() {
-    // The first-order hold interpolates the forces linearly inside a step:
-    // an O(h²) error, 1.3e-5 (rigid) and 2.3e-5 (flexible) in W at 1 ms.
+fn the_time_solver_converges_on_the_frequency_solver_at_fourth_order() {
+    // The first-order hold would lose sinc²(ωh/2) ≈ 1 − (ωh)²/12 of each
+    // harmonic (1.3e-5 rigid, 2.3e-5 flexible in W at 1 ms); the run
+    // scales the harmonics up by its inverse, which leaves an O(h⁴) error:
+    // measured 1.3e-9 (rigid) and 1.9e-9 (flexible) at 1 ms, 16 times less
+    // at 0.5 ms.
     for model in [ModelKind::Rigid, ModelKind::Flexible] {
         let mut case = SimulationCase::default();
         case.settings.model = model;
@@ -220,9 +223,9 @@ fn the_time_solver_converges_on_the_frequency_solver_at_second_order() {
         let coarse = gap(&case);
         case.settings.time_step_s = 0.0005;
         let fine = gap(&case);
-        assert!(coarse < 5e-5, "{model:?}: {coarse:e} at 1 ms");
+        assert!(coarse < 1e-8, "{model:?}: {coarse:e} at 1 ms");
         assert!(
-            fine < coarse / 3.0,
+            fine < coarse / 8.0,
             "{model:?}: {coarse:e} at 1 ms, {fine:e} at 0.5 ms"
         );
     }
