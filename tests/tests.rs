@@ -7,6 +7,7 @@ mod browser;
 mod common;
 mod dispatch;
 mod external;
+mod montecarlo;
 mod pipeline;
 mod process;
 mod watch;
