@@ -59,7 +59,12 @@ impl StudyAnalysis for StudyReport<'_> {
     }
 
     fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String> {
+        let started = std::time::Instant::now();
         let robust = crate::study::decide(self.plan, model).map_err(|e| e.to_string())?;
+        eprintln!(
+            "railopt-analyzer: decided in {:.3} s",
+            started.elapsed().as_secs_f64()
+        );
         let ids = robust.phase_two.iter().map(|job| job.id).collect();
         let wire = encode_decision(&robust.decision).map_err(|e| e.to_string())?;
         self.robust = Some(robust);
@@ -86,9 +91,15 @@ impl StudyAnalysis for StudyReport<'_> {
                 (*id, outcome)
             })
             .collect();
+        let started = std::time::Instant::now();
         let files = crate::study::report_files(self.plan, model, robust, &outcomes)
             .map_err(|e| format!("building the report: {e}"))?;
-        crate::output::write_report(&self.out_dir, &files)
+        crate::output::write_report(&self.out_dir, &files)?;
+        eprintln!(
+            "railopt-analyzer: report built and written in {:.3} s",
+            started.elapsed().as_secs_f64()
+        );
+        Ok(())
     }
 }
 

@@ -80,6 +80,7 @@ where
                 }
             }
             if model.is_none() && results.len() == wanted.len() {
+                let started = std::time::Instant::now();
                 let fitted = task
                     .run(|id| {
                         results.get(&id).map(|r: &JobResult| {
@@ -91,6 +92,10 @@ where
                         })
                     })
                     .map_err(|e| e.to_string());
+                eprintln!(
+                    "railopt-fitter: fitted in {:.3} s",
+                    started.elapsed().as_secs_f64()
+                );
                 let wire = match &fitted {
                     Ok(m) => encode_model(m)?,
                     Err(message) => encode_failure(message),

@@ -46,10 +46,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..PlannerOptions::default()
     };
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
+    // The workers' own measure of each job: where a study's time goes.
+    let simulation_ns: u64 = summary.results.values().map(|r| r.elapsed_ns).sum();
     eprintln!(
-        "railopt-planner: {} results ({} replayed), {} workers, {} re-queued ({} stuck), {} duplicates dropped",
+        "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped",
         summary.results.len(),
         summary.replayed,
+        simulation_ns as f64 * 1e-9,
         summary.workers,
         summary.requeued,
         summary.expired,

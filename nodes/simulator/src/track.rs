@@ -181,11 +181,7 @@ impl Harmonics {
     pub fn hold_compensated(&self, speed_m_s: f64, step_s: f64) -> Self {
         let gain = |i: usize| {
             let x = 0.5 * speed_m_s * self.omega(i) * step_s;
-            if x == 0.0 {
-                1.0
-            } else {
-                (x / x.sin()).powi(2)
-            }
+            if x == 0.0 { 1.0 } else { (x / x.sin()).powi(2) }
         };
         let scale = |amplitudes: &[Complex64]| -> Vec<Complex64> {
             amplitudes
