@@ -30,6 +30,7 @@
 //! centre on the centreline. A run's W is `max(W_front, W_rear)`.
 
 use std::cell::RefCell;
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use num_complex::Complex64;
@@ -736,17 +737,35 @@ fn delay_table(delays_m: &[f64; WHEELSETS], harmonics: &Harmonics) -> Phasors<WH
     })
 }
 
+/// Record lengths whose FFT plans a thread keeps. A study at a few speeds
+/// needs a few; a Monte Carlo stage with continuously sampled speeds needs
+/// a new length nearly every run, and a cache that kept them all would
+/// grow without bound.
+const MAX_PLANNED_LENGTHS: usize = 16;
+
 thread_local! {
-    /// One FFT planner per thread: it keeps the plans it made, so a worker
-    /// that runs many cases computes the twiddle factors of a record length
-    /// once. A plan depends on nothing but its length, so the results do
-    /// not depend on what ran before on the thread.
-    static PLANNER: RefCell<RealFftPlanner<f64>> = RefCell::new(RealFftPlanner::new());
+    /// A thread's inverse FFT plans by length, so a worker that runs many
+    /// cases computes the twiddle factors of a record length once. Each
+    /// plan comes from a planner of its own: a planner that already holds
+    /// plans builds a new one from them, and a plan built that way can
+    /// round differently in the last bit, which would make a run's result
+    /// depend on what ran before it on the thread.
+    static PLANS: RefCell<BTreeMap<usize, Arc<dyn ComplexToReal<f64>>>> =
+        RefCell::default();
 }
 
 /// The inverse real FFT of length n.
 fn inverse_plan(n: usize) -> Arc<dyn ComplexToReal<f64>> {
-    PLANNER.with_borrow_mut(|planner| planner.plan_fft_inverse(n))
+    PLANS.with_borrow_mut(|plans| {
+        if !plans.contains_key(&n) && plans.len() >= MAX_PLANNED_LENGTHS {
+            plans.clear();
+        }
+        Arc::clone(
+            plans
+                .entry(n)
+                .or_insert_with(|| RealFftPlanner::<f64>::new().plan_fft_inverse(n)),
+        )
+    })
 }
 
 /// The real signal of a half spectrum built with [`add_harmonic`].
@@ -837,4 +856,17 @@ pub fn frf(
         out.rear.push(mag(&rows[2]));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_thread_keeps_the_plans_of_a_bounded_number_of_lengths() {
+        for n in 100..100 + 3 * super::MAX_PLANNED_LENGTHS {
+            let plan = super::inverse_plan(n);
+            assert_eq!(plan.len(), n);
+            let kept = super::PLANS.with_borrow(|plans| plans.len());
+            assert!(kept <= super::MAX_PLANNED_LENGTHS, "{kept} lengths kept");
+        }
+    }
 }

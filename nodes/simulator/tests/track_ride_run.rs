@@ -419,3 +419,39 @@ proptest! {
         prop_assert_eq!(field, "speed_kmh");
     }
 }
+
+#[test]
+fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
+    // Sampled speeds give nearly every run its own record length, so a
+    // worker's thread meets many FFT lengths in an order set by the pool;
+    // each run must come out bit for bit as on a fresh thread.
+    let case = |speed_kmh: f64| {
+        let mut case = SimulationCase::default();
+        case.settings.track.section_length_m = 1000.0;
+        case.settings.warmup_s = 1.0;
+        case.settings.ride.window_s = 2.0;
+        case.condition.speed_kmh = speed_kmh;
+        case.condition.radius_m = Some(7000.0);
+        case
+    };
+    let speeds: Vec<f64> = (0..40)
+        .map(|i| 180.0 + (f64::from(i) * 37.77) % 120.0)
+        .collect();
+    let fresh: Vec<RunFigures> = speeds
+        .iter()
+        .map(|&speed| {
+            let case = case(speed);
+            std::thread::spawn(move || run(&case).figures)
+                .join()
+                .expect("the run's thread")
+        })
+        .collect();
+    // The same runs on one thread, in reverse order.
+    let mut one_thread: Vec<RunFigures> = speeds
+        .iter()
+        .rev()
+        .map(|&s| run(&case(s)).figures)
+        .collect();
+    one_thread.reverse();
+    assert_eq!(fresh, one_thread);
+}
