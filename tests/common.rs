@@ -36,6 +36,7 @@ pub fn reduced_config() -> String {
         1000.0.into(),
     );
     set(&mut config, &["settings", "warmup_s"], 1.0.into());
+    set(&mut config, &["settings", "record_s"], 10.0.into());
     set(&mut config, &["settings", "ride", "window_s"], 2.0.into());
     set(&mut config, &["training", "holdout_runs"], 4.into());
     set(&mut config, &["robust", "truth_check"], false.into());

@@ -74,7 +74,7 @@ pub mod reply_kind {
 /// The planner's answer to one [`WorkRequest`]: one job or "shutdown".
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/WorkReply/v1")]
+#[type_name("railopt/WorkReply/v2")]
 pub struct WorkReply {
     /// One of [`reply_kind`].
     pub kind: u32,
@@ -114,6 +114,16 @@ pub mod codes {
     pub const WINDOW_HANN: u32 = 0;
     /// `Window::Rect`.
     pub const WINDOW_RECT: u32 = 1;
+    /// `RideStatistic::Max`.
+    pub const STATISTIC_MAX: u32 = 0;
+    /// `RideStatistic::Mean`.
+    pub const STATISTIC_MEAN: u32 = 1;
+    /// `RideStatistic::P95`.
+    pub const STATISTIC_P95: u32 = 2;
+    /// `AirSpring::ConstantStiffness`.
+    pub const AIR_SPRING_CONSTANT_STIFFNESS: u32 = 0;
+    /// `AirSpring::ConstantFrequency`.
+    pub const AIR_SPRING_CONSTANT_FREQUENCY: u32 = 1;
 }
 
 /// A complete simulation case, flattened: every field of
@@ -122,7 +132,7 @@ pub mod codes {
 /// the layout has no padding.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/CaseWire/v1")]
+#[type_name("railopt/CaseWire/v2")]
 #[allow(missing_docs)] // field names mirror `SimulationCase` one to one
 pub struct CaseWire {
     // vehicle
@@ -174,6 +184,8 @@ pub struct CaseWire {
     pub sample_rate_hz: f64,
     pub time_step_s: f64,
     pub warmup_s: f64,
+    pub record_s: f64,
+    pub wheel_load_max_frequency_hz: f64,
     // integers
     pub track_seed: u64,
     pub passenger_capacity: u32,
@@ -193,6 +205,10 @@ pub struct CaseWire {
     pub ride_window: u32,
     /// 1 to apply the unbalanced-acceleration roll moment in curves.
     pub unbalanced_roll_moment: u32,
+    /// [`codes`] `STATISTIC_*`.
+    pub ride_statistic: u32,
+    /// [`codes`] `AIR_SPRING_*`.
+    pub air_spring: u32,
 }
 
 /// Outcome codes of a [`JobResult`].
@@ -207,7 +223,7 @@ pub mod status {
 }
 
 /// Most named outputs a run may report beside `w` (the built-in model
-/// reports six; an external model up to this many).
+/// reports eleven; an external model up to this many).
 pub const MAX_EXTRA_OUTPUTS: usize = 16;
 /// Capacity of an output's name on the wire.
 pub const OUTPUT_NAME_CAPACITY: usize = 32;

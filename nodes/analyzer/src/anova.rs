@@ -157,6 +157,21 @@ pub fn anova(
     y: &[f64],
     pool_below_percent: f64,
 ) -> Result<Anova, AnalysisError> {
+    anova_pooling(array, y, pool_below_percent, &[])
+}
+
+/// [`anova`], with the factors named in `always_pooled` pooled into the
+/// error whatever their share: factors known not to act on the response,
+/// whose apparent effect is residual scatter.
+///
+/// # Errors
+/// As [`anova`].
+pub fn anova_pooling(
+    array: &InnerArray,
+    y: &[f64],
+    pool_below_percent: f64,
+    always_pooled: &[&str],
+) -> Result<Anova, AnalysisError> {
     array.check()?;
     if y.len() != array.codes.len() {
         return Err(AnalysisError::LengthMismatch {
@@ -208,7 +223,11 @@ pub fn anova(
     let (full, _, _) = effects(&all);
     let pooled: Vec<bool> = full
         .iter()
-        .map(|&(ss, _)| pool_below_percent > 0.0 && percent(ss) < pool_below_percent)
+        .zip(&array.factor_names)
+        .map(|(&(ss, _), name)| {
+            always_pooled.contains(&name.as_str())
+                || (pool_below_percent > 0.0 && percent(ss) < pool_below_percent)
+        })
         .collect();
     let kept: Vec<usize> = all.iter().copied().filter(|&f| !pooled[f]).collect();
     let (reduced, rss, rank) = effects(&kept);

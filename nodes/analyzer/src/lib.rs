@@ -25,7 +25,7 @@ pub mod study;
 pub mod taguchi;
 pub mod validation;
 
-pub use anova::{Anova, AnovaRow, ErrorRow, TotalRow, anova};
+pub use anova::{Anova, AnovaRow, ErrorRow, TotalRow, anova, anova_pooling};
 pub use error::AnalysisError;
 pub use sn::{Goal, mean_std, sn_ratio};
 pub use taguchi::{

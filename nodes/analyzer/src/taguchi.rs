@@ -15,7 +15,7 @@
 //! (pooled or not), to be confirmed by simulation.
 
 use crate::AnalysisError;
-use crate::anova::{Anova, anova};
+use crate::anova::{Anova, anova, anova_pooling};
 use crate::sn::{Goal, mean_std, sn_ratio};
 use serde::{Deserialize, Serialize};
 
@@ -395,9 +395,16 @@ pub fn analyze(
     })
 }
 
+/// The noise factor that a linear vertical model cannot act on: the curve
+/// radius. The transition's cant gradient is the cant rate over the design
+/// speed whatever the radius, and the circular curve is a static offset, so
+/// what the radius seems to explain is residual scatter.
+pub const POOLED_NOISE_FACTORS: [&str; 1] = ["radius"];
+
 /// ANOVA of one response per outer run (e.g. the mean over inner runs at each
 /// running condition) over the outer array's factors: which running condition
-/// drives the response. No pooling.
+/// drives the response. No pooling by share; the factors of
+/// [`POOLED_NOISE_FACTORS`] are pooled into the error.
 ///
 /// # Errors
 /// As [`anova`].
@@ -405,5 +412,5 @@ pub fn noise_anova(
     outer: &InnerArray,
     responses_per_outer_run: &[f64],
 ) -> Result<Anova, AnalysisError> {
-    anova(outer, responses_per_outer_run, 0.0)
+    anova_pooling(outer, responses_per_outer_run, 0.0, &POOLED_NOISE_FACTORS)
 }

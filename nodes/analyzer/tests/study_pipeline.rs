@@ -19,6 +19,7 @@ const REDUCED: &str = r#"
 name = "reduced"
 [settings]
 warmup_s = 3.0
+record_s = 10.0
 [settings.track]
 section_length_m = 1000.0
 [settings.curve]

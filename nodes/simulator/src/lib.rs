@@ -12,6 +12,8 @@
 //! * [`curve`]: tangent–transition–curve geometry with cant;
 //! * [`solver`]: exact harmonic solve and exact-discretisation time stepping;
 //! * [`ride`]: Sperling W, spectral and filter methods;
+//! * [`limits`]: spring travels and wheel unloading from the same run;
+//! * [`modes`]: natural frequencies and damping ratios of the rigid modes;
 //! * [`run`]: a checked case, its run and the frequency response;
 //! * [`protocol`]: the job protocol `railopt-job/1` through which a study
 //!   drives an external vehicle model, and the `[simulator]` section.
@@ -26,6 +28,8 @@
 pub mod cli;
 pub mod curve;
 pub mod error;
+pub mod limits;
+pub mod modes;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod params;
@@ -41,4 +45,6 @@ pub mod wire;
 pub use error::SimError;
 pub use params::*;
 pub use protocol::{ModelOutputs, Simulator, SimulatorConfig};
-pub use run::{CheckedCase, Frf, History, RunFigures, RunOutput, frf};
+pub use run::{
+    CheckedCase, Frf, FrfInputs, History, LimitFrf, RunFigures, RunOutput, frf, limit_frf,
+};

@@ -27,7 +27,8 @@ pub struct VehicleParams {
     /// Bogie-frame roll inertia. Not in the paper; typical 1.5–3 t·m².
     pub bogie_roll_inertia_t_m2: f64,
     /// Wheelset mass (Table 1: 2.08 t). Wheelsets follow the rails, so this
-    /// mass adds no degree of freedom; it is kept for static loads.
+    /// mass adds no degree of freedom; it is kept for the static wheel load
+    /// and the wheelset's inertia in the dynamic wheel load.
     pub wheelset_mass_t: f64,
     /// Full distance between bogie centres, 2 l_c. Table 1 prints "half
     /// distance 17500 mm", but the car-body inertia and comparable cars
@@ -71,6 +72,22 @@ pub struct VehicleParams {
     pub bending_frequency_hz: f64,
     /// Modal damping ratio of the bending mode (model `flexible`); 2 %.
     pub bending_damping_ratio: f64,
+    /// How the air springs answer the passenger load (see [`AirSpring`]).
+    pub air_spring: AirSpring,
+}
+
+/// How the air-spring stiffness follows the passenger load.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AirSpring {
+    /// Ksz is the same at every load: the body bounce frequency falls as
+    /// passengers board.
+    #[default]
+    ConstantStiffness,
+    /// Levelling valves keep the spring height and, to first order, the
+    /// body bounce frequency: Ksz is the empty car's value and scales with
+    /// the supported car-body mass, `Ksz (m_empty + m_passengers) / m_empty`.
+    ConstantFrequency,
 }
 
 impl Default for VehicleParams {
@@ -98,6 +115,7 @@ impl Default for VehicleParams {
             mass_per_passenger_kg: 80.0,
             bending_frequency_hz: 10.0,
             bending_damping_ratio: 0.02,
+            air_spring: AirSpring::ConstantStiffness,
         }
     }
 }
@@ -339,6 +357,58 @@ pub struct RideSettings {
     pub min_frequency_hz: f64,
     /// Highest frequency counted (40 Hz).
     pub max_frequency_hz: f64,
+    /// How a run's W at a measuring point follows from its windows.
+    pub statistic: RideStatistic,
+}
+
+/// The statistic over a record's windows that gives a run's W at one
+/// measuring point (the README's "Choices" section says why `max` is the
+/// default).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RideStatistic {
+    /// The largest window value (GB 5599 practice).
+    #[default]
+    Max,
+    /// The mean of the window values.
+    Mean,
+    /// The 95th percentile of the window values, linear between order
+    /// statistics (rank `0.95 (n − 1)` from 0), as EN 12299 treats its
+    /// 5 s values.
+    P95,
+}
+
+impl RideStatistic {
+    /// The statistic of `values` (0 for none).
+    #[must_use]
+    pub fn of(self, values: &[f64]) -> f64 {
+        if values.is_empty() {
+            return 0.0;
+        }
+        match self {
+            Self::Max => values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Self::Mean => values.iter().sum::<f64>() / values.len() as f64,
+            Self::P95 => {
+                let mut sorted = values.to_vec();
+                sorted.sort_by(f64::total_cmp);
+                let rank = 0.95 * (sorted.len() - 1) as f64;
+                let below = rank.floor() as usize;
+                let above = (below + 1).min(sorted.len() - 1);
+                let share = rank - below as f64;
+                sorted[below] + share * (sorted[above] - sorted[below])
+            }
+        }
+    }
+
+    /// The name used in configs.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Max => "max",
+            Self::Mean => "mean",
+            Self::P95 => "p95",
+        }
+    }
 }
 
 impl Default for RideSettings {
@@ -350,6 +420,7 @@ impl Default for RideSettings {
             overlap: 0.5,
             min_frequency_hz: 0.5,
             max_frequency_hz: 40.0,
+            statistic: RideStatistic::Max,
         }
     }
 }
@@ -375,6 +446,14 @@ pub struct SimSettings {
     /// Simulated time before recording starts, so that the start-up
     /// transient has died out (s).
     pub warmup_s: f64,
+    /// Recorded span (s), the same at every speed so that every run's W
+    /// comes from the same number of ride windows: the whole windows that
+    /// fit in it. The section must be run through in no less than this at
+    /// the running speed.
+    pub record_s: f64,
+    /// Highest frequency of the rail's own motion counted in the wheel
+    /// loads (Hz; see [`crate::limits`]).
+    pub wheel_load_max_frequency_hz: f64,
 }
 
 impl Default for SimSettings {
@@ -388,6 +467,8 @@ impl Default for SimSettings {
             sample_rate_hz: 200.0,
             time_step_s: 0.001,
             warmup_s: 10.0,
+            record_s: 20.0,
+            wheel_load_max_frequency_hz: 20.0,
         }
     }
 }

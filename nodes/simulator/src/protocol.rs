@@ -35,7 +35,8 @@ pub const MAX_RETRIES: u32 = 10;
 
 /// The outputs of one run, whatever model made it: the ride index `w` the
 /// study optimises, and named further outputs (the built-in model's
-/// `w_front`, `w_rear`, `w_centre` and r.m.s. accelerations; an external
+/// `w_front`, `w_rear`, `w_centre`, window spread, r.m.s. accelerations,
+/// spring travels and wheel unloading; an external
 /// model's own). In JSON the further outputs sit beside `w`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ModelOutputs {
@@ -56,6 +57,11 @@ impl ModelOutputs {
 impl From<RunFigures> for ModelOutputs {
     fn from(f: RunFigures) -> Self {
         let extra = [
+            ("w_window_min", f.w_window_min),
+            ("w_window_max", f.w_window_max),
+            ("secondary_travel_max_mm", f.secondary_travel_max_mm),
+            ("primary_travel_max_mm", f.primary_travel_max_mm),
+            ("wheel_unloading_max", f.wheel_unloading_max),
             ("w_front", f.w_front),
             ("w_rear", f.w_rear),
             ("w_centre", f.w_centre),

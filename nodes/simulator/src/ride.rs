@@ -7,7 +7,9 @@
 //! A shows peak amplitude A: `A_k = 2|X_k| / Σw`. Every bin with
 //! `f_min ≤ f_k ≤ f_max` contributes
 //! `W_k = 0.896 (A_k³ F(f_k) / f_k)^0.1` (A in cm/s²) and the window's index is
-//! `W = (Σ W_k¹⁰)^0.1`. The result is the largest window value.
+//! `W = (Σ W_k¹⁰)^0.1`. The result is the
+//! [`RideStatistic`](crate::params::RideStatistic) of the window
+//! values (the largest by default).
 //! [`amplitude_spectrum`] averages the `A_k` of the same windows, so a plot
 //! of it shows exactly what the index weighs.
 //!
@@ -20,7 +22,8 @@
 //! `B(f) = 0.588 √[(1.911 f² + (0.25 f²)²) / ((1 − 0.277 f²)² + (1.563 f − 0.0368 f³)²)]`.
 //! The weighting is applied to each (rectangular, mean-removed) window in the
 //! frequency domain over the same band, which gives the same RMS as the
-//! time-domain filter by Parseval, and W is again the largest window value.
+//! time-domain filter by Parseval, and W is again the statistic of the
+//! window values.
 //! B is defined for vertical motion; for the lateral direction this crate
 //! uses `B_y = B · (F_y/F_z)^{1/3}`, which carries the lateral/vertical ratio
 //! of the spectral weighting over to the filter (a documented choice, not
@@ -45,7 +48,7 @@ pub enum Direction {
 /// The ride index of one signal.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SperlingResult {
-    /// The largest window value.
+    /// The settings' statistic of the window values.
     pub w: f64,
     /// W of each analysis window, in time order.
     pub window_w: Vec<f64>,
@@ -121,6 +124,30 @@ pub fn validate(settings: &RideSettings, prefix: &str) -> Result<(), SimError> {
     Ok(())
 }
 
+/// Samples per window and from one window start to the next at `rate_hz`,
+/// exactly as [`sperling`] cuts a signal.
+pub fn window_layout(settings: &RideSettings, rate_hz: f64) -> Result<(usize, usize), SimError> {
+    let n = validate_rate(settings, rate_hz)?;
+    Ok((n, hop_of(settings, n)))
+}
+
+fn hop_of(settings: &RideSettings, n: usize) -> usize {
+    (((1.0 - settings.overlap) * n as f64).round() as usize).max(1)
+}
+
+/// Whole windows in `record_s`, from the settings alone (so the same at
+/// every sample rate): `1 + ⌊(record − window) / ((1 − overlap) window)⌋`,
+/// none when the record is shorter than a window.
+pub fn windows_in(settings: &RideSettings, record_s: f64) -> usize {
+    let hop_s = (1.0 - settings.overlap) * settings.window_s;
+    if record_s < settings.window_s || hop_s <= 0.0 {
+        return 0;
+    }
+    // The tolerance keeps a record of exactly k hops from losing a window
+    // to rounding.
+    1 + ((record_s - settings.window_s) / hop_s + 1e-9).floor() as usize
+}
+
 /// Checks the signal-dependent limits: Nyquist and the window length.
 fn validate_rate(settings: &RideSettings, rate_hz: f64) -> Result<usize, SimError> {
     positive("rate_hz", rate_hz)?;
@@ -180,7 +207,7 @@ impl Windowing {
                 window_s: settings.window_s,
             });
         }
-        let hop = (((1.0 - settings.overlap) * n as f64).round() as usize).max(1);
+        let hop = hop_of(settings, n);
         let weights: Vec<f64> = match (settings.method, settings.window) {
             (RideMethod::Gb5599, Window::Hann) => (0..n)
                 .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
@@ -328,6 +355,6 @@ pub fn sperling(
         };
         window_w.push(w);
     })?;
-    let w = window_w.iter().copied().fold(0.0, f64::max);
+    let w = settings.statistic.of(&window_w);
     Ok(SperlingResult { w, window_w })
 }

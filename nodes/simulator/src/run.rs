@@ -2,11 +2,15 @@
 //! accelerations → Sperling W at the GB 5599 measuring points.
 //!
 //! # What a run records
-//! The recorded span is one period of the track section, `T = L / v`, while
-//! the leading wheelset travels from s = 0 to s = L. The sample count is
+//! The track section is periodic with `T = L / v`, the time the leading
+//! wheelset takes from s = 0 to s = L. Its sample count is
 //! `N = round(T f_s)`, so the rate actually used is `N / T` (within half a
 //! sample per period of `sample_rate_hz`); it is reported in
-//! [`RunOutput::sample_rate_hz`]. Both solvers produce the same samples:
+//! [`RunOutput::sample_rate_hz`]. The record is the first `record_s` of the
+//! period, cut to the whole ride windows it holds (the same number at every
+//! speed; see [`crate::ride::windows_in`]), so the section must be run
+//! through in no less than `record_s`. Both solvers produce the same
+//! samples:
 //!
 //! * `freq`: harmonic k of the track drives the vehicle at `ω = v Ω_k` and
 //!   lands exactly on FFT bin k of the record; the per-harmonic complex
@@ -27,7 +31,14 @@
 //!
 //! Measuring points ([`crate::vehicle::measuring_points`]): above the front
 //! and rear bogie centres `sensor_lateral_offset_m` to the left, and the car
-//! centre on the centreline. A run's W is `max(W_front, W_rear)`.
+//! centre on the centreline. A run's W is `max(W_front, W_rear)`, each the
+//! settings' statistic over its windows.
+//!
+//! The same run records the limits of [`crate::limits`] (spring travels,
+//! wheel unloading) as further linear outputs: in `freq` their harmonics
+//! are assembled like the accelerations'; in `time` their state part is
+//! read from the stepper and their rail part (exact, from the track's
+//! harmonics) and the curve's cant and lateral load transfer are added.
 
 use std::cell::RefCell;
 use std::sync::Arc;
@@ -38,6 +49,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::curve::CurveGeometry;
 use crate::error::SimError;
+use crate::limits::{AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals};
 use crate::params::{Load, ModelKind, SimulationCase, SolverKind, Suspension, VehicleParams};
 use crate::ride::{self, Direction};
 use crate::solver::{Discretised, HarmonicSolver};
@@ -64,8 +76,13 @@ pub struct CheckedCase {
     model: Model,
     speed_m_s: f64,
     curve: Option<CurveGeometry>,
+    limits: LimitOutputs,
+    /// Samples of one period of the section.
     samples: usize,
-    duration_s: f64,
+    /// Samples recorded, the first of the period.
+    record: usize,
+    /// One period of the section, `L / v` (s).
+    period_s: f64,
 }
 
 /// The scalar figures of one run: what a worker sends back, the journal
@@ -75,6 +92,16 @@ pub struct CheckedCase {
 pub struct RunFigures {
     /// The run's ride index, `max(w_front, w_rear)`.
     pub w: f64,
+    /// The smallest window value at the point that gives `w`.
+    pub w_window_min: f64,
+    /// The largest window value at the point that gives `w`.
+    pub w_window_max: f64,
+    /// Largest dynamic travel of any air spring (mm), see [`crate::limits`].
+    pub secondary_travel_max_mm: f64,
+    /// Largest dynamic travel of any axle-box spring (mm).
+    pub primary_travel_max_mm: f64,
+    /// Largest wheel-load reduction ΔQ/Q₀ over all wheels.
+    pub wheel_unloading_max: f64,
     /// W above the front bogie centre, 1 m off the centreline.
     pub w_front: f64,
     /// W above the rear bogie centre, 1 m off the centreline.
@@ -103,8 +130,8 @@ pub struct RunOutput {
     pub window_w_rear: Vec<f64>,
     /// Sample rate of the record (Hz), see the module doc.
     pub sample_rate_hz: f64,
-    /// Recorded span (s).
-    pub duration_s: f64,
+    /// Recorded span (s): the whole ride windows in `settings.record_s`.
+    pub record_s: f64,
 }
 
 /// Recorded floor accelerations.
@@ -159,10 +186,15 @@ impl SimulationCase {
             ));
         }
         let warmup = non_negative("settings.warmup_s", s.warmup_s)?;
+        let record_s = positive("settings.record_s", s.record_s)?;
+        let wheel_band = positive(
+            "settings.wheel_load_max_frequency_hz",
+            s.wheel_load_max_frequency_hz,
+        )?;
         let speed_m_s = speed_kmh / 3.6;
         let length = s.track.section_length_m;
-        let duration_s = length / speed_m_s;
-        let samples_f = (duration_s * rate).round();
+        let period_s = length / speed_m_s;
+        let samples_f = (period_s * rate).round();
         if samples_f > MAX_SAMPLES as f64 {
             return Err(SimError::TooLarge {
                 what: "recorded samples",
@@ -171,14 +203,25 @@ impl SimulationCase {
             });
         }
         let samples = samples_f as usize;
-        if (samples as f64) < s.ride.window_s * rate {
+        let windows = ride::windows_in(&s.ride, record_s);
+        if windows == 0 {
+            return Err(SimError::invalid(
+                "settings.record_s",
+                record_s,
+                "is shorter than one ride window",
+            ));
+        }
+        let (window, hop) = ride::window_layout(&s.ride, samples as f64 / period_s)?;
+        let record = window + (windows - 1) * hop;
+        if record > samples {
             return Err(SimError::invalid(
                 "settings.track.section_length_m",
                 length,
-                "is run through faster than one ride window at this speed",
+                "is run through faster than settings.record_s at this speed",
             ));
         }
-        let steps = (duration_s + warmup) / dt;
+        let record_span_s = record as f64 / rate;
+        let steps = (record_span_s + warmup) / dt;
         if steps > MAX_STEPS as f64 && s.solver == SolverKind::Time {
             return Err(SimError::TooLarge {
                 what: "time steps",
@@ -204,24 +247,28 @@ impl SimulationCase {
             }
         };
         let model = Model::new(&vehicle, s.model);
+        let limits = LimitOutputs::new(&vehicle, &model, wheel_band);
         Ok(CheckedCase {
             case: self.clone(),
             vehicle,
             model,
             speed_m_s,
             curve,
+            limits,
             samples,
-            duration_s,
+            record,
+            period_s,
         })
     }
 }
 
-/// The three measured signals.
+/// The three measured signals and the limit outputs.
 struct Signals {
     rate_hz: f64,
     front: Vec<f64>,
     centre: Vec<f64>,
     rear: Vec<f64>,
+    limits: LimitSignals,
 }
 
 impl CheckedCase {
@@ -251,6 +298,24 @@ impl CheckedCase {
         self.evaluate(&signals)
     }
 
+    /// The limit outputs the run records.
+    pub fn limit_outputs(&self) -> &LimitOutputs {
+        &self.limits
+    }
+
+    /// Runs the case and also returns the recorded limit outputs.
+    pub fn run_with_limits(&self) -> Result<(RunOutput, LimitSignals), SimError> {
+        let signals = self.signals()?;
+        let output = self.evaluate(&signals)?;
+        Ok((output, signals.limits))
+    }
+
+    /// The limit signals of the outputs' records in the order of
+    /// [`LimitOutputs::all`] (wheel loads in N).
+    fn limit_signals(&self, signals: Vec<Vec<f64>>) -> LimitSignals {
+        LimitSignals::from_outputs(signals, self.limits.static_wheel_load_n)
+    }
+
     /// Runs the case and also returns the recorded floor accelerations.
     pub fn run_with_history(&self) -> Result<(RunOutput, History), SimError> {
         let signals = self.signals()?;
@@ -273,7 +338,10 @@ impl CheckedCase {
             SolverKind::Time => self.run_time(&harmonics)?,
         };
         let all_finite = [&signals.front, &signals.centre, &signals.rear]
-            .iter()
+            .into_iter()
+            .chain(&signals.limits.air_spring_m)
+            .chain(&signals.limits.axle_box_m)
+            .chain(&signals.limits.wheel_unloading)
             .all(|s| s.iter().all(|x| x.is_finite()));
         if all_finite {
             Ok(signals)
@@ -305,9 +373,22 @@ impl CheckedCase {
             Direction::Vertical,
         )?;
         let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt();
+        let governing = if front.w >= rear.w { &front } else { &rear };
+        let window_min = governing
+            .window_w
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let window_max = governing.window_w.iter().copied().fold(0.0, f64::max);
+        let limits = &signals.limits;
         Ok(RunOutput {
             figures: RunFigures {
                 w: front.w.max(rear.w),
+                w_window_min: window_min,
+                w_window_max: window_max,
+                secondary_travel_max_mm: limits.secondary_travel_max_mm(),
+                primary_travel_max_mm: limits.primary_travel_max_mm(),
+                wheel_unloading_max: limits.wheel_unloading_max(),
                 w_front: front.w,
                 w_rear: rear.w,
                 w_centre: centre.w,
@@ -319,7 +400,7 @@ impl CheckedCase {
             window_w_centre: centre.window_w,
             window_w_rear: rear.window_w,
             sample_rate_hz: signals.rate_hz,
-            duration_s: self.duration_s,
+            record_s: signals.front.len() as f64 / signals.rate_hz,
         })
     }
 
@@ -334,11 +415,19 @@ impl CheckedCase {
         let n = self.samples;
         let rows = sparse_rows(&self.output_rows());
         let dofs = self.model.dofs();
-        let solver = harmonic_solver(&self.model, &rows);
-        let coupling = RailCoupling::new(&self.model, &solver.dofs());
+        // The limits read every DOF, so every subsystem is solved.
+        let every_dof: Vec<usize> = (0..dofs).collect();
+        let solver = HarmonicSolver::new(
+            [&self.model.mass, &self.model.damping, &self.model.stiffness],
+            &every_dof,
+        );
+        let coupling = RailCoupling::new(&self.model, &every_dof);
         let phasors = delay_table(&self.model.delays_m, harmonics);
         let inverse = inverse_plan(n);
         let mut spectra: Vec<Vec<Complex64>> = (0..3).map(|_| inverse.make_input_vec()).collect();
+        let limits: Vec<_> = self.limits.all().collect();
+        let mut limit_spectra: Vec<Vec<Complex64>> =
+            limits.iter().map(|_| inverse.make_input_vec()).collect();
         let mut work = Vec::with_capacity(dofs * dofs);
         let mut force = vec![Complex64::new(0.0, 0.0); dofs];
         let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
@@ -356,23 +445,81 @@ impl CheckedCase {
             for (spectrum, row) in spectra.iter_mut().zip(&rows) {
                 add_harmonic(spectrum, n, k, -omega * omega * response(row, &force));
             }
+            for (spectrum, output) in limit_spectra.iter_mut().zip(&limits) {
+                add_harmonic(spectrum, n, k, output.harmonic(omega, &force, &inputs));
+            }
         }
         let mut out = Vec::with_capacity(3);
-        for mut spectrum in spectra {
-            let mut signal = inverse.make_output_vec();
-            let stage = "inverse FFT of the response";
-            inverse_fft(inverse.as_ref(), &mut spectrum, &mut signal, stage)?;
-            out.push(signal);
+        for spectrum in spectra {
+            out.push(self.recorded(inverse.as_ref(), spectrum, "inverse FFT of the response")?);
         }
+        let limit_signals = limit_spectra
+            .into_iter()
+            .map(|spectrum| {
+                self.recorded(inverse.as_ref(), spectrum, "inverse FFT of a limit output")
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let rear = out.pop().unwrap_or_default();
         let centre = out.pop().unwrap_or_default();
         let front = out.pop().unwrap_or_default();
         Ok(Signals {
-            rate_hz: n as f64 / self.duration_s,
+            rate_hz: n as f64 / self.period_s,
             front,
             centre,
             rear,
+            limits: self.limit_signals(limit_signals),
         })
+    }
+
+    /// The rail part of every limit output that reads the rails (None for
+    /// the others) at the first [`Self::record`] samples of the period:
+    /// harmonic k of the track lands on bin k of the period's samples, as
+    /// in the frequency domain.
+    fn limit_rail_parts(&self, harmonics: &Harmonics) -> Result<Vec<Option<Vec<f64>>>, SimError> {
+        let n = self.samples;
+        let coupling = RailCoupling::new(&self.model, &[]);
+        let phasors = delay_table(&self.model.delays_m, harmonics);
+        let inverse = inverse_plan(n);
+        let limits: Vec<_> = self.limits.all().collect();
+        let mut spectra: Vec<Option<Vec<Complex64>>> = limits
+            .iter()
+            .map(|output| output.reads_rails().then(|| inverse.make_input_vec()))
+            .collect();
+        let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
+        for i in 0..harmonics.left.len() {
+            let k = harmonics.first_k + i;
+            let omega = self.speed_m_s * harmonics.omega(i);
+            let rails = [harmonics.left[i], harmonics.right[i]];
+            coupling.delayed(phasors.at(k), rails, &mut inputs);
+            for (spectrum, output) in spectra.iter_mut().zip(&limits) {
+                if let Some(spectrum) = spectrum {
+                    add_harmonic(spectrum, n, k, output.rail_harmonic(omega, &inputs));
+                }
+            }
+        }
+        spectra
+            .into_iter()
+            .map(|spectrum| {
+                let stage = "inverse FFT of a limit output's rail part";
+                spectrum
+                    .map(|spectrum| self.recorded(inverse.as_ref(), spectrum, stage))
+                    .transpose()
+            })
+            .collect()
+    }
+
+    /// The recorded samples (the first of the period) of a half spectrum
+    /// built with [`add_harmonic`].
+    fn recorded(
+        &self,
+        inverse: &dyn ComplexToReal<f64>,
+        mut spectrum: Vec<Complex64>,
+        stage: &'static str,
+    ) -> Result<Vec<f64>, SimError> {
+        let mut signal = inverse.make_output_vec();
+        inverse_fft(inverse, &mut spectrum, &mut signal, stage)?;
+        signal.truncate(self.record);
+        Ok(signal)
     }
 
     /// The track's generalised forces on the `forced` DOFs after each of
@@ -449,7 +596,7 @@ impl CheckedCase {
         let settings = &self.case.settings;
         let v = self.speed_m_s;
         let n = self.samples;
-        let rate = n as f64 / self.duration_s;
+        let rate = n as f64 / self.period_s;
         let sample_dt = 1.0 / rate;
         let per_sample = ((sample_dt / settings.time_step_s).round() as usize).max(1);
         let dt = sample_dt / per_sample as f64;
@@ -576,15 +723,28 @@ impl CheckedCase {
             })
             .collect();
 
+        let limit_rows: Vec<(Vec<f64>, Vec<f64>)> = self
+            .limits
+            .all()
+            .map(|output| disc.shifted_output(&output.state_row(), &vec![0.0; m]))
+            .collect();
+        let mut limit_values = self.limit_rail_parts(harmonics)?;
+        let mut limit_signals: Vec<Vec<f64>> = limit_values
+            .iter_mut()
+            .map(|part| part.take().unwrap_or_else(|| vec![0.0; self.record]))
+            .collect();
+
+        let record = self.record;
         let mut signals = [
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
+            Vec::with_capacity(record),
+            Vec::with_capacity(record),
+            Vec::with_capacity(record),
         ];
+        let dot = |a: &[f64], x: &[f64]| a.iter().zip(x).map(|(a, x)| a * x).sum::<f64>();
         // Sample j is taken after warmup + j·per_sample steps.
         let mut step = 0;
         let mut f = vec![0.0; m];
-        for sample in 0..n {
+        for sample in 0..record {
             let record_at = warmup_steps + sample * per_sample;
             while step < record_at {
                 let len = block.min(record_at - step);
@@ -602,11 +762,15 @@ impl CheckedCase {
                 step += len;
             }
             force_at(step, &mut f);
+            let shifted = stepping.shifted();
             for (signal, (a, b)) in signals.iter_mut().zip(&outputs) {
-                let shifted = stepping.shifted();
-                let value: f64 = a.iter().zip(shifted).map(|(a, x)| a * x).sum::<f64>()
-                    + b.iter().zip(&f).map(|(b, f)| b * f).sum::<f64>();
-                signal.push(value);
+                signal.push(dot(a, shifted) + dot(b, &f));
+            }
+            for (signal, (a, b)) in limit_signals.iter_mut().zip(&limit_rows) {
+                signal[sample] += dot(a, shifted) + dot(b, &f);
+            }
+            if let Some(curve) = &self.curve {
+                self.add_curve_limits(curve, time_of(step), sample, &mut limit_signals);
             }
         }
         let [front, centre, rear] = signals;
@@ -615,14 +779,41 @@ impl CheckedCase {
             front,
             centre,
             rear,
+            limits: self.limit_signals(limit_signals),
         })
     }
-}
 
-/// The harmonic solve for the DOFs that the output rows read.
-fn harmonic_solver(model: &Model, rows: &[Vec<(usize, f64)>]) -> HarmonicSolver {
-    let wanted: Vec<usize> = rows.iter().flatten().map(|&(d, _)| d).collect();
-    HarmonicSolver::new([&model.mass, &model.damping, &model.stiffness], &wanted)
+    /// Adds to sample `sample` of the limit outputs what the curve gives
+    /// at time `t`: the cant under each wheelset (left rail) and, with the
+    /// roll moment, the lateral load transfer below the air springs (see
+    /// [`crate::limits`]).
+    fn add_curve_limits(
+        &self,
+        curve: &CurveGeometry,
+        t: f64,
+        sample: usize,
+        signals: &mut [Vec<f64>],
+    ) {
+        let v = self.speed_m_s;
+        let mut z = [0.0; RAIL_INPUTS];
+        let mut dz = [0.0; RAIL_INPUTS];
+        let mut unbalanced = [0.0; WHEELSETS];
+        for (j, &a) in self.model.delays_m.iter().enumerate() {
+            let s = v * t - a;
+            z[2 * j] = curve.outer_rail_m(s);
+            dz[2 * j] = v * curve.outer_rail_slope(s);
+            unbalanced[j] = curve.unbalanced_acceleration(s, v, self.vehicle.b);
+        }
+        let per_acceleration = self.limits.curve_load_per_acceleration_kg;
+        for (index, (signal, output)) in signals.iter_mut().zip(self.limits.all()).enumerate() {
+            signal[sample] += output.rail_value(&z, &dz);
+            if curve.roll_moment && index >= AIR_SPRINGS + AXLE_BOXES {
+                let wheel = index - AIR_SPRINGS - AXLE_BOXES;
+                let outer = if wheel.is_multiple_of(2) { 1.0 } else { -1.0 };
+                signal[sample] += outer * per_acceleration * unbalanced[wheel / 2];
+            }
+        }
+    }
 }
 
 /// `r · Q` for a sparse output row.
@@ -796,16 +987,18 @@ pub fn frf(
     speed_kmh: f64,
     freqs_hz: &[f64],
 ) -> Result<Frf, SimError> {
-    let checked = CheckedVehicle::new(vehicle, suspension, load)?;
-    let v = positive("speed_kmh", speed_kmh)? / 3.6;
-    for &f in freqs_hz {
-        positive("freqs_hz", f)?;
-    }
-    let model = Model::new(&checked, model);
-    let dofs = model.dofs();
+    let inputs = FrfInputs {
+        vehicle,
+        suspension,
+        load,
+        model,
+        speed_kmh,
+    };
+    let sweep = Sweep::new(&inputs, freqs_hz)?;
+    let (checked, model) = (&sweep.vehicle, &sweep.model);
     let rows: Vec<Vec<f64>> = [checked.l_c, 0.0, -checked.l_c]
         .iter()
-        .map(|&x| model.output_row(&checked, Point { x, y: 0.0 }))
+        .map(|&x| model.output_row(checked, Point { x, y: 0.0 }))
         .collect();
     let rows = sparse_rows(&rows);
     let mut out = Frf {
@@ -814,26 +1007,119 @@ pub fn frf(
         centre: Vec::with_capacity(freqs_hz.len()),
         rear: Vec::with_capacity(freqs_hz.len()),
     };
-    let solver = harmonic_solver(&model, &rows);
-    let coupling = RailCoupling::new(&model, &solver.dofs());
-    let mut work = Vec::with_capacity(dofs * dofs);
-    let mut force = vec![Complex64::new(0.0, 0.0); dofs];
-    let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
-    for &f in freqs_hz {
-        let omega = std::f64::consts::TAU * f;
-        let big_omega = omega / v;
-        let one = Complex64::new(1.0, 0.0);
-        coupling.delayed(
-            delay_phasors(&model.delays_m, big_omega),
-            [one, one],
-            &mut inputs,
-        );
-        coupling.force(omega, &inputs, &mut force);
-        solver.solve(omega, &mut force, &mut work)?;
-        let mag = |row: &[(usize, f64)]| omega * omega * response(row, &force).norm();
+    let wanted: Vec<usize> = rows.iter().flatten().map(|&(d, _)| d).collect();
+    sweep.run(freqs_hz, &wanted, |omega, q, _| {
+        let mag = |row: &[(usize, f64)]| omega * omega * response(row, q).norm();
         out.front.push(mag(&rows[0]));
         out.centre.push(mag(&rows[1]));
         out.rear.push(mag(&rows[2]));
-    }
+    })?;
     Ok(out)
+}
+
+/// Frequency response of the limit outputs ([`crate::limits`]) to the
+/// same rail displacement under both rails, as [`frf`] excites them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LimitFrf {
+    /// Frequencies (Hz).
+    pub freq_hz: Vec<f64>,
+    /// Per air spring, its travel per unit rail displacement (m/m).
+    pub air_spring: Vec<Vec<f64>>,
+    /// Per axle box, its travel per unit rail displacement (m/m).
+    pub axle_box: Vec<Vec<f64>>,
+    /// Per wheel, its load change per unit rail displacement (N/m).
+    pub wheel_load: Vec<Vec<f64>>,
+}
+
+/// What a frequency response is taken of: the vehicle, its suspension and
+/// load, the model and the speed.
+#[derive(Clone, Copy, Debug)]
+pub struct FrfInputs<'a> {
+    /// The vehicle.
+    pub vehicle: &'a VehicleParams,
+    /// The suspension.
+    pub suspension: &'a Suspension,
+    /// The passenger load.
+    pub load: Load,
+    /// The car-body model.
+    pub model: ModelKind,
+    /// Running speed (km/h), which sets the wheelsets' delays.
+    pub speed_kmh: f64,
+}
+
+/// The magnitudes of [`LimitFrf`] at `freqs_hz`, every frequency of the
+/// rails counted.
+pub fn limit_frf(inputs: &FrfInputs<'_>, freqs_hz: &[f64]) -> Result<LimitFrf, SimError> {
+    let sweep = Sweep::new(inputs, freqs_hz)?;
+    let limits = LimitOutputs::new(&sweep.vehicle, &sweep.model, f64::INFINITY);
+    let mut magnitudes: Vec<Vec<f64>> = limits.all().map(|_| Vec::new()).collect();
+    let every_dof: Vec<usize> = (0..sweep.model.dofs()).collect();
+    sweep.run(freqs_hz, &every_dof, |omega, q, rails| {
+        for (signal, output) in magnitudes.iter_mut().zip(limits.all()) {
+            signal.push(output.harmonic(omega, q, rails).norm());
+        }
+    })?;
+    let wheel_load = magnitudes.split_off(AIR_SPRINGS + AXLE_BOXES);
+    let axle_box = magnitudes.split_off(AIR_SPRINGS);
+    Ok(LimitFrf {
+        freq_hz: freqs_hz.to_vec(),
+        air_spring: magnitudes,
+        axle_box,
+        wheel_load,
+    })
+}
+
+/// A frequency sweep under the same unit rail displacement on both rails,
+/// each wheelset delayed by a_j/v.
+struct Sweep {
+    vehicle: CheckedVehicle,
+    model: Model,
+    speed_m_s: f64,
+}
+
+impl Sweep {
+    fn new(inputs: &FrfInputs<'_>, freqs_hz: &[f64]) -> Result<Self, SimError> {
+        let checked = CheckedVehicle::new(inputs.vehicle, inputs.suspension, inputs.load)?;
+        let speed_m_s = positive("speed_kmh", inputs.speed_kmh)? / 3.6;
+        for &f in freqs_hz {
+            positive("freqs_hz", f)?;
+        }
+        Ok(Self {
+            model: Model::new(&checked, inputs.model),
+            vehicle: checked,
+            speed_m_s,
+        })
+    }
+
+    /// Solves at each of `freqs_hz` for the subsystems holding `wanted`;
+    /// `per_frequency` gets ω, the response Q (valid on those subsystems)
+    /// and the eight rail-input amplitudes.
+    fn run(
+        &self,
+        freqs_hz: &[f64],
+        wanted: &[usize],
+        mut per_frequency: impl FnMut(f64, &[Complex64], &[Complex64]),
+    ) -> Result<(), SimError> {
+        let model = &self.model;
+        let dofs = model.dofs();
+        let solver = HarmonicSolver::new([&model.mass, &model.damping, &model.stiffness], wanted);
+        let coupling = RailCoupling::new(model, &solver.dofs());
+        let mut work = Vec::with_capacity(dofs * dofs);
+        let mut force = vec![Complex64::new(0.0, 0.0); dofs];
+        let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
+        for &f in freqs_hz {
+            let omega = std::f64::consts::TAU * f;
+            let big_omega = omega / self.speed_m_s;
+            let one = Complex64::new(1.0, 0.0);
+            coupling.delayed(
+                delay_phasors(&model.delays_m, big_omega),
+                [one, one],
+                &mut inputs,
+            );
+            coupling.force(omega, &inputs, &mut force);
+            solver.solve(omega, &mut force, &mut work)?;
+            per_frequency(omega, &force, &inputs);
+        }
+        Ok(())
+    }
 }

@@ -46,7 +46,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::SimError;
-use crate::params::{Load, ModelKind, Suspension, VehicleParams};
+use crate::params::{AirSpring, Load, ModelKind, Suspension, VehicleParams};
 
 /// Index of car-body bounce in q.
 pub const BODY_BOUNCE: usize = 0;
@@ -83,6 +83,10 @@ pub struct CheckedVehicle {
     pub bogie_pitch_inertia: f64,
     /// Bogie roll inertia (kg·m²).
     pub bogie_roll_inertia: f64,
+    /// Wheelset mass (kg), for the wheel loads.
+    pub wheelset_mass_kg: f64,
+    /// Wheel rolling radius (m): the height of the axle above the rail.
+    pub wheel_radius: f64,
     /// Half the bogie-centre distance l_c (m).
     pub l_c: f64,
     /// Half the wheelbase l_t (m).
@@ -109,7 +113,8 @@ pub struct CheckedVehicle {
     pub kp: f64,
     /// Primary damping per axle box (N·s/m).
     pub cp: f64,
-    /// Secondary stiffness per air spring (N/m).
+    /// Secondary stiffness per air spring (N/m) at this load (see
+    /// [`AirSpring`]).
     pub ks: f64,
     /// Secondary damping per damper (N·s/m).
     pub cs: f64,
@@ -154,10 +159,10 @@ impl CheckedVehicle {
         let bogie_t = p("bogie_mass_t", v.bogie_mass_t)?;
         let bogie_pitch = p("bogie_pitch_inertia_t_m2", v.bogie_pitch_inertia_t_m2)?;
         let bogie_roll = p("bogie_roll_inertia_t_m2", v.bogie_roll_inertia_t_m2)?;
-        p("wheelset_mass_t", v.wheelset_mass_t)?;
+        let wheelset_t = p("wheelset_mass_t", v.wheelset_mass_t)?;
         let centre_distance = p("bogie_centre_distance_m", v.bogie_centre_distance_m)?;
         let wheelbase = p("wheelbase_m", v.wheelbase_m)?;
-        p("wheel_diameter_m", v.wheel_diameter_m)?;
+        let wheel_diameter = p("wheel_diameter_m", v.wheel_diameter_m)?;
         let d_p = p(
             "primary_lateral_semi_spacing_m",
             v.primary_lateral_semi_spacing_m,
@@ -210,14 +215,21 @@ impl CheckedVehicle {
 
         let passengers_kg = f64::from(v.passenger_capacity) * per_passenger * load.fraction();
         let empty_kg = body_t * 1e3;
+        let body_kg = empty_kg + passengers_kg;
+        let ks = match v.air_spring {
+            AirSpring::ConstantStiffness => ks,
+            AirSpring::ConstantFrequency => ks * body_kg / empty_kg,
+        };
         Ok(Self {
-            body_mass_kg: empty_kg + passengers_kg,
+            body_mass_kg: body_kg,
             empty_body_mass_kg: empty_kg,
             body_pitch_inertia: body_pitch * 1e3 + passengers_kg * length * length / 12.0,
             body_roll_inertia: body_roll * 1e3 + passengers_kg * width * width / 12.0,
             bogie_mass_kg: bogie_t * 1e3,
             bogie_pitch_inertia: bogie_pitch * 1e3,
             bogie_roll_inertia: bogie_roll * 1e3,
+            wheelset_mass_kg: wheelset_t * 1e3,
+            wheel_radius: wheel_diameter / 2.0,
             l_c: centre_distance / 2.0,
             l_t: wheelbase / 2.0,
             d_p,
@@ -247,6 +259,91 @@ impl CheckedVehicle {
         let (lc, lt) = (self.l_c, self.l_t);
         [lc + lt, lc - lt, -lc + lt, -lc - lt]
     }
+}
+
+/// Degrees of freedom of `kind`'s model.
+pub fn model_dofs(kind: ModelKind) -> usize {
+    match kind {
+        ModelKind::Rigid => 9,
+        ModelKind::Flexible => 10,
+    }
+}
+
+/// One air spring: the row `g` with elongation `g·q` (the car-body point
+/// above the bogie centre minus the bogie point below it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AirSpringRow {
+    /// Longitudinal position from the car centre (m).
+    pub x: f64,
+    /// Lateral position, left positive (m).
+    pub y: f64,
+    /// g, on q.
+    pub row: Vec<f64>,
+}
+
+/// The air springs of `kind`'s model: front bogie left, right; rear bogie
+/// left, right.
+pub fn air_spring_rows(v: &CheckedVehicle, kind: ModelKind) -> Vec<AirSpringRow> {
+    let n = model_dofs(kind);
+    let mut springs = Vec::with_capacity(4);
+    for (bogie, x) in [(FRONT_BOGIE, v.l_c), (REAR_BOGIE, -v.l_c)] {
+        for y in [v.d_s, -v.d_s] {
+            let mut row = vec![0.0; n];
+            row[BODY_BOUNCE] = 1.0;
+            row[BODY_PITCH] = x;
+            row[BODY_ROLL] = y;
+            if kind == ModelKind::Flexible {
+                row[BENDING] = bending_shape(x, v.body_length);
+            }
+            row[bogie] = -1.0;
+            row[bogie + 2] = -y;
+            springs.push(AirSpringRow { x, y, row });
+        }
+    }
+    springs
+}
+
+/// One axle-box spring: elongation `g·q − α_L z_L − α_R z_R`, the bogie
+/// point above the axle box minus the axle box that the two rails under
+/// its wheelset place.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AxleBox {
+    /// Its wheelset, 0 the leading one.
+    pub wheelset: usize,
+    /// Lateral position, left positive (m).
+    pub y: f64,
+    /// g, on q.
+    pub row: Vec<f64>,
+    /// (α_L, α_R) = ½(1 ± y/b): how far the axle box follows the left and
+    /// the right rail. By the lever rule they are also the shares of its
+    /// force that reach the left and right contact.
+    pub rail_share: [f64; 2],
+}
+
+/// The axle boxes of a model with `dofs` DOFs: wheelset by wheelset
+/// (leading first), left then right.
+pub fn axle_boxes(v: &CheckedVehicle, dofs: usize) -> Vec<AxleBox> {
+    let mut boxes = Vec::with_capacity(8);
+    for (wheelset, &xw) in v.wheelset_positions_m().iter().enumerate() {
+        let (bogie, x) = if wheelset < 2 {
+            (FRONT_BOGIE, xw - v.l_c)
+        } else {
+            (REAR_BOGIE, xw + v.l_c)
+        };
+        for y in [v.d_p, -v.d_p] {
+            let mut row = vec![0.0; dofs];
+            row[bogie] = 1.0;
+            row[bogie + 1] = x;
+            row[bogie + 2] = y;
+            boxes.push(AxleBox {
+                wheelset,
+                y,
+                row,
+                rail_share: [0.5 * (1.0 + y / v.b), 0.5 * (1.0 - y / v.b)],
+            });
+        }
+    }
+    boxes
 }
 
 /// The normalised first free–free bending shape ψ(x), x from the car centre
@@ -288,10 +385,7 @@ pub struct Model {
 impl Model {
     /// Assembles M, C, K and the rail-input matrices.
     pub fn new(v: &CheckedVehicle, kind: ModelKind) -> Self {
-        let n = match kind {
-            ModelKind::Rigid => 9,
-            ModelKind::Flexible => 10,
-        };
+        let n = model_dofs(kind);
         let mut mass = DMatrix::zeros(n, n);
         mass[(BODY_BOUNCE, BODY_BOUNCE)] = v.body_mass_kg;
         mass[(BODY_PITCH, BODY_PITCH)] = v.body_pitch_inertia;
@@ -323,44 +417,19 @@ impl Model {
                 }
             }
         };
-        // Secondary: body point above the bogie centre minus bogie point.
-        for (bogie, x) in [(FRONT_BOGIE, v.l_c), (REAR_BOGIE, -v.l_c)] {
-            for y in [v.d_s, -v.d_s] {
-                let mut g = vec![0.0; n];
-                g[BODY_BOUNCE] = 1.0;
-                g[BODY_PITCH] = x;
-                g[BODY_ROLL] = y;
-                if kind == ModelKind::Flexible {
-                    g[BENDING] = bending_shape(x, v.body_length);
-                }
-                g[bogie] = -1.0;
-                g[bogie + 2] = -y;
-                add(&g, v.ks, v.cs);
-            }
+        for spring in air_spring_rows(v, kind) {
+            add(&spring.row, v.ks, v.cs);
         }
-        // Primary: bogie point above the axle box minus the rail-driven axle box.
-        let wheelsets = v.wheelset_positions_m();
-        for (j, &xw) in wheelsets.iter().enumerate() {
-            let (bogie, x) = if j < 2 {
-                (FRONT_BOGIE, xw - v.l_c)
-            } else {
-                (REAR_BOGIE, xw + v.l_c)
-            };
-            for y in [v.d_p, -v.d_p] {
-                let mut g = vec![0.0; n];
-                g[bogie] = 1.0;
-                g[bogie + 1] = x;
-                g[bogie + 2] = y;
-                add(&g, v.kp, v.cp);
-                // Elongation = g·q − (α_L z_L + α_R z_R); the force on q is
-                // −k g (g·q − α·z), so the input matrix gets +k g α.
-                let alpha_left = 0.5 * (1.0 + y / v.b);
-                let alpha_right = 0.5 * (1.0 - y / v.b);
+        for axle_box in axle_boxes(v, n) {
+            let g = &axle_box.row;
+            add(g, v.kp, v.cp);
+            // Elongation = g·q − (α_L z_L + α_R z_R); the force on q is
+            // −k g (g·q − α·z), so the input matrix gets +k g α.
+            let j = axle_box.wheelset;
+            for (side, &alpha) in axle_box.rail_share.iter().enumerate() {
                 for i in 0..n {
-                    rail_stiffness[(i, 2 * j)] += v.kp * g[i] * alpha_left;
-                    rail_stiffness[(i, 2 * j + 1)] += v.kp * g[i] * alpha_right;
-                    rail_damping[(i, 2 * j)] += v.cp * g[i] * alpha_left;
-                    rail_damping[(i, 2 * j + 1)] += v.cp * g[i] * alpha_right;
+                    rail_stiffness[(i, 2 * j + side)] += v.kp * g[i] * alpha;
+                    rail_damping[(i, 2 * j + side)] += v.cp * g[i] * alpha;
                 }
             }
         }

@@ -15,8 +15,9 @@ use railopt_messages::{
 
 use crate::protocol::{self, ModelMode, ModelOutputs, Simulator, SimulatorConfig, SimulatorKind};
 use crate::{
-    CurveSettings, Load, ModelKind, RideMethod, RideSettings, RunCondition, SimError, SimSettings,
-    SimulationCase, SolverKind, Spectrum, Suspension, TrackSettings, VehicleParams, Window,
+    AirSpring, CurveSettings, Load, ModelKind, RideMethod, RideSettings, RideStatistic,
+    RunCondition, SimError, SimSettings, SimulationCase, SolverKind, Spectrum, Suspension,
+    TrackSettings, VehicleParams, Window,
 };
 
 /// Flattens a case into its wire form (every field; nothing is defaulted).
@@ -69,6 +70,8 @@ pub fn encode_case(case: &SimulationCase) -> CaseWire {
         sample_rate_hz: case.settings.sample_rate_hz,
         time_step_s: case.settings.time_step_s,
         warmup_s: case.settings.warmup_s,
+        record_s: case.settings.record_s,
+        wheel_load_max_frequency_hz: case.settings.wheel_load_max_frequency_hz,
         track_seed: t.seed,
         passenger_capacity: v.passenger_capacity,
         load: match c.load {
@@ -98,6 +101,15 @@ pub fn encode_case(case: &SimulationCase) -> CaseWire {
             Window::Rect => codes::WINDOW_RECT,
         },
         unbalanced_roll_moment: u32::from(k.unbalanced_roll_moment),
+        ride_statistic: match r.statistic {
+            RideStatistic::Max => codes::STATISTIC_MAX,
+            RideStatistic::Mean => codes::STATISTIC_MEAN,
+            RideStatistic::P95 => codes::STATISTIC_P95,
+        },
+        air_spring: match v.air_spring {
+            AirSpring::ConstantStiffness => codes::AIR_SPRING_CONSTANT_STIFFNESS,
+            AirSpring::ConstantFrequency => codes::AIR_SPRING_CONSTANT_FREQUENCY,
+        },
     }
 }
 
@@ -178,6 +190,29 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
             (codes::WINDOW_RECT, Window::Rect),
         ],
     )?;
+    let statistic = code(
+        "settings.ride.statistic",
+        w.ride_statistic,
+        &[
+            (codes::STATISTIC_MAX, RideStatistic::Max),
+            (codes::STATISTIC_MEAN, RideStatistic::Mean),
+            (codes::STATISTIC_P95, RideStatistic::P95),
+        ],
+    )?;
+    let air_spring = code(
+        "vehicle.air_spring",
+        w.air_spring,
+        &[
+            (
+                codes::AIR_SPRING_CONSTANT_STIFFNESS,
+                AirSpring::ConstantStiffness,
+            ),
+            (
+                codes::AIR_SPRING_CONSTANT_FREQUENCY,
+                AirSpring::ConstantFrequency,
+            ),
+        ],
+    )?;
     Ok(SimulationCase {
         vehicle: VehicleParams {
             car_body_mass_t: w.car_body_mass_t,
@@ -202,6 +237,7 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
             mass_per_passenger_kg: w.mass_per_passenger_kg,
             bending_frequency_hz: w.bending_frequency_hz,
             bending_damping_ratio: w.bending_damping_ratio,
+            air_spring,
         },
         suspension: Suspension {
             kpz_kn_per_m: w.kpz_kn_per_m,
@@ -238,10 +274,13 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
                 overlap: w.ride_overlap,
                 min_frequency_hz: w.ride_min_frequency_hz,
                 max_frequency_hz: w.ride_max_frequency_hz,
+                statistic,
             },
             sample_rate_hz: w.sample_rate_hz,
             time_step_s: w.time_step_s,
             warmup_s: w.warmup_s,
+            record_s: w.record_s,
+            wheel_load_max_frequency_hz: w.wheel_load_max_frequency_hz,
         },
     })
 }
@@ -421,6 +460,7 @@ mod tests {
             *f += 0.125 * (i as f64 + 1.0);
         }
         v.passenger_capacity = 77;
+        v.air_spring = AirSpring::ConstantFrequency;
         case.suspension = Suspension {
             kpz_kn_per_m: 1111.0,
             cpz_kns_per_m: 22.5,
@@ -456,10 +496,13 @@ mod tests {
             overlap: 0.25,
             min_frequency_hz: 0.6,
             max_frequency_hz: 35.0,
+            statistic: RideStatistic::P95,
         };
         s.sample_rate_hz = 256.0;
         s.time_step_s = 0.0005;
         s.warmup_s = 7.0;
+        s.record_s = 13.5;
+        s.wheel_load_max_frequency_hz = 25.0;
         case
     }
 
@@ -486,7 +529,14 @@ mod tests {
             .expect("runs")
             .figures;
         let outputs = ModelOutputs::from(figures);
-        assert_eq!(outputs.extra.len(), 6);
+        assert_eq!(outputs.extra.len(), 11);
+        for limit in [
+            "secondary_travel_max_mm",
+            "primary_travel_max_mm",
+            "wheel_unloading_max",
+        ] {
+            assert!(outputs.get(limit).is_some_and(|x| x > 0.0), "{limit}");
+        }
         let back = decode_outputs(&encode_outputs(&outputs).expect("fits")).expect("decodes");
         assert_eq!(back, outputs);
         let mut many = outputs.clone();

@@ -267,6 +267,7 @@ fn cases() -> Vec<SimulationCase> {
     curved.condition.radius_m = Some(6000.0);
     let mut fine = case(ModelKind::Flexible, 200.0, Load::Full);
     fine.settings.track.section_length_m = 600.0;
+    fine.settings.record_s = 10.0;
     fine.settings.warmup_s = 2.0037;
     fine.settings.time_step_s = 0.00007;
     vec![
@@ -342,8 +343,17 @@ fn block_steps_on_the_subsystems_equal_the_dense_recursion() {
 /// Largest deviation of the run's floor accelerations from the reference's,
 /// relative to their RMS, and of W.
 fn deviation(checked: &CheckedCase, reference: &Reference) -> (f64, f64) {
-    let expected = reference.run();
     let (out, history) = checked.run_with_history().expect("run");
+    // The run records the first samples of the period that the reference
+    // steps through.
+    let expected: Vec<Vec<f64>> = reference
+        .run()
+        .into_iter()
+        .map(|mut signal| {
+            signal.truncate(history.front_m_s2.len());
+            signal
+        })
+        .collect();
     let got = [
         &history.front_m_s2,
         &history.centre_m_s2,

@@ -200,6 +200,18 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
             (time.figures.w, freq.figures.w),
             (time.figures.w_centre, freq.figures.w_centre),
             (time.figures.rms_front_m_s2, freq.figures.rms_front_m_s2),
+            (
+                time.figures.secondary_travel_max_mm,
+                freq.figures.secondary_travel_max_mm,
+            ),
+            (
+                time.figures.primary_travel_max_mm,
+                freq.figures.primary_travel_max_mm,
+            ),
+            (
+                time.figures.wheel_unloading_max,
+                freq.figures.wheel_unloading_max,
+            ),
         ] {
             assert!((a / b - 1.0).abs() < 0.01, "{model:?}: time {a} freq {b}");
         }
@@ -267,7 +279,12 @@ fn history_has_the_record_length_and_gives_the_same_w() {
     let (out, history) = checked.run_with_history().expect("run");
     let n = history.time_s.len();
     assert_eq!(n, history.front_m_s2.len());
-    assert!((n as f64 / out.sample_rate_hz - 2000.0 / (300.0 / 3.6)).abs() < 1e-9);
+    // The record is the whole windows within record_s, 7 of 5 s at 50 %.
+    let windows = ride::windows_in(&case.settings.ride, case.settings.record_s);
+    assert_eq!(windows, 7);
+    assert_eq!(out.window_w_front.len(), windows);
+    assert!((n as f64 / out.sample_rate_hz - 20.0).abs() < 1.0 / out.sample_rate_hz);
+    assert_eq!(out.record_s, n as f64 / out.sample_rate_hz);
     let again = ride::sperling(
         &history.front_m_s2,
         out.sample_rate_hz,

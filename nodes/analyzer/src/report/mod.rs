@@ -164,7 +164,7 @@ type SectionFn = fn(Inputs<'_>) -> Result<Section, AnalysisError>;
 
 /// The sections in the order of `report.md`: the headline figures first,
 /// then the stages of the study in the order they ran.
-const SECTIONS: [SectionFn; 18] = [
+const SECTIONS: [SectionFn; 19] = [
     sections::conclusions,
     sections::what_was_run,
     sections::training_samples,
@@ -175,6 +175,7 @@ const SECTIONS: [SectionFn; 18] = [
     sections::sn_anova,
     sections::noise_anova,
     sections::candidates,
+    sections::modes,
     sections::truth_check,
     sections::extrapolation,
     sections::validation,

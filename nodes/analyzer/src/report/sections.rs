@@ -3,7 +3,8 @@
 //! returns its blocks together with the CSV files and figures it owns.
 
 use railopt_planner::study::{SURROGATE_FACTORS, SweepVariable};
-use railopt_simulator::Simulator;
+use railopt_simulator::modes::{Motion, vehicle_modes};
+use railopt_simulator::{AirSpring, Load, Simulator};
 
 use super::format::{
     anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
@@ -242,13 +243,16 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
             vec![
                 "ride index".into(),
                 format!(
-                    "{:?}, {:?} window {} s, overlap {}, {}–{} Hz; W = max(front, rear), 1 m off the centreline",
+                    "{:?}, {:?} window {} s, overlap {}, {}–{} Hz; per point the {} of the {} windows of a {} s record (the same at every speed); W = max(front, rear), 1 m off the centreline",
                     settings.ride.method,
                     settings.ride.window,
                     settings.ride.window_s,
                     settings.ride.overlap,
                     settings.ride.min_frequency_hz,
-                    settings.ride.max_frequency_hz
+                    settings.ride.max_frequency_hz,
+                    settings.ride.statistic.name(),
+                    railopt_simulator::ride::windows_in(&settings.ride, settings.record_s),
+                    settings.record_s
                 ),
             ],
             vec![
@@ -504,12 +508,102 @@ pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     Ok(md)
 }
 
-/// Section 4: which running condition drives W.
+/// Section 4: which running condition drives W, the curve radius first:
+/// a linear vertical model cannot make it act, so it is pooled.
 pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let mut md = Section::default();
-    let (header, rows) = anova_rows(&inputs.results.robust.noise_anova);
+    let anova = &inputs.results.robust.noise_anova;
     md.heading(3, "Noise factors: ANOVA of the mean W per outer condition");
+    md.paragraph_spans(vec![
+        Span::strong("Curve radius cannot change W in this model."),
+        Span::text(
+            " In a linear vertical model the radius acts only through the cant: the transition's cant gradient is the cant rate over the design speed whatever the radius, and the circular curve is a static offset that the ride windows remove with their mean. What radius seems to explain is residual scatter, so it is pooled into the error below. The paper's own Table 3 shows no clear radius effect either: its radius means are not monotonic, and the residual scatter is as large as any main effect.",
+        ),
+    ]);
+    let pooled = &anova.error.pooled_sources;
+    if !pooled.is_empty() {
+        let shares: Vec<String> = anova
+            .rows
+            .iter()
+            .filter(|row| row.pooled)
+            .map(|row| format!("{} {:.1} %", row.source, row.percent))
+            .collect();
+        md.paragraph(format!(
+            "Pooled into the error: {} of the variation of mean W (the rows marked pooled).",
+            shares.join(", ")
+        ));
+    }
+    let (header, rows) = anova_rows(anova);
     md.table_and_csv("anova_noise.csv", &header, &rows)?;
+    Ok(md)
+}
+
+/// Section 4: natural frequency and damping ratio of the rigid modes for
+/// the initial suspension and every candidate, empty and fully loaded,
+/// from the built-in model's state matrix.
+pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let mut md = Section::default();
+    md.heading(3, "Modes of the initial and the chosen suspensions");
+    if let Simulator::External(_) = &plan.simulator {
+        md.paragraph(
+            "The study ran an external model; the built-in model's modes would not describe it, so none are given.",
+        );
+        return Ok(md);
+    }
+    let config = &plan.config;
+    let mut suspensions = vec![("initial".to_owned(), config.initial)];
+    suspensions.extend(
+        results
+            .robust
+            .candidates
+            .iter()
+            .map(|c| (c.name.clone(), c.suspension)),
+    );
+    let mut header = strings(&["mode", "load"]);
+    for (name, _) in &suspensions {
+        header.push(format!("{name} f (Hz)"));
+        header.push(format!("{name} ζ"));
+    }
+    let reported = [
+        Motion::BodyBounce,
+        Motion::BodyPitch,
+        Motion::BodyRoll,
+        Motion::BogieBounce,
+        Motion::BogiePitch,
+    ];
+    let mut rows = Vec::new();
+    for load in [Load::No, Load::Full] {
+        let per_suspension = suspensions
+            .iter()
+            .map(|(_, s)| vehicle_modes(&config.vehicle, s, load, config.settings.model))
+            .collect::<Result<Vec<_>, _>>()?;
+        for motion in reported {
+            let mut row = vec![motion.label().to_owned(), load.name().to_owned()];
+            for modes in &per_suspension {
+                match modes.iter().find(|m| m.motion == motion) {
+                    Some(m) => {
+                        row.push(format!("{:.2}", m.frequency_hz));
+                        row.push(format!("{:.3}", m.damping_ratio));
+                    }
+                    None => row.extend(["–".to_owned(), "–".to_owned()]),
+                }
+            }
+            rows.push(row);
+        }
+    }
+    md.paragraph(format!(
+        "Undamped natural frequency f = |λ|/2π and damping ratio ζ = −Re λ/|λ| of each mode's eigenvalue λ of the state matrix, {} car body, air springs {}.",
+        match config.settings.model {
+            railopt_simulator::ModelKind::Rigid => "rigid",
+            railopt_simulator::ModelKind::Flexible => "flexible",
+        },
+        match config.vehicle.air_spring {
+            AirSpring::ConstantStiffness => "of constant stiffness",
+            AirSpring::ConstantFrequency => "levelled (stiffness scaled with the body mass)",
+        }
+    ));
+    md.table_and_csv("modes.csv", &header, &rows)?;
     Ok(md)
 }
 

@@ -54,6 +54,7 @@ fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>)
             rms_front_m_s2: 0.1 * w,
             rms_centre_m_s2: 0.08 * w,
             rms_rear_m_s2: 0.09 * w,
+            ..RunFigures::default()
         };
         outcomes.insert(job.id, Ok(ride.into()));
     }
@@ -714,6 +715,14 @@ fn noise_anova_lists_the_noise_factors() {
     let mut sources: Vec<String> = only_table(&s).rows.iter().map(|r| r[0].clone()).collect();
     sources.sort_unstable();
     assert_eq!(sources, ["error", "load", "radius", "speed", "total"]);
+    // Radius cannot act on a linear vertical model: pooled, and said first.
+    let anova = &f.results.robust.noise_anova;
+    assert_eq!(anova.error.pooled_sources, ["radius"]);
+    let markdown = s.markdown();
+    let statement = markdown
+        .find("Curve radius cannot change W")
+        .expect("radius first");
+    assert!(statement < markdown.find('|').expect("a table"));
 }
 
 #[test]
@@ -1184,9 +1193,18 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     assert_eq!(back.runs[&first.job], first.ride);
     assert_eq!(
         first.ride.extra.len(),
-        6,
-        "the built-in model's six outputs"
+        11,
+        "the built-in model's eleven outputs"
     );
+    // The limits beside W reach results.json under their names.
+    for limit in [
+        "secondary_travel_max_mm",
+        "primary_travel_max_mm",
+        "wheel_unloading_max",
+    ] {
+        assert!(first.ride.get(limit).is_some(), "{limit} missing");
+    }
+    assert!(names.contains(&"modes.csv"), "modes.csv missing");
 }
 
 /// The planner shows phase two's size before the decision, from the

@@ -1,0 +1,288 @@
+//! The limits beside W from the same run: the dynamic travel of every air
+//! spring and axle-box spring and the unloading ΔQ/Q of every wheel, each a
+//! linear output of the vehicle's state and the rail inputs.
+//!
+//! * **Air-spring travel**: the elongation `g_s·q` of each air spring, the
+//!   body point above its bogie point (see [`crate::vehicle::air_spring_rows`]);
+//!   0 is the static height on level straight track.
+//! * **Axle-box travel**: the elongation `e = g_p·q − α_L z_L − α_R z_R` of
+//!   each axle-box spring, the bogie point minus the axle box that the rails
+//!   place (see [`crate::vehicle::axle_boxes`]).
+//! * **Wheel load**: the wheelset follows the rails, so the contact forces
+//!   are what holds it there. A wheelset of mass m_w is lumped as m_w/2 at
+//!   each contact point (a roll inertia of m_w b²); its axle-box forces
+//!   `P = P₀ − (k_p e + c_p ė)` at y = ±d_p reach the two contacts by the
+//!   lever rule, the same shares `α_L, α_R` with which the rails move the
+//!   axle box. So the left wheel of wheelset j carries
+//!   `Q_L = Q₀ − Σ_boxes α_L(y) (k_p e + c_p ė) + (m_w/2) z̈_L + ΔQ_curve`,
+//!   with the static wheel load `Q₀ = g (m_b/8 + m_t/4 + m_w/2)` (car body
+//!   with its passengers, on level straight track).
+//! * **Roll load transfer in curves**: the model carries the car body's
+//!   unbalanced lateral force `m_b a_u` down to the air-spring plane as a
+//!   roll moment ([`crate::curve`]); the air springs and axle boxes bring it
+//!   to the wheels. What lies below that plane has no vertical path in the
+//!   model and is added quasi-statically, per wheelset: a quarter of the
+//!   body's force at the air-spring height h_s, half of its bogie's and its
+//!   own at axle height r₀ (the bogie frame's centre of mass is taken at
+//!   axle height), `ΔQ_curve = ± a_u (m_b h_s/4 + m_t r₀/2 + m_w r₀)/(2b)`,
+//!   the outer (left) wheel gaining, with a_u at the wheelset. In a steady
+//!   curve every wheel then carries `Q₀ ± a_u (m_b h_cg + (2 m_t + 4 m_w) r₀)/(8b)`.
+//!
+//! * **Band of the wheel loads**: with the wheelset on the rail, the rail's
+//!   own motion (its acceleration on the wheelset mass, the axle-box
+//!   damper's rate) grows without bound with frequency, up to 80 Hz and
+//!   more at 300 km/h over a 1 m wavelength, where contact and track
+//!   compliance would take over. So the rail part of the wheel loads counts
+//!   the track's harmonics up to `settings.wheel_load_max_frequency_hz`
+//!   (20 Hz, the usual low-pass of wheel-force limit values); the response
+//!   of the bogie frames and the car body (highest mode 10.6 Hz) is counted
+//!   in full. Both solvers cut the same harmonics, so they agree.
+//!
+//! Left out: wheel–rail contact and track compliance (the wheelset follows
+//! the rail exactly, so the contact resonance near 50–100 Hz is absent and
+//! short-wavelength loads are not what a compliant contact would give),
+//! lateral dynamics (only the quasi-static unbalanced force), the
+//! wheelset's own roll inertia beyond the lumped m_w b², and the
+//! acceleration of the cant ramp's kinks (impulses on an ideal ramp).
+
+use num_complex::Complex64;
+
+use crate::curve::GRAVITY;
+use crate::vehicle::{CheckedVehicle, Model, RAIL_INPUTS, air_spring_rows, axle_boxes};
+
+/// Air springs of the car: front bogie left, right; rear bogie left, right.
+pub const AIR_SPRINGS: usize = 4;
+/// Axle-box springs: wheelset j (leading first), left then right.
+pub const AXLE_BOXES: usize = 8;
+/// Wheels: wheelset j (leading first), left then right.
+pub const WHEELS: usize = 8;
+
+/// An output `y = a·q + c·q̇ + Σ_i (d_i z_i + e_i ż_i + h_i z̈_i)` of the
+/// state and the eight rail inputs z_i (input `2j` the left rail under
+/// wheelset j).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearOutput {
+    /// a, on q.
+    pub displacement: Vec<f64>,
+    /// c, on q̇.
+    pub velocity: Vec<f64>,
+    /// d, on the rail inputs.
+    pub rail: [f64; RAIL_INPUTS],
+    /// e, on their velocities.
+    pub rail_velocity: [f64; RAIL_INPUTS],
+    /// h, on their accelerations.
+    pub rail_acceleration: [f64; RAIL_INPUTS],
+    /// Highest frequency (Hz) of the rail inputs counted in the rail part.
+    pub rail_max_frequency_hz: f64,
+}
+
+impl LinearOutput {
+    fn zero(dofs: usize) -> Self {
+        Self {
+            displacement: vec![0.0; dofs],
+            velocity: vec![0.0; dofs],
+            rail: [0.0; RAIL_INPUTS],
+            rail_velocity: [0.0; RAIL_INPUTS],
+            rail_acceleration: [0.0; RAIL_INPUTS],
+            rail_max_frequency_hz: f64::INFINITY,
+        }
+    }
+
+    /// Whether the rail inputs enter the output at all.
+    pub fn reads_rails(&self) -> bool {
+        [&self.rail, &self.rail_velocity, &self.rail_acceleration]
+            .iter()
+            .any(|row| row.iter().any(|&x| x != 0.0))
+    }
+
+    /// The state row `[a; c]` on `x = [q; q̇]`.
+    pub fn state_row(&self) -> Vec<f64> {
+        [self.displacement.as_slice(), &self.velocity].concat()
+    }
+
+    /// The complex amplitude at angular frequency ω of the rail part, for
+    /// rail-input amplitudes `rails`.
+    pub fn rail_harmonic(&self, omega: f64, rails: &[Complex64]) -> Complex64 {
+        if omega > std::f64::consts::TAU * self.rail_max_frequency_hz {
+            return Complex64::new(0.0, 0.0);
+        }
+        (0..RAIL_INPUTS)
+            .map(|i| {
+                let gain = Complex64::new(
+                    self.rail[i] - omega * omega * self.rail_acceleration[i],
+                    omega * self.rail_velocity[i],
+                );
+                gain * rails[i]
+            })
+            .sum()
+    }
+
+    /// The complex amplitude at ω of the whole output, for the response
+    /// amplitudes `q` (every DOF) and the rail-input amplitudes `rails`.
+    pub fn harmonic(&self, omega: f64, q: &[Complex64], rails: &[Complex64]) -> Complex64 {
+        let state: Complex64 = q
+            .iter()
+            .zip(self.displacement.iter().zip(&self.velocity))
+            .map(|(&q, (&a, &c))| Complex64::new(a, omega * c) * q)
+            .sum();
+        state + self.rail_harmonic(omega, rails)
+    }
+
+    /// The rail part for rail displacements `z` and velocities `dz` of one
+    /// instant (no accelerations: used for the piecewise-linear cant).
+    pub fn rail_value(&self, z: &[f64; RAIL_INPUTS], dz: &[f64; RAIL_INPUTS]) -> f64 {
+        (0..RAIL_INPUTS)
+            .map(|i| self.rail[i] * z[i] + self.rail_velocity[i] * dz[i])
+            .sum()
+    }
+}
+
+/// Every limit output of a vehicle, and what turns them into the figures.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LimitOutputs {
+    /// Air-spring elongation (m), [`AIR_SPRINGS`] of them.
+    pub air_springs: Vec<LinearOutput>,
+    /// Axle-box spring elongation (m), [`AXLE_BOXES`] of them.
+    pub axle_boxes: Vec<LinearOutput>,
+    /// Change of each wheel's load from the suspension and the wheelset's
+    /// inertia (N, positive: more load), [`WHEELS`] of them.
+    pub wheel_loads: Vec<LinearOutput>,
+    /// Static wheel load Q₀ on level straight track (N).
+    pub static_wheel_load_n: f64,
+    /// `(m_b h_s/4 + m_t r₀/2 + m_w r₀)/(2b)` (kg): the outer wheel's load
+    /// gain per m/s² of unbalanced acceleration below the air-spring plane.
+    pub curve_load_per_acceleration_kg: f64,
+}
+
+impl LimitOutputs {
+    /// The limit outputs of `model` built from `vehicle`; the rail part of
+    /// the wheel loads counts the track up to `wheel_load_max_frequency_hz`.
+    pub fn new(vehicle: &CheckedVehicle, model: &Model, wheel_load_max_frequency_hz: f64) -> Self {
+        let dofs = model.dofs();
+        let air_springs = air_spring_rows(vehicle, model.kind)
+            .into_iter()
+            .map(|spring| LinearOutput {
+                displacement: spring.row,
+                ..LinearOutput::zero(dofs)
+            })
+            .collect();
+        let boxes = axle_boxes(vehicle, dofs);
+        let axle_boxes = boxes
+            .iter()
+            .map(|b| {
+                let mut out = LinearOutput::zero(dofs);
+                out.displacement.clone_from(&b.row);
+                out.rail[2 * b.wheelset] = -b.rail_share[0];
+                out.rail[2 * b.wheelset + 1] = -b.rail_share[1];
+                out
+            })
+            .collect();
+        let mut wheel_loads: Vec<LinearOutput> = (0..WHEELS)
+            .map(|_| LinearOutput {
+                rail_max_frequency_hz: wheel_load_max_frequency_hz,
+                ..LinearOutput::zero(dofs)
+            })
+            .collect();
+        for b in &boxes {
+            for side in 0..2 {
+                let wheel = &mut wheel_loads[2 * b.wheelset + side];
+                let share = b.rail_share[side];
+                for (i, &g) in b.row.iter().enumerate() {
+                    wheel.displacement[i] -= share * vehicle.kp * g;
+                    wheel.velocity[i] -= share * vehicle.cp * g;
+                }
+                for rail_side in 0..2 {
+                    let input = 2 * b.wheelset + rail_side;
+                    let lever = share * b.rail_share[rail_side];
+                    wheel.rail[input] += lever * vehicle.kp;
+                    wheel.rail_velocity[input] += lever * vehicle.cp;
+                }
+            }
+        }
+        for (i, wheel) in wheel_loads.iter_mut().enumerate() {
+            wheel.rail_acceleration[i] = 0.5 * vehicle.wheelset_mass_kg;
+        }
+        let (m_b, m_t, m_w) = (
+            vehicle.body_mass_kg,
+            vehicle.bogie_mass_kg,
+            vehicle.wheelset_mass_kg,
+        );
+        let r0 = vehicle.wheel_radius;
+        Self {
+            air_springs,
+            axle_boxes,
+            wheel_loads,
+            static_wheel_load_n: GRAVITY * (m_b / 8.0 + m_t / 4.0 + m_w / 2.0),
+            curve_load_per_acceleration_kg: (m_b * vehicle.secondary_height / 4.0
+                + m_t * r0 / 2.0
+                + m_w * r0)
+                / (2.0 * vehicle.b),
+        }
+    }
+
+    /// Every output in the order of [`LimitSignals`]: air springs, axle
+    /// boxes, wheels.
+    pub fn all(&self) -> impl Iterator<Item = &LinearOutput> {
+        self.air_springs
+            .iter()
+            .chain(&self.axle_boxes)
+            .chain(&self.wheel_loads)
+    }
+}
+
+/// The recorded limit outputs of one run, sample by sample.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LimitSignals {
+    /// Air-spring elongation (m), one signal per spring.
+    pub air_spring_m: Vec<Vec<f64>>,
+    /// Axle-box spring elongation (m), one signal per spring.
+    pub axle_box_m: Vec<Vec<f64>>,
+    /// Wheel unloading `(Q₀ − Q)/Q₀`, one signal per wheel.
+    pub wheel_unloading: Vec<Vec<f64>>,
+}
+
+impl LimitSignals {
+    /// Splits the signals of [`LimitOutputs::all`] (wheel loads in N) and
+    /// turns the wheel loads into unloading shares of `static_wheel_load_n`.
+    pub fn from_outputs(mut signals: Vec<Vec<f64>>, static_wheel_load_n: f64) -> Self {
+        let mut wheel_unloading = signals.split_off((AIR_SPRINGS + AXLE_BOXES).min(signals.len()));
+        let axle_box_m = signals.split_off(AIR_SPRINGS.min(signals.len()));
+        for signal in &mut wheel_unloading {
+            signal
+                .iter_mut()
+                .for_each(|dq| *dq = -*dq / static_wheel_load_n);
+        }
+        Self {
+            air_spring_m: signals,
+            axle_box_m,
+            wheel_unloading,
+        }
+    }
+
+    /// Largest |travel| of any air spring (mm).
+    pub fn secondary_travel_max_mm(&self) -> f64 {
+        1e3 * largest_magnitude(&self.air_spring_m)
+    }
+
+    /// Largest |travel| of any axle-box spring (mm).
+    pub fn primary_travel_max_mm(&self) -> f64 {
+        1e3 * largest_magnitude(&self.axle_box_m)
+    }
+
+    /// Largest unloading ΔQ/Q₀ of any wheel (negative when every wheel
+    /// always carries more than its static load).
+    pub fn wheel_unloading_max(&self) -> f64 {
+        self.wheel_unloading
+            .iter()
+            .flatten()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+fn largest_magnitude(signals: &[Vec<f64>]) -> f64 {
+    signals
+        .iter()
+        .flatten()
+        .fold(0.0, |m: f64, x| m.max(x.abs()))
+}
