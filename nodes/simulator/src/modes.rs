@@ -10,7 +10,10 @@
 //! several modes share a name (the two bogies' pitch, in- and anti-phase
 //! bogie bounce) the lowest is reported. An overdamped mode (two real
 //! eigenvalues λ₁, λ₂ of the same motion) gives `ω = √(λ₁λ₂)`,
-//! `ζ = −(λ₁ + λ₂)/(2ω) ≥ 1`.
+//! `ζ = −(λ₁ + λ₂)/(2ω) ≥ 1`, from the slowest and the fastest real root of
+//! its motion: exact when the twin modes of the two bogies repeat the same
+//! roots (bogie pitch), an approximation when they differ (in- and
+//! anti-phase bogie bounce).
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -159,7 +162,11 @@ pub fn modes(model: &Model) -> Result<Vec<Mode>, SimError> {
             .map(|&(_, r)| r)
             .collect();
         roots.sort_by(|a, b| b.total_cmp(a));
-        if let [first, second, ..] = roots[..] {
+        // The slowest and the fastest root: the pair of one mode when its
+        // twin (the other bogie) repeats both roots.
+        if let (Some(&first), Some(&second)) = (roots.first(), roots.last())
+            && roots.len() >= 2
+        {
             let omega = (first * second).sqrt();
             out.push(Mode {
                 motion,

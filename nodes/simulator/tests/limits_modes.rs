@@ -216,21 +216,39 @@ fn mode(modes: &[railopt_simulator::modes::Mode], motion: Motion) -> (f64, f64) 
     (m.frequency_hz, m.damping_ratio)
 }
 
+/// The default car with `suspension` at `load`, checked, and its modes.
+fn default_car_modes(
+    suspension: &Suspension,
+    load: Load,
+) -> (CheckedVehicle, Vec<railopt_simulator::modes::Mode>) {
+    let vehicle = VehicleParams::default();
+    let checked = CheckedVehicle::new(&vehicle, suspension, load).expect("valid");
+    let modes = vehicle_modes(&vehicle, suspension, load, ModelKind::Rigid).expect("modes");
+    (checked, modes)
+}
+
+/// Bogie pitch is its own single DOF, `k = 4 k_p l_t²`, `c = 4 c_p l_t²`:
+/// (natural frequency in Hz, damping ratio).
+fn bogie_pitch_closed_form(checked: &CheckedVehicle) -> (f64, f64) {
+    let k = 4.0 * checked.kp * checked.l_t.powi(2);
+    let c = 4.0 * checked.cp * checked.l_t.powi(2);
+    let j = checked.bogie_pitch_inertia;
+    (
+        (k / j).sqrt() / std::f64::consts::TAU,
+        c / (2.0 * (k * j).sqrt()),
+    )
+}
+
 #[test]
 fn bogie_pitch_and_body_bounce_match_their_closed_forms() {
     let vehicle = VehicleParams::default();
     let suspension = Suspension::default();
     let checked = CheckedVehicle::new(&vehicle, &suspension, Load::No).expect("valid");
     let modes = vehicle_modes(&vehicle, &suspension, Load::No, ModelKind::Rigid).expect("modes");
-    // Bogie pitch is its own single DOF: k = 4 k_p l_t², c = 4 c_p l_t².
-    let (k, c) = (
-        4.0 * checked.kp * checked.l_t.powi(2),
-        4.0 * checked.cp * checked.l_t.powi(2),
-    );
-    let j = checked.bogie_pitch_inertia;
+    let (f_expected, zeta_expected) = bogie_pitch_closed_form(&checked);
     let (f, zeta) = mode(&modes, Motion::BogiePitch);
-    assert!((f / ((k / j).sqrt() / std::f64::consts::TAU) - 1.0).abs() < 1e-9);
-    assert!((zeta / (c / (2.0 * (k * j).sqrt())) - 1.0).abs() < 1e-9);
+    assert!((f / f_expected - 1.0).abs() < 1e-9);
+    assert!((zeta / zeta_expected - 1.0).abs() < 1e-9);
     // Body bounce is a root of the quarter car's characteristic equation.
     let (f, zeta) = mode(&modes, Motion::BodyBounce);
     let omega = std::f64::consts::TAU * f;
@@ -249,16 +267,32 @@ fn bogie_pitch_and_body_bounce_match_their_closed_forms() {
 }
 
 #[test]
+fn an_overdamped_bogie_pitch_keeps_its_closed_form() {
+    let suspension = Suspension {
+        kpz_kn_per_m: 700.0,
+        cpz_kns_per_m: 32.5,
+        ..Suspension::default()
+    };
+    let (checked, modes) = default_car_modes(&suspension, Load::No);
+    let (f_expected, zeta_expected) = bogie_pitch_closed_form(&checked);
+    assert!(zeta_expected > 1.0, "an overdamped case: {zeta_expected}");
+    let (f, zeta) = mode(&modes, Motion::BogiePitch);
+    assert!((f / f_expected - 1.0).abs() < 1e-6);
+    assert!(
+        (zeta / zeta_expected - 1.0).abs() < 1e-6,
+        "{zeta} vs {zeta_expected}"
+    );
+}
+
+#[test]
 fn without_damping_the_modes_are_the_undamped_natural_frequencies() {
-    let vehicle = VehicleParams::default();
     let suspension = Suspension {
         cpz_kns_per_m: 0.0,
         csz_kns_per_m: 0.0,
         ..Suspension::default()
     };
-    let checked = CheckedVehicle::new(&vehicle, &suspension, Load::Half).expect("valid");
+    let (checked, modes) = default_car_modes(&suspension, Load::Half);
     let natural = Model::new(&checked, ModelKind::Rigid).natural_frequencies_hz();
-    let modes = vehicle_modes(&vehicle, &suspension, Load::Half, ModelKind::Rigid).expect("modes");
     assert_eq!(modes.len(), 6);
     for m in &modes {
         assert!(m.damping_ratio.abs() < 1e-9, "{m:?}");
