@@ -253,12 +253,18 @@ mod simulate {
                     .collect::<Vec<f64>>()
             })
             .collect();
-        // The default section is 2000 m, run at 300 km/h and recorded at 200 Hz.
-        let duration = 2000.0 / (300.0 / 3.6);
+        // The default record is 20 s (7 whole 5 s windows at 50 % overlap)
+        // at 200 Hz, whatever the speed.
+        let duration = 20.0;
         let rate = 200.0;
         assert_eq!(num(&v, "sample_rate_hz"), rate);
-        assert!(rel(num(&v, "duration_s"), duration) < 1e-12);
+        assert!(rel(num(&v, "record_s"), duration) < 1e-12);
         assert_eq!(rows.len(), (duration * rate).round() as usize);
+        let windows = v
+            .get("window_w_front")
+            .and_then(|w| w.as_array())
+            .map(Vec::len);
+        assert_eq!(windows, Some(7));
         assert!(rows.iter().all(|r| r.len() == 4));
         for (i, r) in rows.iter().enumerate() {
             assert!((r[0] - i as f64 / rate).abs() < 1e-9, "time of row {i}");
