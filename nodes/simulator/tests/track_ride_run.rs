@@ -446,6 +446,7 @@ fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
         let mut case = SimulationCase::default();
         case.settings.track.section_length_m = 1000.0;
         case.settings.warmup_s = 1.0;
+        case.settings.record_s = 10.0;
         case.settings.ride.window_s = 2.0;
         case.condition.speed_kmh = speed_kmh;
         case.condition.radius_m = Some(7000.0);
