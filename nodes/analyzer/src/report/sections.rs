@@ -191,6 +191,33 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
             ),
         ));
     }
+    if let Some(mc) = &results.montecarlo
+        && let (Some(initial), Some(chosen)) = (mc.sets.first(), mc.sets.get(1))
+        && let Some(paired) = &chosen.vs_initial
+    {
+        md.item(lead(
+            "Robustness measured directly",
+            format!(
+                " (section 9, {} sampled conditions, each on its own track): {} has mean W {} → {} (paired difference {:+.3}, 95 % CI [{:+.3}, {:+.3}], better in {:.0} % of the samples), P(W > {}) {:.1} % → {:.1} %; Taguchi's ranking of the candidates {} under the Monte Carlo mean.",
+                chosen.runs,
+                chosen.name,
+                f3(initial.mean_w),
+                f3(chosen.mean_w),
+                paired.mean_difference,
+                paired.mean_difference_ci.low,
+                paired.mean_difference_ci.high,
+                100.0 * paired.share_better,
+                mc.limit_w,
+                100.0 * initial.p_exceed,
+                100.0 * chosen.p_exceed,
+                if mc.mean_ranking_holds() {
+                    "holds"
+                } else {
+                    "does not hold"
+                },
+            ),
+        ));
+    }
     if !results.failures.is_empty() {
         md.item(lead(
             format!("{} simulations failed", results.failures.len()),

@@ -1272,4 +1272,12 @@ fn the_monte_carlo_table_is_the_statistics_of_the_stages_runs() {
     }
     assert!(md.contains("Taguchi's ranking of the candidates"));
     assert!(md.contains("fig_montecarlo_ecdf.svg"));
+    // The conclusions quote the chosen candidate's Monte Carlo mean.
+    let mc = f.results.montecarlo.as_ref().expect("a Monte Carlo stage");
+    let conclusions = section(conclusions, &f.results).markdown();
+    let quoted = format!("mean W {:.3} → {:.3}", mc.sets[0].mean_w, mc.sets[1].mean_w);
+    assert!(
+        conclusions.contains("Robustness measured directly") && conclusions.contains(&quoted),
+        "{quoted} in {conclusions}"
+    );
 }
