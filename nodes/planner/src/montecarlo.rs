@@ -123,7 +123,40 @@ pub struct MonteCarloSample {
 #[derive(Clone, Debug)]
 enum Sampler {
     Range(f64, f64),
-    Weighted(Vec<f64>, Vec<f64>),
+    Weighted(Vec<f64>, Weights),
+}
+
+/// Checked relative weights, as their running sums.
+#[derive(Clone, Debug)]
+struct Weights {
+    cumulative: Vec<f64>,
+}
+
+impl Weights {
+    fn check(field: &str, weights: &[f64]) -> Result<Self, StudyError> {
+        if weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+            return Err(invalid(field, "weights must be finite and not negative"));
+        }
+        let cumulative: Vec<f64> = weights
+            .iter()
+            .scan(0.0, |sum, w| {
+                *sum += w;
+                Some(*sum)
+            })
+            .collect();
+        if cumulative.last().is_none_or(|&total| total <= 0.0) {
+            return Err(invalid(field, "weights must not all be zero"));
+        }
+        Ok(Self { cumulative })
+    }
+
+    /// An index drawn with probability proportional to its weight.
+    fn draw(&self, rng: &mut ChaCha8Rng) -> usize {
+        let total = self.cumulative.last().copied().unwrap_or(0.0);
+        let u = rng.random::<f64>() * total;
+        let k = self.cumulative.partition_point(|&c| c <= u);
+        k.min(self.cumulative.len() - 1)
+    }
 }
 
 impl Sampler {
@@ -136,12 +169,7 @@ impl Sampler {
                     rng.random_range(*min..=*max)
                 }
             }
-            Sampler::Weighted(values, cumulative) => {
-                let total = cumulative.last().copied().unwrap_or(0.0);
-                let u = rng.random::<f64>() * total;
-                let k = cumulative.partition_point(|&c| c <= u);
-                values[k.min(values.len() - 1)]
-            }
+            Sampler::Weighted(values, weights) => values[weights.draw(rng)],
         }
     }
 }
@@ -153,20 +181,10 @@ fn weighted(field: &str, values: &[f64], weights: &[f64]) -> Result<Sampler, Stu
             "needs as many weights as values, and at least one value",
         ));
     }
-    if weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
-        return Err(invalid(field, "weights must be finite and not negative"));
-    }
-    let cumulative: Vec<f64> = weights
-        .iter()
-        .scan(0.0, |sum, w| {
-            *sum += w;
-            Some(*sum)
-        })
-        .collect();
-    if cumulative.last().is_none_or(|&total| total <= 0.0) {
-        return Err(invalid(field, "weights must not all be zero"));
-    }
-    Ok(Sampler::Weighted(values.to_vec(), cumulative))
+    Ok(Sampler::Weighted(
+        values.to_vec(),
+        Weights::check(field, weights)?,
+    ))
 }
 
 fn positive_sampler(field: &str, distribution: &Distribution) -> Result<Sampler, StudyError> {
@@ -212,9 +230,8 @@ impl MonteCarloConfig {
         let speed = positive_sampler("montecarlo.speed_kmh", &self.speed_kmh)?;
         let radius = positive_sampler("montecarlo.radius_m", &self.radius_m)?;
         let loads = [Load::No, Load::Half, Load::Full];
-        let load = weighted(
+        let load = Weights::check(
             "montecarlo.load",
-            &[0.0, 1.0, 2.0],
             &[self.load.no, self.load.half, self.load.full],
         )?;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
@@ -223,7 +240,7 @@ impl MonteCarloConfig {
                 // Each sample takes its draws in one fixed order, so a
                 // sample depends only on the seed and its index.
                 let speed_kmh = speed.draw(&mut rng);
-                let load = loads[load.draw(&mut rng) as usize];
+                let load = loads[load.draw(&mut rng)];
                 let radius_m = radius.draw(&mut rng);
                 let drawn_seed = rng.next_u64();
                 MonteCarloSample {
