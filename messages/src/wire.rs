@@ -247,6 +247,18 @@ pub struct RunOutputs {
     pub extra_values: [f64; MAX_EXTRA_OUTPUTS],
 }
 
+impl RunOutputs {
+    /// The further output called `name`, if the run reported it.
+    pub fn value(&self, name: &str) -> Option<f64> {
+        let count = (self.extra_count as usize).min(MAX_EXTRA_OUTPUTS);
+        self.extra_names[..count]
+            .iter()
+            .zip(&self.extra_values[..count])
+            .find(|(candidate, _)| candidate.as_bytes() == name.as_bytes())
+            .map(|(_, value)| *value)
+    }
+}
+
 /// The result of one job, published by a worker and re-published by the
 /// planner once accepted.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -301,14 +313,15 @@ pub struct DecisionWire {
     pub candidates: [CandidateWire; DECISION_CAPACITY],
 }
 
-/// The fitted surrogate as one fixed-capacity payload: the model
-/// (kernel, shape, scaling box, centres, weights, tail, metrics) as JSON
-/// with round-trip floats, so the analyzer rebuilds it bit for bit. A model
-/// whose encoding exceeds [`MAX_MODEL_BYTES`] is rejected by the fitter
-/// with an error instead of being cut.
+/// The fitted surrogates as one fixed-capacity payload: W's model and one
+/// per constrained output (each its kernel, shape, scaling box, centres,
+/// weights, tail, metrics) as JSON with round-trip floats, so the analyzer
+/// rebuilds them bit for bit. A set whose encoding exceeds
+/// [`MAX_MODEL_BYTES`] is rejected by the fitter with an error instead of
+/// being cut. v3: the payload became the set (v2 carried W's model alone).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/ModelWire/v2")]
+#[type_name("railopt/ModelWire/v3")]
 pub struct ModelWire {
     /// 1 if the model is valid; 0 if the fit failed (`message` says why).
     pub ok: u32,
@@ -327,11 +340,12 @@ pub const MAX_FIT_TASK_BYTES: usize = 256 * 1024;
 /// The fitter's task, published once by the planner from the study plan
 /// (history 1, so a fitter started later still receives it): training and
 /// hold-out job ids with their surrogate inputs, the training box and the
-/// `[surrogate]` options, as JSON with round-trip floats. Sent once per
-/// study, so a text encoding costs nothing on any hot path.
+/// `[surrogate]` options and the constrained outputs to fit beside W, as
+/// JSON with round-trip floats. Sent once per study, so a text encoding
+/// costs nothing on any hot path. v2: the task names the outputs.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/FitTaskWire/v1")]
+#[type_name("railopt/FitTaskWire/v2")]
 pub struct FitTaskWire {
     /// Valid bytes in `bytes`.
     pub len: u32,

@@ -344,7 +344,7 @@ const TABLE: &[Entry] = &[
         fields: &[("len", 0, 4), ("reserved", 4, 4), ("candidates", 8, 320)],
     },
     Entry {
-        name: "railopt/ModelWire/v2",
+        name: "railopt/ModelWire/v3",
         size: 263192,
         align: 8,
         fields: &[
@@ -355,7 +355,7 @@ const TABLE: &[Entry] = &[
         ],
     },
     Entry {
-        name: "railopt/FitTaskWire/v1",
+        name: "railopt/FitTaskWire/v2",
         size: 262152,
         align: 4,
         fields: &[("len", 0, 4), ("reserved", 4, 4), ("bytes", 8, 262144)],

@@ -3,15 +3,18 @@
 //!
 //! The science modules are pure: they take plain level codes and numbers, no
 //! files, no processes; the report is rendered as in-memory files. The
-//! feature `node` (on by default) adds the analyzer node, which writes them. They follow the study's S/N of eq. (4) and the
-//! Minitab conventions users expect (response tables, ANOVA with pooling), and
-//! report both the best inner run (the study's choice, T9) and the
-//! main-effects optimum (which may be no run of the array).
+//! feature `node` (on by default) adds the analyzer node, which writes them.
+//! They follow the study's S/N of eq. (4) and the Minitab conventions users
+//! expect (response tables, ANOVA with pooling), report both the best inner
+//! run (the study's choice, T9) and the main-effects optimum (which may be
+//! no run of the array), and hold every candidate to the limits beside W
+//! ([`feasibility`]).
 
 pub mod anova;
 #[cfg(feature = "node")]
 pub mod cli;
 pub mod error;
+pub mod feasibility;
 pub mod montecarlo;
 #[cfg(feature = "node")]
 pub mod node;

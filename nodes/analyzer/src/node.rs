@@ -1,9 +1,10 @@
 //! The analyzer node: turns the surrogate into a decision and, once every
 //! job of both phases has arrived, into the report.
 //!
-//! 1. Waits for the model (history 1 on `model`, so it may start late).
-//! 2. Calls the analysis' `decide` and publishes the decision to the
-//!    planner, which queues phase two.
+//! 1. Waits for the surrogates (history 1 on `model`, so it may start late).
+//! 2. Once the results the decision needs have arrived too (the simulated
+//!    crossed design), calls the analysis' `decide` and publishes the
+//!    decision to the planner, which queues phase two.
 //! 3. Collects the accepted results of every job of both phases (keyed by
 //!    job id, first copy wins; the planner already de-duplicates).
 //! 4. Calls `finish` (the report) with the results in job-id order and
@@ -16,8 +17,8 @@ use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
-use railopt_fitter::RbfModel;
-use railopt_fitter::wire::decode_model;
+use railopt_fitter::Surrogates;
+use railopt_fitter::wire::decode_surrogates;
 use railopt_messages::{
     self as msg, Completion, DecisionWire, JobResult, MessageError, ModelWire, StudyStatus,
     event_id, fail, study_state, text_of, wire_text,
@@ -29,12 +30,19 @@ use railopt_planner::wire::encode_decision;
 pub trait StudyAnalysis {
     /// Jobs of phase one.
     fn phase_one_ids(&self) -> Vec<u64>;
-    /// The decision on the model, and the ids of the phase-two jobs it implies.
-    fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String>;
+    /// Jobs whose results the decision needs beside the surrogates.
+    fn decision_inputs(&self) -> Vec<u64>;
+    /// The decision on the surrogates and the results of
+    /// [`Self::decision_inputs`], and the ids of the phase-two jobs it implies.
+    fn decide(
+        &mut self,
+        surrogates: &Surrogates,
+        results: &BTreeMap<u64, JobResult>,
+    ) -> Result<(DecisionWire, Vec<u64>), String>;
     /// Everything arrived: write the report.
     fn finish(
         &mut self,
-        model: &RbfModel,
+        surrogates: &Surrogates,
         results: &BTreeMap<u64, JobResult>,
     ) -> Result<(), String>;
 }
@@ -58,9 +66,18 @@ impl StudyAnalysis for StudyReport<'_> {
         self.plan.phase_one().iter().map(|job| job.id).collect()
     }
 
-    fn decide(&mut self, model: &RbfModel) -> Result<(DecisionWire, Vec<u64>), String> {
+    fn decision_inputs(&self) -> Vec<u64> {
+        crate::study::decision_inputs(self.plan)
+    }
+
+    fn decide(
+        &mut self,
+        surrogates: &Surrogates,
+        results: &BTreeMap<u64, JobResult>,
+    ) -> Result<(DecisionWire, Vec<u64>), String> {
         let started = std::time::Instant::now();
-        let robust = crate::study::decide(self.plan, model).map_err(|e| e.to_string())?;
+        let robust = crate::study::decide(self.plan, surrogates, &outcomes(results))
+            .map_err(|e| e.to_string())?;
         eprintln!(
             "railopt-analyzer: decided in {:.3} s",
             started.elapsed().as_secs_f64()
@@ -73,26 +90,16 @@ impl StudyAnalysis for StudyReport<'_> {
 
     fn finish(
         &mut self,
-        model: &RbfModel,
+        surrogates: &Surrogates,
         results: &BTreeMap<u64, JobResult>,
     ) -> Result<(), String> {
         let robust = self
             .robust
             .as_ref()
             .ok_or("the report was asked for before the decision")?;
-        let outcomes: BTreeMap<u64, crate::study::JobOutcome> = results
-            .iter()
-            .map(|(id, r)| {
-                let outcome = if r.status == railopt_messages::status::OK {
-                    railopt_simulator::wire::decode_outputs(&r.outputs).map_err(|e| e.to_string())
-                } else {
-                    Err(text_of(&r.message))
-                };
-                (*id, outcome)
-            })
-            .collect();
+        let outcomes = outcomes(results);
         let started = std::time::Instant::now();
-        let files = crate::study::report_files(self.plan, model, robust, &outcomes)
+        let files = crate::study::report_files(self.plan, surrogates, robust, &outcomes)
             .map_err(|e| format!("building the report: {e}"))?;
         crate::output::write_report(&self.out_dir, &files)?;
         eprintln!(
@@ -101,6 +108,21 @@ impl StudyAnalysis for StudyReport<'_> {
         );
         Ok(())
     }
+}
+
+/// The analysis' view of accepted results: each run's outputs or its error.
+fn outcomes(results: &BTreeMap<u64, JobResult>) -> BTreeMap<u64, crate::study::JobOutcome> {
+    results
+        .iter()
+        .map(|(id, r)| {
+            let outcome = if r.status == railopt_messages::status::OK {
+                railopt_simulator::wire::decode_outputs(&r.outputs).map_err(|e| e.to_string())
+            } else {
+                Err(text_of(&r.message))
+            };
+            (*id, outcome)
+        })
+        .collect()
 }
 
 /// Analyzer failures.
@@ -179,7 +201,9 @@ where
 
     let mut wanted: BTreeSet<u64> = analysis.phase_one_ids().into_iter().collect();
     let mut results: BTreeMap<u64, JobResult> = BTreeMap::new();
-    let mut model: Option<RbfModel> = None;
+    let decision_inputs = analysis.decision_inputs();
+    let mut pending: Option<Surrogates> = None;
+    let mut model: Option<Surrogates> = None;
     let mut done = false;
     msg::run_node_loop(
         &[&accepted_listener, &model_listener, &status_listener],
@@ -191,18 +215,26 @@ where
             {
                 results.entry(sample.job_id).or_insert(*sample);
             }
-            if model.is_none()
+            if pending.is_none()
+                && model.is_none()
                 && let Some(sample) = model_sub.receive().map_err(fail(msg::MODEL, "receiving"))?
             {
-                let fitted = match decode_model(&sample) {
-                    Ok(fitted) => fitted,
+                match decode_surrogates(&sample) {
+                    Ok(fitted) => pending = Some(fitted),
                     Err(message) => {
                         complete(false, &message)?;
                         return Err(AnalyzerError::Analysis(message));
                     }
-                };
-                drop(sample);
-                match analysis.decide(&fitted) {
+                }
+            }
+            // The decision waits for its inputs (the simulated crossed
+            // design calibrates the limits' margins) as well as the model.
+            if model.is_none()
+                && pending.is_some()
+                && decision_inputs.iter().all(|id| results.contains_key(id))
+                && let Some(fitted) = pending.take()
+            {
+                match analysis.decide(&fitted, &results) {
                     Ok((decision, phase_two)) => {
                         wanted.extend(phase_two);
                         decision_pub

@@ -1,5 +1,10 @@
 //! Bounded derivative-free maximisation, for the continuous robust optimum.
 //!
+//! Without limits, [`maximize`] runs a Nelder–Mead simplex; with them,
+//! [`maximize_constrained`] runs Powell's COBYLA (the `cobyla` crate), which
+//! treats each constraint as a constraint: a penalty of fixed weight would
+//! bend the optimum, a constraint only bounds it.
+//!
 //! The objective (S/N of the surrogate over the outer array) is smooth but
 //! has no cheap gradient, and the box has only four dimensions, so a
 //! multi-start Nelder–Mead simplex (Nelder & Mead 1965, with the standard
@@ -153,6 +158,100 @@ pub fn maximize(
     })
 }
 
+/// Maximises `objective` over the box `bounds` subject to every entry of
+/// `constraints(x)` being ≥ 0, from each start of `settings` with COBYLA
+/// (`settings.iterations` evaluations at most per start). Constraints are
+/// best scaled to comparable sizes (shares of their limits). A start and
+/// its end point count only if feasible to [`crate::feasibility::TOLERANCE`]; the best such point
+/// wins, the earlier on a tie. `None` when none is feasible.
+pub fn maximize_constrained(
+    bounds: &[(f64, f64)],
+    settings: &SearchSettings,
+    objective: impl Fn(&[f64]) -> f64,
+    constraints: impl Fn(&[f64]) -> Vec<f64>,
+) -> Option<Maximum> {
+    use std::cell::{Cell, RefCell};
+
+    let dims = bounds.len();
+    let evaluations = Cell::new(0usize);
+    // COBYLA asks for each constraint separately at the same point; the
+    // surrogate evaluates all of them at once, so the last point's values
+    // are kept.
+    let cache: RefCell<(Vec<f64>, Vec<f64>)> = RefCell::new((Vec::new(), Vec::new()));
+    let constraint_values = |unit: &[f64]| -> Vec<f64> {
+        let mut cache = cache.borrow_mut();
+        if cache.0.as_slice() != unit {
+            let values = constraints(&to_box(unit, bounds));
+            *cache = (unit.to_vec(), values);
+        }
+        cache.1.clone()
+    };
+    let count = constraint_values(&vec![0.5; dims]).len();
+    let penalty = |unit: &[f64], _: &mut ()| -> f64 {
+        evaluations.set(evaluations.get() + 1);
+        let value = objective(&to_box(unit, bounds));
+        // COBYLA cannot step away from a NaN; a huge value it can.
+        if value.is_finite() { -value } else { 1e30 }
+    };
+    let constraint_fns: Vec<Box<dyn cobyla::Func<()> + '_>> = (0..count)
+        .map(|k| {
+            let values = &constraint_values;
+            Box::new(move |unit: &[f64], _: &mut ()| {
+                values(unit)
+                    .get(k)
+                    .copied()
+                    .filter(|v| v.is_finite())
+                    .unwrap_or(-1e30)
+            }) as Box<dyn cobyla::Func<()> + '_>
+        })
+        .collect();
+    let cons: Vec<&dyn cobyla::Func<()>> = constraint_fns.iter().map(|f| f.as_ref()).collect();
+    let unit_box = vec![(0.0, 1.0); dims];
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    for start in &settings.starts {
+        if start.len() != dims {
+            continue;
+        }
+        let mut origin = start.clone();
+        clamp_unit(&mut origin);
+        let stop = cobyla::StopTols {
+            ftol_rel: settings.tolerance,
+            ..cobyla::StopTols::default()
+        };
+        // A failed status (round-off, say) may still end at a good point;
+        // the point is judged below either way.
+        let end = match cobyla::minimize(
+            penalty,
+            &origin,
+            &unit_box,
+            &cons,
+            (),
+            settings.iterations,
+            cobyla::RhoBeg::All(0.1),
+            Some(stop),
+        ) {
+            Ok((_, x, _)) | Err((_, x, _)) => x,
+        };
+        let mut end = end;
+        clamp_unit(&mut end);
+        // A feasible start counts too, so the result is never worse than it.
+        for point in [origin, end] {
+            let feasible = constraint_values(&point)
+                .iter()
+                .all(|&c| c >= -crate::feasibility::TOLERANCE);
+            let value = objective(&to_box(&point, bounds));
+            if feasible && value.is_finite() && best.as_ref().is_none_or(|(_, v)| value > *v) {
+                best = Some((point, value));
+            }
+        }
+    }
+    best.map(|(unit, value)| Maximum {
+        x: to_box(&unit, bounds),
+        value,
+        evaluations: evaluations.get(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -187,6 +286,43 @@ mod tests {
             .expect("a finite maximum");
         assert!(found.x.iter().all(|&x| (1.0..=2.0).contains(&x)));
         assert!((found.value - 4.0).abs() < 1e-6, "{}", found.value);
+    }
+
+    #[test]
+    fn a_constraint_moves_the_maximum_onto_its_boundary() {
+        // Maximise x + y on [0, 2]² subject to x² + y² ≤ 2: the optimum is
+        // (1, 1), inside the box, where the circle touches x + y = 2.
+        let bounds = [(0.0, 2.0), (0.0, 2.0)];
+        let search = SearchSettings {
+            starts: vec![vec![0.1, 0.1], vec![0.9, 0.2]],
+            iterations: 2000,
+            tolerance: 1e-12,
+        };
+        let found = maximize_constrained(
+            &bounds,
+            &search,
+            |x| x[0] + x[1],
+            |x| vec![(2.0 - x[0] * x[0] - x[1] * x[1]) / 2.0],
+        )
+        .expect("a feasible maximum");
+        assert!((found.x[0] - 1.0).abs() < 1e-3, "{:?}", found.x);
+        assert!((found.x[1] - 1.0).abs() < 1e-3, "{:?}", found.x);
+        assert!(found.x[0] * found.x[0] + found.x[1] * found.x[1] <= 2.0 + 2e-9);
+        // Without the constraint the box corner decides.
+        let free = maximize_constrained(&bounds, &search, |x| x[0] + x[1], |_| Vec::new())
+            .expect("a maximum");
+        assert!((free.value - 4.0).abs() < 1e-6, "{}", free.value);
+    }
+
+    #[test]
+    fn an_infeasible_problem_gives_none() {
+        let search = SearchSettings {
+            starts: vec![vec![0.5]],
+            iterations: 500,
+            tolerance: 1e-12,
+        };
+        let found = maximize_constrained(&[(0.0, 1.0)], &search, |x| x[0], |x| vec![-1.0 - x[0]]);
+        assert_eq!(found, None);
     }
 
     #[test]

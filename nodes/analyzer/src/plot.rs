@@ -597,6 +597,56 @@ macro_rules! draw_legend {
     };
 }
 
+/// Draws the mesh of a chart on linear axes: labels, ticks, faint grid.
+macro_rules! linear_mesh {
+    ($ctx:expr, $chart:expr, $fx:expr, $fy:expr) => {
+        styled_mesh!($ctx)
+            .x_desc($chart.x_label.as_str())
+            .y_desc($chart.y_label.as_str())
+            .x_labels(X_TICKS)
+            .y_labels(Y_TICKS)
+            .x_label_formatter($fx)
+            .y_label_formatter($fy)
+            .draw()
+            .map_err(drawing)
+    };
+}
+
+/// Where the legend of a chart on linear axes goes, its y range raised for
+/// it, and the tick steps of both axes.
+struct LinearFrame {
+    plan: LegendPlan,
+    xr: (f64, f64),
+    yr: (f64, f64),
+}
+
+impl LinearFrame {
+    /// The frame for `lines` and `labels` over `xr` × `yr`.
+    fn new(
+        chart: &Chart,
+        lines: &[Vec<(f64, f64)>],
+        labels: &[&str],
+        xr: (f64, f64),
+        yr: (f64, f64),
+    ) -> Self {
+        let px = plot_pixels(chart.width, chart.height, &chart.title, 72, 0);
+        let plan = plan_legend(lines, xr, yr, labels, px, false);
+        Self {
+            plan,
+            xr,
+            yr: plan.raise(yr),
+        }
+    }
+
+    fn x_ticks(&self) -> impl Fn(&f64) -> String {
+        ticks(self.xr, X_TICKS)
+    }
+
+    fn y_ticks(&self) -> impl Fn(&f64) -> String {
+        ticks(self.yr, Y_TICKS)
+    }
+}
+
 /// Lines of y against x, one per series, with a legend (Fig. 9: W against
 /// speed, curve radius or load; also Fig. 7 drawn as lines).
 ///
@@ -611,23 +661,13 @@ pub fn line_chart(chart: &Chart, series: &[Series], markers: bool) -> Result<Str
     let yr = axis_range(name, series.iter().flat_map(|s| s.y.iter().copied()), 0.08)?;
     let lines: Vec<Vec<(f64, f64)>> = series.iter().map(|s| pairs(&s.x, &s.y)).collect();
     let labels: Vec<&str> = series.iter().map(|s| s.name.as_str()).collect();
-    let px = plot_pixels(chart.width, chart.height, &chart.title, 72, 0);
-    let plan = plan_legend(&lines, xr, yr, &labels, px, false);
-    let yr = plan.raise(yr);
-    let (fx, fy) = (ticks(xr, X_TICKS), ticks(yr, Y_TICKS));
+    let frame = LinearFrame::new(chart, &lines, &labels, xr, yr);
+    let (plan, yr, fx, fy) = (frame.plan, frame.yr, frame.x_ticks(), frame.y_ticks());
     render(chart.width, chart.height, |root| {
         let mut ctx = builder(root, &chart.title, 72, 0)
             .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
             .map_err(drawing)?;
-        styled_mesh!(ctx)
-            .x_desc(chart.x_label.as_str())
-            .y_desc(chart.y_label.as_str())
-            .x_labels(X_TICKS)
-            .y_labels(Y_TICKS)
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .draw()
-            .map_err(drawing)?;
+        linear_mesh!(ctx, chart, &fx, &fy)?;
         for (i, (s, line)) in series.iter().zip(&lines).enumerate() {
             let color = palette(i);
             ctx.draw_series(LineSeries::new(line.iter().copied(), color.stroke_width(2)))
@@ -826,6 +866,87 @@ pub fn scatter_predicted_actual(
     })
 }
 
+/// A vertical reference line of [`trade_off`]: a limit, or the bound the
+/// surrogate must keep below it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    /// Legend text.
+    pub name: String,
+    /// Position on the x axis.
+    pub x: f64,
+}
+
+/// Points of y against x, one colour per series, with vertical reference
+/// lines (dashed, in the reference grey and then darker): the S/N of every
+/// design against its worst case of a limit, with the limit drawn in, the
+/// trade-off an engineer discusses.
+pub fn trade_off(
+    chart: &Chart,
+    series: &[Series],
+    markers: &[Marker],
+) -> Result<String, PlotError> {
+    chart.check()?;
+    check_all("trade_off", series)?;
+    check_values(
+        "markers",
+        "x",
+        &markers.iter().map(|m| m.x).collect::<Vec<f64>>(),
+    )?;
+    let name = &series[0].name;
+    let xr = axis_range(
+        name,
+        series
+            .iter()
+            .flat_map(|s| s.x.iter().copied())
+            .chain(markers.iter().map(|m| m.x)),
+        0.05,
+    )?;
+    let yr = axis_range(name, series.iter().flat_map(|s| s.y.iter().copied()), 0.08)?;
+    let mut lines: Vec<Vec<(f64, f64)>> = series
+        .iter()
+        .flat_map(|s| pairs(&s.x, &s.y).into_iter().map(|p| vec![p]))
+        .collect();
+    lines.extend(markers.iter().map(|m| vec![(m.x, yr.0), (m.x, yr.1)]));
+    let mut labels: Vec<&str> = series.iter().map(|s| s.name.as_str()).collect();
+    labels.extend(markers.iter().map(|m| m.name.as_str()));
+    let frame = LinearFrame::new(chart, &lines, &labels, xr, yr);
+    let (plan, yr, fx, fy) = (frame.plan, frame.yr, frame.x_ticks(), frame.y_ticks());
+    render(chart.width, chart.height, |root| {
+        let mut ctx = builder(root, &chart.title, 72, 0)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+            .map_err(drawing)?;
+        linear_mesh!(ctx, chart, &fx, &fy)?;
+        for (k, marker) in markers.iter().enumerate() {
+            // The first marker (the limit) in black, the others grey.
+            let color = if k == 0 { BLACK } else { REFERENCE };
+            ctx.draw_series(DashedLineSeries::new(
+                [(marker.x, yr.0), (marker.x, yr.1)],
+                8,
+                5,
+                color.stroke_width(2),
+            ))
+            .map_err(drawing)?
+            .label(marker.name.as_str())
+            .legend(line_legend(color));
+        }
+        for (i, s) in series.iter().enumerate() {
+            let color = palette(i);
+            // Candidates (after the first series) get larger marks, so the
+            // chosen designs stand out among the inner runs.
+            let size = if i == 0 { 4 } else { 7 };
+            ctx.draw_series(
+                s.x.iter()
+                    .zip(&s.y)
+                    .map(|(&x, &y)| Circle::new((x, y), size, color.mix(0.85).filled())),
+            )
+            .map_err(drawing)?
+            .label(s.name.as_str())
+            .legend(move |(x, y)| Circle::new((x + 11, y), size, color.filled()));
+        }
+        draw_legend!(ctx, plan.pos())
+    })
+}
+
 /// Width of the centred part of a `width` × `height` figure whose plot area,
 /// after the caption, tick labels and axis labels that [`builder`] adds, is
 /// about square.
@@ -987,23 +1108,13 @@ pub fn time_history(chart: &Chart, series: &[Series]) -> Result<String, PlotErro
         })
         .collect();
     let labels: Vec<&str> = series.iter().map(|s| s.name.as_str()).collect();
-    let px = plot_pixels(chart.width, chart.height, &chart.title, 72, 0);
-    let plan = plan_legend(&lines, xr, yr, &labels, px, false);
-    let yr = plan.raise(yr);
-    let (fx, fy) = (ticks(xr, X_TICKS), ticks(yr, Y_TICKS));
+    let frame = LinearFrame::new(chart, &lines, &labels, xr, yr);
+    let (plan, yr, fx, fy) = (frame.plan, frame.yr, frame.x_ticks(), frame.y_ticks());
     render(chart.width, chart.height, |root| {
         let mut ctx = builder(root, &chart.title, 72, 0)
             .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
             .map_err(drawing)?;
-        styled_mesh!(ctx)
-            .x_desc(chart.x_label.as_str())
-            .y_desc(chart.y_label.as_str())
-            .x_labels(X_TICKS)
-            .y_labels(Y_TICKS)
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .draw()
-            .map_err(drawing)?;
+        linear_mesh!(ctx, chart, &fx, &fy)?;
         for (i, (s, line)) in series.iter().zip(&lines).enumerate() {
             let color = palette(i);
             // Later series are drawn over earlier ones; a little transparency
@@ -1639,6 +1750,87 @@ mod tests {
                 right: 30,
                 ..
             })
+        ));
+    }
+
+    #[test]
+    fn trade_off_draws_every_design_and_a_vertical_line_per_marker() {
+        let runs = Series::new(
+            "inner runs",
+            vec![31.0, 36.0, 44.0, 52.0],
+            vec![-8.4, -8.1, -7.7, -7.3],
+        );
+        let chosen = Series::new("best-run", vec![36.0], vec![-8.1]);
+        let markers = [
+            Marker {
+                name: "limit 40 mm".into(),
+                x: 40.0,
+            },
+            Marker {
+                name: "surrogate bound 38 mm".into(),
+                x: 38.0,
+            },
+        ];
+        let svg = trade_off(
+            &Chart::new("S/N against the travel", "worst travel (mm)", "S/N (dB)"),
+            &[runs.clone(), chosen],
+            &markers,
+        )
+        .expect("chart");
+        let els = parse(&svg);
+        let t = texts(&els);
+        for want in [
+            "inner runs",
+            "best-run",
+            "limit 40 mm",
+            "surrogate bound 38 mm",
+        ] {
+            assert!(t.contains(&want), "missing {want}");
+        }
+        // Every point plus one legend mark per series.
+        assert_eq!(with(&els, "circle", "fill", &hex(palette(0))).len(), 4 + 1);
+        assert_eq!(with(&els, "circle", "fill", &hex(palette(1))).len(), 1 + 1);
+        // Each marker is a column of short vertical dashes at one x (the
+        // axis lines are long), the limit right of the bound.
+        let dashes = |color: &str| -> Vec<i32> {
+            with(&els, "polyline", "stroke", color)
+                .iter()
+                .map(|e| points(e))
+                .filter(|p| {
+                    p.len() == 2 && p[0].0 == p[1].0 && (1..=10).contains(&(p[0].1 - p[1].1).abs())
+                })
+                .map(|p| p[0].0)
+                .collect()
+        };
+        // Black tick marks are short vertical lines too, one per tick: the
+        // marker is the x that holds a whole column of dashes.
+        let column = |xs: Vec<i32>| -> (i32, usize) {
+            let mut counts: HashMap<i32, usize> = HashMap::new();
+            for x in xs {
+                *counts.entry(x).or_default() += 1;
+            }
+            counts
+                .into_iter()
+                .max_by_key(|&(x, n)| (n, x))
+                .expect("some dashes")
+        };
+        let (limit_x, limit_dashes) = column(dashes("#000000"));
+        let (bound_x, bound_dashes) = column(dashes(&hex(REFERENCE)));
+        assert!(
+            limit_dashes > 10 && bound_dashes > 10,
+            "{limit_dashes} {bound_dashes}"
+        );
+        assert!(limit_x > bound_x, "{limit_x} {bound_x}");
+        assert!(matches!(
+            trade_off(
+                &chart(),
+                &[runs],
+                &[Marker {
+                    name: "x".into(),
+                    x: f64::NAN
+                }]
+            ),
+            Err(PlotError::NonFinite { .. })
         ));
     }
 

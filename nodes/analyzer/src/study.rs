@@ -13,7 +13,7 @@
 
 use std::collections::BTreeMap;
 
-use railopt_fitter::RbfModel;
+use railopt_fitter::{OutputSurrogate, RbfModel, Surrogates};
 use railopt_planner::design::Design;
 use railopt_planner::study::{
     Candidate, Decision, Job, MAX_CANDIDATES, ParamSet, SURROGATE_FACTORS, Stage, StudyPlan,
@@ -22,11 +22,15 @@ use railopt_planner::study::{
 use railopt_simulator::{ModelOutputs, RunCondition, Suspension};
 use serde::{Deserialize, Serialize};
 
+use crate::feasibility::{
+    Binding, DesignLimit, FactorPosition, LimitConfirmation, LimitsOutcome, RefusedChoice,
+    box_position, design_limits, excess, is_active, surrogate_feasible, surrogate_of,
+};
 use crate::montecarlo::MonteCarloResults;
-use crate::optimize::{SearchSettings, maximize};
+use crate::optimize::{SearchSettings, maximize, maximize_constrained};
 use crate::{
-    AnalysisError, Anova, Comparison, Goal, InnerArray, TaguchiAnalysis, analyze, compare,
-    noise_anova, rank::kendall_tau, sn_ratio,
+    AnalysisError, Anova, Comparison, Goal, InnerArray, Optimum, TaguchiAnalysis, analyze, compare,
+    noise_anova, predict_at, rank::kendall_tau, sn_ratio,
 };
 
 /// What became of one job: its figures, or the worker's error message.
@@ -101,8 +105,13 @@ pub struct RobustOutcome {
     /// ANOVA of `outer_means` over the outer array: which running condition
     /// drives W.
     pub noise_anova: Anova,
-    /// The continuous optimum, if searched.
+    /// The continuous optimum, if searched (under the limits, when there
+    /// are any).
     pub continuous: Option<ContinuousOptimum>,
+    /// The limits beside W on the surrogate: worst cases, feasibility, the
+    /// choices they refused and what binds; `None` without limits.
+    #[serde(default)]
+    pub limits: Option<LimitsOutcome>,
     /// Where each candidate came from, in decision order.
     pub candidates: Vec<CandidateInfo>,
     /// The decision sent to the planner.
@@ -148,9 +157,137 @@ fn push_candidate(candidates: &mut Vec<CandidateInfo>, info: CandidateInfo) {
     }
 }
 
+/// Worst case of each limit's surrogate over `conditions`.
+fn worst_cases(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    limits: &[DesignLimit],
+    suspension: Suspension,
+    conditions: &[RunCondition],
+) -> Result<Vec<f64>, AnalysisError> {
+    limits
+        .iter()
+        .map(|limit| {
+            let model = surrogate_of(surrogates, &limit.output)?;
+            Ok(surrogate_w(plan, model, suspension, conditions)?
+                .into_iter()
+                .map(|(value, _)| value)
+                .fold(f64::NEG_INFINITY, f64::max))
+        })
+        .collect()
+}
+
+/// Names of the limits whose surrogate bound `worst` breaks.
+fn broken_limits(limits: &[DesignLimit], worst: &[f64]) -> Vec<String> {
+    limits
+        .iter()
+        .zip(worst)
+        .filter(|(limit, value)| **value > limit.surrogate_bound())
+        .map(|(limit, _)| limit.output.clone())
+        .collect()
+}
+
+/// Every combination of levels, `levels[k]` levels for factor k, in
+/// lexicographic order.
+fn level_combinations(levels: &[usize]) -> Vec<Vec<usize>> {
+    let mut all = vec![Vec::new()];
+    for &count in levels {
+        all = all
+            .into_iter()
+            .flat_map(|prefix: Vec<usize>| {
+                (0..count).map(move |level| {
+                    let mut next = prefix.clone();
+                    next.push(level);
+                    next
+                })
+            })
+            .collect();
+    }
+    all
+}
+
+/// The additive model's best level combination whose suspension keeps
+/// every limit on the surrogate: the combinations in order of predicted
+/// S/N, the first feasible one. `None` when none is.
+fn feasible_main_effects(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    limits: &[DesignLimit],
+    inner: &InnerArray,
+    analysis: &TaguchiAnalysis,
+    outer: &[RunCondition],
+) -> Result<Option<(Optimum, Suspension)>, AnalysisError> {
+    let mut ranked: Vec<Optimum> = level_combinations(&inner.levels)
+        .iter()
+        .map(|levels| predict_at(inner, &analysis.sn_table, &analysis.mean_table, levels))
+        .collect::<Result<_, _>>()?;
+    // Stable: equal predictions keep the lexicographic order.
+    ranked.sort_by(|a, b| b.predicted_sn.total_cmp(&a.predicted_sn));
+    for optimum in ranked {
+        let suspension = plan
+            .suspension_at_levels(&optimum.levels)
+            .map_err(|error| AnalysisError::Study {
+                reason: error.to_string(),
+            })?;
+        let worst = worst_cases(plan, surrogates, limits, suspension, outer)?;
+        if surrogate_feasible(limits, &worst) {
+            return Ok(Some((optimum, suspension)));
+        }
+    }
+    Ok(None)
+}
+
+/// Jobs whose results [`decide`] needs: the simulated crossed design, which
+/// calibrates the margins of the limits, when the study has both.
+pub fn decision_inputs(plan: &StudyPlan) -> Vec<u64> {
+    if plan.constraints().limits.is_empty() {
+        return Vec::new();
+    }
+    plan.phase_one()
+        .iter()
+        .filter(|job| matches!(job.stage, Stage::Truth { .. }))
+        .map(|job| job.id)
+        .collect()
+}
+
+/// The largest error of `output`'s surrogate on the simulated crossed
+/// design; `None` without one. Failed runs are left out.
+fn crossed_error(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    results: &BTreeMap<u64, JobOutcome>,
+    output: &str,
+) -> Result<Option<f64>, AnalysisError> {
+    let model = surrogate_of(surrogates, output)?;
+    let mut largest: Option<f64> = None;
+    for id in decision_inputs(plan) {
+        let job = plan
+            .job(id)
+            .ok_or(AnalysisError::MissingResult { job: id })?;
+        let simulated = match results.get(&id) {
+            Some(Ok(outputs)) => outputs.get(output),
+            Some(Err(_)) => None,
+            None => return Err(AnalysisError::MissingResult { job: id }),
+        };
+        if let Some(simulated) = simulated {
+            let predicted = model.predict(&plan.surrogate_point(&job.case))?.value;
+            let error = (predicted - simulated).abs();
+            largest = Some(largest.map_or(error, |l| l.max(error)));
+        }
+    }
+    Ok(largest)
+}
+
 /// Stage 3: evaluates the crossed design on the surrogate, analyses it and
-/// chooses the candidates to validate.
-pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, AnalysisError> {
+/// chooses the candidates to validate, each among the designs that keep the
+/// study's limits on the surrogate. `results` holds at least the jobs of
+/// [`decision_inputs`].
+pub fn decide(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    results: &BTreeMap<u64, JobOutcome>,
+) -> Result<RobustOutcome, AnalysisError> {
+    let model = &surrogates.w;
     let crossed = plan.crossed_design();
     let outer = plan.outer_conditions();
     let goal = plan.config.robust.goal;
@@ -183,16 +320,87 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
         .collect();
     let noise_anova = noise_anova(&inner_array(&crossed.outer), &outer_means)?;
 
+    let mut crossed_errors = BTreeMap::new();
+    for limit in &plan.constraints().limits {
+        crossed_errors.insert(
+            limit.output.clone(),
+            crossed_error(plan, surrogates, results, &limit.output)?,
+        );
+    }
+    let limits = design_limits(plan.constraints(), surrogates, |output| {
+        crossed_errors.get(output).copied().flatten()
+    })?;
+    let inner_worst: Vec<Vec<f64>> = (0..crossed.inner.runs().len())
+        .map(|run| {
+            worst_cases(
+                plan,
+                surrogates,
+                &limits,
+                plan.inner_suspension(run),
+                &outer,
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    let inner_feasible: Vec<bool> = inner_worst
+        .iter()
+        .map(|worst| surrogate_feasible(&limits, worst))
+        .collect();
+    let feasible_runs = inner_feasible.iter().filter(|&&f| f).count();
+    let mut refused = Vec::new();
+
     let mut candidates = Vec::new();
-    let best = analysis.best_run;
+    let unconstrained_best = analysis.best_run;
+    // The largest S/N among the feasible runs; with none feasible, the run
+    // that breaks its limits least, flagged in its origin.
+    let best = if feasible_runs > 0 {
+        (0..inner_feasible.len())
+            .filter(|&run| inner_feasible[run])
+            .fold(None::<usize>, |best, run| match best {
+                Some(b) if analysis.runs[b].sn >= analysis.runs[run].sn => Some(b),
+                _ => Some(run),
+            })
+            .unwrap_or(unconstrained_best)
+    } else {
+        (0..inner_worst.len())
+            .fold(None::<(usize, f64)>, |best, run| {
+                let e = excess(&limits, &inner_worst[run], DesignLimit::surrogate_bound);
+                match best {
+                    Some((_, b)) if b <= e => best,
+                    _ => Some((run, e)),
+                }
+            })
+            .map_or(unconstrained_best, |(run, _)| run)
+    };
+    let runs = inner_feasible.len();
+    let best_origin = if limits.is_empty() || best == unconstrained_best && feasible_runs == runs {
+        format!(
+            "inner run T{} of the crossed design, the largest S/N (the paper's rule)",
+            best + 1
+        )
+    } else if feasible_runs == 0 {
+        format!(
+            "inner run T{}: no inner run keeps every limit on the surrogate; this one exceeds them least",
+            best + 1
+        )
+    } else {
+        format!(
+            "inner run T{}, the largest S/N among the {feasible_runs} of {runs} inner runs that keep every limit on the surrogate",
+            best + 1
+        )
+    };
+    if best != unconstrained_best {
+        refused.push(RefusedChoice {
+            candidate: "best-run".to_owned(),
+            suspension: plan.inner_suspension(unconstrained_best),
+            sn: analysis.runs[unconstrained_best].sn,
+            breaks: broken_limits(&limits, &inner_worst[unconstrained_best]),
+        });
+    }
     push_candidate(
         &mut candidates,
         CandidateInfo {
             name: "best-run".to_owned(),
-            origin: format!(
-                "inner run T{} of the crossed design, the largest S/N (the paper's rule)",
-                best + 1
-            ),
+            origin: best_origin,
             suspension: plan.inner_suspension(best),
             predicted_sn: analysis.runs[best].sn,
             predicted_mean: analysis.runs[best].mean,
@@ -200,17 +408,45 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
             same_as: Vec::new(),
         },
     );
+
     let optimum = &analysis.main_effects_optimum;
     let main_effects = plan
         .suspension_at_levels(&optimum.levels)
         .map_err(|error| AnalysisError::Study {
             reason: error.to_string(),
         })?;
+    let main_effects_worst = worst_cases(plan, surrogates, &limits, main_effects, &outer)?;
+    let (optimum, main_effects, origin) = if surrogate_feasible(&limits, &main_effects_worst) {
+        (
+            optimum.clone(),
+            main_effects,
+            "per factor, the level of largest mean S/N (additive model)".to_owned(),
+        )
+    } else {
+        refused.push(RefusedChoice {
+            candidate: "main-effects".to_owned(),
+            suspension: main_effects,
+            sn: optimum.predicted_sn,
+            breaks: broken_limits(&limits, &main_effects_worst),
+        });
+        match feasible_main_effects(plan, surrogates, &limits, &inner, &analysis, &outer)? {
+            Some((feasible, suspension)) => (
+                feasible,
+                suspension,
+                "the level combination of largest S/N by the additive model that keeps every limit on the surrogate".to_owned(),
+            ),
+            None => (
+                optimum.clone(),
+                main_effects,
+                "per factor, the level of largest mean S/N (additive model); no level combination keeps every limit on the surrogate".to_owned(),
+            ),
+        }
+    };
     push_candidate(
         &mut candidates,
         CandidateInfo {
             name: "main-effects".to_owned(),
-            origin: "per factor, the level of largest mean S/N (additive model)".to_owned(),
+            origin,
             suspension: main_effects,
             predicted_sn: optimum.predicted_sn,
             predicted_mean: optimum.predicted_mean,
@@ -219,15 +455,59 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
         },
     );
 
+    let mut binding = None;
     let continuous = if plan.config.continuous.enabled {
-        let optimum = continuous_optimum(plan, model, goal, &outer)?;
-        if let Some(found) = &optimum {
+        let free = continuous_optimum(plan, model, goal, &outer)?;
+        let found = match free {
+            Some(free) if !limits.is_empty() => {
+                let free_worst = worst_cases(plan, surrogates, &limits, free.suspension, &outer)?;
+                let (found, worst) = if surrogate_feasible(&limits, &free_worst) {
+                    (Some(free.clone()), free_worst)
+                } else {
+                    refused.push(RefusedChoice {
+                        candidate: "continuous".to_owned(),
+                        suspension: free.suspension,
+                        sn: free.sn,
+                        breaks: broken_limits(&limits, &free_worst),
+                    });
+                    let start = plan.inner_suspension(best);
+                    let limited = constrained_optimum(
+                        plan,
+                        surrogates,
+                        &limits,
+                        goal,
+                        &outer,
+                        (feasible_runs > 0).then_some(start),
+                    )?;
+                    let worst = match &limited {
+                        Some(found) => {
+                            worst_cases(plan, surrogates, &limits, found.suspension, &outer)?
+                        }
+                        None => Vec::new(),
+                    };
+                    (limited, worst)
+                };
+                if let Some(found) = &found {
+                    binding = Some(binding_of(plan, &limits, found, &free, &worst));
+                }
+                found
+            }
+            other => other,
+        };
+        if let Some(found) = &found {
+            let origin = match &binding {
+                Some(b) if !b.active_limits.is_empty() => format!(
+                    "S/N maximised on the surrogate over the whole robust-design box, subject to every limit with its margin (binding: {})",
+                    b.active_limits.join(", ")
+                ),
+                Some(_) => "S/N maximised on the surrogate over the whole robust-design box; no limit binds there".to_owned(),
+                None => "S/N maximised on the surrogate over the whole robust-design box".to_owned(),
+            };
             push_candidate(
                 &mut candidates,
                 CandidateInfo {
                     name: "continuous".to_owned(),
-                    origin: "S/N maximised on the surrogate over the whole robust-design box"
-                        .to_owned(),
+                    origin,
                     suspension: found.suspension,
                     predicted_sn: found.sn,
                     predicted_mean: found.mean,
@@ -236,9 +516,26 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
                 },
             );
         }
-        optimum
+        found
     } else {
         None
+    };
+
+    let limits_outcome = if limits.is_empty() {
+        None
+    } else {
+        let candidate_worst = candidates
+            .iter()
+            .map(|info| worst_cases(plan, surrogates, &limits, info.suspension, &outer))
+            .collect::<Result<_, _>>()?;
+        Some(LimitsOutcome {
+            limits,
+            inner_worst,
+            inner_feasible,
+            candidate_worst,
+            refused,
+            binding,
+        })
     };
 
     let decision = Decision {
@@ -263,6 +560,7 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
         outer_means,
         noise_anova,
         continuous,
+        limits: limits_outcome,
         candidates,
         phase_two: plan
             .phase_two(&decision)
@@ -273,13 +571,70 @@ pub fn decide(plan: &StudyPlan, model: &RbfModel) -> Result<RobustOutcome, Analy
     })
 }
 
-fn continuous_optimum(
+/// Where the control factors of `found` sit, against the unconstrained
+/// optimum `free`, and which limits press on it.
+fn binding_of(
+    plan: &StudyPlan,
+    limits: &[DesignLimit],
+    found: &ContinuousOptimum,
+    free: &ContinuousOptimum,
+    worst: &[f64],
+) -> Binding {
+    let bounds = plan.robust_box();
+    let values = |s: &Suspension| {
+        [
+            s.kpz_kn_per_m,
+            s.cpz_kns_per_m,
+            s.ksz_kn_per_m,
+            s.csz_kns_per_m,
+        ]
+    };
+    let (at, unconstrained) = (values(&found.suspension), values(&free.suspension));
+    Binding {
+        active_limits: limits
+            .iter()
+            .zip(worst)
+            .filter(|(limit, value)| is_active(limit, **value))
+            .map(|(limit, _)| limit.output.clone())
+            .collect(),
+        factors: SURROGATE_FACTORS
+            .iter()
+            .zip(bounds)
+            .zip(at.iter().zip(unconstrained))
+            .map(|((name, range), (&value, free_value))| FactorPosition {
+                factor: (*name).to_owned(),
+                value,
+                position: box_position(value, range),
+                unconstrained: free_value,
+                unconstrained_position: box_position(free_value, range),
+            })
+            .collect(),
+        unconstrained_sn: free.sn,
+        sn: found.sn,
+    }
+}
+
+/// The S/N of `suspension` over the outer array on the surrogate; NaN when
+/// it cannot be computed (the search walks away from it).
+fn surrogate_sn(
     plan: &StudyPlan,
     model: &RbfModel,
     goal: Goal,
     outer: &[RunCondition],
-) -> Result<Option<ContinuousOptimum>, AnalysisError> {
-    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    suspension: Suspension,
+) -> f64 {
+    surrogate_w(plan, model, suspension, outer)
+        .ok()
+        .and_then(|row| {
+            let w: Vec<f64> = row.into_iter().map(|(w, _)| w).collect();
+            sn_ratio(goal, &w).ok()
+        })
+        .unwrap_or(f64::NAN)
+}
+
+/// The continuous optimum's starting points in the unit box: the centre and
+/// a seeded maximin Latin hypercube.
+fn search_starts(plan: &StudyPlan) -> Result<Vec<Vec<f64>>, AnalysisError> {
     let settings = &plan.config.continuous;
     let mut starts = vec![vec![0.5; 4]];
     if settings.starts > 1 {
@@ -291,35 +646,111 @@ fn continuous_optimum(
             )?,
         );
     }
-    let objective = |x: &[f64]| {
-        let suspension = Suspension::from_slice(x);
-        surrogate_w(plan, model, suspension, outer)
-            .ok()
-            .and_then(|row| {
-                let w: Vec<f64> = row.into_iter().map(|(w, _)| w).collect();
-                sn_ratio(goal, &w).ok()
-            })
-            .unwrap_or(f64::NAN)
-    };
-    let search = SearchSettings {
-        starts,
-        iterations: 300,
-        tolerance: 1e-10,
-    };
-    let Some(found) = maximize(&bounds, &search, objective) else {
-        return Ok(None);
-    };
-    let suspension = Suspension::from_slice(&found.x);
+    Ok(starts)
+}
+
+fn optimum_at(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    goal: Goal,
+    outer: &[RunCondition],
+    x: &[f64],
+    evaluations: usize,
+) -> Result<ContinuousOptimum, AnalysisError> {
+    let suspension = Suspension::from_slice(x);
     let w: Vec<f64> = surrogate_w(plan, model, suspension, outer)?
         .into_iter()
         .map(|(w, _)| w)
         .collect();
-    Ok(Some(ContinuousOptimum {
+    Ok(ContinuousOptimum {
         suspension,
         sn: sn_ratio(goal, &w)?,
         mean: w.iter().sum::<f64>() / w.len() as f64,
-        evaluations: found.evaluations,
-    }))
+        evaluations,
+    })
+}
+
+fn continuous_optimum(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    goal: Goal,
+    outer: &[RunCondition],
+) -> Result<Option<ContinuousOptimum>, AnalysisError> {
+    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let search = SearchSettings {
+        starts: search_starts(plan)?,
+        iterations: 300,
+        tolerance: 1e-10,
+    };
+    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, Suspension::from_slice(x));
+    let Some(found) = maximize(&bounds, &search, objective) else {
+        return Ok(None);
+    };
+    optimum_at(plan, model, goal, outer, &found.x, found.evaluations).map(Some)
+}
+
+/// The continuous optimum under the limits: S/N maximised subject to each
+/// limit's surrogate staying below its bound at every outer condition (one
+/// constraint per limit and condition, each a share of its limit, so they
+/// weigh alike). `feasible_start`, a design known to keep the limits, is
+/// tried first.
+fn constrained_optimum(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    limits: &[DesignLimit],
+    goal: Goal,
+    outer: &[RunCondition],
+    feasible_start: Option<Suspension>,
+) -> Result<Option<ContinuousOptimum>, AnalysisError> {
+    let model = &surrogates.w;
+    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let mut starts = Vec::new();
+    if let Some(start) = feasible_start {
+        let x = [
+            start.kpz_kn_per_m,
+            start.cpz_kns_per_m,
+            start.ksz_kn_per_m,
+            start.csz_kns_per_m,
+        ];
+        starts.push(
+            x.iter()
+                .zip(&bounds)
+                .map(|(v, (lo, hi))| (v - lo) / (hi - lo))
+                .collect(),
+        );
+    }
+    starts.extend(search_starts(plan)?);
+    let models: Vec<&RbfModel> = limits
+        .iter()
+        .map(|limit| surrogate_of(surrogates, &limit.output))
+        .collect::<Result<_, _>>()?;
+    let search = SearchSettings {
+        starts,
+        iterations: 2000,
+        tolerance: 1e-10,
+    };
+    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, Suspension::from_slice(x));
+    let constraints = |x: &[f64]| -> Vec<f64> {
+        let suspension = Suspension::from_slice(x);
+        limits
+            .iter()
+            .zip(&models)
+            .flat_map(|(limit, model)| {
+                match surrogate_w(plan, model, suspension, outer) {
+                    Ok(row) => row
+                        .into_iter()
+                        .map(|(value, _)| (limit.surrogate_bound() - value) / limit.max)
+                        .collect(),
+                    // An unpredictable point is infeasible.
+                    Err(_) => vec![f64::NAN; outer.len()],
+                }
+            })
+            .collect()
+    };
+    let Some(found) = maximize_constrained(&bounds, &search, objective, constraints) else {
+        return Ok(None);
+    };
+    optimum_at(plan, model, goal, outer, &found.x, found.evaluations).map(Some)
 }
 
 /// One simulated sample with its surrogate inputs.
@@ -420,8 +851,15 @@ pub struct StudyResults {
     pub training: Vec<Sample>,
     /// Hold-out samples.
     pub holdout: Vec<Sample>,
-    /// The fitted surrogate (kernel, shape, scaling, weights, metrics).
+    /// The fitted surrogate of W (kernel, shape, scaling, weights, metrics).
     pub surrogate: RbfModel,
+    /// The surrogates of the constrained outputs, fitted like W's.
+    #[serde(default)]
+    pub limit_surrogates: Vec<OutputSurrogate>,
+    /// The limits confirmed on the simulator at the validation conditions
+    /// (initial suspension and every candidate); `None` without limits.
+    #[serde(default)]
+    pub limits_confirmed: Option<LimitConfirmation>,
     /// Where the surrogate was used outside its training box.
     pub extrapolation: Extrapolation,
     /// Stage 3 on the surrogate.
@@ -467,6 +905,21 @@ impl Lookup<'_> {
     }
 }
 
+/// The study's surrogates fitted from job outcomes, as the fitter node fits
+/// them from the accepted results: the plan's fit task run on `results`.
+pub fn fit_surrogates(
+    plan: &StudyPlan,
+    results: &BTreeMap<u64, JobOutcome>,
+) -> Result<Surrogates, railopt_fitter::FitError> {
+    plan.fit_task().run(|id, output| {
+        results.get(&id).map(|outcome| match outcome {
+            Ok(outputs) if output == railopt_fitter::W_OUTPUT => Ok(Some(outputs.w)),
+            Ok(outputs) => Ok(outputs.get(output)),
+            Err(message) => Err(message.clone()),
+        })
+    })
+}
+
 /// Surrogate samples of a list of job ids.
 pub fn samples(
     plan: &StudyPlan,
@@ -495,13 +948,14 @@ pub fn samples(
 }
 
 /// Stages 4–7: assembles the results of every job (both phases) with the
-/// surrogate and the decision into the report's figures.
+/// surrogates and the decision into the report's figures.
 pub fn assemble(
     plan: &StudyPlan,
-    model: &RbfModel,
+    surrogates: &Surrogates,
     robust: &RobustOutcome,
     results: &BTreeMap<u64, JobOutcome>,
 ) -> Result<StudyResults, AnalysisError> {
+    let model = &surrogates.w;
     let phase_two = &robust.phase_two;
     let mut lookup = Lookup {
         results,
@@ -598,6 +1052,10 @@ pub fn assemble(
         None
     };
     let montecarlo = montecarlo(plan, robust, montecarlo_w)?;
+    let limits_confirmed = robust
+        .limits
+        .as_ref()
+        .map(|limits| confirm_limits(plan, &limits.limits, robust, results, outer_runs));
     let points_total = inner_runs * outer_runs;
     Ok(StudyResults {
         name: plan.config.study.name.clone(),
@@ -605,6 +1063,8 @@ pub fn assemble(
         training,
         holdout,
         surrogate: model.clone(),
+        limit_surrogates: surrogates.outputs.clone(),
+        limits_confirmed,
         extrapolation: Extrapolation {
             factors: SURROGATE_FACTORS.iter().map(|&s| s.to_owned()).collect(),
             training_box: plan.training_box(),
@@ -625,6 +1085,41 @@ pub fn assemble(
             .filter_map(|(id, outcome)| Some((*id, outcome.as_ref().ok()?.clone())))
             .collect(),
     })
+}
+
+/// The simulated worst case of every limit for each parameter set over the
+/// validation conditions (the outer array), from the runs' own outputs.
+fn confirm_limits(
+    plan: &StudyPlan,
+    limits: &[DesignLimit],
+    robust: &RobustOutcome,
+    results: &BTreeMap<u64, JobOutcome>,
+    conditions: usize,
+) -> LimitConfirmation {
+    let sets = 1 + robust.decision.candidates.len();
+    let mut values = vec![vec![vec![f64::NAN; limits.len()]; conditions]; sets];
+    // The initial suspension's validation runs need no decision: they are
+    // in phase one.
+    for job in plan.phase_one().iter().chain(&robust.phase_two) {
+        let Stage::Validation { set, condition } = job.stage else {
+            continue;
+        };
+        let row = match set {
+            ParamSet::Initial => 0,
+            ParamSet::Candidate(k) => k + 1,
+        };
+        if let (Some(slot), Some(Ok(outputs))) = (
+            values.get_mut(row).and_then(|set| set.get_mut(condition)),
+            results.get(&job.id),
+        ) {
+            for (value, limit) in slot.iter_mut().zip(limits) {
+                *value = outputs.get(&limit.output).unwrap_or(f64::NAN);
+            }
+        }
+    }
+    let mut names = vec!["initial".to_owned()];
+    names.extend(robust.decision.candidates.iter().map(|c| c.name.clone()));
+    LimitConfirmation::new(limits, names, &values)
 }
 
 /// The Monte Carlo statistics of every set; `w[0]` holds the initial
@@ -724,11 +1219,11 @@ fn truth_check(
 /// (`report.md`, `results.json`, CSVs, SVGs). The caller writes them.
 pub fn report_files(
     plan: &StudyPlan,
-    model: &RbfModel,
+    surrogates: &Surrogates,
     robust: &RobustOutcome,
     results: &BTreeMap<u64, JobOutcome>,
 ) -> Result<Vec<crate::report::ReportFile>, AnalysisError> {
-    let assembled = assemble(plan, model, robust, results)?;
+    let assembled = assemble(plan, surrogates, robust, results)?;
     let histories = crate::report::histories(plan, &assembled)?;
     crate::report::render(plan, &assembled, &histories)
 }

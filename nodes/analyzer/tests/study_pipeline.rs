@@ -8,9 +8,9 @@
 use std::collections::BTreeMap;
 
 use railopt_analyzer::report::{histories, render};
-use railopt_analyzer::study::{JobOutcome, assemble, decide, samples};
-use railopt_fitter::fit;
-use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan};
+use railopt_analyzer::study::{JobOutcome, assemble, decide, fit_surrogates};
+use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig};
+use railopt_simulator::Suspension;
 
 /// A small study: a short section and few extra points, so the whole
 /// pipeline runs in seconds in the test profile.
@@ -33,6 +33,8 @@ speed_kmh = [200.0, 260.0, 300.0]
 radius_m = [6000.0, 9000.0]
 [continuous]
 starts = 3
+[montecarlo]
+runs = 8
 "#;
 
 fn run(jobs: &[Job], results: &mut BTreeMap<u64, JobOutcome>) {
@@ -47,40 +49,26 @@ fn run(jobs: &[Job], results: &mut BTreeMap<u64, JobOutcome>) {
     }
 }
 
-fn fitted(plan: &StudyPlan, results: &BTreeMap<u64, JobOutcome>) -> railopt_fitter::RbfModel {
-    let training = samples(plan, &plan.fit_job_ids(), results).unwrap();
-    let holdout = samples(plan, &plan.holdout_job_ids(), results).unwrap();
-    let points: Vec<Vec<f64>> = training.iter().map(|s| s.inputs.clone()).collect();
-    let values: Vec<f64> = training.iter().map(|s| s.ride.w).collect();
-    let model = fit(
-        &points,
-        &values,
-        Some(&plan.training_box()),
-        &plan.config.surrogate,
-    )
-    .unwrap();
-    let hp: Vec<Vec<f64>> = holdout.iter().map(|s| s.inputs.clone()).collect();
-    let hv: Vec<f64> = holdout.iter().map(|s| s.ride.w).collect();
-    let metrics = model.holdout(&hp, &hv).unwrap();
-    model.with_holdout(metrics)
-}
-
 #[test]
 fn reduced_study_end_to_end() {
     let plan = StudyConfig::from_toml(REDUCED).unwrap().check().unwrap();
     let mut results = BTreeMap::new();
     run(&plan.phase_one(), &mut results);
-    let model = fitted(&plan, &results);
-    let robust = decide(&plan, &model).unwrap();
+    let surrogates = fit_surrogates(&plan, &results).unwrap();
+    let model = &surrogates.w;
+    let robust = decide(&plan, &surrogates, &results).unwrap();
     assert!(!robust.decision.candidates.is_empty());
-    // The best run is the inner run of largest surrogate S/N.
+    // The best run is the inner run of largest surrogate S/N among those
+    // that keep the limits.
+    let limits = robust.limits.as_ref().unwrap();
     let sn: Vec<f64> = robust.analysis.runs.iter().map(|r| r.sn).collect();
     let best = (0..sn.len())
-        .max_by(|&a, &b| sn[a].total_cmp(&sn[b]))
+        .filter(|&run| limits.inner_feasible[run])
+        .max_by(|&a, &b| sn[a].total_cmp(&sn[b]).then(b.cmp(&a)))
         .unwrap();
-    assert_eq!(robust.analysis.best_run, best);
-    // The continuous optimum is at least as good as any array run, on the
-    // surrogate it maximised.
+    assert_eq!(robust.candidates[0].suspension, plan.inner_suspension(best));
+    // The continuous optimum is at least as good as any feasible array run,
+    // on the surrogate it maximised.
     let continuous = robust.continuous.as_ref().unwrap();
     assert!(
         continuous.sn >= sn[best] - 1e-9,
@@ -91,7 +79,7 @@ fn reduced_study_end_to_end() {
 
     let phase_two = plan.phase_two(&robust.decision).unwrap();
     run(&phase_two, &mut results);
-    let assembled = assemble(&plan, &model, &robust, &results).unwrap();
+    let assembled = assemble(&plan, &surrogates, &robust, &results).unwrap();
     assert!(assembled.failures.is_empty());
     assert_eq!(assembled.simulations, results.len());
 
@@ -220,4 +208,122 @@ fn reduced_study_end_to_end() {
     // The training table lists every training run.
     let training_csv = String::from_utf8(file("training.csv").contents.clone()).unwrap();
     assert_eq!(training_csv.lines().count(), 1 + 27);
+}
+
+/// The reduced study with one limit, on the air springs' travel.
+fn with_travel_limit(max_mm: f64) -> railopt_planner::study::StudyPlan {
+    let text = format!("{REDUCED}[constraints.limits]\nsecondary_travel_max_mm = {max_mm:?}\n");
+    StudyConfig::from_toml(&text).unwrap().check().unwrap()
+}
+
+#[test]
+fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simulator_confirms_it() {
+    // A limit no design reaches: the unconstrained choices.
+    let loose = with_travel_limit(1000.0);
+    let mut results = BTreeMap::new();
+    run(&loose.phase_one(), &mut results);
+    let surrogates = fit_surrogates(&loose, &results).unwrap();
+    assert_eq!(surrogates.outputs.len(), 1);
+    let free = decide(&loose, &surrogates, &results).unwrap();
+    let free_limits = free.limits.as_ref().unwrap();
+    assert!(free_limits.refused.is_empty());
+    assert!(free_limits.inner_feasible.iter().all(|&f| f));
+    let travel = surrogates.output("secondary_travel_max_mm").unwrap();
+    let outer = loose.outer_conditions();
+    let worst_of = |s: Suspension| {
+        outer
+            .iter()
+            .map(|c| {
+                let point = loose.surrogate_point(&loose.case(s, *c));
+                travel.predict(&point).unwrap().value
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    // The worst cases are the surrogate's maxima over the outer array.
+    for (run, row) in free_limits.inner_worst.iter().enumerate() {
+        assert_eq!(
+            row[0].to_bits(),
+            worst_of(loose.inner_suspension(run)).to_bits()
+        );
+    }
+
+    // A limit whose bound lies at the median inner run: about half the
+    // runs keep it, and the soft corner that W prefers does not.
+    let mut worst: Vec<f64> = free_limits.inner_worst.iter().map(|row| row[0]).collect();
+    worst.sort_by(f64::total_cmp);
+    let median = worst[worst.len() / 2];
+    let travel_limit = &free_limits.limits[0];
+    let error = travel_limit.surrogate_error.max(
+        travel_limit
+            .crossed_error
+            .expect("the reduced study simulates the crossed design"),
+    );
+    let max_mm = median / 0.95 + error;
+    let tight = with_travel_limit(max_mm);
+    let limited = decide(&tight, &surrogates, &results).unwrap();
+    let limits = limited.limits.as_ref().unwrap();
+    let bound = limits.limits[0].surrogate_bound();
+    assert!(bound >= median - 1e-9 && bound < max_mm);
+    let feasible = limits.inner_feasible.iter().filter(|&&f| f).count();
+    assert!(feasible > 0 && feasible < limits.inner_feasible.len());
+    for (run, &ok) in limits.inner_feasible.iter().enumerate() {
+        assert_eq!(ok, limits.inner_worst[run][0] <= bound, "T{}", run + 1);
+    }
+    // Every candidate keeps the bound on the surrogate, and none beats the
+    // unconstrained S/N.
+    for (candidate, row) in limited.candidates.iter().zip(&limits.candidate_worst) {
+        assert!(
+            row[0] <= bound + 1e-9 * max_mm,
+            "{}: {}",
+            candidate.name,
+            row[0]
+        );
+        assert_eq!(row[0].to_bits(), worst_of(candidate.suspension).to_bits());
+    }
+    let free_best = &free.candidates[0];
+    assert!(limited.candidates[0].predicted_sn <= free_best.predicted_sn);
+    let refused = limits
+        .refused
+        .iter()
+        .find(|r| r.candidate == "best-run")
+        .expect("the unconstrained best run breaks the limit");
+    assert_eq!(refused.breaks, vec!["secondary_travel_max_mm".to_owned()]);
+    assert_eq!(refused.suspension, free_best.suspension);
+    // The continuous optimum presses on the limit it was held to.
+    let (free_cont, cont) = (
+        free.continuous.as_ref().unwrap(),
+        limited.continuous.as_ref().unwrap(),
+    );
+    assert!(cont.sn <= free_cont.sn + 1e-9);
+    let binding = limits.binding.as_ref().unwrap();
+    assert_eq!(
+        binding.active_limits,
+        vec!["secondary_travel_max_mm".to_owned()]
+    );
+    assert!(worst_of(cont.suspension) >= bound - 1e-3 * max_mm);
+
+    // The simulator's worst case per set over the validation conditions,
+    // recomputed from the runs themselves.
+    run(&tight.phase_two(&limited.decision).unwrap(), &mut results);
+    let assembled = assemble(&tight, &surrogates, &limited, &results).unwrap();
+    let confirmed = assembled.limits_confirmed.as_ref().unwrap();
+    assert_eq!(confirmed.sets.len(), 1 + limited.candidates.len());
+    let mut maxima = vec![f64::NEG_INFINITY; confirmed.sets.len()];
+    let phase_two = tight.phase_two(&limited.decision).unwrap();
+    for job in tight.phase_one().iter().chain(&phase_two) {
+        if let Stage::Validation { set, .. } = job.stage {
+            let row = match set {
+                ParamSet::Initial => 0,
+                ParamSet::Candidate(k) => k + 1,
+            };
+            let Ok(outputs) = &results[&job.id] else {
+                panic!("failed")
+            };
+            maxima[row] = maxima[row].max(outputs.get("secondary_travel_max_mm").unwrap());
+        }
+    }
+    for (row, worst) in confirmed.worst.iter().enumerate() {
+        assert_eq!(worst[0].to_bits(), maxima[row].to_bits());
+        assert_eq!(confirmed.feasible[row], worst[0] <= max_mm);
+    }
 }

@@ -30,11 +30,17 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let config = railopt_messages::domain_config(&args.study)?;
     let task = receive_fit_task::<ipc::Service>(&config)?;
-    let model = run_fitter::<ipc::Service>(&config, &task)?;
+    let surrogates = run_fitter::<ipc::Service>(&config, &task)?;
     eprintln!(
-        "railopt-fitter: {} centres, LOO RMSE {:.4}",
-        model.centres.len(),
-        model.metrics.loo_rmse
+        "railopt-fitter: W: {} centres, LOO RMSE {:.4}",
+        surrogates.w.centres.len(),
+        surrogates.w.metrics.loo_rmse
     );
+    for surrogate in &surrogates.outputs {
+        eprintln!(
+            "railopt-fitter: {}: LOO RMSE {:.4}",
+            surrogate.output, surrogate.model.metrics.loo_rmse
+        );
+    }
     Ok(())
 }

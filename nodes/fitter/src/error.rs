@@ -123,6 +123,17 @@ pub enum FitError {
         /// The job.
         job_id: u64,
     },
+    /// A training or hold-out run did not report an output the task fits
+    /// (a constrained output that the model does not give).
+    #[error(
+        "job {job_id} did not report the output `{output}`, which the study's [constraints] limit; the model must report it, or its limit be removed"
+    )]
+    MissingOutput {
+        /// The job.
+        job_id: u64,
+        /// The output.
+        output: String,
+    },
     /// A training or hold-out simulation of a fit task failed.
     #[error("training/hold-out job {job_id} failed: {message}")]
     JobFailed {

@@ -36,7 +36,7 @@ pub use kernel::{Kernel, Shape};
 pub use metrics::{FitMetrics, FitWarning, HoldoutMetrics, ShapeTrial};
 pub use model::{Prediction, RbfModel, fit};
 pub use options::FitOptions;
-pub use task::FitTask;
+pub use task::{FitTask, OutputSurrogate, Surrogates, W_OUTPUT};
 
 #[cfg(test)]
 mod tests;

@@ -20,8 +20,8 @@ use railopt_messages::{
     status, study_state, text_of,
 };
 
-use crate::wire::{decode_task, encode_failure, encode_model};
-use crate::{FitTask, RbfModel};
+use crate::wire::{decode_task, encode_failure, encode_surrogates};
+use crate::{FitTask, Surrogates, W_OUTPUT};
 
 /// Fitter failures.
 #[derive(Debug, thiserror::Error)]
@@ -41,8 +41,8 @@ pub enum FitterError {
 }
 
 /// Runs the fitter in the domain of `config` until the study ends.
-/// Returns the model it published.
-pub fn run_fitter<S: Service>(config: &Config, task: &FitTask) -> Result<RbfModel, FitterError>
+/// Returns the surrogates it published.
+pub fn run_fitter<S: Service>(config: &Config, task: &FitTask) -> Result<Surrogates, FitterError>
 where
     Listener<S>: SynchronousMultiplexing,
 {
@@ -66,7 +66,7 @@ where
 
     let wanted: std::collections::BTreeSet<u64> = task.job_ids().collect();
     let mut results = BTreeMap::new();
-    let mut model: Option<RbfModel> = None;
+    let mut model: Option<Surrogates> = None;
     msg::run_node_loop(
         &[&accepted_listener, &status_listener],
         msg::IDLE_CHECK_INTERVAL,
@@ -82,10 +82,14 @@ where
             if model.is_none() && results.len() == wanted.len() {
                 let started = std::time::Instant::now();
                 let fitted = task
-                    .run(|id| {
+                    .run(|id, output| {
                         results.get(&id).map(|r: &JobResult| {
                             if r.status == status::OK {
-                                Ok(r.outputs.w)
+                                Ok(if output == W_OUTPUT {
+                                    Some(r.outputs.w)
+                                } else {
+                                    r.outputs.value(output)
+                                })
                             } else {
                                 Err(text_of(&r.message))
                             }
@@ -97,7 +101,7 @@ where
                     started.elapsed().as_secs_f64()
                 );
                 let wire = match &fitted {
-                    Ok(m) => encode_model(m)?,
+                    Ok(m) => encode_surrogates(m)?,
                     Err(message) => encode_failure(message),
                 };
                 let sample = model_pub

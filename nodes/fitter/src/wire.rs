@@ -1,5 +1,5 @@
-//! The one conversion between the fitter's types and their wire forms: a
-//! fitted [`RbfModel`] as [`ModelWire`], a [`FitTask`] as [`FitTaskWire`].
+//! The one conversion between the fitter's types and their wire forms: the
+//! fitted [`Surrogates`] as [`ModelWire`], a [`FitTask`] as [`FitTaskWire`].
 //! Both are JSON with round-trip floats in a fixed-capacity zero-copy
 //! payload (one message each per study), so the receiver rebuilds them bit
 //! for bit. A failed fit travels as a model payload with `ok = 0` and its
@@ -9,7 +9,7 @@ use railopt_messages::{
     FitTaskWire, MAX_FIT_TASK_BYTES, MAX_MODEL_BYTES, MessageError, ModelWire, text_of, wire_text,
 };
 
-use crate::{FitTask, RbfModel};
+use crate::{FitTask, Surrogates};
 
 /// The JSON of `value`, if it fits `capacity` bytes; `what` names the
 /// value and its size in the error (a payload is never cut).
@@ -56,11 +56,15 @@ pub fn decode_task(wire: &FitTaskWire) -> Result<FitTask, String> {
     serde_json::from_slice(&wire.bytes[..len]).map_err(|e| format!("corrupt fit-task payload: {e}"))
 }
 
-/// Encodes a model; a model too big for [`MAX_MODEL_BYTES`] is an error,
-/// never cut.
-pub fn encode_model(model: &RbfModel) -> Result<Box<ModelWire>, MessageError> {
-    let json = json_within(model, "model", MAX_MODEL_BYTES, || {
-        format!("{} centres", model.centres.len())
+/// Encodes the surrogates; a set too big for [`MAX_MODEL_BYTES`] is an
+/// error, never cut.
+pub fn encode_surrogates(surrogates: &Surrogates) -> Result<Box<ModelWire>, MessageError> {
+    let json = json_within(surrogates, "model", MAX_MODEL_BYTES, || {
+        format!(
+            "{} surrogates of {} centres",
+            1 + surrogates.outputs.len(),
+            surrogates.w.centres.len()
+        )
     })?;
     let mut wire = empty(1, "");
     wire.len = json.len() as u32;
@@ -83,7 +87,7 @@ fn empty(ok: u32, message: &str) -> Box<ModelWire> {
 }
 
 /// Decodes a payload; a failed fit arrives as `Err(message)`.
-pub fn decode_model(wire: &ModelWire) -> Result<RbfModel, String> {
+pub fn decode_surrogates(wire: &ModelWire) -> Result<Surrogates, String> {
     if wire.ok != 1 {
         return Err(text_of(&wire.message));
     }
@@ -94,7 +98,7 @@ pub fn decode_model(wire: &ModelWire) -> Result<RbfModel, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{FitOptions, fit};
+    use crate::{FitOptions, OutputSurrogate, fit};
 
     #[test]
     fn a_model_round_trips_bit_for_bit_and_a_failure_keeps_its_message() {
@@ -103,15 +107,29 @@ mod tests {
             .collect();
         let values: Vec<f64> = points.iter().map(|p| (p[0] * 0.7).sin() + p[1]).collect();
         let model = fit(&points, &values, None, &FitOptions::default()).expect("fits");
-        let back = decode_model(&encode_model(&model).expect("fits the wire")).expect("decodes");
-        assert_eq!(back, model);
+        let travel: Vec<f64> = points.iter().map(|p| 1.0 / (1.0 + p[0] * p[1])).collect();
+        let surrogates = Surrogates {
+            w: model,
+            outputs: vec![OutputSurrogate {
+                output: "travel".into(),
+                model: fit(&points, &travel, None, &FitOptions::default()).expect("fits"),
+            }],
+        };
+        let back = decode_surrogates(&encode_surrogates(&surrogates).expect("fits the wire"))
+            .expect("decodes");
+        assert_eq!(back, surrogates);
         let probe = [0.37, 1.61];
+        for (back, sent) in [
+            (&back.w, &surrogates.w),
+            (&back.outputs[0].model, &surrogates.outputs[0].model),
+        ] {
+            assert_eq!(
+                back.predict(&probe).expect("predicts").value.to_bits(),
+                sent.predict(&probe).expect("predicts").value.to_bits()
+            );
+        }
         assert_eq!(
-            back.predict(&probe).expect("predicts").value.to_bits(),
-            model.predict(&probe).expect("predicts").value.to_bits()
-        );
-        assert_eq!(
-            decode_model(&encode_failure("singular system")),
+            decode_surrogates(&encode_failure("singular system")),
             Err("singular system".to_owned())
         );
     }
@@ -124,6 +142,7 @@ mod tests {
             bounds: vec![(0.0, 1.0), (-1.0, 1.0)],
             names: vec!["a".into(), "b".into()],
             options: FitOptions::paper(),
+            outputs: vec!["secondary_travel_max_mm".into()],
         };
         let back = decode_task(&encode_task(&task).expect("fits the wire")).expect("decodes");
         assert_eq!(back, task);

@@ -10,6 +10,7 @@
 //! * [`design`] — factors with physical levels, designs, crossed designs, the
 //!   paper's Tables 2 and 4.
 //! * [`lhs`] — seeded maximin Latin hypercubes for surrogate testing.
+//! * [`constraints`] — the limits beside W (`[constraints]`), checked once.
 //! * [`montecarlo`] — the Monte Carlo stage: its distributions and seeded samples.
 //! * [`study`] — a study's config, checked once, and the plan of jobs it implies.
 //!
@@ -23,6 +24,7 @@ pub mod catalogue;
 pub mod cli;
 #[cfg(feature = "node")]
 pub mod config_file;
+pub mod constraints;
 pub mod construct;
 pub mod design;
 pub mod error;

@@ -23,6 +23,7 @@ use railopt_simulator::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::constraints::{Constraints, ConstraintsConfig};
 use crate::design::{CrossedDesign, Design, Factor, Goal, Level};
 use crate::error::DoeError;
 use crate::montecarlo::{MonteCarloConfig, MonteCarloSample};
@@ -422,6 +423,8 @@ pub struct StudyConfig {
     pub simulator: SimulatorConfig,
     /// The Monte Carlo stage.
     pub montecarlo: MonteCarloConfig,
+    /// The limits beside W that the design must keep.
+    pub constraints: ConstraintsConfig,
 }
 
 impl StudyConfig {
@@ -580,6 +583,7 @@ pub struct StudyPlan {
     crossed: CrossedDesign,
     extra_conditions: Vec<RunCondition>,
     montecarlo: Vec<MonteCarloSample>,
+    constraints: Constraints,
     phase_one: Vec<Job>,
 }
 
@@ -719,6 +723,9 @@ impl StudyPlan {
         }
 
         let simulator = config.simulator.check()?;
+        let constraints = config
+            .constraints
+            .check(matches!(simulator, Simulator::Builtin))?;
 
         // One full check of a representative case catches bad vehicle or
         // settings values before anything runs; every job reuses them.
@@ -781,6 +788,7 @@ impl StudyPlan {
             crossed,
             extra_conditions,
             montecarlo,
+            constraints,
             phase_one: Vec::new(),
         };
         plan.phase_one = plan.build_phase_one();
@@ -1163,8 +1171,14 @@ impl StudyPlan {
                 .iter()
                 .map(|name| (*name).to_owned())
                 .collect(),
+            outputs: self.constraints.outputs(),
             options: self.config.surrogate.clone(),
         }
+    }
+
+    /// The checked limits beside W.
+    pub fn constraints(&self) -> &Constraints {
+        &self.constraints
     }
 }
 

@@ -24,6 +24,7 @@ mod document;
 mod format;
 mod history;
 mod html;
+mod limits;
 mod markdown;
 mod montecarlo;
 mod sections;
@@ -165,7 +166,7 @@ type SectionFn = fn(Inputs<'_>) -> Result<Section, AnalysisError>;
 
 /// The sections in the order of `report.md`: the headline figures first,
 /// then the stages of the study in the order they ran.
-const SECTIONS: [SectionFn; 20] = [
+const SECTIONS: [SectionFn; 21] = [
     sections::conclusions,
     sections::what_was_run,
     sections::training_samples,
@@ -176,6 +177,7 @@ const SECTIONS: [SectionFn; 20] = [
     sections::sn_anova,
     sections::noise_anova,
     sections::candidates,
+    limits::limits,
     sections::modes,
     sections::truth_check,
     sections::extrapolation,

@@ -13,8 +13,9 @@ use super::format::{
 use super::history::base_condition;
 use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
 use crate::AnalysisError;
+use crate::feasibility::LimitsOutcome;
 use crate::plot::{self, Chart, Series};
-use crate::study::{ConditionSet, Sample};
+use crate::study::{ConditionSet, Sample, StudyResults};
 use crate::taguchi::ResponseTable;
 
 /// The title and the conclusions: what an engineer asks before anything
@@ -112,6 +113,9 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
                 ),
             ));
         }
+    }
+    if let Some(limits) = &robust.limits {
+        md.item(limits_conclusion(results, limits));
     }
     if let Some(extra) = &results.extra_validation {
         for (candidate, cmp) in robust.candidates.iter().zip(&extra.comparisons) {
@@ -225,6 +229,52 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
         ));
     }
     Ok(md)
+}
+
+/// The Conclusions' bullet on the limits: how many inner runs keep them,
+/// whether the simulator confirms every candidate, and what binds.
+fn limits_conclusion(results: &StudyResults, limits: &LimitsOutcome) -> Vec<Span> {
+    let feasible = limits.inner_feasible.iter().filter(|&&f| f).count();
+    let names: Vec<String> = limits
+        .limits
+        .iter()
+        .map(|l| format!("{} ≤ {}", l.output, f3(l.max)))
+        .collect();
+    let mut text = format!(
+        " ({}): {feasible} of {} inner runs keep them on the surrogate with a margin",
+        names.join(", "),
+        limits.inner_feasible.len()
+    );
+    if let Some(confirmed) = &results.limits_confirmed {
+        let broken: Vec<&str> = confirmed
+            .sets
+            .iter()
+            .zip(&confirmed.feasible)
+            .skip(1)
+            .filter(|(_, ok)| !**ok)
+            .map(|(name, _)| name.as_str())
+            .collect();
+        if broken.is_empty() {
+            text.push_str(&format!(
+                "; the simulator confirms every candidate at the {} validation conditions",
+                confirmed.conditions
+            ));
+        } else {
+            text.push_str(&format!(
+                "; on the simulator {} break a limit at the validation conditions",
+                broken.join(", ")
+            ));
+        }
+        if confirmed.feasible.first() == Some(&false) {
+            text.push_str(" (so does the initial suspension)");
+        }
+    }
+    text.push('.');
+    if let Some(binding) = &limits.binding {
+        text.push(' ');
+        text.push_str(&super::limits::binding_sentence(binding));
+    }
+    lead("Limits beside W", text)
 }
 
 /// A list item that opens with its point in bold.
@@ -443,6 +493,12 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
     let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
     header.extend((1..=outer).map(|k| format!("S{k}")));
     header.extend(strings(&["mean", "S/N"]));
+    // Beside W, each limit's worst case over the outer array and whether
+    // the run keeps them all.
+    if let Some(limits) = &robust.limits {
+        header.extend(limits.limits.iter().map(|l| format!("worst {}", l.output)));
+        header.push("feasible".to_owned());
+    }
     let rows: Vec<Vec<String>> = (0..crossed.inner.runs().len())
         .map(|run| {
             let mut row = vec![format!("T{}", run + 1)];
@@ -450,6 +506,17 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
             row.extend(robust.surrogate_w[run].iter().map(|w| f3(*w)));
             row.push(f3(analysis.runs[run].mean));
             row.push(f3(analysis.runs[run].sn));
+            if let Some(limits) = &robust.limits {
+                row.extend(limits.inner_worst[run].iter().map(|w| f3(*w)));
+                row.push(
+                    if limits.inner_feasible[run] {
+                        "yes"
+                    } else {
+                        "no"
+                    }
+                    .to_owned(),
+                );
+            }
             row
         })
         .collect();
@@ -667,8 +734,14 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     if let Some(c) = &robust.continuous {
         let analysis = &robust.analysis;
         md.paragraph(format!(
-            "The continuous search used {} surrogate evaluations and reached S/N {:.3} dB (mean W {:.3}) against {:.3} dB for the best inner run.",
-            c.evaluations, c.sn, c.mean, analysis.runs[analysis.best_run].sn
+            "The continuous search used {} surrogate evaluations and reached S/N {:.3} dB (mean W {:.3}) against {:.3} dB for the best-run candidate.",
+            c.evaluations,
+            c.sn,
+            c.mean,
+            robust
+                .candidates
+                .first()
+                .map_or(analysis.runs[analysis.best_run].sn, |best| best.predicted_sn)
         ));
     }
     Ok(md)

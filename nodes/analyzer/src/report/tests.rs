@@ -6,17 +6,17 @@
 use std::collections::BTreeMap;
 use std::sync::LazyLock;
 
-use railopt_fitter::{RbfModel, fit};
 use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, SweepVariable};
 use railopt_simulator::RunFigures;
 use railopt_simulator::{History, Window};
 
 use super::format::fmt_suspension;
 use super::history::{floor_acceleration, spectra};
+use super::limits::limits;
 use super::montecarlo::montecarlo;
 use super::sections::*;
 use super::{Inputs, NamedHistory, ReportFile, SECTIONS, Section, render};
-use crate::study::{FailedJob, JobOutcome, StudyResults, assemble, decide, samples};
+use crate::study::{FailedJob, JobOutcome, StudyResults, assemble, decide, fit_surrogates};
 
 mod html;
 
@@ -48,10 +48,20 @@ fn fake_w(x: &[f64]) -> f64 {
         + 1e4 / x[6]
 }
 
+/// The air springs' worst travel (mm): larger for soft air springs and
+/// at speed, so the default 50 mm limit refuses the soft corner.
+fn fake_secondary_travel(x: &[f64]) -> f64 {
+    10.0 + 3500.0 / x[2] + 0.03 * x[4]
+}
+
 fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>) {
     for job in jobs {
-        let w = fake_w(&plan.surrogate_point(&job.case));
+        let x = plan.surrogate_point(&job.case);
+        let w = fake_w(&x);
         let ride = RunFigures {
+            secondary_travel_max_mm: fake_secondary_travel(&x),
+            primary_travel_max_mm: 6.0 + 2000.0 / x[0],
+            wheel_unloading_max: 0.3 + 5e-4 * x[4],
             w,
             w_front: w,
             w_rear: w - 0.01,
@@ -65,24 +75,6 @@ fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>)
     }
 }
 
-fn fitted(plan: &StudyPlan, outcomes: &BTreeMap<u64, JobOutcome>) -> RbfModel {
-    let training = samples(plan, &plan.fit_job_ids(), outcomes).expect("training samples");
-    let holdout = samples(plan, &plan.holdout_job_ids(), outcomes).expect("hold-out samples");
-    let points: Vec<Vec<f64>> = training.iter().map(|s| s.inputs.clone()).collect();
-    let values: Vec<f64> = training.iter().map(|s| s.ride.w).collect();
-    let model = fit(
-        &points,
-        &values,
-        Some(&plan.training_box()),
-        &plan.config.surrogate,
-    )
-    .expect("the fake W is smooth enough to fit");
-    let hp: Vec<Vec<f64>> = holdout.iter().map(|s| s.inputs.clone()).collect();
-    let hv: Vec<f64> = holdout.iter().map(|s| s.ride.w).collect();
-    let metrics = model.holdout(&hp, &hv).expect("hold-out metrics");
-    model.with_holdout(metrics)
-}
-
 struct Fixture {
     plan: StudyPlan,
     results: StudyResults,
@@ -94,11 +86,12 @@ static FIXTURE: LazyLock<Fixture> = LazyLock::new(|| {
         .expect("the fixture study is valid");
     let mut outcomes = BTreeMap::new();
     run(&plan, &plan.phase_one(), &mut outcomes);
-    let model = fitted(&plan, &outcomes);
-    let robust = decide(&plan, &model).expect("decision");
+    let surrogates =
+        fit_surrogates(&plan, &outcomes).expect("the fake outputs are smooth enough to fit");
+    let robust = decide(&plan, &surrogates, &outcomes).expect("decision");
     let phase_two = plan.phase_two(&robust.decision).expect("phase two");
     run(&plan, &phase_two, &mut outcomes);
-    let results = assemble(&plan, &model, &robust, &outcomes).expect("assembled results");
+    let results = assemble(&plan, &surrogates, &robust, &outcomes).expect("assembled results");
     Fixture { plan, results }
 });
 
@@ -598,6 +591,96 @@ fn crossed_surrogate_table_is_the_surrogate_w() {
         assert_cell(&row[table.column("S/N")], robust.analysis.runs[run].sn, 3);
     }
     assert_figures(&s, &["fig6_mean_sn.svg"]);
+    // Each limit's worst case and the run's feasibility beside W.
+    let outcome = robust.limits.as_ref().expect("the default limits");
+    for (run, row) in table.rows.iter().enumerate() {
+        for (k, limit) in outcome.limits.iter().enumerate() {
+            let cell = &row[table.column(&format!("worst {}", limit.output))];
+            assert_cell(cell, outcome.inner_worst[run][k], 3);
+        }
+        let feasible = if outcome.inner_feasible[run] {
+            "yes"
+        } else {
+            "no"
+        };
+        assert_eq!(row[table.column("feasible")], feasible);
+    }
+}
+
+#[test]
+fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the_runs() {
+    let f = fixture();
+    let robust = &f.results.robust;
+    let outcome = robust.limits.as_ref().expect("the default limits");
+    let s = section(limits, &f.results);
+    let md = s.markdown();
+    let all = tables(&md);
+    assert_eq!(all.len(), 2, "{md}");
+    assert_eq!(all[0], csv_table(&s, "limits.csv"));
+    assert_eq!(all[1], csv_table(&s, "limits_confirmed.csv"));
+    // The limits with their margins: the larger of 5 % and the error.
+    let limit_table = &all[0];
+    assert_eq!(limit_table.rows.len(), 3);
+    for (row, limit) in limit_table.rows.iter().zip(&outcome.limits) {
+        assert_eq!(row[0], limit.output);
+        assert_cell(&row[limit_table.column("limit")], limit.max, 3);
+        let crossed = limit
+            .crossed_error
+            .expect("the fixture simulates the crossed design");
+        assert_eq!(
+            limit.margin,
+            (0.05 * limit.max).max(limit.surrogate_error).max(crossed)
+        );
+        assert_cell(&row[limit_table.column("margin")], limit.margin, 3);
+    }
+    // The fake travel exceeds 50 mm for soft air springs at speed: the
+    // unconstrained best run is refused, and every candidate keeps 50 mm
+    // less the margin on the surrogate.
+    let feasible = outcome.inner_feasible.iter().filter(|&&ok| ok).count();
+    assert!(feasible > 0 && feasible < outcome.inner_feasible.len());
+    assert_eq!(
+        number_before(&md, " of 16 inner runs keep every limit") as usize,
+        feasible
+    );
+    assert!(outcome.refused.iter().any(|r| r.candidate == "best-run"));
+    assert!(
+        md.contains("breaks secondary_travel_max_mm on the surrogate"),
+        "{md}"
+    );
+    let travel = outcome
+        .limits
+        .iter()
+        .position(|l| l.output == "secondary_travel_max_mm")
+        .expect("the travel limit");
+    for worst in &outcome.candidate_worst {
+        let limit = &outcome.limits[travel];
+        assert!(
+            worst[travel] <= limit.surrogate_bound() + 1e-9 * limit.max,
+            "{worst:?}"
+        );
+    }
+    // On the simulator (here the fake formula): the worst over the outer
+    // array of each set, recomputed from the formula at the conditions.
+    let confirmed = &all[1];
+    let outer = f.plan.outer_conditions();
+    let mut sets = vec![f.plan.config.initial];
+    sets.extend(robust.candidates.iter().map(|c| c.suspension));
+    assert_eq!(confirmed.rows.len(), sets.len());
+    for (row, suspension) in confirmed.rows.iter().zip(sets) {
+        let worst = outer
+            .iter()
+            .map(|c| fake_secondary_travel(&f.plan.surrogate_point(&f.plan.case(suspension, *c))))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let column = confirmed.column("secondary_travel_max_mm simulator");
+        assert_cell(&row[column], worst, 3);
+    }
+    assert_figures(&s, &["limits_trade_off.svg"]);
+    let conclusions = section(conclusions, &f.results).markdown();
+    assert!(conclusions.contains("Limits beside W"), "{conclusions}");
+    assert!(
+        conclusions.contains(&format!("{feasible} of 16 inner runs keep them")),
+        "{conclusions}"
+    );
 }
 
 #[test]
@@ -754,7 +837,7 @@ fn candidates_table_has_one_row_per_candidate() {
     );
     assert_printed(
         number_before(&s.markdown(), " dB for the best"),
-        robust.analysis.runs[robust.analysis.best_run].sn,
+        robust.candidates[0].predicted_sn,
         3,
     );
     assert_figures(&s, &[]);

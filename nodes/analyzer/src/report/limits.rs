@@ -1,0 +1,226 @@
+//! The limits beside W in the report: which limits the design keeps, how
+//! the margins came about, which choices the limits refused, what binds
+//! the continuous optimum, the simulator's confirmation of every
+//! candidate, and the trade-off between S/N and the limit nearest to
+//! binding.
+
+use super::format::{f3, fmt_suspension, strings};
+use super::{Inputs, Section, Span};
+use crate::AnalysisError;
+use crate::feasibility::{Binding, BoxPosition, LimitsOutcome};
+use crate::plot::{self, Chart, Marker, Series};
+
+fn yes_no(ok: bool) -> String {
+    if ok { "yes" } else { "**no**" }.to_owned()
+}
+
+/// What decides the continuous optimum, in words: the limits that bind and
+/// what they moved, or the bounds of the box that still decide.
+pub(super) fn binding_sentence(binding: &Binding) -> String {
+    let moved = binding.moved_inside();
+    let on_bounds = binding.on_bounds();
+    let bound_text = |factors: &[&crate::feasibility::FactorPosition]| {
+        factors
+            .iter()
+            .map(|f| {
+                let side = match f.position {
+                    BoxPosition::Lower => "lower",
+                    BoxPosition::Upper => "upper",
+                    BoxPosition::Inside => "no",
+                };
+                format!("{} at its {side} bound ({})", f.factor, f3(f.value))
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut text = if binding.active_limits.is_empty() {
+        "No limit binds the continuous optimum: it is the unconstrained one.".to_owned()
+    } else {
+        format!(
+            "{} binds the continuous optimum (S/N {:.3} dB against {:.3} dB without limits).",
+            binding.active_limits.join(" and "),
+            binding.sn,
+            binding.unconstrained_sn
+        )
+    };
+    if !moved.is_empty() {
+        text.push_str(&format!(
+            " The limits push the optimum inside the box in {}.",
+            moved
+                .iter()
+                .map(|f| format!("{} ({} → {})", f.factor, f3(f.unconstrained), f3(f.value)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    if on_bounds.is_empty() {
+        text.push_str(" No bound of the box decides it.");
+    } else {
+        text.push_str(&format!(
+            " The box still decides {}.",
+            bound_text(&on_bounds)
+        ));
+    }
+    text
+}
+
+/// Section 4c: the limits beside W. Empty when the study holds none.
+pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+    let Inputs { plan, results, .. } = inputs;
+    let mut md = Section::default();
+    let Some(outcome) = &results.robust.limits else {
+        return Ok(md);
+    };
+    let robust = &results.robust;
+    md.heading(3, "Limits beside W");
+    md.paragraph(format!(
+        "Every candidate must keep each limit at every one of the {} outer-array conditions (its worst case over them): on the surrogate below the limit minus a margin, then on the simulator below the limit itself. The margin is {:.0} % of the limit, the largest error the output's surrogate made on the hold-out points, or its largest error on the simulated crossed design, whichever is largest.",
+        plan.outer_conditions().len(),
+        100.0 * plan.constraints().margin_share
+    ));
+    let limit_rows: Vec<Vec<String>> = outcome
+        .limits
+        .iter()
+        .map(|l| {
+            vec![
+                l.output.clone(),
+                f3(l.max),
+                l.source.clone(),
+                format!(
+                    "{} ({})",
+                    f3(l.surrogate_error),
+                    if l.error_from_holdout {
+                        "hold-out"
+                    } else {
+                        "leave-one-out"
+                    }
+                ),
+                l.crossed_error.map_or_else(|| "–".to_owned(), f3),
+                f3(l.margin),
+                f3(l.surrogate_bound()),
+            ]
+        })
+        .collect();
+    md.table_and_csv(
+        "limits.csv",
+        &strings(&[
+            "output",
+            "limit",
+            "source",
+            "surrogate max |error|",
+            "crossed-design max |error|",
+            "margin",
+            "surrogate bound",
+        ]),
+        &limit_rows,
+    )?;
+    let feasible = outcome.inner_feasible.iter().filter(|&&f| f).count();
+    md.paragraph(format!(
+        "{feasible} of {} inner runs keep every limit on the surrogate (their worst cases are in the crossed-design table above).",
+        outcome.inner_feasible.len()
+    ));
+    for refused in &outcome.refused {
+        md.item(vec![
+            Span::strong(&refused.candidate),
+            Span::text(format!(
+                ": the unconstrained choice {} (S/N {:.3} dB) breaks {} on the surrogate, so it is not a candidate.",
+                fmt_suspension(&refused.suspension),
+                refused.sn,
+                refused.breaks.join(", ")
+            )),
+        ]);
+    }
+    if let Some(binding) = &outcome.binding {
+        md.paragraph(binding_sentence(binding));
+    }
+
+    // The candidates on the surrogate and on the simulator, side by side.
+    let mut header = strings(&["set"]);
+    for l in &outcome.limits {
+        header.push(format!("{} surrogate", l.output));
+        header.push(format!("{} simulator", l.output));
+    }
+    header.extend(strings(&["feasible (surrogate)", "confirmed (simulator)"]));
+    let confirmed = results.limits_confirmed.as_ref();
+    let rows: Vec<Vec<String>> = confirmed
+        .map(|c| c.sets.clone())
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+        .map(|(row, set)| {
+            // Row 0 is the initial suspension, which has no surrogate
+            // worst case of its own in the decision.
+            let surrogate = row
+                .checked_sub(1)
+                .and_then(|k| outcome.candidate_worst.get(k));
+            let mut cells = vec![set.clone()];
+            for (k, _) in outcome.limits.iter().enumerate() {
+                cells.push(surrogate.map_or_else(|| "–".to_owned(), |w| f3(w[k])));
+                cells.push(confirmed.map_or_else(|| "–".to_owned(), |c| f3(c.worst[row][k])));
+            }
+            cells.push(surrogate.map_or_else(
+                || "–".to_owned(),
+                |w| yes_no(crate::feasibility::surrogate_feasible(&outcome.limits, w)),
+            ));
+            cells.push(confirmed.map_or_else(|| "–".to_owned(), |c| yes_no(c.feasible[row])));
+            cells
+        })
+        .collect();
+    if let Some(c) = confirmed {
+        md.paragraph(format!(
+            "Worst cases over the {} validation conditions (the outer array), on the surrogate and on the simulator:",
+            c.conditions
+        ));
+        md.table_and_csv("limits_confirmed.csv", &header, &rows)?;
+    }
+    if let Some(closest) = outcome.closest_limit() {
+        trade_off_figure(&mut md, robust, outcome, closest)?;
+    }
+    Ok(md)
+}
+
+/// S/N against the worst case of the limit nearest to binding, for every
+/// inner run and candidate, with the limit and the surrogate bound drawn in.
+fn trade_off_figure(
+    md: &mut Section,
+    robust: &crate::study::RobustOutcome,
+    outcome: &LimitsOutcome,
+    closest: usize,
+) -> Result<(), AnalysisError> {
+    let limit = &outcome.limits[closest];
+    let mut series = vec![Series::new(
+        "inner runs (surrogate)",
+        outcome.inner_worst.iter().map(|w| w[closest]).collect(),
+        robust.analysis.runs.iter().map(|r| r.sn).collect(),
+    )];
+    series.extend(
+        robust
+            .candidates
+            .iter()
+            .zip(&outcome.candidate_worst)
+            .map(|(c, w)| Series::new(c.name.clone(), vec![w[closest]], vec![c.predicted_sn])),
+    );
+    let markers = [
+        Marker {
+            name: format!("limit {}", f3(limit.max)),
+            x: limit.max,
+        },
+        Marker {
+            name: format!("surrogate bound {}", f3(limit.surrogate_bound())),
+            x: limit.surrogate_bound(),
+        },
+    ];
+    md.figure(
+        "limits_trade_off.svg",
+        "S/N against the limit nearest to binding",
+        plot::trade_off(
+            &Chart::new(
+                format!("S/N against {}", limit.output),
+                format!("worst {} over the outer array", limit.output),
+                "S/N (dB)",
+            ),
+            &series,
+            &markers,
+        ),
+    )
+}
