@@ -1,5 +1,8 @@
-//! One straight-track run of the default section (2000 m, German high,
-//! 1–80 m, 200 Hz record) at 300 km/h with each solver and model.
+//! One run of the default section (2000 m, German high, 1–80 m, 200 Hz
+//! record) at 300 km/h with each solver and model on straight track, and
+//! the time-domain run in a curve of 7000 m radius (the default tangent,
+//! transition and cant rules, with the roll moment), as the study's
+//! curved conditions run.
 //! Targets: frequency domain ≤ 0.8 ms, time domain (rigid) ≤ 3 ms per run.
 
 use std::hint::black_box;
@@ -8,14 +11,27 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use railopt_simulator::{ModelKind, SimulationCase, SolverKind};
 
 fn bench(c: &mut Criterion) {
-    for (name, solver, model) in [
-        ("freq_rigid", SolverKind::Freq, ModelKind::Rigid),
-        ("time_rigid", SolverKind::Time, ModelKind::Rigid),
-        ("freq_flexible", SolverKind::Freq, ModelKind::Flexible),
-        ("time_flexible", SolverKind::Time, ModelKind::Flexible),
+    for (name, solver, model, radius_m) in [
+        ("freq_rigid", SolverKind::Freq, ModelKind::Rigid, None),
+        ("time_rigid", SolverKind::Time, ModelKind::Rigid, None),
+        ("freq_flexible", SolverKind::Freq, ModelKind::Flexible, None),
+        ("time_flexible", SolverKind::Time, ModelKind::Flexible, None),
+        (
+            "curve_time_rigid",
+            SolverKind::Time,
+            ModelKind::Rigid,
+            Some(7000.0),
+        ),
+        (
+            "curve_time_flexible",
+            SolverKind::Time,
+            ModelKind::Flexible,
+            Some(7000.0),
+        ),
     ] {
         let mut case = SimulationCase::default();
         case.condition.speed_kmh = 300.0;
+        case.condition.radius_m = radius_m;
         case.settings.solver = solver;
         case.settings.model = model;
         let Ok(checked) = case.check() else {

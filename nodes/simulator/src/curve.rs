@@ -29,6 +29,17 @@ use crate::vehicle::{non_negative, positive};
 /// Standard gravity (m/s²).
 pub const GRAVITY: f64 = 9.806_65;
 
+/// The part of the layout a track position lies on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Segment {
+    /// Straight and level (up to and including the tangent's end).
+    Tangent,
+    /// Cant and curvature ramping up.
+    Transition,
+    /// Full cant and curvature.
+    Curve,
+}
+
 /// The laid-out curve.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CurveGeometry {
@@ -66,6 +77,20 @@ impl CurveGeometry {
             transition_m: transition,
             roll_moment: settings.unbalanced_roll_moment,
         })
+    }
+
+    /// The segment at track position `s`. Within [`Segment::Tangent`] and
+    /// within [`Segment::Curve`] every quantity of this layout (rail
+    /// elevation, its slope, curvature, unbalanced acceleration at a given
+    /// speed) is the same at every position, to the last bit.
+    pub fn segment(&self, s: f64) -> Segment {
+        if s <= self.tangent_m {
+            Segment::Tangent
+        } else if s >= self.tangent_m + self.transition_m {
+            Segment::Curve
+        } else {
+            Segment::Transition
+        }
     }
 
     /// Share of the full cant and curvature reached at track position `s`.

@@ -103,29 +103,13 @@ impl LinearOutput {
     /// The complex amplitude at angular frequency ω of the rail part, for
     /// rail-input amplitudes `rails`.
     pub fn rail_harmonic(&self, omega: f64, rails: &[Complex64]) -> Complex64 {
-        if omega > std::f64::consts::TAU * self.rail_max_frequency_hz {
-            return Complex64::new(0.0, 0.0);
-        }
-        (0..RAIL_INPUTS)
-            .map(|i| {
-                let gain = Complex64::new(
-                    self.rail[i] - omega * omega * self.rail_acceleration[i],
-                    omega * self.rail_velocity[i],
-                );
-                gain * rails[i]
-            })
-            .sum()
+        SparseOutput::new(self).rail_harmonic(omega, rails)
     }
 
     /// The complex amplitude at ω of the whole output, for the response
     /// amplitudes `q` (every DOF) and the rail-input amplitudes `rails`.
     pub fn harmonic(&self, omega: f64, q: &[Complex64], rails: &[Complex64]) -> Complex64 {
-        let state: Complex64 = q
-            .iter()
-            .zip(self.displacement.iter().zip(&self.velocity))
-            .map(|(&q, (&a, &c))| Complex64::new(a, omega * c) * q)
-            .sum();
-        state + self.rail_harmonic(omega, rails)
+        SparseOutput::new(self).harmonic(omega, q, rails)
     }
 
     /// The rail part for rail displacements `z` and velocities `dz` of one
@@ -134,6 +118,70 @@ impl LinearOutput {
         (0..RAIL_INPUTS)
             .map(|i| self.rail[i] * z[i] + self.rail_velocity[i] * dz[i])
             .sum()
+    }
+}
+
+/// A [`LinearOutput`] without its zero coefficients, to evaluate at many
+/// harmonics. Its values are the full output's to the last bit: a term
+/// left out is an exact zero, and adding one to a sum that starts from +0
+/// changes nothing (such a sum is never −0).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SparseOutput {
+    /// `(dof, a, c)` where a or c is not zero.
+    state: Vec<(usize, f64, f64)>,
+    /// `(input, d, e, h)` where d, e or h is not zero.
+    rail: Vec<(usize, f64, f64, f64)>,
+    rail_max_frequency_hz: f64,
+}
+
+impl SparseOutput {
+    /// The non-zero coefficients of `output`.
+    pub fn new(output: &LinearOutput) -> Self {
+        let state = output
+            .displacement
+            .iter()
+            .zip(&output.velocity)
+            .enumerate()
+            .filter(|&(_, (&a, &c))| a != 0.0 || c != 0.0)
+            .map(|(i, (&a, &c))| (i, a, c))
+            .collect();
+        let rail = (0..RAIL_INPUTS)
+            .map(|i| {
+                (
+                    i,
+                    output.rail[i],
+                    output.rail_velocity[i],
+                    output.rail_acceleration[i],
+                )
+            })
+            .filter(|&(_, d, e, h)| d != 0.0 || e != 0.0 || h != 0.0)
+            .collect();
+        Self {
+            state,
+            rail,
+            rail_max_frequency_hz: output.rail_max_frequency_hz,
+        }
+    }
+
+    /// See [`LinearOutput::rail_harmonic`].
+    pub fn rail_harmonic(&self, omega: f64, rails: &[Complex64]) -> Complex64 {
+        if omega > std::f64::consts::TAU * self.rail_max_frequency_hz {
+            return Complex64::new(0.0, 0.0);
+        }
+        self.rail
+            .iter()
+            .map(|&(i, d, e, h)| Complex64::new(d - omega * omega * h, omega * e) * rails[i])
+            .sum()
+    }
+
+    /// See [`LinearOutput::harmonic`].
+    pub fn harmonic(&self, omega: f64, q: &[Complex64], rails: &[Complex64]) -> Complex64 {
+        let state: Complex64 = self
+            .state
+            .iter()
+            .map(|&(i, a, c)| Complex64::new(a, omega * c) * q[i])
+            .sum();
+        state + self.rail_harmonic(omega, rails)
     }
 }
 

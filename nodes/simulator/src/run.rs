@@ -48,9 +48,9 @@ use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner};
 use serde::{Deserialize, Serialize};
 
-use crate::curve::CurveGeometry;
+use crate::curve::{CurveGeometry, Segment};
 use crate::error::SimError;
-use crate::limits::{AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals};
+use crate::limits::{AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals, SparseOutput};
 use crate::params::{Load, ModelKind, SimulationCase, SolverKind, Suspension, VehicleParams};
 use crate::ride::{self, Direction};
 use crate::solver::{Discretised, HarmonicSolver};
@@ -426,7 +426,7 @@ impl CheckedCase {
         let phasors = delay_table(&self.model.delays_m, harmonics);
         let inverse = inverse_plan(n);
         let mut spectra: Vec<Vec<Complex64>> = (0..3).map(|_| inverse.make_input_vec()).collect();
-        let limits: Vec<_> = self.limits.all().collect();
+        let limits: Vec<_> = self.limits.all().map(SparseOutput::new).collect();
         let mut limit_spectra: Vec<Vec<Complex64>> =
             limits.iter().map(|_| inverse.make_input_vec()).collect();
         let mut work = Vec::with_capacity(dofs * dofs);
@@ -481,11 +481,12 @@ impl CheckedCase {
         let coupling = RailCoupling::new(&self.model, &[]);
         let phasors = delay_table(&self.model.delays_m, harmonics);
         let inverse = inverse_plan(n);
-        let limits: Vec<_> = self.limits.all().collect();
-        let mut spectra: Vec<Option<Vec<Complex64>>> = limits
-            .iter()
+        let mut spectra: Vec<Option<Vec<Complex64>>> = self
+            .limits
+            .all()
             .map(|output| output.reads_rails().then(|| inverse.make_input_vec()))
             .collect();
+        let limits: Vec<_> = self.limits.all().map(SparseOutput::new).collect();
         let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
         for i in 0..harmonics.left.len() {
             let k = harmonics.first_k + i;
@@ -565,31 +566,43 @@ impl CheckedCase {
         }
         let inverse = inverse_plan(samples);
         let mut spectrum = inverse.make_input_vec();
-        let mut signal = inverse.make_output_vec();
-        let mut out = vec![0.0; period * m];
+        let mut out = zeroed(period * m);
+        // Per step r of a sample interval, each forced row's forces at every
+        // sample, then spread over the steps q · per_sample + r.
+        let mut rows = zeroed(m * samples);
         for r in 0..per_sample {
             let angle = std::f64::consts::TAU * r as f64 / period as f64;
             let shift = Phasors::new(harmonics.last_k(), |k| {
                 [Complex64::from_polar(1.0, angle * k as f64)]
             });
-            for (c, row) in amplitudes.iter().enumerate() {
+            let shifts: Vec<Complex64> = (0..harmonics.left.len())
+                .map(|i| shift.at(harmonics.first_k + i)[0])
+                .collect();
+            let mut forced_rows = Vec::with_capacity(m);
+            for (c, (row, signal)) in amplitudes
+                .iter()
+                .zip(rows.chunks_exact_mut(samples))
+                .enumerate()
+            {
                 if row.iter().all(|a| *a == Complex64::new(0.0, 0.0)) {
                     continue;
                 }
                 spectrum.fill(Complex64::new(0.0, 0.0));
-                for (i, &a) in row.iter().enumerate() {
-                    let k = harmonics.first_k + i;
-                    let [phasor] = shift.at(k);
-                    add_harmonic(&mut spectrum, samples, k, a * phasor);
+                for (i, (&a, &phasor)) in row.iter().zip(&shifts).enumerate() {
+                    add_harmonic(&mut spectrum, samples, harmonics.first_k + i, a * phasor);
                 }
                 let stage = "inverse FFT of the track forces";
-                inverse_fft(inverse.as_ref(), &mut spectrum, &mut signal, stage)?;
-                let steps = out.chunks_exact_mut(m).skip(r).step_by(per_sample);
-                for (step, &value) in steps.zip(&signal) {
-                    step[c] = value;
+                inverse_fft(inverse.as_ref(), &mut spectrum, signal, stage)?;
+                forced_rows.push(c);
+            }
+            let steps = out.chunks_exact_mut(m.max(1)).skip(r).step_by(per_sample);
+            for (q, step) in steps.enumerate() {
+                for &c in &forced_rows {
+                    step[c] = rows[c * samples + q];
                 }
             }
         }
+        keep(rows);
         Ok(out)
     }
 
@@ -658,31 +671,35 @@ impl CheckedCase {
             |step: usize| (step as i64 - warmup_steps as i64).rem_euclid(period as i64) as usize;
         // The inputs after `step` steps: the track's, and on a curve the
         // cant under each wheelset (left rail) and the roll moment.
-        let force_at = |step: usize, f: &mut [f64]| {
-            let index = period_index(step);
+        let mut curve_forces = self.curve.as_ref().map(|curve| CurveForces {
+            curve,
+            speed_m_s: v,
+            delays_m: model.delays_m,
+            body_offset_m: body_offset,
+            b: self.vehicle.b,
+            body_mass_kg: self.vehicle.body_mass_kg,
+            roll_arm_m: roll_arm,
+            roll_slot: forced
+                .iter()
+                .position(|&dof| dof == BODY_ROLL)
+                .filter(|_| roll_moment),
+            left_rows: &left_rows,
+            parts: Vec::with_capacity(m),
+            roll: 0.0,
+            steady: SteadyParts::default(),
+        });
+        // `index` is `period_index(step)`, which a caller that goes step by
+        // step keeps without a division per step.
+        let mut force_at = |step: usize, index: usize, f: &mut [f64]| {
             f.copy_from_slice(&track_forces[index * m..(index + 1) * m]);
-            let Some(curve) = &self.curve else {
-                return;
-            };
-            let t = time_of(step);
-            let mut cant = [0.0; 2 * WHEELSETS];
-            for (j, &a) in model.delays_m.iter().enumerate() {
-                let s = v * t - a;
-                cant[j] = curve.outer_rail_m(s);
-                cant[WHEELSETS + j] = v * curve.outer_rail_slope(s);
-            }
-            for ((slot, &dof), row) in f.iter_mut().zip(&forced).zip(&left_rows) {
-                *slot += row.iter().zip(&cant).map(|(k, u)| k * u).sum::<f64>();
-                if dof == BODY_ROLL && roll_moment {
-                    let a_u = curve.unbalanced_acceleration(v * t - body_offset, v, self.vehicle.b);
-                    *slot -= self.vehicle.body_mass_kg * a_u * roll_arm;
-                }
+            if let Some(curve_forces) = &mut curve_forces {
+                curve_forces.add(time_of(step), f);
             }
         };
 
         // Static equilibrium with the rail under the vehicle at the start.
         let mut forces = vec![0.0; block * m];
-        force_at(0, &mut forces[..m]);
+        force_at(0, period_index(0), &mut forces[..m]);
         let mut full = nalgebra::DVector::zeros(dofs);
         for (c, &dof) in forced.iter().enumerate() {
             full[dof] = forces[c];
@@ -737,12 +754,12 @@ impl CheckedCase {
             .collect();
 
         let record = self.record;
-        let mut signals = [
-            Vec::with_capacity(record),
-            Vec::with_capacity(record),
-            Vec::with_capacity(record),
-        ];
-        let dot = |a: &[f64], x: &[f64]| a.iter().zip(x).map(|(a, x)| a * x).sum::<f64>();
+        let states = disc.states();
+        // The shifted state and the input at every sample, one row per
+        // entry, so that the outputs are formed afterwards a row at a time
+        // over all samples.
+        let mut state_samples = zeroed(states * record);
+        let mut input_samples = zeroed(m * record);
         // Sample j is taken after warmup + j·per_sample steps.
         let mut step = 0;
         let mut f = vec![0.0; m];
@@ -756,26 +773,71 @@ impl CheckedCase {
                     let inputs = &track_forces[index * m..(index + len) * m];
                     disc.advance(&mut stepping, len, inputs);
                 } else {
+                    let mut at = index;
                     for (k, slot) in forces.chunks_exact_mut(m.max(1)).take(len).enumerate() {
-                        force_at(step + k, slot);
+                        force_at(step + k, at, slot);
+                        at = if at + 1 == period { 0 } else { at + 1 };
                     }
                     disc.advance(&mut stepping, len, &forces);
                 }
                 step += len;
             }
-            force_at(step, &mut f);
+            force_at(step, period_index(step), &mut f);
             let shifted = stepping.shifted();
-            for (signal, (a, b)) in signals.iter_mut().zip(&outputs) {
-                signal.push(dot(a, shifted) + dot(b, &f));
+            for (row, &value) in state_samples.chunks_exact_mut(record).zip(shifted) {
+                row[sample] = value;
             }
-            for (signal, (a, b)) in limit_signals.iter_mut().zip(&limit_rows) {
-                signal[sample] += dot(a, shifted) + dot(b, &f);
-            }
-            if let Some(curve) = &self.curve {
-                self.add_curve_limits(curve, time_of(step), sample, &mut limit_signals);
+            for (row, &value) in input_samples.chunks_exact_mut(record).zip(&f) {
+                row[sample] = value;
             }
         }
-        let [front, centre, rear] = signals;
+        let mut sums = vec![0.0; record];
+        let mut output_at_samples = |(a, b): &(Vec<f64>, Vec<f64>), signal: &mut [f64]| {
+            // y = ã·x̃ + b̃·f, each sum in the order of its terms.
+            dot_rows(a, &state_samples, signal);
+            dot_rows(b, &input_samples, &mut sums);
+            for (y, &from_inputs) in signal.iter_mut().zip(&sums) {
+                *y += from_inputs;
+            }
+        };
+        let signals: Vec<Vec<f64>> = outputs
+            .iter()
+            .map(|output| {
+                let mut signal = vec![0.0; record];
+                output_at_samples(output, &mut signal);
+                signal
+            })
+            .collect();
+        let mut state_part = vec![0.0; record];
+        for (signal, output) in limit_signals.iter_mut().zip(&limit_rows) {
+            output_at_samples(output, &mut state_part);
+            for (y, &part) in signal.iter_mut().zip(&state_part) {
+                *y += part;
+            }
+        }
+        if let Some(curve) = &self.curve {
+            let mut steady = SteadyParts::default();
+            let mut parts = Vec::new();
+            for sample in 0..record {
+                let t = time_of(warmup_steps + sample * per_sample);
+                if steady.stale(segments_at(curve, v, &model.delays_m, None, t)) {
+                    self.curve_limit_parts(curve, t, &mut parts);
+                }
+                for (signal, &(rail, transfer)) in limit_signals.iter_mut().zip(&parts) {
+                    signal[sample] += rail;
+                    if let Some(transfer) = transfer {
+                        signal[sample] += transfer;
+                    }
+                }
+            }
+        }
+        keep(track_forces);
+        keep(state_samples);
+        keep(input_samples);
+        let [front, centre, rear]: [Vec<f64>; 3] =
+            signals.try_into().map_err(|_| SimError::Numerical {
+                stage: "floor accelerations",
+            })?;
         Ok(Signals {
             rate_hz: rate,
             front,
@@ -785,16 +847,15 @@ impl CheckedCase {
         })
     }
 
-    /// Adds to sample `sample` of the limit outputs what the curve gives
-    /// at time `t`: the cant under each wheelset (left rail) and, with the
-    /// roll moment, the lateral load transfer below the air springs (see
-    /// [`crate::limits`]).
-    fn add_curve_limits(
+    /// What the curve adds to each limit output at time `t`: the cant
+    /// under each wheelset (left rail) and, with the roll moment, the
+    /// lateral load transfer below the air springs (see [`crate::limits`]),
+    /// the two kept apart so that they are added one after the other.
+    fn curve_limit_parts(
         &self,
         curve: &CurveGeometry,
         t: f64,
-        sample: usize,
-        signals: &mut [Vec<f64>],
+        parts: &mut Vec<(f64, Option<f64>)>,
     ) {
         let v = self.speed_m_s;
         let mut z = [0.0; RAIL_INPUTS];
@@ -807,13 +868,134 @@ impl CheckedCase {
             unbalanced[j] = curve.unbalanced_acceleration(s, v, self.vehicle.b);
         }
         let per_acceleration = self.limits.curve_load_per_acceleration_kg;
-        for (index, (signal, output)) in signals.iter_mut().zip(self.limits.all()).enumerate() {
-            signal[sample] += output.rail_value(&z, &dz);
-            if curve.roll_moment && index >= AIR_SPRINGS + AXLE_BOXES {
+        parts.clear();
+        parts.extend(self.limits.all().enumerate().map(|(index, output)| {
+            let transfer = (curve.roll_moment && index >= AIR_SPRINGS + AXLE_BOXES).then(|| {
                 let wheel = index - AIR_SPRINGS - AXLE_BOXES;
                 let outer = if wheel.is_multiple_of(2) { 1.0 } else { -1.0 };
-                signal[sample] += outer * per_acceleration * unbalanced[wheel / 2];
-            }
+                outer * per_acceleration * unbalanced[wheel / 2]
+            });
+            (output.rail_value(&z, &dz), transfer)
+        }));
+    }
+}
+
+/// The segments of a curve's layout under each wheelset and, last, under
+/// the car body's roll-moment position (`None`: not asked for) at time
+/// `t`.
+fn segments_at(
+    curve: &CurveGeometry,
+    speed_m_s: f64,
+    delays_m: &[f64; WHEELSETS],
+    body_offset_m: Option<f64>,
+    t: f64,
+) -> [Segment; WHEELSETS + 1] {
+    let mut key = [Segment::Tangent; WHEELSETS + 1];
+    for (segment, &a) in key.iter_mut().zip(delays_m) {
+        *segment = curve.segment(speed_m_s * t - a);
+    }
+    if let Some(offset) = body_offset_m {
+        key[WHEELSETS] = curve.segment(speed_m_s * t - offset);
+    }
+    key
+}
+
+/// For which segments under the vehicle a curve's contribution was last
+/// worked out. On the tangent and on the circular curve it is the same
+/// everywhere ([`CurveGeometry::segment`]), so it is worked out again only
+/// while a wheelset is in the transition or when one moves on to the next
+/// segment; the values are those of working it out at every instant.
+#[derive(Default)]
+struct SteadyParts {
+    valid_for: Option<[Segment; WHEELSETS + 1]>,
+}
+
+impl SteadyParts {
+    /// Whether the contribution must be worked out for `key`; remembers
+    /// `key` as worked out.
+    fn stale(&mut self, key: [Segment; WHEELSETS + 1]) -> bool {
+        let steady = !key.contains(&Segment::Transition);
+        let stale = !steady || self.valid_for != Some(key);
+        self.valid_for = steady.then_some(key);
+        stale
+    }
+}
+
+/// The curve's part of the time stepper's inputs: the cant under each
+/// wheelset through the rail-input matrices, and the roll moment on the
+/// car body.
+struct CurveForces<'a> {
+    curve: &'a CurveGeometry,
+    speed_m_s: f64,
+    delays_m: [f64; WHEELSETS],
+    /// How far behind the leading wheelset the roll moment acts (m).
+    body_offset_m: f64,
+    b: f64,
+    body_mass_kg: f64,
+    /// Height of the centre of mass above the secondary suspension (m).
+    roll_arm_m: f64,
+    /// The input that carries the roll moment, if it is applied.
+    roll_slot: Option<usize>,
+    /// Per input, the rail-input stiffness and damping on the left rail
+    /// under each wheelset.
+    left_rows: &'a [[f64; 2 * WHEELSETS]],
+    /// Per input, the cant's part; and the roll moment.
+    parts: Vec<f64>,
+    roll: f64,
+    steady: SteadyParts,
+}
+
+impl CurveForces<'_> {
+    /// Adds the curve's inputs at time `t` to the track's, `f`.
+    fn add(&mut self, t: f64, f: &mut [f64]) {
+        let body = self.roll_slot.map(|_| self.body_offset_m);
+        let key = segments_at(self.curve, self.speed_m_s, &self.delays_m, body, t);
+        if self.steady.stale(key) {
+            self.evaluate(t);
+        }
+        for (slot, part) in f.iter_mut().zip(&self.parts) {
+            *slot += part;
+        }
+        if let Some(slot) = self.roll_slot {
+            f[slot] -= self.roll;
+        }
+    }
+
+    fn evaluate(&mut self, t: f64) {
+        let (curve, v) = (self.curve, self.speed_m_s);
+        let mut cant = [0.0; 2 * WHEELSETS];
+        for (j, &a) in self.delays_m.iter().enumerate() {
+            let s = v * t - a;
+            cant[j] = curve.outer_rail_m(s);
+            cant[WHEELSETS + j] = v * curve.outer_rail_slope(s);
+        }
+        self.parts.clear();
+        self.parts.extend(
+            self.left_rows
+                .iter()
+                .map(|row| row.iter().zip(&cant).map(|(k, u)| k * u).sum::<f64>()),
+        );
+        let a_u = curve.unbalanced_acceleration(v * t - self.body_offset_m, v, self.b);
+        self.roll = self.body_mass_kg * a_u * self.roll_arm_m;
+    }
+}
+
+/// `out[i] = Σ_j row_j · columns[j][i]` with the columns of `out.len()`
+/// entries one after the other: per i the sum of a dot product
+/// (`Iterator::sum`, from −0 in the order of j), for all i at once. Zero
+/// coefficients are skipped: their terms are exact zeros, which change no
+/// sum that is not itself zero.
+fn dot_rows(row: &[f64], columns: &[f64], out: &mut [f64]) {
+    out.fill(-0.0);
+    if out.is_empty() {
+        return;
+    }
+    for (&r, column) in row.iter().zip(columns.chunks_exact(out.len())) {
+        if r == 0.0 {
+            continue;
+        }
+        for (o, &x) in out.iter_mut().zip(column) {
+            *o += r * x;
         }
     }
 }
@@ -972,9 +1154,42 @@ fn inverse_fft(
     if n.is_multiple_of(2) {
         spectrum[n / 2].im = 0.0;
     }
-    inverse
-        .process(spectrum, signal)
+    FFT_SCRATCH
+        .with_borrow_mut(|scratch| {
+            scratch.resize(inverse.get_scratch_len(), Complex64::new(0.0, 0.0));
+            inverse.process_with_scratch(spectrum, signal, scratch)
+        })
         .map_err(|_| SimError::Numerical { stage })
+}
+
+/// Most buffers a thread keeps in [`BUFFERS`].
+const MAX_KEPT_BUFFERS: usize = 4;
+
+thread_local! {
+    /// A thread's scratch for the inverse FFTs (the transforms write it
+    /// before they read it, so it carries nothing from one to the next).
+    static FFT_SCRATCH: RefCell<Vec<Complex64>> = RefCell::default();
+    /// A thread's large buffers of a time-domain run (track forces, the
+    /// states at the samples), kept for the next run: fresh ones of that
+    /// size come from the system page by page.
+    static BUFFERS: RefCell<Vec<Vec<f64>>> = RefCell::default();
+}
+
+/// `len` zeros, in a buffer kept by the thread if it has one.
+fn zeroed(len: usize) -> Vec<f64> {
+    let mut buffer = BUFFERS.with_borrow_mut(Vec::pop).unwrap_or_default();
+    buffer.clear();
+    buffer.resize(len, 0.0);
+    buffer
+}
+
+/// Keeps `buffer` for a later [`zeroed`] on this thread.
+fn keep(buffer: Vec<f64>) {
+    BUFFERS.with_borrow_mut(|buffers| {
+        if buffers.len() < MAX_KEPT_BUFFERS {
+            buffers.push(buffer);
+        }
+    });
 }
 
 /// Adds `Re(a e^{iω t})` with ω on bin k of an n-sample period to the
@@ -1073,9 +1288,10 @@ pub fn limit_frf(inputs: &FrfInputs<'_>, freqs_hz: &[f64]) -> Result<LimitFrf, S
     let sweep = Sweep::new(inputs, freqs_hz)?;
     let limits = LimitOutputs::new(&sweep.vehicle, &sweep.model, f64::INFINITY);
     let mut magnitudes: Vec<Vec<f64>> = limits.all().map(|_| Vec::new()).collect();
+    let sparse: Vec<_> = limits.all().map(SparseOutput::new).collect();
     let every_dof: Vec<usize> = (0..sweep.model.dofs()).collect();
     sweep.run(freqs_hz, &every_dof, |omega, q, rails| {
-        for (signal, output) in magnitudes.iter_mut().zip(limits.all()) {
+        for (signal, output) in magnitudes.iter_mut().zip(&sparse) {
             signal.push(output.harmonic(omega, q, rails).norm());
         }
     })?;

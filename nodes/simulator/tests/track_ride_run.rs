@@ -355,6 +355,54 @@ fn curve_geometry_starts_after_the_tangent_and_excites_the_body() {
 }
 
 #[test]
+fn the_geometry_is_the_same_all_along_the_tangent_and_the_curve() {
+    use railopt_simulator::curve::{CurveGeometry, Segment};
+    // The time solver works a steady segment's contribution out once; that
+    // is exact only if every quantity is bit-for-bit the same along it.
+    let v = 300.0 / 3.6;
+    let b = 0.75;
+    let values = |g: &CurveGeometry, s: f64| {
+        [
+            g.outer_rail_m(s),
+            g.outer_rail_slope(s),
+            g.curvature(s),
+            g.unbalanced_acceleration(s, v, b),
+        ]
+        .map(f64::to_bits)
+    };
+    let no_cant = CurveSettings {
+        max_cant_mm: 0.0,
+        ..CurveSettings::default()
+    };
+    for settings in [CurveSettings::default(), no_cant] {
+        let g = CurveGeometry::new(&settings, 7000.0, "curve").expect("valid");
+        let end = g.tangent_m + g.transition_m;
+        let positions = (0..4000).map(|i| -900.0 + 0.7 * i as f64);
+        let (mut tangent, mut curve, mut transition) = (None, None, 0);
+        for s in positions.chain([g.tangent_m, end]) {
+            match g.segment(s) {
+                Segment::Tangent => {
+                    assert!(s <= g.tangent_m);
+                    assert_eq!(*tangent.get_or_insert(values(&g, s)), values(&g, s));
+                }
+                Segment::Curve => {
+                    assert!(s >= end && s > g.tangent_m);
+                    assert_eq!(*curve.get_or_insert(values(&g, s)), values(&g, s));
+                }
+                Segment::Transition => {
+                    assert!(s > g.tangent_m && s < end);
+                    transition += 1;
+                }
+            }
+        }
+        assert_eq!(tangent, Some([0.0, 0.0, 0.0, 0.0].map(f64::to_bits)));
+        let full = curve.expect("the positions reach the curve");
+        assert_eq!(f64::from_bits(full[2]), 1.0 / 7000.0);
+        assert_eq!(transition > 0, g.transition_m > 0.0, "{}", g.transition_m);
+    }
+}
+
+#[test]
 fn serde_defaults_fill_missing_fields() {
     let case: SimulationCase = serde_json::from_str(
         r#"{"condition": {"speed_kmh": 250.0, "load": "half", "radius_m": null}}"#,
