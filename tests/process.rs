@@ -21,6 +21,12 @@ pub(crate) fn railopt() -> Command {
 
 /// Starts `railopt study` and reads the study id from its first line.
 fn start_study(out: &Path, workers: usize) -> (Child, String) {
+    start_study_with(out, workers, &[])
+}
+
+/// Starts `railopt study` on the reduced config with further arguments
+/// and reads the study id from its first line.
+pub(crate) fn start_study_with(out: &Path, workers: usize, args: &[&str]) -> (Child, String) {
     let config = out.with_extension("toml");
     std::fs::write(&config, reduced_config()).expect("write config");
     let mut child = railopt()
@@ -28,6 +34,7 @@ fn start_study(out: &Path, workers: usize) -> (Child, String) {
         .arg(out)
         .arg("--config")
         .arg(&config)
+        .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
@@ -45,13 +52,13 @@ fn start_study(out: &Path, workers: usize) -> (Child, String) {
     (child, id)
 }
 
-fn journal_lines(out: &Path) -> usize {
+pub(crate) fn journal_lines(out: &Path) -> usize {
     std::fs::read_to_string(out.join("runs.jsonl"))
         .map(|t| t.lines().count())
         .unwrap_or(0)
 }
 
-fn wait_for_lines(out: &Path, n: usize) {
+pub(crate) fn wait_for_lines(out: &Path, n: usize) {
     let deadline = Instant::now() + Duration::from_secs(120);
     while journal_lines(out) < n {
         assert!(Instant::now() < deadline, "the study made no progress");

@@ -58,6 +58,8 @@ pub struct StudySpec {
     pub bin_dir: Option<PathBuf>,
     /// Show progress on stderr: a bar on a terminal, plain lines otherwise.
     pub progress: bool,
+    /// Zenoh endpoint where worker hosts join (`tcp/ADDRESS:PORT`).
+    pub listen: Option<String>,
 }
 
 /// How a study ended.
@@ -134,7 +136,7 @@ struct Proc {
 
 /// Sends SIGTERM through the system `kill` (the workspace forbids unsafe,
 /// so no direct libc call).
-fn terminate(pid: u32) {
+pub(crate) fn terminate(pid: u32) {
     let _ = Command::new("kill")
         .arg("-TERM")
         .arg(pid.to_string())
@@ -304,8 +306,18 @@ impl Progress {
 pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     // Reject a bad config before anything runs.
     StudyConfig::from_toml(&spec.config_text)?.check()?;
-    if spec.workers == 0 || spec.workers > msg::MAX_WORKERS {
-        bail!("--workers must be between 1 and {}", msg::MAX_WORKERS);
+    // With hosts joining, every job may run on them.
+    let fewest = usize::from(spec.listen.is_none());
+    if spec.workers < fewest || spec.workers > msg::MAX_WORKERS {
+        bail!(
+            "--workers must be between {fewest} and {}{}",
+            msg::MAX_WORKERS,
+            if fewest == 1 {
+                " (0 only with --listen, when hosts run the jobs)"
+            } else {
+                ""
+            }
+        );
     }
     std::fs::create_dir_all(&spec.out)
         .with_context(|| format!("creating `{}`", spec.out.display()))?;
@@ -359,6 +371,9 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     let mut planner = node("planner");
     if spec.resume {
         planner.arg("--resume");
+    }
+    if let Some(endpoint) = &spec.listen {
+        planner.args(["--listen", endpoint]);
     }
     commands.push((Role::Planner, "planner".into(), planner));
     commands.push((Role::Fitter, "fitter".into(), node("fitter")));
@@ -475,6 +490,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
                 .iter()
                 .any(|p| p.role == Role::Worker && p.status.is_none());
             if !workers_alive
+                && spec.workers > 0
                 && planner_done_at.is_none()
                 && last.state == study_state::RUNNING
                 && !warned_no_workers

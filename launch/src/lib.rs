@@ -4,4 +4,5 @@
 //! reads and writes files, and starts and supervises the node processes.
 
 pub mod cmd;
+pub mod host;
 pub mod launcher;

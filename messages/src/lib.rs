@@ -32,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod cleanup;
+pub mod cluster;
 pub mod node_loop;
 pub mod qos;
 pub mod services;
@@ -98,6 +99,32 @@ pub enum MessageError {
         study: String,
         /// Its live nodes.
         alive: usize,
+    },
+    /// A cluster message that is not one: unparsable, beyond a limit, or
+    /// with a field that does not fit.
+    #[error("malformed cluster message: {reason}")]
+    ClusterMessage {
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A cluster message larger than either side accepts.
+    #[error("cluster message of {bytes} bytes; at most {limit} are accepted")]
+    ClusterTooLarge {
+        /// Its size.
+        bytes: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A cluster peer speaking another schema version.
+    #[error(
+        "the peer speaks cluster message schema v{theirs}, this process v{ours}; \
+         every host of a study must run the same railopt version"
+    )]
+    ClusterSchema {
+        /// The peer's version.
+        theirs: u32,
+        /// Ours.
+        ours: u32,
     },
     /// A file-system failure while sweeping leftovers.
     #[error("sweeping `{path}`: {source}")]

@@ -120,7 +120,9 @@ pub mod codes {
 /// `railopt_simulator::SimulationCase` (vehicle, suspension, condition,
 /// settings) in the units of the config. Floats first, then integers, so
 /// the layout has no padding.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[repr(C)]
 #[type_name("railopt/CaseWire/v1")]
 #[allow(missing_docs)] // field names mirror `SimulationCase` one to one

@@ -12,6 +12,7 @@
 
 #[path = "../common.rs"]
 mod common;
+mod support;
 
 use std::time::{Duration, Instant};
 
@@ -26,16 +27,7 @@ const ROUNDS: usize = 3;
 fn main() {
     let noop = |_: &CaseWire| -> JobOutcome { Ok(railopt_messages::RunOutputs::default()) };
     let n = 5000;
-    let fixed = FixedPlan {
-        first: (0..n as u64)
-            .map(|id| PlannedJob {
-                id,
-                stage: serde_json::Value::Null,
-                case: Default::default(),
-            })
-            .collect(),
-        second: Vec::new(),
-    };
+    let fixed = support::default_cases(n as u64);
     // A first round pays for page faults in fresh shared memory; it is a
     // warm-up, not a figure.
     run(&fixed, 1, noop);
@@ -111,7 +103,7 @@ fn run(fixed: &FixedPlan, workers: usize, exec: fn(&CaseWire) -> JobOutcome) -> 
                 },
             )
         });
-        let consumer = s.spawn(|| count_and_complete(&config, n));
+        let consumer = s.spawn(|| support::count_and_complete(&config, n));
         for _ in 0..workers {
             let config = &config;
             s.spawn(move || run_worker::<ipc::Service>(config, &WorkerOptions::default(), exec));
@@ -150,60 +142,4 @@ fn report(what: &str, runs: &[Run], n: usize, scale: f64, unit: &str) -> f64 {
         w * scale / n as f64
     );
     w
-}
-
-/// Stands in for fitter + analyzer: counts accepted results, then completes.
-/// Returns the time from the first to the last accepted result, which
-/// leaves out start-up (nodes meeting, first request retried at the idle
-/// tick) and shutdown.
-fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::time::Duration {
-    use iceoryx2::node::NodeBuilder;
-    use railopt_messages::Completion;
-    let node = NodeBuilder::new()
-        .config(config)
-        .create::<ipc::Service>()
-        .expect("node");
-    let sub = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)
-        .expect("accepted")
-        .subscriber_builder()
-        .create()
-        .expect("subscriber");
-    let listener = msg::open_event(&node, msg::ACCEPTED)
-        .expect("event")
-        .listener_builder()
-        .create()
-        .expect("listener");
-    msg::announce_consumer(&node).expect("announce");
-    let complete = msg::blocking_publisher(
-        &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)
-            .expect("complete"),
-        msg::COMPLETE,
-    )
-    .expect("publisher");
-    let notifier = msg::open_event(&node, msg::COMPLETE)
-        .expect("event")
-        .notifier_builder()
-        .create()
-        .expect("notifier");
-    let mut seen = 0;
-    let mut first = None;
-    while seen < n {
-        listener
-            .timed_wait(|_| {}, msg::IDLE_CHECK_INTERVAL)
-            .expect("wait");
-        while let Some(_sample) = sub.receive().expect("receive") {
-            first.get_or_insert_with(std::time::Instant::now);
-            seen += 1;
-        }
-    }
-    let steady = first.map(|t| t.elapsed()).unwrap_or_default();
-    complete
-        .send_copy(Completion {
-            ok: 1,
-            reserved: 0,
-            message: Default::default(),
-        })
-        .expect("send");
-    notifier.notify().expect("notify");
-    steady
 }

@@ -7,6 +7,7 @@ pub mod doe;
 pub mod files;
 pub mod fit;
 pub mod frf;
+pub mod host;
 pub mod node;
 pub mod predict;
 pub mod simulate;
@@ -32,6 +33,8 @@ pub enum Command {
     Study(study::Args),
     /// Add a simulator worker to a running study.
     Worker(worker::Args),
+    /// Join a study on another machine with this host's workers (over Zenoh).
+    Host(host::Args),
     /// Simulate one run of the vehicle over the track and print its ride index.
     Simulate(simulate::Args),
     /// Car-body floor acceleration per unit rail displacement over frequency.
@@ -61,6 +64,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Study(args) => study::run(args),
         Command::Worker(args) => worker::run(args),
+        Command::Host(args) => host::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Frf(args) => frf::run(args),
         Command::Sperling(args) => sperling::run(args),

@@ -25,6 +25,11 @@ pub struct Args {
     /// Print the embedded default config as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Also accept worker hosts (`railopt host`) on this Zenoh endpoint,
+    /// `tcp/ADDRESS:PORT`; they need the token written to `OUT/host-token`.
+    /// `--workers 0` then runs every job on them.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Option<String>,
 }
 
 /// Runs `railopt study`.
@@ -57,6 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume,
         bin_dir: None,
         progress: true,
+        listen: args.listen,
     })?;
     eprintln!(
         "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost; output in `{}`",

@@ -27,6 +27,11 @@ pub struct Args {
     /// Continue the journal in `<out>` instead of starting afresh.
     #[arg(long)]
     pub resume: bool,
+    /// Also accept worker hosts on this Zenoh endpoint (`tcp/ADDRESS:PORT`);
+    /// they must present the token this planner writes to `<out>/host-token`.
+    #[cfg(feature = "cluster")]
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Option<String>,
 }
 
 /// Runs the node until its study ends.
@@ -43,6 +48,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         // The fitter and the analyzer.
         consumers: 2,
+        #[cfg(feature = "cluster")]
+        listen: match &args.listen {
+            Some(endpoint) => Some(listen_for_hosts(endpoint, &args.study, &args.out)?),
+            None => None,
+        },
         ..PlannerOptions::default()
     };
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
@@ -56,4 +66,45 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         summary.duplicates
     );
     Ok(())
+}
+
+/// A new access token for hosts, in `<out>/host-token`, readable by its
+/// owner only; says on stderr how a host joins.
+#[cfg(feature = "cluster")]
+fn listen_for_hosts(
+    endpoint: &str,
+    study: &str,
+    out: &std::path::Path,
+) -> anyhow::Result<crate::node::cluster::Listen> {
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+
+    let token = crate::node::cluster::new_token();
+    let path = out.join(railopt_messages::cluster::TOKEN_FILE);
+    // Written beside and renamed, so a host never reads half a token, and
+    // created with the owner's permissions only, never wider for a moment.
+    let partial = out.join(format!(
+        ".{}.partial",
+        railopt_messages::cluster::TOKEN_FILE
+    ));
+    let _ = std::fs::remove_file(&partial);
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&partial)
+        .with_context(|| format!("creating `{}`", partial.display()))?;
+    writeln!(file, "{token}").with_context(|| format!("writing `{}`", partial.display()))?;
+    drop(file);
+    std::fs::rename(&partial, &path).with_context(|| format!("writing `{}`", path.display()))?;
+    eprintln!(
+        "railopt-planner: hosts join with: railopt host --connect {endpoint} --token-file {} \
+         (copy the file to each host; it stays readable by its owner only)",
+        path.display()
+    );
+    Ok(crate::node::cluster::Listen {
+        endpoint: endpoint.to_owned(),
+        token,
+        study: study.to_owned(),
+    })
 }

@@ -44,6 +44,8 @@ use railopt_messages::{
 use railopt_simulator::SimulationCase;
 use railopt_simulator::wire::encode_simulator;
 
+#[cfg(feature = "cluster")]
+pub mod cluster;
 mod dispatch;
 mod journal;
 
@@ -102,6 +104,10 @@ pub struct PlannerOptions {
     /// [`LEASE_TIMEOUT_PER_SLOWEST_JOB`](msg::LEASE_TIMEOUT_PER_SLOWEST_JOB)
     /// times the slowest job so far) is presumed stuck and handed out again.
     pub lease_timeout: std::time::Duration,
+    /// Where hosts of a cluster join the study; `None` serves local
+    /// workers only.
+    #[cfg(feature = "cluster")]
+    pub listen: Option<cluster::Listen>,
 }
 
 impl Default for PlannerOptions {
@@ -111,6 +117,8 @@ impl Default for PlannerOptions {
             resume: false,
             consumers: 0,
             lease_timeout: msg::LEASE_TIMEOUT,
+            #[cfg(feature = "cluster")]
+            listen: None,
         }
     }
 }
@@ -158,6 +166,50 @@ pub enum PlannerError {
         "a planner is already running for this study; this one leaves it and its journal alone"
     )]
     AlreadyRunning,
+    /// The network side of a cluster failed.
+    #[error("{what}: {detail}")]
+    Cluster {
+        /// What was being done.
+        what: &'static str,
+        /// What went wrong.
+        detail: String,
+    },
+    /// A study refused this host, or stopped answering it.
+    #[error("{0}")]
+    Refused(String),
+}
+
+/// The network side of a planner loop: the hosts of a cluster (on the
+/// study's planner) or the study upstream (on a host's relay). Called from
+/// the loop; never blocks.
+trait Link {
+    /// Results that arrived from the network since the last call; the
+    /// loop accepts them like a local worker's.
+    fn take_results(&mut self) -> Vec<JobResult>;
+    /// Acts on what arrived: answers pulls, queues jobs, ends the study.
+    fn serve<R>(&mut self, planner: &mut Planner<'_, R>, now: Instant) -> Result<(), PlannerError>;
+    /// The loop's planner judged `result` (a relay hands it upstream).
+    fn on_verdict(&mut self, _result: &JobResult, _verdict: &Verdict) {}
+    /// Remote node ids whose leases hold.
+    fn alive(&self) -> Vec<u128> {
+        Vec::new()
+    }
+    /// Remote peers that have yet to learn that the study is over.
+    fn lingering(&self) -> usize {
+        0
+    }
+}
+
+/// A planner of local workers only.
+struct NoLink;
+
+impl Link for NoLink {
+    fn take_results(&mut self) -> Vec<JobResult> {
+        Vec::new()
+    }
+    fn serve<R>(&mut self, _: &mut Planner<'_, R>, _: Instant) -> Result<(), PlannerError> {
+        Ok(())
+    }
 }
 
 /// Runs the planner in the domain of `config` until the analyzer reports
@@ -167,6 +219,24 @@ pub fn run_planner<S: Service>(
     config: &Config,
     plan: &dyn JobPlan,
     options: &PlannerOptions,
+) -> Result<PlannerSummary, PlannerError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    #[cfg(feature = "cluster")]
+    if let Some(listen) = &options.listen {
+        let mut gateway = cluster::Gateway::listen::<S>(listen, &plan.simulator(), config)?;
+        return run_linked::<S, _>(config, plan, options, &mut gateway);
+    }
+    run_linked::<S, _>(config, plan, options, &mut NoLink)
+}
+
+/// [`run_planner`] with the network side `link`.
+fn run_linked<S: Service, L: Link>(
+    config: &Config,
+    plan: &dyn JobPlan,
+    options: &PlannerOptions,
+    link: &mut L,
 ) -> Result<PlannerSummary, PlannerError>
 where
     Listener<S>: SynchronousMultiplexing,
@@ -278,6 +348,23 @@ where
             .map_err(fail(msg::STATUS, "notifying"))?;
         Ok(())
     };
+    // One accept path for every result, a local worker's or a host's.
+    let mut accept = |planner: &mut Planner<'_, _>,
+                      link: &mut L,
+                      result: JobResult|
+     -> Result<(), PlannerError> {
+        let verdict = planner.on_result(result, Instant::now());
+        match &verdict {
+            Verdict::Accepted { journal } => {
+                write_journal(journal)?;
+                publish_accepted(&result)?;
+            }
+            Verdict::Failed => publish_status(&planner.status())?,
+            Verdict::Duplicate | Verdict::Foreign => {}
+        }
+        link.on_verdict(&result, &verdict);
+        Ok(())
+    };
     let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
 
     if let Some(status) = planner.stage_change() {
@@ -313,16 +400,22 @@ where
                 {
                     let result = *sample;
                     drop(sample);
-                    match planner.on_result(result, Instant::now()) {
-                        Verdict::Accepted { journal } => {
-                            write_journal(&journal)?;
-                            publish_accepted(&result)?;
-                        }
-                        Verdict::Failed => publish_status(&planner.status())?,
-                        Verdict::Duplicate | Verdict::Foreign => {}
-                    }
+                    accept(&mut planner, link, result)?;
                 }
             }
+            // Hosts get jobs only once the consumers listen, so a result
+            // from the network before then is a stranger's.
+            for result in link.take_results() {
+                if planner.accepts_results() {
+                    accept(&mut planner, link, result)?;
+                } else {
+                    eprintln!(
+                        "railopt-planner: dropped job {}'s result from the network: no job is out yet",
+                        result.job_id
+                    );
+                }
+            }
+            link.serve(&mut planner, Instant::now())?;
 
             while let Some(sample) = decision_sub
                 .receive()
@@ -350,7 +443,8 @@ where
             if last_scan.elapsed() >= msg::LEASE_SCAN_INTERVAL {
                 last_scan = Instant::now();
                 let census = msg::cleanup_dead_nodes::<S>(config)?;
-                let alive: HashSet<u128> = census.alive.into_iter().collect();
+                let mut alive: HashSet<u128> = census.alive.into_iter().collect();
+                alive.extend(link.alive());
                 publish_status(&planner.on_scan(&alive, last_scan))?;
             }
 
@@ -373,7 +467,8 @@ where
                     .map_err(fail(msg::ACCEPTED, "notifying"))?;
             }
 
-            match planner.end(work.dynamic_config().number_of_clients(), Instant::now()) {
+            let clients = work.dynamic_config().number_of_clients() + link.lingering();
+            match planner.end(clients, Instant::now()) {
                 Some(outcome) => outcome.map(ControlFlow::Break),
                 None => Ok(ControlFlow::Continue(())),
             }
@@ -395,6 +490,7 @@ where
             waiting.worker.listener_id,
         );
     }
+    drop(accept);
     let flushed = write_journal(&stop.journal);
     outcome?;
     flushed?;

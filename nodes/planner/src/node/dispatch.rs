@@ -107,12 +107,19 @@ impl Book {
 
     fn add(&mut self, jobs: Vec<PlannedJob>) {
         for job in jobs {
-            self.wires.insert(job.id, encode_case(&job.case));
-            if !self.done.contains_key(&job.id) {
-                self.pending.insert(job.id);
-            }
-            self.jobs.insert(job.id, job);
+            let wire = encode_case(&job.case);
+            self.add_wired(job, wire);
         }
+    }
+
+    /// Adds a job with its wire form as given (a relay keeps the very case
+    /// its study encoded).
+    fn add_wired(&mut self, job: PlannedJob, wire: CaseWire) {
+        self.wires.insert(job.id, wire);
+        if !self.done.contains_key(&job.id) {
+            self.pending.insert(job.id);
+        }
+        self.jobs.insert(job.id, job);
     }
 }
 
@@ -580,6 +587,72 @@ impl<'p, R> Planner<'p, R> {
             case: self.book.wires.get(&job_id).copied().unwrap_or_default(),
         };
         Some((waiting, reply))
+    }
+
+    #[cfg(feature = "cluster")]
+    /// A remote host (a relay, node id `node`) pulls up to `want` jobs at
+    /// once: each gets a lease on the host, lowest id first, under the
+    /// rules of [`next_reply`](Self::next_reply) (consumers listening, the
+    /// host not stuck, the study not over).
+    pub(super) fn lease_batch(
+        &mut self,
+        node: u128,
+        want: usize,
+        now: Instant,
+    ) -> Vec<(u64, CaseWire)> {
+        if self.finished.is_some() || !self.consumers_ready || self.book.stuck.contains(&node) {
+            return Vec::new();
+        }
+        let mut batch = Vec::new();
+        while batch.len() < want {
+            let Some(job_id) = self.book.pending.pop_first() else {
+                break;
+            };
+            self.book.lease(job_id, node, now);
+            batch.push((
+                job_id,
+                self.book.wires.get(&job_id).copied().unwrap_or_default(),
+            ));
+        }
+        if !batch.is_empty() {
+            self.workers_seen.insert(node);
+        }
+        batch
+    }
+
+    #[cfg(feature = "cluster")]
+    /// A relay received `jobs` from its study: they are pending here, with
+    /// their cases as the study encoded them. A job known already (leased
+    /// to this host again) is left as it is.
+    pub(super) fn add_remote_jobs(&mut self, jobs: Vec<(u64, CaseWire)>) {
+        for (id, wire) in jobs {
+            if self.book.jobs.contains_key(&id) {
+                continue;
+            }
+            // The case is decoded only for error messages; a worker rejects
+            // a case it cannot read as invalid input.
+            let case = railopt_simulator::wire::decode_case(&wire).unwrap_or_default();
+            let job = PlannedJob {
+                id,
+                stage: serde_json::Value::Null,
+                case,
+            };
+            self.book.stages.insert(id, study_stage::JOBS);
+            self.book.add_wired(job, wire);
+        }
+    }
+
+    #[cfg(feature = "cluster")]
+    /// Jobs not done yet: pending or leased.
+    pub(super) fn outstanding(&self) -> usize {
+        self.book.pending.len() + self.book.leases.len()
+    }
+
+    #[cfg(feature = "cluster")]
+    /// How the study ended, once it did: `Some(true)` completed,
+    /// `Some(false)` failed.
+    pub(super) fn finished_ok(&self) -> Option<bool> {
+        self.finished.as_ref().map(|f| f.outcome.is_ok())
     }
 
     /// `reply` could not be sent: its job is pending again.
@@ -1254,5 +1327,88 @@ mod tests {
             "a full batch"
         );
         assert_eq!(batch.oldest, Some(t0), "the oldest result sets the delay");
+    }
+
+    #[cfg(feature = "cluster")]
+    #[test]
+    fn a_host_leases_a_batch_lowest_ids_first_and_loses_it_when_it_is_gone() {
+        let plan = CountingPlan::new(0..6, 0..0);
+        let options = PlannerOptions {
+            consumers: 1,
+            ..PlannerOptions::default()
+        };
+        let mut p = planner(&plan, &options);
+        let now = Instant::now();
+        assert!(
+            p.lease_batch(77, 4, now).is_empty(),
+            "not before the consumers listen"
+        );
+        p.on_consumers(1, now);
+        assert_eq!(ask(&mut p, "w1", 10, now), Some(("w1", JOB, 0)));
+        let batch: Vec<u64> = p
+            .lease_batch(77, 3, now)
+            .iter()
+            .map(|(id, _)| *id)
+            .collect();
+        assert_eq!(batch, [1, 2, 3]);
+        let wires = p.lease_batch(88, 10, now);
+        assert_eq!(wires.len(), 2, "what is left");
+        assert_eq!(
+            wires[0].1,
+            encode_case(&jobs(4..5)[0].case),
+            "the case as planned"
+        );
+        assert_eq!(p.outstanding(), 6);
+        // Host 77 vanishes: its three jobs are pending again; a late
+        // result of one of them still counts, once.
+        let alive: HashSet<u128> = [10, 88].into_iter().collect();
+        assert_eq!(p.on_scan(&alive, now).requeued, 3);
+        assert!(matches!(
+            p.on_result(result(2, 77), now),
+            Verdict::Accepted { .. }
+        ));
+        assert_eq!(p.on_result(result(2, 77), now), Verdict::Duplicate);
+        let again: Vec<u64> = p
+            .lease_batch(88, 10, now)
+            .iter()
+            .map(|(id, _)| *id)
+            .collect();
+        assert_eq!(again, [1, 3]);
+        assert_eq!(p.finished_ok(), None);
+        p.on_completion(&completion(true, ""), now);
+        assert_eq!(p.finished_ok(), Some(true));
+        assert!(
+            p.lease_batch(88, 10, now).is_empty(),
+            "nothing after the end"
+        );
+    }
+
+    #[cfg(feature = "cluster")]
+    #[test]
+    fn a_relay_queues_remote_jobs_with_their_cases_as_sent_and_once() {
+        let plan = CountingPlan::new(0..0, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        let mut case = encode_case(&jobs(7..8)[0].case);
+        case.speed_kmh = 123.456_789;
+        p.add_remote_jobs(vec![(7, case), (9, case)]);
+        p.add_remote_jobs(vec![(7, CaseWire::default())]);
+        assert_eq!(p.outstanding(), 2);
+        let Some((_, reply)) = ({
+            p.on_request("w", request(10));
+            p.next_reply(now)
+        }) else {
+            panic!("a job for the worker");
+        };
+        assert_eq!(
+            (reply.job_id, reply.case),
+            (7, case),
+            "the case as the study sent it"
+        );
+        assert!(matches!(
+            p.on_result(result(7, 10), now),
+            Verdict::Accepted { .. }
+        ));
+        assert_eq!(p.outstanding(), 1);
     }
 }

@@ -1,0 +1,56 @@
+#!/bin/bash
+# A study over several nodes of a Slurm allocation: the study (planner,
+# fitter, analyzer and local workers) on the first node, `railopt host`
+# with its own workers on every other one. Hosts join over Zenoh (TCP);
+# nothing but railopt runs on any node.
+#
+# Hosts in another subnet than the study (no route to its address) meet
+# it through a Zenoh router: run `zenohd -l tcp/0.0.0.0:7447` of the same
+# Zenoh version (1.10.2) on a machine both sides reach, point the study
+# at it as well as listening (that needs a study-side connect, not in this
+# script) or, simpler, let every host connect to the router's endpoint
+# while the study connects there too; see the README's "Hosts of a
+# cluster" for the details.
+#
+#   sbatch --nodes=4 launch/cluster.slurm [--config study.toml]
+#
+# The output folder must be on a file system the nodes share (the hosts
+# read the token the study writes there); with an external model in the
+# config, its command must exist on every node under the same path.
+#SBATCH --job-name=railopt-study
+#SBATCH --exclusive
+#SBATCH --ntasks-per-node=1
+set -eu
+
+bin=${RAILOPT_BIN:-$SLURM_SUBMIT_DIR/target/release/railopt}
+out=${RAILOPT_OUT:-$SLURM_SUBMIT_DIR/study-out-$SLURM_JOB_ID}
+port=${RAILOPT_PORT:-7447}
+nodes=$(scontrol show hostnames "$SLURM_JOB_NODELIST")
+first=$(echo "$nodes" | head -n 1)
+endpoint="tcp/$first:$port"
+
+mkdir -p "$out"
+# The study on the first node: it listens for hosts and writes the token
+# (readable by its owner only) to $out/host-token.
+srun --nodes=1 --ntasks=1 --nodelist="$first" \
+    "$bin" study --listen "tcp/0.0.0.0:$port" --out "$out" "$@" &
+study=$!
+
+# Wait for the token, then start one host on every other node. A host
+# that starts before the study listens keeps trying for --wait-s; hosts
+# may also join later or leave (their jobs are re-queued).
+while [ ! -s "$out/host-token" ]; do
+    kill -0 "$study" 2>/dev/null || { wait "$study"; exit $?; }
+    sleep 1
+done
+others=$(echo "$nodes" | tail -n +2 | paste -sd, -)
+if [ -n "$others" ]; then
+    srun --nodes="$(echo "$nodes" | tail -n +2 | wc -l)" --ntasks-per-node=1 --nodelist="$others" \
+        "$bin" host --connect "$endpoint" --token-file "$out/host-token" &
+fi
+
+# The study's exit status is the job's; the hosts exit 0 when it completes.
+status=0
+wait "$study" || status=$?
+wait || true
+exit $status

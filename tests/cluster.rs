@@ -1,0 +1,332 @@
+//! Hosts of a cluster on one machine, as real as it gets: each "remote"
+//! host is a `railopt host` process in a mount namespace of its own with a
+//! fresh tmpfs on `/dev/shm` (`unshare -m`, as root), so no shared memory
+//! crosses between it and the study; only Zenoh over TCP does. A study
+//! with `--workers 0` gives the local run's `runs.jsonl`, `results.json`
+//! and `report.md` byte for byte with one remote host, with two, and with
+//! one killed by SIGKILL mid-study and another joining; a host with the
+//! wrong token is refused and leaves the study alone; a host that comes
+//! after the study finished exits cleanly. Without namespaces the test
+//! says so and fails rather than test less.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::process::{bin_dir, journal_lines, railopt, start_study_with, wait_for_lines};
+
+/// Fails (never skips) where a host cannot get a `/dev/shm` of its own.
+fn require_mount_namespaces() {
+    let probe = Command::new("unshare")
+        .args(["-m", "--propagation", "private", "sh", "-c"])
+        .arg("mount -t tmpfs tmpfs /dev/shm && touch /dev/shm/railopt-probe")
+        .output();
+    let ok = probe.as_ref().is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "the cluster tests need mount namespaces (root and `unshare -m`) to give each host a \
+         /dev/shm of its own; here they are not available: {probe:?}"
+    );
+    assert!(
+        !Path::new("/dev/shm/railopt-probe").exists(),
+        "the namespace's /dev/shm is not private"
+    );
+}
+
+/// A TCP endpoint on a free local port.
+fn free_endpoint() -> String {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let port = listener.local_addr().expect("address").port();
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A `railopt host` in its own mount namespace, its stderr collected.
+struct Host {
+    child: Child,
+    said: Arc<Mutex<Vec<String>>>,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Host {
+    fn start(endpoint: &str, token_file: &Path, workers: usize, extra: &[&str]) -> Self {
+        let mut child = Command::new("unshare")
+            .args(["-m", "--propagation", "private", "sh", "-c"])
+            .arg(r#"mount -t tmpfs tmpfs /dev/shm && exec "$@""#)
+            .arg("sh")
+            .arg(bin_dir().join("railopt"))
+            .args(["host", "--connect", endpoint, "--token-file"])
+            .arg(token_file)
+            .args(["--workers", &workers.to_string()])
+            .args(extra)
+            .stdin(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("unshare starts");
+        let stderr = child.stderr.take().expect("stderr");
+        let said = Arc::new(Mutex::new(Vec::new()));
+        let lines = Arc::clone(&said);
+        let reader = std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                eprintln!("[host] {line}");
+                lines.lock().expect("lock").push(line);
+            }
+        });
+        Self {
+            child,
+            said,
+            reader: Some(reader),
+        }
+    }
+
+    /// Waits for the host to end: its exit status and everything it said.
+    fn finish(mut self) -> (std::process::ExitStatus, String) {
+        let status = self.child.wait().expect("wait");
+        if let Some(reader) = self.reader.take() {
+            reader.join().expect("reader");
+        }
+        let said = self.said.lock().expect("lock").join("\n");
+        (status, said)
+    }
+
+    /// The local domain the host named when it joined.
+    fn local_domain(&self) -> String {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let found = self.said.lock().expect("lock").iter().find_map(|line| {
+                line.split("local domain ")
+                    .nth(1)
+                    .map(|rest| rest.trim().to_owned())
+            });
+            if let Some(domain) = found {
+                return domain;
+            }
+            assert!(Instant::now() < deadline, "the host never joined");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// Jobs a host says it ran.
+fn jobs_ran(said: &str) -> usize {
+    said.split("this host ran ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("the host reports its jobs: {said}"))
+}
+
+fn wait_for_file(path: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !path.is_file() {
+        assert!(
+            Instant::now() < deadline,
+            "`{}` never appeared",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+const OUTPUTS: [&str; 3] = ["runs.jsonl", "results.json", "report.md"];
+
+fn assert_same_outputs(reference: &Path, got: &Path, what: &str) {
+    for name in OUTPUTS {
+        let a = std::fs::read(reference.join(name)).expect("reference file");
+        let b = std::fs::read(got.join(name)).expect("cluster file");
+        assert!(a == b, "{name} differs between the local run and {what}");
+    }
+}
+
+fn assert_study_succeeded(mut study: Child, id: &str) {
+    let status = study.wait().expect("wait");
+    assert!(status.success(), "study {id} failed: {status}");
+    assert_eq!(
+        railopt_messages::cleanup::count_shm_files(id).expect("count"),
+        0,
+        "the study left shared memory behind"
+    );
+}
+
+/// A study with no local worker, listening on a fresh endpoint: its child,
+/// id, endpoint and token file.
+fn listening_study(out: &Path) -> (Child, String, String, PathBuf) {
+    let endpoint = free_endpoint();
+    let (child, id) = start_study_with(out, 0, &["--listen", &endpoint]);
+    let token = out.join(railopt_messages::cluster::TOKEN_FILE);
+    wait_for_file(&token);
+    (child, id, endpoint, token)
+}
+
+fn run_local_reference(out: &Path) {
+    let output: Output = railopt()
+        .args(["study", "--workers", "2", "--out"])
+        .arg(out)
+        .arg("--config")
+        .arg({
+            let config = out.with_extension("toml");
+            std::fs::write(&config, crate::common::reduced_config()).expect("config");
+            config
+        })
+        .output()
+        .expect("railopt study runs");
+    assert!(
+        output.status.success(),
+        "the local reference failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+/// The workers of a host killed with SIGKILL outlive it: they still see
+/// its dead relay as connected (nothing scans that domain any more), so
+/// the test ends them as a machine's death would, by pid, and sweeps the
+/// domain's files outside the namespace.
+fn kill_orphans(domain: &str) {
+    let pattern = format!("railopt node worker --study {domain}");
+    let found = Command::new("pgrep")
+        .args(["-f", &pattern])
+        .output()
+        .expect("pgrep");
+    for pid in String::from_utf8_lossy(&found.stdout).split_whitespace() {
+        let _ = Command::new("kill").args(["-KILL", pid]).status();
+    }
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let found = Command::new("pgrep")
+            .args(["-f", &pattern])
+            .output()
+            .expect("pgrep");
+        if found.stdout.is_empty() {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the killed host's workers never ended"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let cleaned = railopt()
+        .args(["clean", "--study", domain])
+        .output()
+        .expect("railopt clean");
+    assert!(cleaned.status.success());
+}
+
+#[test]
+fn remote_hosts_give_the_local_results_bit_for_bit_however_many_and_whatever_dies() {
+    require_mount_namespaces();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let reference = dir.path().join("reference");
+    run_local_reference(&reference);
+    let total = journal_lines(&reference);
+    assert!(total > 50, "the reduced study runs enough jobs to share");
+
+    // One remote host runs everything; a host with the wrong token is
+    // turned away meanwhile and changes nothing.
+    let one = dir.path().join("one-host");
+    let (study, id, endpoint, token) = listening_study(&one);
+    let wrong = dir.path().join("wrong-token");
+    std::fs::write(&wrong, "0123456789abcdef0123456789abcdef\n").expect("token");
+    let intruder = Host::start(&endpoint, &wrong, 1, &[]).finish();
+    assert!(!intruder.0.success(), "a wrong token must fail the host");
+    assert!(
+        intruder.1.contains("wrong access token"),
+        "the refusal says why: {}",
+        intruder.1
+    );
+    let host = Host::start(&endpoint, &token, 2, &[]);
+    let (status, said) = host.finish();
+    assert!(status.success(), "the host failed: {said}");
+    assert_eq!(jobs_ran(&said), total, "one host ran every job once");
+    assert_study_succeeded(study, &id);
+    assert_same_outputs(&reference, &one, "one remote host");
+
+    // Two remote hosts share the study.
+    let two = dir.path().join("two-hosts");
+    let (study, id, endpoint, token) = listening_study(&two);
+    let a = Host::start(&endpoint, &token, 1, &[]);
+    let b = Host::start(&endpoint, &token, 1, &["--batch", "2"]);
+    let (a, b) = (a.finish(), b.finish());
+    assert!(a.0.success() && b.0.success(), "{}\n{}", a.1, b.1);
+    let (ran_a, ran_b) = (jobs_ran(&a.1), jobs_ran(&b.1));
+    assert!(
+        ran_a > 0 && ran_b > 0,
+        "both hosts took jobs: {ran_a}, {ran_b}"
+    );
+    assert!(ran_a + ran_b >= total);
+    assert_study_succeeded(study, &id);
+    assert_same_outputs(&reference, &two, "two remote hosts");
+
+    // A host killed with SIGKILL mid-study, then another joining.
+    let killed = dir.path().join("killed-host");
+    let (study, id, endpoint, token) = listening_study(&killed);
+    let victim = Host::start(&endpoint, &token, 2, &[]);
+    let domain = victim.local_domain();
+    wait_for_lines(&killed, 10);
+    let pid = victim.child.id();
+    let kill = Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status()
+        .expect("kill");
+    assert!(kill.success());
+    // Its workers hold its stderr open; they go as the machine would.
+    kill_orphans(&domain);
+    let (status, _) = victim.finish();
+    assert!(!status.success(), "the host was killed");
+    let before = journal_lines(&killed);
+    assert!(before < total, "the study was not over when the host died");
+    let rescuer = Host::start(&endpoint, &token, 2, &[]);
+    let (status, said) = rescuer.finish();
+    assert!(status.success(), "the second host failed: {said}");
+    assert!(
+        jobs_ran(&said) >= total - before,
+        "the second host finished the study"
+    );
+    assert_study_succeeded(study, &id);
+    assert_same_outputs(&reference, &killed, "a killed host and another joining");
+
+    // The study is over and gone: a host that comes now has nothing to do.
+    let late = Host::start(&endpoint, &token, 1, &["--wait-s", "2"]);
+    let (status, said) = late.finish();
+    assert!(status.success(), "a late host exits cleanly: {said}");
+    assert!(said.contains("nothing to do"), "{said}");
+}
+
+/// Runs `railopt ARGS` and expects a failure whose stderr names `reason`.
+fn refused(args: &[&str], file: Option<&Path>, reason: &str) {
+    let mut command = railopt();
+    command.args(args);
+    if let Some(file) = file {
+        command.arg(file);
+    }
+    let out = command.output().expect("runs");
+    assert!(!out.status.success(), "{args:?} succeeded");
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(said.contains(reason), "{args:?}: {said}");
+}
+
+#[test]
+fn bad_host_and_listen_arguments_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("out");
+    refused(
+        &["study", "--workers", "0", "--out"],
+        Some(&out),
+        "0 only with --listen",
+    );
+    let garbage = dir.path().join("token");
+    std::fs::write(&garbage, "not a token\n").expect("write");
+    refused(
+        &["host", "--connect", "tcp/127.0.0.1:1", "--token-file"],
+        Some(&garbage),
+        "holds no study token",
+    );
+    let token = dir.path().join("good-token");
+    std::fs::write(&token, "0123456789abcdef0123456789abcdef\n").expect("write");
+    refused(
+        &["host", "--connect", "udp/127.0.0.1:1", "--token-file"],
+        Some(&token),
+        "not a TCP endpoint",
+    );
+}
