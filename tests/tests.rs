@@ -9,6 +9,7 @@ mod cluster;
 mod common;
 mod dispatch;
 mod external;
+mod montecarlo;
 mod pipeline;
 mod process;
 mod watch;

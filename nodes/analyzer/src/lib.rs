@@ -12,6 +12,7 @@ pub mod anova;
 #[cfg(feature = "node")]
 pub mod cli;
 pub mod error;
+pub mod montecarlo;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod optimize;
@@ -25,7 +26,7 @@ pub mod study;
 pub mod taguchi;
 pub mod validation;
 
-pub use anova::{Anova, AnovaRow, ErrorRow, TotalRow, anova};
+pub use anova::{Anova, AnovaRow, ErrorRow, TotalRow, anova, anova_pooling};
 pub use error::AnalysisError;
 pub use sn::{Goal, mean_std, sn_ratio};
 pub use taguchi::{

@@ -116,7 +116,10 @@ impl<'a> Reference<'a> {
         let per_sample = ((1.0 / rate / settings.time_step_s).round() as usize).max(1);
         let dt = 1.0 / rate / per_sample as f64;
         let warmup_steps = (settings.warmup_s / dt).ceil() as usize;
-        let harmonics = Harmonics::new(&settings.track, checked.vehicle().b).expect("harmonics");
+        // The same compensation of the first-order hold as the run.
+        let harmonics = Harmonics::new(&settings.track, checked.vehicle().b)
+            .expect("harmonics")
+            .hold_compensated(speed, dt);
         let wanted = per_wavelength * harmonics.last_k();
         let grid = (wanted + wanted % 2).max(2 * harmonics.last_k() + 2);
         let rails = HermiteRails {
@@ -267,6 +270,7 @@ fn cases() -> Vec<SimulationCase> {
     curved.condition.radius_m = Some(6000.0);
     let mut fine = case(ModelKind::Flexible, 200.0, Load::Full);
     fine.settings.track.section_length_m = 600.0;
+    fine.settings.record_s = 10.0;
     fine.settings.warmup_s = 2.0037;
     fine.settings.time_step_s = 0.00007;
     vec![
@@ -342,8 +346,17 @@ fn block_steps_on_the_subsystems_equal_the_dense_recursion() {
 /// Largest deviation of the run's floor accelerations from the reference's,
 /// relative to their RMS, and of W.
 fn deviation(checked: &CheckedCase, reference: &Reference) -> (f64, f64) {
-    let expected = reference.run();
     let (out, history) = checked.run_with_history().expect("run");
+    // The run records the first samples of the period that the reference
+    // steps through.
+    let expected: Vec<Vec<f64>> = reference
+        .run()
+        .into_iter()
+        .map(|mut signal| {
+            signal.truncate(history.front_m_s2.len());
+            signal
+        })
+        .collect();
     let got = [
         &history.front_m_s2,
         &history.centre_m_s2,

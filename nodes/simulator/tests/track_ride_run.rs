@@ -200,6 +200,18 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
             (time.figures.w, freq.figures.w),
             (time.figures.w_centre, freq.figures.w_centre),
             (time.figures.rms_front_m_s2, freq.figures.rms_front_m_s2),
+            (
+                time.figures.secondary_travel_max_mm,
+                freq.figures.secondary_travel_max_mm,
+            ),
+            (
+                time.figures.primary_travel_max_mm,
+                freq.figures.primary_travel_max_mm,
+            ),
+            (
+                time.figures.wheel_unloading_max,
+                freq.figures.wheel_unloading_max,
+            ),
         ] {
             assert!((a / b - 1.0).abs() < 0.01, "{model:?}: time {a} freq {b}");
         }
@@ -207,9 +219,12 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
 }
 
 #[test]
-fn the_time_solver_converges_on_the_frequency_solver_at_second_order() {
-    // The first-order hold interpolates the forces linearly inside a step:
-    // an O(h²) error, 1.3e-5 (rigid) and 2.3e-5 (flexible) in W at 1 ms.
+fn the_time_solver_converges_on_the_frequency_solver_at_fourth_order() {
+    // The first-order hold would lose sinc²(ωh/2) ≈ 1 − (ωh)²/12 of each
+    // harmonic (1.3e-5 rigid, 2.3e-5 flexible in W at 1 ms); the run
+    // scales the harmonics up by its inverse, which leaves an O(h⁴) error:
+    // measured 1.3e-9 (rigid) and 1.9e-9 (flexible) at 1 ms, 16 times less
+    // at 0.5 ms.
     for model in [ModelKind::Rigid, ModelKind::Flexible] {
         let mut case = SimulationCase::default();
         case.settings.model = model;
@@ -220,9 +235,9 @@ fn the_time_solver_converges_on_the_frequency_solver_at_second_order() {
         let coarse = gap(&case);
         case.settings.time_step_s = 0.0005;
         let fine = gap(&case);
-        assert!(coarse < 5e-5, "{model:?}: {coarse:e} at 1 ms");
+        assert!(coarse < 1e-8, "{model:?}: {coarse:e} at 1 ms");
         assert!(
-            fine < coarse / 3.0,
+            fine < coarse / 8.0,
             "{model:?}: {coarse:e} at 1 ms, {fine:e} at 0.5 ms"
         );
     }
@@ -267,7 +282,12 @@ fn history_has_the_record_length_and_gives_the_same_w() {
     let (out, history) = checked.run_with_history().expect("run");
     let n = history.time_s.len();
     assert_eq!(n, history.front_m_s2.len());
-    assert!((n as f64 / out.sample_rate_hz - 2000.0 / (300.0 / 3.6)).abs() < 1e-9);
+    // The record is the whole windows within record_s, 7 of 5 s at 50 %.
+    let windows = ride::windows_in(&case.settings.ride, case.settings.record_s);
+    assert_eq!(windows, 7);
+    assert_eq!(out.window_w_front.len(), windows);
+    assert!((n as f64 / out.sample_rate_hz - 20.0).abs() < 1.0 / out.sample_rate_hz);
+    assert_eq!(out.record_s, n as f64 / out.sample_rate_hz);
     let again = ride::sperling(
         &history.front_m_s2,
         out.sample_rate_hz,
@@ -415,4 +435,41 @@ proptest! {
         };
         prop_assert_eq!(field, "speed_kmh");
     }
+}
+
+#[test]
+fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
+    // Sampled speeds give nearly every run its own record length, so a
+    // worker's thread meets many FFT lengths in an order set by the pool;
+    // each run must come out bit for bit as on a fresh thread.
+    let case = |speed_kmh: f64| {
+        let mut case = SimulationCase::default();
+        case.settings.track.section_length_m = 1000.0;
+        case.settings.warmup_s = 1.0;
+        case.settings.record_s = 10.0;
+        case.settings.ride.window_s = 2.0;
+        case.condition.speed_kmh = speed_kmh;
+        case.condition.radius_m = Some(7000.0);
+        case
+    };
+    let speeds: Vec<f64> = (0..40)
+        .map(|i| 180.0 + (f64::from(i) * 37.77) % 120.0)
+        .collect();
+    let fresh: Vec<RunFigures> = speeds
+        .iter()
+        .map(|&speed| {
+            let case = case(speed);
+            std::thread::spawn(move || run(&case).figures)
+                .join()
+                .expect("the run's thread")
+        })
+        .collect();
+    // The same runs on one thread, in reverse order.
+    let mut one_thread: Vec<RunFigures> = speeds
+        .iter()
+        .rev()
+        .map(|&s| run(&case(s)).figures)
+        .collect();
+    one_thread.reverse();
+    assert_eq!(fresh, one_thread);
 }
