@@ -29,8 +29,9 @@ use crate::wire::{
 };
 
 /// Version of the cluster messages; a peer speaking another is refused
-/// with a message that names both.
-pub const CLUSTER_SCHEMA: u32 = 1;
+/// with a message that names both. v2: a case carries `CaseWire/v2` (the
+/// record length, the wheel-load band, the ride statistic, the air spring).
+pub const CLUSTER_SCHEMA: u32 = 2;
 /// Largest encoded message either side accepts (checked before decoding).
 pub const MAX_CLUSTER_MESSAGE_BYTES: usize = 1 << 20;
 /// Most jobs in one batch and most results in one pull: keeps a message
@@ -437,15 +438,15 @@ mod tests {
             Err(MessageError::ClusterMessage { .. })
         ));
         assert!(matches!(
-            decode::<Pull>(br#"{"schema": 1, "token": 5}"#),
+            decode::<Pull>(br#"{"schema": 2, "token": 5}"#),
             Err(MessageError::ClusterMessage { .. })
         ));
-        let other = br#"{"schema": 2, "token": "t", "anything": []}"#;
+        let other = br#"{"schema": 1, "token": "t", "anything": []}"#;
         let Err(error) = decode::<Pull>(other) else {
             panic!("another schema decoded");
         };
         let text = error.to_string();
-        assert!(text.contains("v2") && text.contains("v1"), "{text}");
+        assert!(text.contains("v1") && text.contains("v2"), "{text}");
     }
 
     #[test]
