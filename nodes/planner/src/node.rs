@@ -24,6 +24,7 @@
 //! inside the shared node loop ([`railopt_messages::run_node_loop`]) it
 //! receives from the ports, calls the planner, and sends what it returns.
 
+use std::cell::Cell;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -327,17 +328,31 @@ where
     };
     let mut planner = Planner::new(plan, options, replay)?;
 
-    let publish_accepted = |result: &JobResult| -> Result<(), PlannerError> {
+    // A completion read early, while a result was published (see below).
+    let early_completion: Cell<Option<Completion>> = Cell::new(None);
+    // `ended`: the study is over, so consumers may have left already.
+    let publish_accepted = |result: &JobResult, ended: bool| -> Result<(), PlannerError> {
         let receivers = accepted_pub
             .send_copy(*result)
             .map_err(fail(msg::ACCEPTED, "publishing"))?;
-        if receivers < options.consumers {
-            return Err(PlannerError::StudyFailed(format!(
-                "job {}'s result reached {receivers} of {} consumers (fitter, analyzer): one of them is gone",
-                result.job_id, options.consumers
-            )));
+        if receivers >= options.consumers || ended || early_completion.get().is_some() {
+            return Ok(());
         }
-        Ok(())
+        // The analyzer that ends a study sends its completion and leaves;
+        // a result published in between finds it gone. Its completion,
+        // still queued (a left publisher's samples stay receivable), says
+        // how the study ended: it wins over "a consumer is gone".
+        if let Some(sample) = complete_sub
+            .receive()
+            .map_err(fail(msg::COMPLETE, "receiving"))?
+        {
+            early_completion.set(Some(*sample));
+            return Ok(());
+        }
+        Err(PlannerError::StudyFailed(format!(
+            "job {}'s result reached {receivers} of {} consumers (fitter, analyzer): one of them is gone",
+            result.job_id, options.consumers
+        )))
     };
     let publish_status = |status: &StudyStatus| -> Result<(), PlannerError> {
         status_pub
@@ -357,7 +372,7 @@ where
         match &verdict {
             Verdict::Accepted { journal } => {
                 write_journal(journal)?;
-                publish_accepted(&result)?;
+                publish_accepted(&result, planner.has_ended())?;
             }
             Verdict::Failed => publish_status(&planner.status())?,
             Verdict::Duplicate | Verdict::Foreign => {}
@@ -385,7 +400,7 @@ where
                 .map_err(fail(msg::SIMULATOR, "connecting"))?;
             let subscribers = accepted.dynamic_config().number_of_subscribers();
             for result in planner.on_consumers(subscribers, Instant::now()) {
-                publish_accepted(&result)?;
+                publish_accepted(&result, planner.has_ended())?;
             }
 
             while let Some(request) = server.receive().map_err(fail(msg::WORK, "receiving"))? {
@@ -422,10 +437,15 @@ where
                 .map_err(fail(msg::DECISION, "receiving"))?
             {
                 for result in planner.on_decision(&sample, Instant::now())? {
-                    publish_accepted(&result)?;
+                    publish_accepted(&result, planner.has_ended())?;
                 }
             }
 
+            if let Some(completion) = early_completion.take()
+                && let Some(status) = planner.on_completion(&completion, Instant::now())
+            {
+                publish_status(&status)?;
+            }
             while let Some(sample) = complete_sub
                 .receive()
                 .map_err(fail(msg::COMPLETE, "receiving"))?

@@ -655,6 +655,11 @@ impl<'p, R> Planner<'p, R> {
         self.finished.as_ref().map(|f| f.outcome.is_ok())
     }
 
+    /// Whether the study has ended (completed or failed).
+    pub(super) fn has_ended(&self) -> bool {
+        self.finished.is_some()
+    }
+
     /// `reply` could not be sent: its job is pending again.
     pub(super) fn on_reply_lost(&mut self, reply: &WorkReply) {
         if reply.kind == reply_kind::JOB {
