@@ -4,10 +4,10 @@
 //! crosses between it and the study; only Zenoh over TCP does. A study
 //! with `--workers 0` gives the local run's `runs.jsonl`, `results.json`
 //! and `report.md` byte for byte with one remote host, with two, and with
-//! one killed by SIGKILL mid-study and another joining; a host with the
-//! wrong token is refused and leaves the study alone; a host that comes
-//! after the study finished exits cleanly. Without namespaces the test
-//! says so and fails rather than test less.
+//! one killed by SIGKILL mid-study (its workers end with it) and another
+//! joining; a host with the wrong token is refused and leaves the study
+//! alone; a host that comes after the study finished exits cleanly.
+//! Without namespaces the test says so and fails rather than test less.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -178,39 +178,43 @@ fn run_local_reference(out: &Path) {
     );
 }
 
-/// The workers of a host killed with SIGKILL outlive it: they still see
-/// its dead relay as connected (nothing scans that domain any more), so
-/// the test ends them as a machine's death would, by pid, and sweeps the
-/// domain's files outside the namespace.
-fn kill_orphans(domain: &str) {
-    let pattern = format!("railopt node worker --study {domain}");
+/// Pids of the workers of the host whose local domain is `domain`.
+fn workers_of(domain: &str) -> Vec<String> {
+    let pattern = format!("railopt node worker --study {domain} ");
     let found = Command::new("pgrep")
         .args(["-f", &pattern])
         .output()
         .expect("pgrep");
-    for pid in String::from_utf8_lossy(&found.stdout).split_whitespace() {
-        let _ = Command::new("kill").args(["-KILL", pid]).status();
-    }
+    String::from_utf8_lossy(&found.stdout)
+        .split_whitespace()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// The workers of a host killed with SIGKILL end with it (their
+/// parent-death signal), though their dead relay's ports still look
+/// connected to them. Should any outlive it, the test fails, after ending
+/// them by pid so that nothing stays behind. The dead relay's node files
+/// outside the namespace are swept either way.
+fn assert_workers_end_with_their_host(domain: &str) {
     let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        let found = Command::new("pgrep")
-            .args(["-f", &pattern])
-            .output()
-            .expect("pgrep");
-        if found.stdout.is_empty() {
-            break;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "the killed host's workers never ended"
-        );
+    let mut survivors = workers_of(domain);
+    while !survivors.is_empty() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(100));
+        survivors = workers_of(domain);
+    }
+    for pid in &survivors {
+        let _ = Command::new("kill").args(["-KILL", pid]).status();
     }
     let cleaned = railopt()
         .args(["clean", "--study", domain])
         .output()
         .expect("railopt clean");
     assert!(cleaned.status.success());
+    assert!(
+        survivors.is_empty(),
+        "workers {survivors:?} of the killed host outlived it"
+    );
 }
 
 #[test]
@@ -270,8 +274,8 @@ fn remote_hosts_give_the_local_results_bit_for_bit_however_many_and_whatever_die
         .status()
         .expect("kill");
     assert!(kill.success());
-    // Its workers hold its stderr open; they go as the machine would.
-    kill_orphans(&domain);
+    // Its workers hold its stderr open: `finish` returns once they end.
+    assert_workers_end_with_their_host(&domain);
     let (status, _) = victim.finish();
     assert!(!status.success(), "the host was killed");
     let before = journal_lines(&killed);

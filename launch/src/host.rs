@@ -114,10 +114,14 @@ pub fn run_host(spec: &HostSpec) -> anyhow::Result<HostOutcome> {
         None => default_bin_dir()?,
     };
     let exe = dir.join("railopt");
+    // Spawned from this thread, which lives as long as the host: a worker's
+    // parent-death signal fires when the thread that started it ends.
+    let parent = std::process::id().to_string();
     let mut children = Vec::new();
     for k in 0..spec.workers {
         let child = Command::new(&exe)
             .args(["node", "worker", "--study", &local])
+            .args(["--exit-with-parent", &parent])
             .stdin(Stdio::null())
             .spawn()
             .with_context(|| format!("starting worker {k} (`{}`)", exe.display()));

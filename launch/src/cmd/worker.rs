@@ -14,5 +14,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         study: args.study,
         config: None,
         out: None,
+        exit_with_parent: None,
     })
 }

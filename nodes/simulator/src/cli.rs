@@ -5,6 +5,7 @@
 
 use crate::Simulator;
 use crate::node::external::ExternalModel;
+use crate::node::parent::exit_with_parent;
 use crate::node::{WorkerOptions, WorkerStop, receive_simulator, run_worker, simulate};
 use iceoryx2::prelude::ipc;
 
@@ -23,10 +24,17 @@ pub struct Args {
     /// Output directory (accepted for the same reason; a worker writes no file).
     #[arg(long)]
     pub out: Option<std::path::PathBuf>,
+    /// End when the process with this pid, the worker's parent, dies
+    /// (Linux): `railopt host` starts its workers so.
+    #[arg(long, value_name = "PID")]
+    pub exit_with_parent: Option<u32>,
 }
 
 /// Runs the node until its study ends.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(parent) = args.exit_with_parent {
+        exit_with_parent(parent)?;
+    }
     let config = railopt_messages::domain_config(&args.study)?;
     let options = WorkerOptions::default();
     let summary = match receive_simulator::<ipc::Service>(&config)? {

@@ -34,6 +34,7 @@ use crate::protocol::ModelOutputs;
 use crate::wire::{decode_case, decode_simulator, encode_outputs};
 
 pub mod external;
+pub mod parent;
 
 /// How long a worker that has seen its planner waits for it to answer again
 /// before it takes the study for gone. A worker started before any planner
@@ -180,6 +181,9 @@ pub enum WorkerError {
     /// The study's simulator description is unusable.
     #[error("the study's simulator: {0}")]
     Simulator(String),
+    /// The worker cannot tie its life to its parent's.
+    #[error("{0}")]
+    Parent(String),
 }
 
 type Asked<S> = PendingResponse<S, WorkRequest, (), WorkReply, ()>;
