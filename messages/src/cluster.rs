@@ -390,7 +390,7 @@ mod tests {
     #[test]
     fn a_case_crosses_the_network_field_for_field() {
         let case = CaseWire {
-            kpz_kn_per_m: 1234.567_890_123,
+            kpz_kn_per_m: 1_234.567_890_123,
             speed_kmh: 1.0 / 3.0,
             track_seed: u64::MAX,
             load: 2,

@@ -15,6 +15,8 @@
 //! rounds (after one warm-up round) and their median; the figures are in
 //! the README.
 
+// Shared with the tests and `node_set`; this bench needs only its domains.
+#[allow(dead_code)]
 #[path = "../common.rs"]
 mod common;
 mod support;
@@ -104,11 +106,14 @@ fn rounds(runs: &[Run]) -> String {
 }
 
 fn relay_figures(runs: &[Run]) -> String {
+    let expired: u64 = runs.iter().map(|r| r.expired).sum();
+    let duplicates: u64 = runs.iter().map(|r| r.duplicates).sum();
+    let leases = format!("; over the rounds {expired} leases expired, {duplicates} duplicates");
     let Some(relay) = runs.last().and_then(|r| r.relay) else {
-        return String::new();
+        return leases;
     };
     format!(
-        "; last round: {} pulls, {:.1} jobs per pull, round trip {:.0} us",
+        "{leases}; last round: {} pulls, {:.1} jobs per pull, round trip {:.0} us",
         relay.pulls,
         relay.jobs_received as f64 / relay.pulls.max(1) as f64,
         relay.round_trip.unwrap_or_default().as_secs_f64() * 1e6
@@ -119,6 +124,10 @@ struct Run {
     wall: Duration,
     steady: Duration,
     relay: Option<RelaySummary>,
+    /// Leases the study's planner voided as stuck (held past the lease
+    /// timeout), and results it dropped as duplicates.
+    expired: u64,
+    duplicates: u64,
 }
 
 /// One study of `fixed`: `local` workers in the study's domain and, with
@@ -150,7 +159,7 @@ fn run(
         ..Default::default()
     };
     let started = Instant::now();
-    let (steady, relay) = std::thread::scope(|s| {
+    let (steady, relay, (expired, duplicates)) = std::thread::scope(|s| {
         let planner = s.spawn(|| run_planner::<ipc::Service>(&config, fixed, &options));
         let consumer = s.spawn(|| support::count_and_complete(&config, n));
         for _ in 0..local {
@@ -176,7 +185,8 @@ fn run(
         let summary = planner.join().expect("planner thread").expect("planner");
         assert_eq!(summary.results.len(), n, "every job accepted");
         let relay = relay.map(|r| r.join().expect("relay thread"));
-        (consumer.join().expect("consumer thread"), relay)
+        let leases = (summary.expired, summary.duplicates);
+        (consumer.join().expect("consumer thread"), relay, leases)
     });
     let wall = started.elapsed();
     msg::sweep_study_files(&id).expect("sweep");
@@ -185,5 +195,7 @@ fn run(
         wall,
         steady,
         relay,
+        expired,
+        duplicates,
     }
 }

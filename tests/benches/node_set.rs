@@ -17,7 +17,7 @@ mod support;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
-use railopt_messages::{self as msg, CaseWire, JobResult};
+use railopt_messages::{self as msg, CaseWire};
 use railopt_planner::node::{FixedPlan, PlannedJob, PlannerOptions, run_planner};
 use railopt_planner::study::StudyConfig;
 use railopt_simulator::node::{JobOutcome, WorkerOptions, run_worker, simulate};

@@ -510,7 +510,6 @@ where
             waiting.worker.listener_id,
         );
     }
-    drop(accept);
     let flushed = write_journal(&stop.journal);
     outcome?;
     flushed?;

@@ -153,7 +153,8 @@ fn spawn_waker<S: Service>(config: &Config) -> Result<Sender<()>, PlannerError> 
 enum Event {
     /// A checked pull of an authorised host, with the query to answer.
     Pull {
-        query: Query,
+        // Boxed: a query is most of the event's size.
+        query: Box<Query>,
         pull: Pull,
         host: u128,
     },
@@ -253,7 +254,12 @@ impl Gateway {
                 let payload = query.payload().map(|p| p.to_bytes());
                 match check_pull(payload.as_deref(), &token) {
                     Ok((pull, host)) => {
-                        if tx.send(Event::Pull { query, pull, host }).is_ok() {
+                        let event = Event::Pull {
+                            query: Box::new(query),
+                            pull,
+                            host,
+                        };
+                        if tx.send(event).is_ok() {
                             let _ = wake.send(());
                         }
                     }
@@ -338,7 +344,7 @@ impl Link for Gateway {
                             ),
                         }
                     }
-                    self.pulls.push((query, pull, host));
+                    self.pulls.push((*query, pull, host));
                 }
             }
         }
