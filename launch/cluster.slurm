@@ -4,13 +4,13 @@
 # with its own workers on every other one. Hosts join over Zenoh (TCP);
 # nothing but railopt runs on any node.
 #
-# Hosts in another subnet than the study (no route to its address) meet
-# it through a Zenoh router: run `zenohd -l tcp/0.0.0.0:7447` of the same
-# Zenoh version (1.10.2) on a machine both sides reach, point the study
-# at it as well as listening (that needs a study-side connect, not in this
-# script) or, simpler, let every host connect to the router's endpoint
-# while the study connects there too; see the README's "Hosts of a
-# cluster" for the details.
+# Hosts in another subnet than the study (no route to its address) can
+# meet it through a Zenoh router of the same Zenoh version (1.10.2) on a
+# gateway both sides reach: `zenohd -e tcp/STUDY:7447 -l tcp/0.0.0.0:7447`
+# connects the router to the study's endpoint, and the hosts connect to
+# the router (`--connect tcp/GATEWAY:7447`). `railopt study` itself has no
+# option to connect to a router, and this recipe is not exercised by the
+# tests; see the README's "Hosts of a cluster".
 #
 #   sbatch --nodes=4 launch/cluster.slurm [--config study.toml]
 #
