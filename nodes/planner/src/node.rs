@@ -24,6 +24,7 @@
 //! inside the shared node loop ([`railopt_messages::run_node_loop`]) it
 //! receives from the ports, calls the planner, and sends what it returns.
 
+use std::cell::Cell;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -44,6 +45,8 @@ use railopt_messages::{
 use railopt_simulator::SimulationCase;
 use railopt_simulator::wire::encode_simulator;
 
+#[cfg(feature = "cluster")]
+pub mod cluster;
 mod dispatch;
 mod journal;
 
@@ -102,6 +105,10 @@ pub struct PlannerOptions {
     /// [`LEASE_TIMEOUT_PER_SLOWEST_JOB`](msg::LEASE_TIMEOUT_PER_SLOWEST_JOB)
     /// times the slowest job so far) is presumed stuck and handed out again.
     pub lease_timeout: std::time::Duration,
+    /// Where hosts of a cluster join the study; `None` serves local
+    /// workers only.
+    #[cfg(feature = "cluster")]
+    pub listen: Option<cluster::Listen>,
 }
 
 impl Default for PlannerOptions {
@@ -111,6 +118,8 @@ impl Default for PlannerOptions {
             resume: false,
             consumers: 0,
             lease_timeout: msg::LEASE_TIMEOUT,
+            #[cfg(feature = "cluster")]
+            listen: None,
         }
     }
 }
@@ -158,6 +167,50 @@ pub enum PlannerError {
         "a planner is already running for this study; this one leaves it and its journal alone"
     )]
     AlreadyRunning,
+    /// The network side of a cluster failed.
+    #[error("{what}: {detail}")]
+    Cluster {
+        /// What was being done.
+        what: &'static str,
+        /// What went wrong.
+        detail: String,
+    },
+    /// A study refused this host, or stopped answering it.
+    #[error("{0}")]
+    Refused(String),
+}
+
+/// The network side of a planner loop: the hosts of a cluster (on the
+/// study's planner) or the study upstream (on a host's relay). Called from
+/// the loop; never blocks.
+trait Link {
+    /// Results that arrived from the network since the last call; the
+    /// loop accepts them like a local worker's.
+    fn take_results(&mut self) -> Vec<JobResult>;
+    /// Acts on what arrived: answers pulls, queues jobs, ends the study.
+    fn serve<R>(&mut self, planner: &mut Planner<'_, R>, now: Instant) -> Result<(), PlannerError>;
+    /// The loop's planner judged `result` (a relay hands it upstream).
+    fn on_verdict(&mut self, _result: &JobResult, _verdict: &Verdict) {}
+    /// Remote node ids whose leases hold.
+    fn alive(&self) -> Vec<u128> {
+        Vec::new()
+    }
+    /// Remote peers that have yet to learn that the study is over.
+    fn lingering(&self) -> usize {
+        0
+    }
+}
+
+/// A planner of local workers only.
+struct NoLink;
+
+impl Link for NoLink {
+    fn take_results(&mut self) -> Vec<JobResult> {
+        Vec::new()
+    }
+    fn serve<R>(&mut self, _: &mut Planner<'_, R>, _: Instant) -> Result<(), PlannerError> {
+        Ok(())
+    }
 }
 
 /// Runs the planner in the domain of `config` until the analyzer reports
@@ -167,6 +220,24 @@ pub fn run_planner<S: Service>(
     config: &Config,
     plan: &dyn JobPlan,
     options: &PlannerOptions,
+) -> Result<PlannerSummary, PlannerError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    #[cfg(feature = "cluster")]
+    if let Some(listen) = &options.listen {
+        let mut gateway = cluster::Gateway::listen::<S>(listen, &plan.simulator(), config)?;
+        return run_linked::<S, _>(config, plan, options, &mut gateway);
+    }
+    run_linked::<S, _>(config, plan, options, &mut NoLink)
+}
+
+/// [`run_planner`] with the network side `link`.
+fn run_linked<S: Service, L: Link>(
+    config: &Config,
+    plan: &dyn JobPlan,
+    options: &PlannerOptions,
+    link: &mut L,
 ) -> Result<PlannerSummary, PlannerError>
 where
     Listener<S>: SynchronousMultiplexing,
@@ -257,17 +328,31 @@ where
     };
     let mut planner = Planner::new(plan, options, replay)?;
 
-    let publish_accepted = |result: &JobResult| -> Result<(), PlannerError> {
+    // A completion read early, while a result was published (see below).
+    let early_completion: Cell<Option<Completion>> = Cell::new(None);
+    // `ended`: the study is over, so consumers may have left already.
+    let publish_accepted = |result: &JobResult, ended: bool| -> Result<(), PlannerError> {
         let receivers = accepted_pub
             .send_copy(*result)
             .map_err(fail(msg::ACCEPTED, "publishing"))?;
-        if receivers < options.consumers {
-            return Err(PlannerError::StudyFailed(format!(
-                "job {}'s result reached {receivers} of {} consumers (fitter, analyzer): one of them is gone",
-                result.job_id, options.consumers
-            )));
+        if receivers >= options.consumers || ended || early_completion.get().is_some() {
+            return Ok(());
         }
-        Ok(())
+        // The analyzer that ends a study sends its completion and leaves;
+        // a result published in between finds it gone. Its completion,
+        // still queued (a left publisher's samples stay receivable), says
+        // how the study ended: it wins over "a consumer is gone".
+        if let Some(sample) = complete_sub
+            .receive()
+            .map_err(fail(msg::COMPLETE, "receiving"))?
+        {
+            early_completion.set(Some(*sample));
+            return Ok(());
+        }
+        Err(PlannerError::StudyFailed(format!(
+            "job {}'s result reached {receivers} of {} consumers (fitter, analyzer): one of them is gone",
+            result.job_id, options.consumers
+        )))
     };
     let publish_status = |status: &StudyStatus| -> Result<(), PlannerError> {
         status_pub
@@ -276,6 +361,23 @@ where
         status_notifier
             .notify_with_custom_event_id(EventId::new(event_id::SENT))
             .map_err(fail(msg::STATUS, "notifying"))?;
+        Ok(())
+    };
+    // One accept path for every result, a local worker's or a host's.
+    let mut accept = |planner: &mut Planner<'_, _>,
+                      link: &mut L,
+                      result: JobResult|
+     -> Result<(), PlannerError> {
+        let verdict = planner.on_result(result, Instant::now());
+        match &verdict {
+            Verdict::Accepted { journal } => {
+                write_journal(journal)?;
+                publish_accepted(&result, planner.has_ended())?;
+            }
+            Verdict::Failed => publish_status(&planner.status())?,
+            Verdict::Duplicate | Verdict::Foreign => {}
+        }
+        link.on_verdict(&result, &verdict);
         Ok(())
     };
     let mut listener_keys: HashMap<u128, ListenerKey> = HashMap::new();
@@ -298,7 +400,7 @@ where
                 .map_err(fail(msg::SIMULATOR, "connecting"))?;
             let subscribers = accepted.dynamic_config().number_of_subscribers();
             for result in planner.on_consumers(subscribers, Instant::now()) {
-                publish_accepted(&result)?;
+                publish_accepted(&result, planner.has_ended())?;
             }
 
             while let Some(request) = server.receive().map_err(fail(msg::WORK, "receiving"))? {
@@ -313,26 +415,37 @@ where
                 {
                     let result = *sample;
                     drop(sample);
-                    match planner.on_result(result, Instant::now()) {
-                        Verdict::Accepted { journal } => {
-                            write_journal(&journal)?;
-                            publish_accepted(&result)?;
-                        }
-                        Verdict::Failed => publish_status(&planner.status())?,
-                        Verdict::Duplicate | Verdict::Foreign => {}
-                    }
+                    accept(&mut planner, link, result)?;
                 }
             }
+            // Hosts get jobs only once the consumers listen, so a result
+            // from the network before then is a stranger's.
+            for result in link.take_results() {
+                if planner.accepts_results() {
+                    accept(&mut planner, link, result)?;
+                } else {
+                    eprintln!(
+                        "railopt-planner: dropped job {}'s result from the network: no job is out yet",
+                        result.job_id
+                    );
+                }
+            }
+            link.serve(&mut planner, Instant::now())?;
 
             while let Some(sample) = decision_sub
                 .receive()
                 .map_err(fail(msg::DECISION, "receiving"))?
             {
                 for result in planner.on_decision(&sample, Instant::now())? {
-                    publish_accepted(&result)?;
+                    publish_accepted(&result, planner.has_ended())?;
                 }
             }
 
+            if let Some(completion) = early_completion.take()
+                && let Some(status) = planner.on_completion(&completion, Instant::now())
+            {
+                publish_status(&status)?;
+            }
             while let Some(sample) = complete_sub
                 .receive()
                 .map_err(fail(msg::COMPLETE, "receiving"))?
@@ -350,7 +463,8 @@ where
             if last_scan.elapsed() >= msg::LEASE_SCAN_INTERVAL {
                 last_scan = Instant::now();
                 let census = msg::cleanup_dead_nodes::<S>(config)?;
-                let alive: HashSet<u128> = census.alive.into_iter().collect();
+                let mut alive: HashSet<u128> = census.alive.into_iter().collect();
+                alive.extend(link.alive());
                 publish_status(&planner.on_scan(&alive, last_scan))?;
             }
 
@@ -373,7 +487,8 @@ where
                     .map_err(fail(msg::ACCEPTED, "notifying"))?;
             }
 
-            match planner.end(work.dynamic_config().number_of_clients(), Instant::now()) {
+            let clients = work.dynamic_config().number_of_clients() + link.lingering();
+            match planner.end(clients, Instant::now()) {
                 Some(outcome) => outcome.map(ControlFlow::Break),
                 None => Ok(ControlFlow::Continue(())),
             }
