@@ -7,12 +7,15 @@
 //! below the limit minus a margin, since the surrogate errs: the margin is
 //! the configured share of the limit and never less than the largest error
 //! the output's surrogate made on the hold-out points (its leave-one-out
-//! error when there are none), nor than its largest error on the simulated
-//! crossed design when the study runs it. The hold-out points lie in the
-//! training box; the crossed design spans the robust-design box where the
-//! candidates are chosen, and where the surrogate may extrapolate. So a
-//! point feasible on the surrogate is likely feasible on the simulator,
-//! which then confirms each candidate against the limit itself.
+//! error when there are none), nor than its largest shortfall on the
+//! simulated crossed design when the study runs it: how far an inner run's
+//! worst case on the surrogate fell below its simulated worst case. The
+//! hold-out points lie in the training box; the crossed design spans the
+//! robust-design box where the candidates are chosen and the surrogate may
+//! extrapolate, and its worst cases are the very figures feasibility is
+//! judged on (only a shortfall matters against an upper bound). So a point
+//! feasible on the surrogate is likely feasible on the simulator, which
+//! then confirms each candidate against the limit itself.
 
 use railopt_fitter::{RbfModel, Surrogates};
 use railopt_planner::constraints::Constraints;
@@ -35,10 +38,11 @@ pub struct DesignLimit {
     pub surrogate_error: f64,
     /// Whether that error came from the hold-out points.
     pub error_from_holdout: bool,
-    /// The largest error of the output's surrogate on the simulated
-    /// crossed design, when the study simulates it.
+    /// The largest amount by which an inner run's worst case on the
+    /// surrogate fell below its simulated worst case over the crossed
+    /// design, when the study simulates it.
     #[serde(default)]
-    pub crossed_error: Option<f64>,
+    pub crossed_shortfall: Option<f64>,
     /// The margin kept below the limit on the surrogate.
     pub margin: f64,
 }
@@ -51,18 +55,18 @@ impl DesignLimit {
 }
 
 /// The limits of `constraints` with their margins from the surrogates'
-/// errors; `crossed_error(output)` is the surrogate's largest error on the
-/// simulated crossed design, if the study has one.
+/// errors; `crossed_shortfall(output)` is the surrogate's largest worst-case
+/// shortfall on the simulated crossed design, if the study has one.
 pub fn design_limits(
     constraints: &Constraints,
     surrogates: &Surrogates,
-    crossed_error: impl Fn(&str) -> Option<f64>,
+    crossed_shortfall: impl Fn(&str) -> Option<f64>,
 ) -> Result<Vec<DesignLimit>, AnalysisError> {
     constraints
         .limits
         .iter()
         .map(|limit| {
-            let crossed = crossed_error(&limit.output);
+            let crossed = crossed_shortfall(&limit.output);
             let model = surrogate_of(surrogates, &limit.output)?;
             let (surrogate_error, error_from_holdout) = match &model.metrics.holdout {
                 Some(holdout) => (holdout.max_abs, true),
@@ -74,7 +78,7 @@ pub fn design_limits(
                 source: limit.source.clone(),
                 surrogate_error,
                 error_from_holdout,
-                crossed_error: crossed,
+                crossed_shortfall: crossed,
                 margin: (constraints.margin_share * limit.max)
                     .max(surrogate_error)
                     .max(crossed.unwrap_or(0.0)),
@@ -310,7 +314,7 @@ mod tests {
             source: String::new(),
             surrogate_error: 0.0,
             error_from_holdout: false,
-            crossed_error: None,
+            crossed_shortfall: None,
             margin,
         }
     }

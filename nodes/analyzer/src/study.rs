@@ -250,20 +250,28 @@ pub fn decision_inputs(plan: &StudyPlan) -> Vec<u64> {
         .collect()
 }
 
-/// The largest error of `output`'s surrogate on the simulated crossed
-/// design; `None` without one. Failed runs are left out.
-fn crossed_error(
+/// How far the surrogate of `output` fell short of the simulator on the
+/// simulated crossed design, in the figure feasibility is judged on: the
+/// largest amount by which an inner run's worst case over the outer array
+/// on the surrogate lies below its simulated worst case (0 when the
+/// surrogate never falls short). `None` without a simulated crossed design;
+/// failed runs are left out.
+fn crossed_shortfall(
     plan: &StudyPlan,
     surrogates: &Surrogates,
     results: &BTreeMap<u64, JobOutcome>,
     output: &str,
 ) -> Result<Option<f64>, AnalysisError> {
     let model = surrogate_of(surrogates, output)?;
-    let mut largest: Option<f64> = None;
+    // Per inner run: (surrogate worst, simulated worst).
+    let mut worst: BTreeMap<usize, (f64, f64)> = BTreeMap::new();
     for id in decision_inputs(plan) {
         let job = plan
             .job(id)
             .ok_or(AnalysisError::MissingResult { job: id })?;
+        let Stage::Truth { inner, .. } = job.stage else {
+            continue;
+        };
         let simulated = match results.get(&id) {
             Some(Ok(outputs)) => outputs.get(output),
             Some(Err(_)) => None,
@@ -271,11 +279,16 @@ fn crossed_error(
         };
         if let Some(simulated) = simulated {
             let predicted = model.predict(&plan.surrogate_point(&job.case))?.value;
-            let error = (predicted - simulated).abs();
-            largest = Some(largest.map_or(error, |l| l.max(error)));
+            let entry = worst
+                .entry(inner)
+                .or_insert((f64::NEG_INFINITY, f64::NEG_INFINITY));
+            *entry = (entry.0.max(predicted), entry.1.max(simulated));
         }
     }
-    Ok(largest)
+    Ok(worst
+        .values()
+        .map(|(surrogate, simulated)| (simulated - surrogate).max(0.0))
+        .reduce(f64::max))
 }
 
 /// Stage 3: evaluates the crossed design on the surrogate, analyses it and
@@ -320,15 +333,15 @@ pub fn decide(
         .collect();
     let noise_anova = noise_anova(&inner_array(&crossed.outer), &outer_means)?;
 
-    let mut crossed_errors = BTreeMap::new();
+    let mut shortfalls = BTreeMap::new();
     for limit in &plan.constraints().limits {
-        crossed_errors.insert(
+        shortfalls.insert(
             limit.output.clone(),
-            crossed_error(plan, surrogates, results, &limit.output)?,
+            crossed_shortfall(plan, surrogates, results, &limit.output)?,
         );
     }
     let limits = design_limits(plan.constraints(), surrogates, |output| {
-        crossed_errors.get(output).copied().flatten()
+        shortfalls.get(output).copied().flatten()
     })?;
     let inner_worst: Vec<Vec<f64>> = (0..crossed.inner.runs().len())
         .map(|run| {

@@ -253,9 +253,27 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
     worst.sort_by(f64::total_cmp);
     let median = worst[worst.len() / 2];
     let travel_limit = &free_limits.limits[0];
+    // The crossed design's shortfall, recomputed from its runs: how far the
+    // surrogate's worst case of an inner run fell below the simulated one.
+    let mut simulated_worst = vec![f64::NEG_INFINITY; free_limits.inner_worst.len()];
+    for job in loose.phase_one() {
+        if let Stage::Truth { inner, .. } = job.stage {
+            let Ok(outputs) = &results[&job.id] else {
+                panic!("failed")
+            };
+            let travel = outputs.get("secondary_travel_max_mm").unwrap();
+            simulated_worst[inner] = simulated_worst[inner].max(travel);
+        }
+    }
+    let shortfall = simulated_worst
+        .iter()
+        .zip(&free_limits.inner_worst)
+        .map(|(simulated, surrogate)| (simulated - surrogate[0]).max(0.0))
+        .fold(0.0, f64::max);
+    assert_eq!(travel_limit.crossed_shortfall, Some(shortfall));
     let error = travel_limit.surrogate_error.max(
         travel_limit
-            .crossed_error
+            .crossed_shortfall
             .expect("the reduced study simulates the crossed design"),
     );
     let max_mm = median / 0.95 + error;

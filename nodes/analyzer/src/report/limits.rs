@@ -74,7 +74,7 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let robust = &results.robust;
     md.heading(3, "Limits beside W");
     md.paragraph(format!(
-        "Every candidate must keep each limit at every one of the {} outer-array conditions (its worst case over them): on the surrogate below the limit minus a margin, then on the simulator below the limit itself. The margin is {:.0} % of the limit, the largest error the output's surrogate made on the hold-out points, or its largest error on the simulated crossed design, whichever is largest.",
+        "Every candidate must keep each limit at every one of the {} outer-array conditions (its worst case over them): on the surrogate below the limit minus a margin, then on the simulator below the limit itself. The margin is {:.0} % of the limit, the largest error the output's surrogate made on the hold-out points, or the largest amount by which its worst case of an inner run fell below the simulated one on the crossed design, whichever is largest.",
         plan.outer_conditions().len(),
         100.0 * plan.constraints().margin_share
     ));
@@ -95,7 +95,7 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
                         "leave-one-out"
                     }
                 ),
-                l.crossed_error.map_or_else(|| "–".to_owned(), f3),
+                l.crossed_shortfall.map_or_else(|| "–".to_owned(), f3),
                 f3(l.margin),
                 f3(l.surrogate_bound()),
             ]
@@ -108,7 +108,7 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
             "limit",
             "source",
             "surrogate max |error|",
-            "crossed-design max |error|",
+            "crossed-design worst-case shortfall",
             "margin",
             "surrogate bound",
         ]),

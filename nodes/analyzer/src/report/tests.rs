@@ -625,7 +625,7 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
         assert_eq!(row[0], limit.output);
         assert_cell(&row[limit_table.column("limit")], limit.max, 3);
         let crossed = limit
-            .crossed_error
+            .crossed_shortfall
             .expect("the fixture simulates the crossed design");
         assert_eq!(
             limit.margin,
