@@ -48,6 +48,23 @@ fn external_config(
     path
 }
 
+/// Writes the built-in model's default limits into the config at `path`.
+fn with_builtin_limits(path: &Path) {
+    let text = std::fs::read_to_string(path).expect("read config");
+    let mut config: toml::Table = toml::from_str(&text).expect("TOML");
+    let limits: toml::Table = railopt_planner::constraints::BUILTIN_LIMITS
+        .iter()
+        .map(|(output, max, _)| ((*output).to_owned(), toml::Value::Float(*max)))
+        .collect();
+    let constraints = config
+        .entry("constraints")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .expect("a table");
+    constraints.insert("limits".into(), toml::Value::Table(limits));
+    std::fs::write(path, toml::to_string(&config).expect("serialises")).expect("write config");
+}
+
 fn run_study(config: Option<&Path>, out: &Path) -> Output {
     let mut command = railopt();
     command.args(["study", "--workers", "2", "--out"]).arg(out);
@@ -124,6 +141,10 @@ fn the_built_in_model_as_an_external_model_gives_the_built_in_study_bit_for_bit(
     ];
     for mode in ["persistent", "per-job"] {
         let config = external_config(dir.path(), mode, &own_model, mode, 60.0);
+        // An external model gets no default limits (its outputs are its
+        // own); this one reports the built-in outputs, so it is held to
+        // the built-in model's limits, as the built-in study is.
+        with_builtin_limits(&config);
         let out = dir.path().join(mode);
         assert_success(&run_study(Some(&config), &out));
         let lines = journal(&out);

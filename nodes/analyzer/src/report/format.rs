@@ -40,6 +40,17 @@ pub(super) fn f3(x: f64) -> String {
 }
 
 /// Owned strings, for headers.
+/// A short column label of a limited output: the built-in model's outputs
+/// by what they bound (narrow enough for print), others by their name.
+pub(super) fn output_label(output: &str) -> String {
+    match output {
+        "secondary_travel_max_mm" => "air-spring travel (mm)".to_owned(),
+        "primary_travel_max_mm" => "axle-box travel (mm)".to_owned(),
+        "wheel_unloading_max" => "wheel unloading ΔQ/Q".to_owned(),
+        other => other.replace('_', " "),
+    }
+}
+
 pub(super) fn strings(items: &[&str]) -> Vec<String> {
     items.iter().map(|&s| s.to_owned()).collect()
 }

@@ -4,7 +4,7 @@
 //! candidate, and the trade-off between S/N and the limit nearest to
 //! binding.
 
-use super::format::{f3, fmt_suspension, strings};
+use super::format::{f3, fmt_suspension, output_label, strings};
 use super::{Inputs, Section, Span};
 use crate::AnalysisError;
 use crate::feasibility::{Binding, BoxPosition, LimitsOutcome};
@@ -137,8 +137,8 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     // The candidates on the surrogate and on the simulator, side by side.
     let mut header = strings(&["set"]);
     for l in &outcome.limits {
-        header.push(format!("{} surrogate", l.output));
-        header.push(format!("{} simulator", l.output));
+        header.push(format!("{} surrogate", output_label(&l.output)));
+        header.push(format!("{} simulator", output_label(&l.output)));
     }
     header.extend(strings(&["feasible (surrogate)", "confirmed (simulator)"]));
     let confirmed = results.limits_confirmed.as_ref();

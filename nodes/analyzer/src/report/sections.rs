@@ -8,7 +8,7 @@ use railopt_simulator::{AirSpring, Load, Simulator};
 
 use super::format::{
     anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
-    fmt_suspension, response_rows, set_names, strings,
+    fmt_suspension, output_label, response_rows, set_names, strings,
 };
 use super::history::base_condition;
 use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
@@ -496,7 +496,12 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
     // Beside W, each limit's worst case over the outer array and whether
     // the run keeps them all.
     if let Some(limits) = &robust.limits {
-        header.extend(limits.limits.iter().map(|l| format!("worst {}", l.output)));
+        header.extend(
+            limits
+                .limits
+                .iter()
+                .map(|l| format!("worst {}", output_label(&l.output))),
+        );
         header.push("feasible".to_owned());
     }
     let rows: Vec<Vec<String>> = (0..crossed.inner.runs().len())

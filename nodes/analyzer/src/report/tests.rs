@@ -10,7 +10,7 @@ use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, Sweep
 use railopt_simulator::RunFigures;
 use railopt_simulator::{History, Window};
 
-use super::format::fmt_suspension;
+use super::format::{fmt_suspension, output_label};
 use super::history::{floor_acceleration, spectra};
 use super::limits::limits;
 use super::montecarlo::montecarlo;
@@ -595,7 +595,7 @@ fn crossed_surrogate_table_is_the_surrogate_w() {
     let outcome = robust.limits.as_ref().expect("the default limits");
     for (run, row) in table.rows.iter().enumerate() {
         for (k, limit) in outcome.limits.iter().enumerate() {
-            let cell = &row[table.column(&format!("worst {}", limit.output))];
+            let cell = &row[table.column(&format!("worst {}", output_label(&limit.output)))];
             assert_cell(cell, outcome.inner_worst[run][k], 3);
         }
         let feasible = if outcome.inner_feasible[run] {
@@ -671,7 +671,7 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
             .iter()
             .map(|c| fake_secondary_travel(&f.plan.surrogate_point(&f.plan.case(suspension, *c))))
             .fold(f64::NEG_INFINITY, f64::max);
-        let column = confirmed.column("secondary_travel_max_mm simulator");
+        let column = confirmed.column("air-spring travel (mm) simulator");
         assert_cell(&row[column], worst, 3);
     }
     assert_figures(&s, &["limits_trade_off.svg"]);
