@@ -116,9 +116,35 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     )?;
     let feasible = outcome.inner_feasible.iter().filter(|&&f| f).count();
     md.paragraph(format!(
-        "{feasible} of {} inner runs keep every limit on the surrogate (their worst cases are in the crossed-design table above).",
+        "{feasible} of {} inner runs keep every limit on the surrogate; each run's worst case over the outer array:",
         outcome.inner_feasible.len()
     ));
+    let crossed = plan.crossed_design();
+    let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
+    header.extend(
+        outcome
+            .limits
+            .iter()
+            .map(|l| format!("worst {}", output_label(&l.output))),
+    );
+    header.push("feasible".to_owned());
+    let rows: Vec<Vec<String>> = (0..outcome.inner_worst.len())
+        .map(|run| {
+            let mut row = vec![format!("T{}", run + 1)];
+            row.extend(crossed.inner.values(run).iter().map(|v| format!("{v}")));
+            row.extend(outcome.inner_worst[run].iter().map(|w| f3(*w)));
+            row.push(
+                if outcome.inner_feasible[run] {
+                    "yes"
+                } else {
+                    "no"
+                }
+                .to_owned(),
+            );
+            row
+        })
+        .collect();
+    md.table_and_csv("limits_inner.csv", &header, &rows)?;
     for refused in &outcome.refused {
         md.item(vec![
             Span::strong(&refused.candidate),

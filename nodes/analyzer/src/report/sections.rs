@@ -8,7 +8,7 @@ use railopt_simulator::{AirSpring, Load, Simulator};
 
 use super::format::{
     anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
-    fmt_suspension, output_label, response_rows, set_names, strings,
+    fmt_suspension, response_rows, set_names, strings,
 };
 use super::history::base_condition;
 use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
@@ -493,17 +493,6 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
     let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
     header.extend((1..=outer).map(|k| format!("S{k}")));
     header.extend(strings(&["mean", "S/N"]));
-    // Beside W, each limit's worst case over the outer array and whether
-    // the run keeps them all.
-    if let Some(limits) = &robust.limits {
-        header.extend(
-            limits
-                .limits
-                .iter()
-                .map(|l| format!("worst {}", output_label(&l.output))),
-        );
-        header.push("feasible".to_owned());
-    }
     let rows: Vec<Vec<String>> = (0..crossed.inner.runs().len())
         .map(|run| {
             let mut row = vec![format!("T{}", run + 1)];
@@ -511,17 +500,6 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisE
             row.extend(robust.surrogate_w[run].iter().map(|w| f3(*w)));
             row.push(f3(analysis.runs[run].mean));
             row.push(f3(analysis.runs[run].sn));
-            if let Some(limits) = &robust.limits {
-                row.extend(limits.inner_worst[run].iter().map(|w| f3(*w)));
-                row.push(
-                    if limits.inner_feasible[run] {
-                        "yes"
-                    } else {
-                        "no"
-                    }
-                    .to_owned(),
-                );
-            }
             row
         })
         .collect();

@@ -591,8 +591,21 @@ fn crossed_surrogate_table_is_the_surrogate_w() {
         assert_cell(&row[table.column("S/N")], robust.analysis.runs[run].sn, 3);
     }
     assert_figures(&s, &["fig6_mean_sn.svg"]);
-    // Each limit's worst case and the run's feasibility beside W.
-    let outcome = robust.limits.as_ref().expect("the default limits");
+}
+
+#[test]
+fn the_inner_runs_worst_cases_and_feasibility_are_the_decisions() {
+    let f = fixture();
+    let outcome = f
+        .results
+        .robust
+        .limits
+        .as_ref()
+        .expect("the default limits");
+    let s = section(limits, &f.results);
+    let table = tables(&s.markdown()).swap_remove(1);
+    assert_eq!(table, csv_table(&s, "limits_inner.csv"));
+    assert_eq!(table.rows.len(), outcome.inner_worst.len());
     for (run, row) in table.rows.iter().enumerate() {
         for (k, limit) in outcome.limits.iter().enumerate() {
             let cell = &row[table.column(&format!("worst {}", output_label(&limit.output)))];
@@ -615,9 +628,9 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
     let s = section(limits, &f.results);
     let md = s.markdown();
     let all = tables(&md);
-    assert_eq!(all.len(), 2, "{md}");
+    assert_eq!(all.len(), 3, "{md}");
     assert_eq!(all[0], csv_table(&s, "limits.csv"));
-    assert_eq!(all[1], csv_table(&s, "limits_confirmed.csv"));
+    assert_eq!(all[2], csv_table(&s, "limits_confirmed.csv"));
     // The limits with their margins: the larger of 5 % and the error.
     let limit_table = &all[0];
     assert_eq!(limit_table.rows.len(), 3);
@@ -661,7 +674,7 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
     }
     // On the simulator (here the fake formula): the worst over the outer
     // array of each set, recomputed from the formula at the conditions.
-    let confirmed = &all[1];
+    let confirmed = &all[2];
     let outer = f.plan.outer_conditions();
     let mut sets = vec![f.plan.config.initial];
     sets.extend(robust.candidates.iter().map(|c| c.suspension));
