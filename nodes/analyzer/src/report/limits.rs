@@ -83,9 +83,8 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         .iter()
         .map(|l| {
             vec![
-                l.output.clone(),
+                output_label(&l.output),
                 f3(l.max),
-                l.source.clone(),
                 format!(
                     "{} ({})",
                     f3(l.surrogate_error),
@@ -104,9 +103,8 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     md.table_and_csv(
         "limits.csv",
         &strings(&[
-            "output",
+            "limit on",
             "limit",
-            "source",
             "surrogate max |error|",
             "crossed-design worst-case shortfall",
             "margin",
@@ -114,6 +112,12 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         ]),
         &limit_rows,
     )?;
+    for l in &outcome.limits {
+        md.item(vec![
+            Span::code(&l.output),
+            Span::text(format!(" ≤ {}: {}.", f3(l.max), l.source)),
+        ]);
+    }
     let feasible = outcome.inner_feasible.iter().filter(|&&f| f).count();
     md.paragraph(format!(
         "{feasible} of {} inner runs keep every limit on the surrogate; each run's worst case over the outer array:",

@@ -635,7 +635,8 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
     let limit_table = &all[0];
     assert_eq!(limit_table.rows.len(), 3);
     for (row, limit) in limit_table.rows.iter().zip(&outcome.limits) {
-        assert_eq!(row[0], limit.output);
+        assert_eq!(row[0], output_label(&limit.output));
+        assert!(md.contains(&limit.source), "{md}");
         assert_cell(&row[limit_table.column("limit")], limit.max, 3);
         let crossed = limit
             .crossed_shortfall
