@@ -165,37 +165,45 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     }
 
     // The candidates on the surrogate and on the simulator, side by side.
-    let mut header = strings(&["set"]);
-    for l in &outcome.limits {
-        header.push(format!("{} surrogate", output_label(&l.output)));
-        header.push(format!("{} simulator", output_label(&l.output)));
-    }
-    header.extend(strings(&["feasible (surrogate)", "confirmed (simulator)"]));
+    // One row per set and limit: the table stays narrow in print whatever
+    // the number of limits.
+    let header = strings(&[
+        "set",
+        "limit on",
+        "surrogate worst",
+        "simulator worst",
+        "limit",
+        "kept (surrogate / simulator)",
+    ]);
     let confirmed = results.limits_confirmed.as_ref();
-    let rows: Vec<Vec<String>> = confirmed
-        .map(|c| c.sets.clone())
-        .unwrap_or_default()
-        .iter()
-        .enumerate()
-        .map(|(row, set)| {
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    if let Some(c) = confirmed {
+        for (row, set) in c.sets.iter().enumerate() {
             // Row 0 is the initial suspension, which has no surrogate
             // worst case of its own in the decision.
             let surrogate = row
                 .checked_sub(1)
                 .and_then(|k| outcome.candidate_worst.get(k));
-            let mut cells = vec![set.clone()];
-            for (k, _) in outcome.limits.iter().enumerate() {
-                cells.push(surrogate.map_or_else(|| "–".to_owned(), |w| f3(w[k])));
-                cells.push(confirmed.map_or_else(|| "–".to_owned(), |c| f3(c.worst[row][k])));
+            for (k, limit) in outcome.limits.iter().enumerate() {
+                let on_surrogate = surrogate.map(|w| {
+                    w[k] <= limit.surrogate_bound() + crate::feasibility::TOLERANCE * limit.max
+                });
+                let on_simulator = c.worst[row][k] <= limit.max;
+                rows.push(vec![
+                    set.clone(),
+                    output_label(&limit.output),
+                    surrogate.map_or_else(|| "–".to_owned(), |w| f3(w[k])),
+                    f3(c.worst[row][k]),
+                    f3(limit.max),
+                    format!(
+                        "{} / {}",
+                        on_surrogate.map_or_else(|| "–".to_owned(), yes_no),
+                        yes_no(on_simulator)
+                    ),
+                ]);
             }
-            cells.push(surrogate.map_or_else(
-                || "–".to_owned(),
-                |w| yes_no(crate::feasibility::surrogate_feasible(&outcome.limits, w)),
-            ));
-            cells.push(confirmed.map_or_else(|| "–".to_owned(), |c| yes_no(c.feasible[row])));
-            cells
-        })
-        .collect();
+        }
+    }
     if let Some(c) = confirmed {
         md.paragraph(format!(
             "Worst cases over the {} validation conditions (the outer array), on the surrogate and on the simulator:",

@@ -679,14 +679,20 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
     let outer = f.plan.outer_conditions();
     let mut sets = vec![f.plan.config.initial];
     sets.extend(robust.candidates.iter().map(|c| c.suspension));
-    assert_eq!(confirmed.rows.len(), sets.len());
-    for (row, suspension) in confirmed.rows.iter().zip(sets) {
+    let travel_label = output_label("secondary_travel_max_mm");
+    let travel_rows: Vec<&Vec<String>> = confirmed
+        .rows
+        .iter()
+        .filter(|row| row[confirmed.column("limit on")] == travel_label)
+        .collect();
+    assert_eq!(travel_rows.len(), sets.len());
+    assert_eq!(confirmed.rows.len(), sets.len() * outcome.limits.len());
+    for (row, suspension) in travel_rows.into_iter().zip(sets) {
         let worst = outer
             .iter()
             .map(|c| fake_secondary_travel(&f.plan.surrogate_point(&f.plan.case(suspension, *c))))
             .fold(f64::NEG_INFINITY, f64::max);
-        let column = confirmed.column("air-spring travel (mm) simulator");
-        assert_cell(&row[column], worst, 3);
+        assert_cell(&row[confirmed.column("simulator worst")], worst, 3);
     }
     assert_figures(&s, &["limits_trade_off.svg"]);
     let conclusions = section(conclusions, &f.results).markdown();
