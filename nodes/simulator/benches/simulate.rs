@@ -39,7 +39,33 @@ fn bench(c: &mut Criterion) {
         };
         c.bench_function(name, |b| b.iter(|| black_box(checked.run())));
     }
+    // The Monte Carlo stage's runs: every one at another speed (so another
+    // record length), radius and track realisation, with its limit outputs.
+    let mixed: Vec<_> = (0..MIXED_CASES)
+        .map(|i| {
+            let share = (i as f64 * 0.618_034).fract();
+            let mut case = SimulationCase::default();
+            case.condition.speed_kmh = 180.0 + 120.0 * share;
+            case.condition.radius_m = Some(6000.0 + 3000.0 * (1.0 - share));
+            case.settings.track.seed = 1000 + i as u64;
+            let Ok(checked) = case.check() else {
+                panic!("the mixed cases must be valid");
+            };
+            checked
+        })
+        .collect();
+    let mut next = 0;
+    c.bench_function("montecarlo_time_rigid", |b| {
+        b.iter(|| {
+            next = (next + 1) % mixed.len();
+            black_box(mixed[next].run_with_limits())
+        })
+    });
 }
+
+/// Cases the Monte Carlo bench cycles through; more than a thread's FFT
+/// plan cache holds, as a study's continuously sampled speeds do.
+const MIXED_CASES: usize = 64;
 
 criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -28,6 +28,7 @@
 pub mod cli;
 pub mod curve;
 pub mod error;
+pub mod fft;
 pub mod limits;
 pub mod modes;
 #[cfg(feature = "node")]

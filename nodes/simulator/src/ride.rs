@@ -30,7 +30,6 @@
 //! a standard).
 
 use num_complex::Complex64;
-use realfft::RealFftPlanner;
 
 use crate::error::SimError;
 use crate::params::{RideMethod, RideSettings, Window};
@@ -233,7 +232,7 @@ impl Windowing {
         mut per_window: impl FnMut(&[f64]),
     ) -> Result<(), SimError> {
         let n = self.n;
-        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
+        let fft = crate::fft::forward_plan(n);
         let mut input = fft.make_input_vec();
         let mut spectrum: Vec<Complex64> = fft.make_output_vec();
         let mut amplitudes = vec![0.0; spectrum.len()];

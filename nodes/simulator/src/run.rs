@@ -3,10 +3,14 @@
 //!
 //! # What a run records
 //! The track section is periodic with `T = L / v`, the time the leading
-//! wheelset takes from s = 0 to s = L. Its sample count is
-//! `N = round(T f_s)`, so the rate actually used is `N / T` (within half a
-//! sample per period of `sample_rate_hz`); it is reported in
-//! [`RunOutput::sample_rate_hz`]. The record is the first `record_s` of the
+//! wheelset takes from s = 0 to s = L. Its sample count N is `round(T f_s)`
+//! raised to the next number whose only prime factors are 2, 3, 5 and 7
+//! ([`fft_friendly_length`]), so the rate actually used is `N / T`, from
+//! `sample_rate_hz` to 3.7 % above it; it is
+//! reported in [`RunOutput::sample_rate_hz`]. Every transform of a run has
+//! length N: an N with a large prime factor makes each of them several
+//! times slower, and a Monte Carlo stage that samples speeds continuously
+//! would meet such an N in most runs. The record is the first `record_s` of the
 //! period, cut to the whole ride windows it holds (the same number at every
 //! speed; see [`crate::ride::windows_in`]), so the section must be run
 //! through in no less than `record_s`. Both solvers produce the same
@@ -41,15 +45,14 @@
 //! harmonics) and the curve's cant and lateral load transfer are added.
 
 use std::cell::RefCell;
-use std::collections::BTreeMap;
-use std::sync::Arc;
 
 use num_complex::Complex64;
-use realfft::{ComplexToReal, RealFftPlanner};
+use realfft::ComplexToReal;
 use serde::{Deserialize, Serialize};
 
 use crate::curve::{CurveGeometry, Segment};
 use crate::error::SimError;
+use crate::fft::{fft_friendly_length, inverse_plan};
 use crate::limits::{AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals, SparseOutput};
 use crate::params::{Load, ModelKind, SimulationCase, SolverKind, Suspension, VehicleParams};
 use crate::ride::{self, Direction};
@@ -203,7 +206,8 @@ impl SimulationCase {
                 limit: MAX_SAMPLES,
             });
         }
-        let samples = samples_f as usize;
+        let samples = fft_friendly_length(samples_f as usize);
+        let rate = samples as f64 / period_s;
         let windows = ride::windows_in(&s.ride, record_s);
         if windows == 0 {
             return Err(SimError::invalid(
@@ -212,7 +216,7 @@ impl SimulationCase {
                 "is shorter than one ride window",
             ));
         }
-        let (window, hop) = ride::window_layout(&s.ride, samples as f64 / period_s)?;
+        let (window, hop) = ride::window_layout(&s.ride, rate)?;
         let record = window + (windows - 1) * hop;
         if record > samples {
             return Err(SimError::invalid(
@@ -566,10 +570,11 @@ impl CheckedCase {
         }
         let inverse = inverse_plan(samples);
         let mut spectrum = inverse.make_input_vec();
-        let mut out = zeroed(period * m);
+        let mut out = scratch(period * m);
         // Per step r of a sample interval, each forced row's forces at every
-        // sample, then spread over the steps q · per_sample + r.
-        let mut rows = zeroed(m * samples);
+        // sample, then spread over the steps q · per_sample + r (rows the
+        // track does not drive get zeros).
+        let mut rows = scratch(m * samples);
         for r in 0..per_sample {
             let angle = std::f64::consts::TAU * r as f64 / period as f64;
             let shift = Phasors::new(harmonics.last_k(), |k| {
@@ -578,13 +583,9 @@ impl CheckedCase {
             let shifts: Vec<Complex64> = (0..harmonics.left.len())
                 .map(|i| shift.at(harmonics.first_k + i)[0])
                 .collect();
-            let mut forced_rows = Vec::with_capacity(m);
-            for (c, (row, signal)) in amplitudes
-                .iter()
-                .zip(rows.chunks_exact_mut(samples))
-                .enumerate()
-            {
+            for (row, signal) in amplitudes.iter().zip(rows.chunks_exact_mut(samples)) {
                 if row.iter().all(|a| *a == Complex64::new(0.0, 0.0)) {
+                    signal.fill(0.0);
                     continue;
                 }
                 spectrum.fill(Complex64::new(0.0, 0.0));
@@ -593,12 +594,11 @@ impl CheckedCase {
                 }
                 let stage = "inverse FFT of the track forces";
                 inverse_fft(inverse.as_ref(), &mut spectrum, signal, stage)?;
-                forced_rows.push(c);
             }
             let steps = out.chunks_exact_mut(m.max(1)).skip(r).step_by(per_sample);
             for (q, step) in steps.enumerate() {
-                for &c in &forced_rows {
-                    step[c] = rows[c * samples + q];
+                for (c, slot) in step.iter_mut().enumerate() {
+                    *slot = rows[c * samples + q];
                 }
             }
         }
@@ -690,16 +690,17 @@ impl CheckedCase {
         });
         // `index` is `period_index(step)`, which a caller that goes step by
         // step keeps without a division per step.
-        let mut force_at = |step: usize, index: usize, f: &mut [f64]| {
-            f.copy_from_slice(&track_forces[index * m..(index + 1) * m]);
-            if let Some(curve_forces) = &mut curve_forces {
-                curve_forces.add(time_of(step), f);
-            }
-        };
+        let force_at =
+            |curve_forces: &mut Option<CurveForces>, step: usize, index: usize, f: &mut [f64]| {
+                f.copy_from_slice(&track_forces[index * m..(index + 1) * m]);
+                if let Some(curve_forces) = curve_forces {
+                    curve_forces.add(time_of(step), f);
+                }
+            };
 
         // Static equilibrium with the rail under the vehicle at the start.
         let mut forces = vec![0.0; block * m];
-        force_at(0, period_index(0), &mut forces[..m]);
+        force_at(&mut curve_forces, 0, period_index(0), &mut forces[..m]);
         let mut full = nalgebra::DVector::zeros(dofs);
         for (c, &dof) in forced.iter().enumerate() {
             full[dof] = forces[c];
@@ -758,8 +759,8 @@ impl CheckedCase {
         // The shifted state and the input at every sample, one row per
         // entry, so that the outputs are formed afterwards a row at a time
         // over all samples.
-        let mut state_samples = zeroed(states * record);
-        let mut input_samples = zeroed(m * record);
+        let mut state_samples = scratch(states * record);
+        let mut input_samples = scratch(m * record);
         // Sample j is taken after warmup + j·per_sample steps.
         let mut step = 0;
         let mut f = vec![0.0; m];
@@ -773,16 +774,19 @@ impl CheckedCase {
                     let inputs = &track_forces[index * m..(index + len) * m];
                     disc.advance(&mut stepping, len, inputs);
                 } else {
-                    let mut at = index;
-                    for (k, slot) in forces.chunks_exact_mut(m.max(1)).take(len).enumerate() {
-                        force_at(step + k, at, slot);
-                        at = if at + 1 == period { 0 } else { at + 1 };
+                    // The track's inputs, across the period's end if need be.
+                    let first = len.min(period - index);
+                    forces[..first * m]
+                        .copy_from_slice(&track_forces[index * m..(index + first) * m]);
+                    forces[first * m..len * m].copy_from_slice(&track_forces[..(len - first) * m]);
+                    if let Some(curve_forces) = &mut curve_forces {
+                        curve_forces.add_block(step, len, &time_of, &mut forces[..len * m]);
                     }
                     disc.advance(&mut stepping, len, &forces);
                 }
                 step += len;
             }
-            force_at(step, period_index(step), &mut f);
+            force_at(&mut curve_forces, step, period_index(step), &mut f);
             let shifted = stepping.shifted();
             for (row, &value) in state_samples.chunks_exact_mut(record).zip(shifted) {
                 row[sample] = value;
@@ -961,6 +965,41 @@ impl CurveForces<'_> {
         }
     }
 
+    /// [`CurveForces::add`] for the `steps` steps from `first`, whose
+    /// track inputs `f` holds one after the other; `time_of` gives a step's
+    /// time. A block that starts and ends under the same segments stays
+    /// under them (every position only moves on), so when those are steady
+    /// the cached parts serve every step without looking again.
+    fn add_block(
+        &mut self,
+        first: usize,
+        steps: usize,
+        time_of: &impl Fn(usize) -> f64,
+        f: &mut [f64],
+    ) {
+        let m = self.left_rows.len().max(1);
+        let body = self.roll_slot.map(|_| self.body_offset_m);
+        let key = |t: f64| segments_at(self.curve, self.speed_m_s, &self.delays_m, body, t);
+        let (start, end) = (key(time_of(first)), key(time_of(first + steps - 1)));
+        if steps > 1 && start == end && !start.contains(&Segment::Transition) {
+            if self.steady.stale(start) {
+                self.evaluate(time_of(first));
+            }
+            for step in f.chunks_exact_mut(m) {
+                for (slot, part) in step.iter_mut().zip(&self.parts) {
+                    *slot += part;
+                }
+                if let Some(slot) = self.roll_slot {
+                    step[slot] -= self.roll;
+                }
+            }
+        } else {
+            for (k, step) in f.chunks_exact_mut(m).enumerate() {
+                self.add(time_of(first + k), step);
+            }
+        }
+    }
+
     fn evaluate(&mut self, t: f64) {
         let (curve, v) = (self.curve, self.speed_m_s);
         let mut cant = [0.0; 2 * WHEELSETS];
@@ -1110,37 +1149,6 @@ fn delay_table(delays_m: &[f64; WHEELSETS], harmonics: &Harmonics) -> Phasors<WH
     })
 }
 
-/// Record lengths whose FFT plans a thread keeps. A study at a few speeds
-/// needs a few; a Monte Carlo stage with continuously sampled speeds needs
-/// a new length nearly every run, and a cache that kept them all would
-/// grow without bound.
-const MAX_PLANNED_LENGTHS: usize = 16;
-
-thread_local! {
-    /// A thread's inverse FFT plans by length, so a worker that runs many
-    /// cases computes the twiddle factors of a record length once. Each
-    /// plan comes from a planner of its own: a planner that already holds
-    /// plans builds a new one from them, and a plan built that way can
-    /// round differently in the last bit, which would make a run's result
-    /// depend on what ran before it on the thread.
-    static PLANS: RefCell<BTreeMap<usize, Arc<dyn ComplexToReal<f64>>>> =
-        RefCell::default();
-}
-
-/// The inverse real FFT of length n.
-fn inverse_plan(n: usize) -> Arc<dyn ComplexToReal<f64>> {
-    PLANS.with_borrow_mut(|plans| {
-        if !plans.contains_key(&n) && plans.len() >= MAX_PLANNED_LENGTHS {
-            plans.clear();
-        }
-        Arc::clone(
-            plans
-                .entry(n)
-                .or_insert_with(|| RealFftPlanner::<f64>::new().plan_fft_inverse(n)),
-        )
-    })
-}
-
 /// The real signal of a half spectrum built with [`add_harmonic`].
 fn inverse_fft(
     inverse: &dyn ComplexToReal<f64>,
@@ -1175,15 +1183,17 @@ thread_local! {
     static BUFFERS: RefCell<Vec<Vec<f64>>> = RefCell::default();
 }
 
-/// `len` zeros, in a buffer kept by the thread if it has one.
-fn zeroed(len: usize) -> Vec<f64> {
+/// A buffer of `len` entries for a caller that writes every one before it
+/// reads it: a buffer kept by the thread if it has one, holding what its
+/// last user left (zeroing megabytes that are overwritten anyway costs a
+/// tenth of a run).
+fn scratch(len: usize) -> Vec<f64> {
     let mut buffer = BUFFERS.with_borrow_mut(Vec::pop).unwrap_or_default();
-    buffer.clear();
     buffer.resize(len, 0.0);
     buffer
 }
 
-/// Keeps `buffer` for a later [`zeroed`] on this thread.
+/// Keeps `buffer` for a later [`scratch`] on this thread.
 fn keep(buffer: Vec<f64>) {
     BUFFERS.with_borrow_mut(|buffers| {
         if buffers.len() < MAX_KEPT_BUFFERS {
@@ -1357,18 +1367,5 @@ impl Sweep {
             per_frequency(omega, &force, &inputs);
         }
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn a_thread_keeps_the_plans_of_a_bounded_number_of_lengths() {
-        for n in 100..100 + 3 * super::MAX_PLANNED_LENGTHS {
-            let plan = super::inverse_plan(n);
-            assert_eq!(plan.len(), n);
-            let kept = super::PLANS.with_borrow(|plans| plans.len());
-            assert!(kept <= super::MAX_PLANNED_LENGTHS, "{kept} lengths kept");
-        }
     }
 }

@@ -11,6 +11,7 @@
 //! track's forces at the steps exactly from its harmonics.
 
 use nalgebra::{DMatrix, DVector};
+use railopt_simulator::fft::fft_friendly_length;
 use railopt_simulator::ride::{self, Direction};
 use railopt_simulator::solver::{Discretised, hold_matrices};
 use railopt_simulator::track::Harmonics;
@@ -111,7 +112,8 @@ impl<'a> Reference<'a> {
         let model = checked.model();
         let speed = checked.case().condition.speed_kmh / 3.6;
         let duration = settings.track.section_length_m / speed;
-        let samples = (duration * settings.sample_rate_hz).round() as usize;
+        // The run's choice of sample count, which the reference shares.
+        let samples = fft_friendly_length((duration * settings.sample_rate_hz).round() as usize);
         let rate = samples as f64 / duration;
         let per_sample = ((1.0 / rate / settings.time_step_s).round() as usize).max(1);
         let dt = 1.0 / rate / per_sample as f64;
