@@ -4,19 +4,19 @@
 use std::collections::BTreeMap;
 
 use iceoryx2::prelude::ipc;
-use railopt_analyzer::node::{StudyReport, run_analyzer};
+use railopt_analyzer::node::{StudyReport, outcome, run_analyzer};
+use railopt_analyzer::study::JobOutcome;
 use railopt_fitter::node::run_fitter;
 use railopt_messages::{self as msg, JobResult, status};
 use railopt_planner::node::{PlannerOptions, run_planner};
 use railopt_planner::study::{StudyConfig, StudyPlan};
 use railopt_simulator::node::{WorkerOptions, WorkerStop, run_worker, simulate};
-use railopt_simulator::wire::decode_outputs;
 
 use crate::common::{domain, reduced_config};
 
 struct Outcome {
     planner: BTreeMap<u64, JobResult>,
-    analyzer: BTreeMap<u64, JobResult>,
+    analyzer: BTreeMap<u64, JobOutcome>,
     jobs_per_worker: Vec<usize>,
     requeued: u64,
     /// Workers that vanished holding a job.
@@ -116,20 +116,27 @@ fn run_with(
     outcome
 }
 
-/// A result's job id, status, and every output by name as bits.
-type ResultBits = (u64, u32, Vec<(String, u64)>);
+/// A result's job id, and every output by name as bits or its error.
+type ResultBits = (u64, Result<Vec<(String, u64)>, String>);
 
 /// Every output of every result, as bits.
-fn bits(results: &BTreeMap<u64, JobResult>) -> Vec<ResultBits> {
+fn bits(results: &BTreeMap<u64, JobOutcome>) -> Vec<ResultBits> {
     results
-        .values()
-        .map(|r| {
-            let o = decode_outputs(&r.outputs).expect("outputs decode");
-            let mut all = vec![("w".to_owned(), o.w.to_bits())];
-            all.extend(o.extra.iter().map(|(k, v)| (k.clone(), v.to_bits())));
-            (r.job_id, r.status, all)
+        .iter()
+        .map(|(id, outcome)| {
+            let all = outcome.as_ref().map(|o| {
+                let mut all = vec![("w".to_owned(), o.w.to_bits())];
+                all.extend(o.extra.iter().map(|(k, v)| (k.clone(), v.to_bits())));
+                all
+            });
+            (*id, all.map_err(Clone::clone))
         })
         .collect()
+}
+
+/// The planner's accepted results as the analysis reads them.
+fn outcomes(results: &BTreeMap<u64, JobResult>) -> BTreeMap<u64, JobOutcome> {
+    results.iter().map(|(id, r)| (*id, outcome(r))).collect()
 }
 
 #[test]
@@ -148,9 +155,12 @@ fn the_study_flows_through_both_phases_with_identical_results_for_one_or_eight_w
     assert_eq!(one.jobs_per_worker, vec![one.planner.len()]);
     assert!(one.planner.values().all(|r| r.status == status::OK));
     // The analyzer saw exactly what the planner accepted.
-    assert_eq!(bits(&one.analyzer), bits(&one.planner));
+    assert_eq!(bits(&one.analyzer), bits(&outcomes(&one.planner)));
     // Same config, other pool, a lost worker: bit-identical results.
-    assert_eq!(bits(&eight.planner), bits(&one.planner));
+    assert_eq!(
+        bits(&outcomes(&eight.planner)),
+        bits(&outcomes(&one.planner))
+    );
     assert_eq!(eight.results_json, one.results_json, "same report figures");
     // The quitter vanished holding the job it took (and perhaps the one it
     // had asked ahead for); each was re-queued once and run by another.

@@ -6,7 +6,9 @@
 //!    crossed design), calls the analysis' `decide` and publishes the
 //!    decision to the planner, which queues phase two.
 //! 3. Collects the accepted results of every job of both phases (keyed by
-//!    job id, first copy wins; the planner already de-duplicates).
+//!    job id, first copy wins; the planner already de-duplicates), each
+//!    decoded once on arrival into what the analysis reads: a run's
+//!    outputs or its error, not the whole wire message.
 //! 4. Calls `finish` (the report) with the results in job-id order and
 //!    publishes the completion, after which the planner ends the study.
 
@@ -24,6 +26,8 @@ use railopt_messages::{
     event_id, fail, study_state, text_of, wire_text,
 };
 use railopt_planner::study::StudyPlan;
+
+use crate::study::JobOutcome;
 use railopt_planner::wire::encode_decision;
 
 /// What the analyzer node asks of the analysis.
@@ -37,13 +41,13 @@ pub trait StudyAnalysis {
     fn decide(
         &mut self,
         surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobResult>,
+        results: &BTreeMap<u64, JobOutcome>,
     ) -> Result<(DecisionWire, Vec<u64>), String>;
     /// Everything arrived: write the report.
     fn finish(
         &mut self,
         surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobResult>,
+        results: &BTreeMap<u64, JobOutcome>,
     ) -> Result<(), String>;
 }
 
@@ -73,11 +77,11 @@ impl StudyAnalysis for StudyReport<'_> {
     fn decide(
         &mut self,
         surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobResult>,
+        results: &BTreeMap<u64, JobOutcome>,
     ) -> Result<(DecisionWire, Vec<u64>), String> {
         let started = std::time::Instant::now();
-        let robust = crate::study::decide(self.plan, surrogates, &outcomes(results))
-            .map_err(|e| e.to_string())?;
+        let robust =
+            crate::study::decide(self.plan, surrogates, results).map_err(|e| e.to_string())?;
         eprintln!(
             "railopt-analyzer: decided in {:.3} s",
             started.elapsed().as_secs_f64()
@@ -91,15 +95,14 @@ impl StudyAnalysis for StudyReport<'_> {
     fn finish(
         &mut self,
         surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobResult>,
+        results: &BTreeMap<u64, JobOutcome>,
     ) -> Result<(), String> {
         let robust = self
             .robust
             .as_ref()
             .ok_or("the report was asked for before the decision")?;
-        let outcomes = outcomes(results);
         let started = std::time::Instant::now();
-        let files = crate::study::report_files(self.plan, surrogates, robust, &outcomes)
+        let files = crate::study::report_files(self.plan, surrogates, robust, results)
             .map_err(|e| format!("building the report: {e}"))?;
         crate::output::write_report(&self.out_dir, &files)?;
         eprintln!(
@@ -110,19 +113,13 @@ impl StudyAnalysis for StudyReport<'_> {
     }
 }
 
-/// The analysis' view of accepted results: each run's outputs or its error.
-fn outcomes(results: &BTreeMap<u64, JobResult>) -> BTreeMap<u64, crate::study::JobOutcome> {
-    results
-        .iter()
-        .map(|(id, r)| {
-            let outcome = if r.status == railopt_messages::status::OK {
-                railopt_simulator::wire::decode_outputs(&r.outputs).map_err(|e| e.to_string())
-            } else {
-                Err(text_of(&r.message))
-            };
-            (*id, outcome)
-        })
-        .collect()
+/// The analysis' view of an accepted result: the run's outputs or its error.
+pub fn outcome(result: &JobResult) -> JobOutcome {
+    if result.status == railopt_messages::status::OK {
+        railopt_simulator::wire::decode_outputs(&result.outputs).map_err(|e| e.to_string())
+    } else {
+        Err(text_of(&result.message))
+    }
 }
 
 /// Analyzer failures.
@@ -147,7 +144,7 @@ pub enum AnalyzerError {
 pub fn run_analyzer<S: Service>(
     config: &Config,
     analysis: &mut dyn StudyAnalysis,
-) -> Result<BTreeMap<u64, JobResult>, AnalyzerError>
+) -> Result<BTreeMap<u64, JobOutcome>, AnalyzerError>
 where
     Listener<S>: SynchronousMultiplexing,
 {
@@ -200,7 +197,11 @@ where
     };
 
     let mut wanted: BTreeSet<u64> = analysis.phase_one_ids().into_iter().collect();
-    let mut results: BTreeMap<u64, JobResult> = BTreeMap::new();
+    let mut results: BTreeMap<u64, JobOutcome> = BTreeMap::new();
+    // How many of `wanted` are in `results`: counted as they come, since
+    // looking them all up at every wake-up grows with the square of a
+    // study's size.
+    let mut wanted_arrived = 0;
     let decision_inputs = analysis.decision_inputs();
     let mut pending: Option<Surrogates> = None;
     let mut model: Option<Surrogates> = None;
@@ -213,7 +214,12 @@ where
                 .receive()
                 .map_err(fail(msg::ACCEPTED, "receiving"))?
             {
-                results.entry(sample.job_id).or_insert(*sample);
+                if let std::collections::btree_map::Entry::Vacant(slot) =
+                    results.entry(sample.job_id)
+                {
+                    slot.insert(outcome(&sample));
+                    wanted_arrived += usize::from(wanted.contains(&sample.job_id));
+                }
             }
             if pending.is_none()
                 && model.is_none()
@@ -236,7 +242,11 @@ where
             {
                 match analysis.decide(&fitted, &results) {
                     Ok((decision, phase_two)) => {
-                        wanted.extend(phase_two);
+                        for id in phase_two {
+                            if wanted.insert(id) && results.contains_key(&id) {
+                                wanted_arrived += 1;
+                            }
+                        }
                         decision_pub
                             .send_copy(decision)
                             .map_err(fail(msg::DECISION, "publishing"))?;
@@ -253,21 +263,18 @@ where
             }
             if !done
                 && let Some(fitted) = &model
-                && wanted.iter().all(|id| results.contains_key(id))
+                && wanted_arrived == wanted.len()
             {
                 done = true;
-                let used: BTreeMap<u64, JobResult> = wanted
-                    .iter()
-                    .filter_map(|id| results.get(id).map(|r| (*id, *r)))
-                    .collect();
-                match analysis.finish(fitted, &used) {
+                // Only the study's own jobs (a stray id is dropped).
+                results.retain(|id, _| wanted.contains(id));
+                match analysis.finish(fitted, &results) {
                     Ok(()) => complete(true, "")?,
                     Err(message) => {
                         complete(false, &message)?;
                         return Err(AnalyzerError::Analysis(message));
                     }
                 }
-                results = used;
             }
             while let Some(sample) = status_sub
                 .receive()

@@ -48,6 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         // The fitter and the analyzer.
         consumers: 2,
+        keep_results: false,
         #[cfg(feature = "cluster")]
         listen: match &args.listen {
             Some(endpoint) => Some(listen_for_hosts(endpoint, &args.study, &args.out)?),
@@ -57,12 +58,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
     // The workers' own measure of each job: where a study's time goes.
-    let simulation_ns: u64 = summary.results.values().map(|r| r.elapsed_ns).sum();
     eprintln!(
         "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped",
-        summary.results.len(),
+        summary.accepted + summary.replayed,
         summary.replayed,
-        simulation_ns as f64 * 1e-9,
+        summary.simulation_ns as f64 * 1e-9,
         summary.workers,
         summary.requeued,
         summary.expired,

@@ -105,6 +105,10 @@ pub struct PlannerOptions {
     /// [`LEASE_TIMEOUT_PER_SLOWEST_JOB`](msg::LEASE_TIMEOUT_PER_SLOWEST_JOB)
     /// times the slowest job so far) is presumed stuck and handed out again.
     pub lease_timeout: std::time::Duration,
+    /// Keep every accepted result for [`PlannerSummary::results`] (tests
+    /// and relays compare them). A study's planner does not: the journal
+    /// and the consumers have them, and a long study would keep them all.
+    pub keep_results: bool,
     /// Where hosts of a cluster join the study; `None` serves local
     /// workers only.
     #[cfg(feature = "cluster")]
@@ -118,6 +122,7 @@ impl Default for PlannerOptions {
             resume: false,
             consumers: 0,
             lease_timeout: msg::LEASE_TIMEOUT,
+            keep_results: true,
             #[cfg(feature = "cluster")]
             listen: None,
         }
@@ -127,8 +132,13 @@ impl Default for PlannerOptions {
 /// What the planner did.
 #[derive(Debug, Clone, Default)]
 pub struct PlannerSummary {
-    /// Every accepted result, by job id.
+    /// Every accepted result, by job id, when
+    /// [`PlannerOptions::keep_results`] asked for them.
     pub results: BTreeMap<u64, JobResult>,
+    /// Results accepted from workers (not replayed from the journal).
+    pub accepted: u64,
+    /// The accepted runs' time as their workers measured it (ns).
+    pub simulation_ns: u64,
     /// Jobs re-queued after their worker died or their lease expired.
     pub requeued: u64,
     /// Of those, jobs re-queued because their lease expired (the worker

@@ -33,7 +33,10 @@ struct Lease {
 /// Which jobs exist, which are pending, leased, done.
 #[derive(Debug, Default)]
 pub(super) struct Book {
-    jobs: BTreeMap<u64, PlannedJob>,
+    /// Every planned job; what it is only until its result is accepted
+    /// (a long study would otherwise keep every case it ever ran).
+    jobs: BTreeMap<u64, Option<Box<PlannedJob>>>,
+    /// The wire form of each job not done yet.
     wires: BTreeMap<u64, CaseWire>,
     pending: BTreeSet<u64>,
     leases: HashMap<u64, Lease>,
@@ -41,7 +44,10 @@ pub(super) struct Book {
     held: HashMap<u128, usize>,
     /// Workers whose lease expired: served again once they deliver.
     stuck: HashSet<u128>,
-    done: BTreeMap<u64, JobResult>,
+    done: BTreeSet<u64>,
+    /// Every accepted result, when the planner's caller asked to keep them
+    /// ([`PlannerOptions::keep_results`]).
+    results: Option<BTreeMap<u64, JobResult>>,
     /// The longest a finished job took, as its worker measured it.
     slowest_job: Duration,
     /// Each job's [`study_stage`] code.
@@ -115,11 +121,25 @@ impl Book {
     /// Adds a job with its wire form as given (a relay keeps the very case
     /// its study encoded).
     fn add_wired(&mut self, job: PlannedJob, wire: CaseWire) {
-        self.wires.insert(job.id, wire);
-        if !self.done.contains_key(&job.id) {
+        let open = !self.done.contains(&job.id);
+        if open {
+            self.wires.insert(job.id, wire);
             self.pending.insert(job.id);
         }
-        self.jobs.insert(job.id, job);
+        self.jobs.insert(job.id, open.then(|| Box::new(job)));
+    }
+
+    /// Records an accepted (or replayed) result: the job is done, and what
+    /// it was is no longer needed.
+    fn accept(&mut self, result: JobResult) {
+        self.done.insert(result.job_id);
+        self.wires.remove(&result.job_id);
+        if let Some(job) = self.jobs.get_mut(&result.job_id) {
+            *job = None;
+        }
+        if let Some(results) = &mut self.results {
+            results.insert(result.job_id, result);
+        }
     }
 }
 
@@ -285,7 +305,10 @@ impl<'p, R> Planner<'p, R> {
             command,
             journal: JournalOrder::new(replay.keys().copied()),
             replay,
-            book: Book::default(),
+            book: Book {
+                results: options.keep_results.then(BTreeMap::new),
+                ..Book::default()
+            },
             summary: PlannerSummary::default(),
             status: StudyStatus::default(),
             announced_stage: None,
@@ -347,7 +370,10 @@ impl<'p, R> Planner<'p, R> {
             let result = record
                 .to_result()
                 .map_err(|reason| self.journal_error(format!("job {}: {reason}", job.id)))?;
-            self.book.done.insert(job.id, result);
+            self.book.done.insert(job.id);
+            if let Some(results) = &mut self.book.results {
+                results.insert(job.id, result);
+            }
             self.to_replay.push(result);
             replayed += 1;
         }
@@ -435,13 +461,13 @@ impl<'p, R> Planner<'p, R> {
 
     /// A worker delivered `result`.
     pub(super) fn on_result(&mut self, result: JobResult, now: Instant) -> Verdict {
-        let Some(job) = self.book.jobs.get(&result.job_id) else {
-            return Verdict::Foreign;
-        };
-        if self.book.done.contains_key(&result.job_id) {
+        if self.book.done.contains(&result.job_id) {
             self.summary.duplicates += 1;
             return Verdict::Duplicate;
         }
+        let Some(Some(job)) = self.book.jobs.get(&result.job_id) else {
+            return Verdict::Foreign;
+        };
         // A run that failed stops the study; a job its worker rejected as
         // invalid input is journaled as such and left to the analysis.
         let failure = match decode_outputs(&result.outputs) {
@@ -479,7 +505,9 @@ impl<'p, R> Planner<'p, R> {
             .book
             .slowest_job
             .max(Duration::from_nanos(result.elapsed_ns));
-        self.book.done.insert(result.job_id, result);
+        self.summary.accepted += 1;
+        self.summary.simulation_ns += result.elapsed_ns;
+        self.book.accept(result);
         self.wake_batch.note(now);
         Verdict::Accepted {
             journal: self.journal.due(&self.book.jobs),
@@ -543,7 +571,7 @@ impl<'p, R> Planner<'p, R> {
         }
         for job in lost.into_iter().chain(expired) {
             self.book.release(job);
-            if !self.book.done.contains_key(&job) {
+            if !self.book.done.contains(&job) {
                 self.book.pending.insert(job);
                 self.summary.requeued += 1;
             }
@@ -712,7 +740,7 @@ impl<'p, R> Planner<'p, R> {
     /// What the planner did.
     pub(super) fn into_summary(self) -> PlannerSummary {
         PlannerSummary {
-            results: self.book.done,
+            results: self.book.results.unwrap_or_default(),
             workers: self.workers_seen.len(),
             ..self.summary
         }
