@@ -28,6 +28,7 @@ use std::cell::Cell;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
+use std::sync::atomic::{Ordering, fence};
 use std::time::Instant;
 
 use iceoryx2::config::Config;
@@ -480,6 +481,11 @@ where
                     woken.push(listener_id);
                     wake_worker(&mut listener_keys, &reply_notifier, listener_id);
                 }
+                // Dropping the request closes it. A worker that sees it
+                // closed must see the reply too, or it drops the request
+                // with the job inside: the reply is ordered before.
+                fence(Ordering::Release);
+                drop(waiting);
             }
             if planner.consumers_due(Instant::now()) {
                 accepted_notifier

@@ -17,6 +17,7 @@
 use std::collections::VecDeque;
 use std::ops::ControlFlow;
 use std::panic::AssertUnwindSafe;
+use std::sync::atomic::{Ordering, fence};
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
@@ -188,6 +189,44 @@ pub enum WorkerError {
 
 type Asked<S> = PendingResponse<S, WorkRequest, (), WorkReply, ()>;
 
+/// What a worker reads of a request it sent.
+trait RequestState {
+    /// A reply is there to receive.
+    fn has_reply(&self) -> bool;
+    /// The request reached the planner and the planner still holds it
+    /// (it may still answer).
+    fn is_open(&self) -> bool;
+}
+
+impl<S: Service> RequestState for Asked<S> {
+    fn has_reply(&self) -> bool {
+        self.has_response()
+    }
+    fn is_open(&self) -> bool {
+        self.number_of_server_connections() > 0 && self.is_connected()
+    }
+}
+
+/// Whether a request that had no reply when last received from is to be
+/// kept: the planner still holds it, or its reply has arrived since.
+///
+/// The planner sends a reply and then drops its side of the request, which
+/// closes it. So the request is read the other way round: open first, then
+/// the reply. Read reply first, a reply sent and its request closed between
+/// the two reads leave a request that looks unanswered and closed; it would
+/// be dropped with its job inside, and the job would wait out its lease
+/// before it is handed out again.
+fn may_still_answer(request: &impl RequestState) -> bool {
+    if request.is_open() {
+        return true;
+    }
+    // Pairs with the planner's release fence between sending a reply and
+    // closing its request: a request seen closed shows the reply sent
+    // before.
+    fence(Ordering::Acquire);
+    request.has_reply()
+}
+
 /// Runs a worker in the domain of `config` until the planner sends
 /// "shutdown", a signal arrives, or the study ends. `exec` runs one job
 /// (the binary passes [`simulate`] or an external model); it may panic,
@@ -310,9 +349,7 @@ where
             // Requests nobody (or nobody any more) serves are dropped and
             // asked again; with none left, leave if the study is over or
             // never starts.
-            pending.retain(|p| {
-                p.has_response() || (p.number_of_server_connections() > 0 && p.is_connected())
-            });
+            pending.retain(may_still_answer);
             if !pending.is_empty() {
                 last_planner_seen = Instant::now();
                 planner_seen = true;
@@ -399,8 +436,96 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cell::Cell;
+
+    use iceoryx2::prelude::local;
+
     use crate::SimulationCase;
     use crate::wire::encode_case;
+
+    /// A request the planner answers, and closes, while the worker reads
+    /// it: from the worker's `at`-th read on it shows answered and closed.
+    struct AnsweredDuringRead {
+        reads: Cell<usize>,
+        at: usize,
+    }
+
+    impl AnsweredDuringRead {
+        fn answered(&self) -> bool {
+            let read = self.reads.get();
+            self.reads.set(read + 1);
+            read >= self.at
+        }
+    }
+
+    impl RequestState for AnsweredDuringRead {
+        fn has_reply(&self) -> bool {
+            self.answered()
+        }
+        fn is_open(&self) -> bool {
+            !self.answered()
+        }
+    }
+
+    #[test]
+    fn a_request_answered_while_the_worker_reads_it_is_kept() {
+        for at in 0..4 {
+            let request = AnsweredDuringRead {
+                reads: Cell::new(0),
+                at,
+            };
+            assert!(may_still_answer(&request), "answered at read {at}");
+        }
+    }
+
+    #[test]
+    fn a_request_closed_without_a_reply_is_dropped_and_one_answered_is_kept() {
+        let id = format!("sim{}-asked", std::process::id());
+        let config = msg::domain_config(&id).expect("domain");
+        {
+            let node: Node<local::Service> = msg::join_study(&config, "asked").expect("node");
+            let work = msg::open_work(&node).expect("work");
+            let server = work.server_builder().create().expect("server");
+            let client = work.client_builder().create().expect("client");
+            let ask = || {
+                client
+                    .send_copy(WorkRequest {
+                        node_id: 1,
+                        listener_id: 2,
+                        pid: 3,
+                        jobs_done: 0,
+                    })
+                    .expect("request")
+            };
+
+            let unanswered = ask();
+            let active = server.receive().expect("receive").expect("a request");
+            assert!(may_still_answer(&unanswered), "held by the planner");
+            drop(active);
+            assert!(!may_still_answer(&unanswered), "forgotten by the planner");
+
+            let answered = ask();
+            let active = server.receive().expect("receive").expect("a request");
+            active.send_copy(job_reply()).expect("reply");
+            drop(active);
+            assert!(!answered.is_connected(), "the planner closed it");
+            assert!(may_still_answer(&answered), "its reply is there");
+            assert_eq!(
+                answered.receive().expect("receive").map(|r| r.job_id),
+                Some(7)
+            );
+        }
+        msg::sweep_study_files(&id).expect("sweep");
+    }
+
+    fn job_reply() -> WorkReply {
+        WorkReply {
+            kind: reply_kind::JOB,
+            stage: 0,
+            job_id: 7,
+            case: CaseWire::default(),
+        }
+    }
 
     #[test]
     fn invalid_values_give_an_error_outcome() {
