@@ -6,7 +6,8 @@
 //! wheelset takes from s = 0 to s = L. Its sample count N is `round(T f_s)`
 //! raised to the next number whose only prime factors are 2, 3, 5 and 7
 //! ([`fft_friendly_length`]), so the rate actually used is `N / T`, from
-//! `sample_rate_hz` to 3.7 % above it; it is
+//! `sample_rate_hz` to 3.7 % above it for periods of 3000 samples or more
+//! (more for shorter ones); it is
 //! reported in [`RunOutput::sample_rate_hz`]. Every transform of a run has
 //! length N: an N with a large prime factor makes each of them several
 //! times slower, and a Monte Carlo stage that samples speeds continuously
