@@ -958,6 +958,11 @@ impl CurveForces<'_> {
         if self.steady.stale(key) {
             self.evaluate(t);
         }
+        self.apply(f);
+    }
+
+    /// Adds the parts last worked out to the inputs `f` of one step.
+    fn apply(&self, f: &mut [f64]) {
         for (slot, part) in f.iter_mut().zip(&self.parts) {
             *slot += part;
         }
@@ -987,12 +992,7 @@ impl CurveForces<'_> {
                 self.evaluate(time_of(first));
             }
             for step in f.chunks_exact_mut(m) {
-                for (slot, part) in step.iter_mut().zip(&self.parts) {
-                    *slot += part;
-                }
-                if let Some(slot) = self.roll_slot {
-                    step[slot] -= self.roll;
-                }
+                self.apply(step);
             }
         } else {
             for (k, step) in f.chunks_exact_mut(m).enumerate() {
@@ -1186,8 +1186,8 @@ thread_local! {
 
 /// A buffer of `len` entries for a caller that writes every one before it
 /// reads it: a buffer kept by the thread if it has one, holding what its
-/// last user left (zeroing megabytes that are overwritten anyway costs a
-/// tenth of a run).
+/// last user left (zeroing megabytes that are overwritten anyway is
+/// memory traffic for nothing).
 fn scratch(len: usize) -> Vec<f64> {
     let mut buffer = BUFFERS.with_borrow_mut(Vec::pop).unwrap_or_default();
     buffer.resize(len, 0.0);

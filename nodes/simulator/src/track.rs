@@ -23,7 +23,6 @@
 use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use realfft::RealFftPlanner;
 
 use crate::error::SimError;
 use crate::params::{Spectrum, TrackSettings};
@@ -217,8 +216,7 @@ impl Harmonics {
                 stage: "track grid coarser than the shortest wavelength",
             });
         }
-        let mut planner = RealFftPlanner::<f64>::new();
-        let inverse = planner.plan_fft_inverse(n);
+        let inverse = crate::fft::inverse_plan(n);
         let mut out: [Vec<f64>; 4] = Default::default();
         for (slot, (rail, slope)) in [
             (&self.left, false),

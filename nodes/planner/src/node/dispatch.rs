@@ -370,10 +370,7 @@ impl<'p, R> Planner<'p, R> {
             let result = record
                 .to_result()
                 .map_err(|reason| self.journal_error(format!("job {}: {reason}", job.id)))?;
-            self.book.done.insert(job.id);
-            if let Some(results) = &mut self.book.results {
-                results.insert(job.id, result);
-            }
+            self.book.accept(result);
             self.to_replay.push(result);
             replayed += 1;
         }
