@@ -154,8 +154,20 @@ fn the_study_flows_through_both_phases_with_identical_results_for_one_or_eight_w
     assert!(one.planner.len() > phase_one, "phase two ran");
     assert_eq!(one.jobs_per_worker, vec![one.planner.len()]);
     assert!(one.planner.values().all(|r| r.status == status::OK));
-    // The analyzer saw exactly what the planner accepted.
-    assert_eq!(bits(&one.analyzer), bits(&outcomes(&one.planner)));
+    // The analyzer saw exactly what the planner accepted, and kept only W
+    // of the Monte Carlo stage's runs (the last ids).
+    let samples = plan.montecarlo_samples().len();
+    let phase_two = one.planner.len() - phase_one;
+    let candidates = (phase_two - samples) / (plan.jobs_per_candidate() + samples);
+    assert_eq!(plan.phase_two_jobs(candidates), phase_two);
+    let first_montecarlo = (one.planner.len() - (candidates + 1) * samples) as u64;
+    let mut expected = outcomes(&one.planner);
+    for (_, outcome) in expected.range_mut(first_montecarlo..) {
+        let outputs = outcome.as_mut().expect("a run");
+        assert!(!outputs.extra.is_empty(), "the planner has every output");
+        outputs.extra.clear();
+    }
+    assert_eq!(bits(&one.analyzer), bits(&expected));
     // Same config, other pool, a lost worker: bit-identical results.
     assert_eq!(
         bits(&outcomes(&eight.planner)),

@@ -43,6 +43,12 @@ pub trait StudyAnalysis {
         surrogates: &Surrogates,
         results: &BTreeMap<u64, JobOutcome>,
     ) -> Result<(DecisionWire, Vec<u64>), String>;
+    /// Whether the analysis needs only W of job `id` (the Monte Carlo
+    /// stage's runs): its further outputs are then not kept, so a long
+    /// stage costs the analyzer a W a run.
+    fn needs_only_w(&self, _id: u64) -> bool {
+        false
+    }
     /// Everything arrived: write the report.
     fn finish(
         &mut self,
@@ -86,10 +92,16 @@ impl StudyAnalysis for StudyReport<'_> {
             "railopt-analyzer: decided in {:.3} s",
             started.elapsed().as_secs_f64()
         );
-        let ids = robust.phase_two.iter().map(|job| job.id).collect();
+        let ids = robust.phase_two.stages().map(|(id, _)| id).collect();
         let wire = encode_decision(&robust.decision).map_err(|e| e.to_string())?;
         self.robust = Some(robust);
         Ok((wire, ids))
+    }
+
+    fn needs_only_w(&self, id: u64) -> bool {
+        self.robust
+            .as_ref()
+            .is_some_and(|robust| robust.phase_two.montecarlo.ids().contains(&id))
     }
 
     fn finish(
@@ -217,7 +229,13 @@ where
                 if let std::collections::btree_map::Entry::Vacant(slot) =
                     results.entry(sample.job_id)
                 {
-                    slot.insert(outcome(&sample));
+                    let mut kept = outcome(&sample);
+                    if let Ok(outputs) = &mut kept
+                        && analysis.needs_only_w(sample.job_id)
+                    {
+                        outputs.extra.clear();
+                    }
+                    slot.insert(kept);
                     wanted_arrived += usize::from(wanted.contains(&sample.job_id));
                 }
             }

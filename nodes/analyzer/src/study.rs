@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 use railopt_fitter::{OutputSurrogate, RbfModel, Surrogates};
 use railopt_planner::design::Design;
 use railopt_planner::study::{
-    Candidate, Decision, Job, MAX_CANDIDATES, ParamSet, SURROGATE_FACTORS, Stage, StudyPlan,
+    Candidate, Decision, MAX_CANDIDATES, ParamSet, PhaseTwo, SURROGATE_FACTORS, Stage, StudyPlan,
     SweepVariable,
 };
 use railopt_simulator::{ModelOutputs, RunCondition, Suspension};
@@ -119,7 +119,7 @@ pub struct RobustOutcome {
     /// The phase-two jobs the decision implies, planned once here; the
     /// planner plans the same jobs from the same decision.
     #[serde(skip)]
-    pub phase_two: Vec<Job>,
+    pub phase_two: PhaseTwo,
 }
 
 fn surrogate_w(
@@ -891,7 +891,10 @@ pub struct StudyResults {
     /// Jobs that failed.
     pub failures: Vec<FailedJob>,
     /// Every finished run's outputs by job id: `w` and the further outputs
-    /// its model gave (for an external model, whatever it reported).
+    /// its model gave (for an external model, whatever it reported). The
+    /// Monte Carlo stage's runs are left out: their W is summed up in
+    /// `montecarlo`, their full lines are in `runs.jsonl`, and a stage of
+    /// 100,000 runs would otherwise be kept whole for this file.
     #[serde(default)]
     pub runs: BTreeMap<u64, ModelOutputs>,
 }
@@ -1016,8 +1019,13 @@ pub fn assemble(
 
     let mut montecarlo_w = vec![vec![f64::NAN; plan.montecarlo_samples().len()]; candidates + 1];
     let mut truth_seen = false;
-    for job in plan.phase_one().iter().chain(phase_two) {
-        let slot: Option<&mut f64> = match job.stage {
+    let phase_one = plan.phase_one();
+    let stages = phase_one
+        .iter()
+        .map(|job| (job.id, job.stage))
+        .chain(phase_two.stages());
+    for (id, stage) in stages {
+        let slot: Option<&mut f64> = match stage {
             Stage::Training { .. } | Stage::Holdout { .. } => None,
             Stage::Truth { inner, outer } => {
                 truth_seen = true;
@@ -1048,7 +1056,7 @@ pub fn assemble(
                 }),
         };
         if let Some(slot) = slot {
-            *slot = lookup.w(job.id, job.stage)?;
+            *slot = lookup.w(id, stage)?;
         }
     }
 
@@ -1095,6 +1103,7 @@ pub fn assemble(
         failures: lookup.failures,
         runs: results
             .iter()
+            .filter(|(id, _)| !phase_two.montecarlo.ids().contains(id))
             .filter_map(|(id, outcome)| Some((*id, outcome.as_ref().ok()?.clone())))
             .collect(),
     })
@@ -1113,7 +1122,8 @@ fn confirm_limits(
     let mut values = vec![vec![vec![f64::NAN; limits.len()]; conditions]; sets];
     // The initial suspension's validation runs need no decision: they are
     // in phase one.
-    for job in plan.phase_one().iter().chain(&robust.phase_two) {
+    // The Monte Carlo stage's jobs are not validation runs.
+    for job in plan.phase_one().iter().chain(&robust.phase_two.validation) {
         let Stage::Validation { set, condition } = job.stage else {
             continue;
         };

@@ -77,7 +77,7 @@ fn reduced_study_end_to_end() {
         sn[best]
     );
 
-    let phase_two = plan.phase_two(&robust.decision).unwrap();
+    let phase_two = plan.phase_two(&robust.decision).unwrap().jobs(&plan);
     run(&phase_two, &mut results);
     let assembled = assemble(&plan, &surrogates, &robust, &results).unwrap();
     assert!(assembled.failures.is_empty());
@@ -322,12 +322,12 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
 
     // The simulator's worst case per set over the validation conditions,
     // recomputed from the runs themselves.
-    run(&tight.phase_two(&limited.decision).unwrap(), &mut results);
+    let phase_two = tight.phase_two(&limited.decision).unwrap().jobs(&tight);
+    run(&phase_two, &mut results);
     let assembled = assemble(&tight, &surrogates, &limited, &results).unwrap();
     let confirmed = assembled.limits_confirmed.as_ref().unwrap();
     assert_eq!(confirmed.sets.len(), 1 + limited.candidates.len());
     let mut maxima = vec![f64::NEG_INFINITY; confirmed.sets.len()];
-    let phase_two = tight.phase_two(&limited.decision).unwrap();
     for job in tight.phase_one().iter().chain(&phase_two) {
         if let Stage::Validation { set, .. } = job.stage {
             let row = match set {

@@ -66,12 +66,42 @@ pub struct PlannedJob {
     pub case: SimulationCase,
 }
 
+/// The jobs of a phase: some listed, and perhaps a stretch made one at a
+/// time as workers ask (a Monte Carlo stage of 100,000 runs is then never
+/// held whole).
+#[derive(Default)]
+pub struct PhaseJobs<'a> {
+    /// Jobs made up front.
+    pub listed: Vec<PlannedJob>,
+    /// Jobs made on demand; their ids follow the listed ones'.
+    pub generated: Option<GeneratedJobs<'a>>,
+}
+
+impl From<Vec<PlannedJob>> for PhaseJobs<'_> {
+    fn from(listed: Vec<PlannedJob>) -> Self {
+        Self {
+            listed,
+            generated: None,
+        }
+    }
+}
+
+/// A stretch of jobs made on demand, in id order.
+pub struct GeneratedJobs<'a> {
+    /// Their ids.
+    pub ids: std::ops::Range<u64>,
+    /// Their [`study_stage`](msg::study_stage) code, for progress.
+    pub stage_code: u32,
+    /// Job `id`, made now: the same job whenever it is asked for.
+    pub make: Box<dyn Fn(u64) -> Option<PlannedJob> + 'a>,
+}
+
 /// What the dispatcher needs from a study plan.
 pub trait JobPlan {
     /// Jobs that do not depend on the decision.
     fn phase_one(&self) -> Vec<PlannedJob>;
     /// Jobs that validate a decision.
-    fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String>;
+    fn phase_two(&self, decision: &DecisionWire) -> Result<PhaseJobs<'_>, String>;
     /// The surrogate fitter's task, published once for the fitter; `None`
     /// when the plan has no fitter.
     fn fit_task(&self) -> Option<railopt_fitter::FitTask> {
@@ -581,11 +611,24 @@ impl JobPlan for crate::study::StudyPlan {
     fn simulator(&self) -> railopt_simulator::Simulator {
         self.simulator.clone()
     }
-    fn phase_two(&self, decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
+    fn phase_two(&self, decision: &DecisionWire) -> Result<PhaseJobs<'_>, String> {
         let decision = crate::wire::decode_decision(decision).map_err(|e| e.to_string())?;
-        crate::study::StudyPlan::phase_two(self, &decision)
-            .map(|jobs| jobs.into_iter().map(planned).collect())
-            .map_err(|e| e.to_string())
+        let two = crate::study::StudyPlan::phase_two(self, &decision).map_err(|e| e.to_string())?;
+        let montecarlo = two.montecarlo;
+        let ids = montecarlo.ids();
+        let stage_code = montecarlo
+            .stage(ids.start)
+            .map_or(msg::study_stage::JOBS, |stage| {
+                crate::wire::stage_code(&stage)
+            });
+        Ok(PhaseJobs {
+            listed: two.validation.into_iter().map(planned).collect(),
+            generated: (!ids.is_empty()).then(|| GeneratedJobs {
+                ids,
+                stage_code,
+                make: Box::new(move |id| montecarlo.job(self, id).map(planned)),
+            }),
+        })
     }
     fn planned_phase_two_jobs(&self) -> usize {
         crate::study::StudyPlan::planned_phase_two_jobs(self)
@@ -630,8 +673,8 @@ impl JobPlan for FixedPlan {
     fn phase_one(&self) -> Vec<PlannedJob> {
         self.first.clone()
     }
-    fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
-        Ok(self.second.clone())
+    fn phase_two(&self, _decision: &DecisionWire) -> Result<PhaseJobs<'_>, String> {
+        Ok(self.second.clone().into())
     }
     fn planned_phase_two_jobs(&self) -> usize {
         self.second.len()

@@ -570,6 +570,95 @@ pub struct Decision {
     pub candidates: Vec<Candidate>,
 }
 
+/// Phase two of a study: the candidates' validation jobs, listed, and the
+/// Monte Carlo stage, whose jobs are made one at a time on demand (a
+/// stage of 100,000 runs would otherwise hold 100,000 cases at once).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PhaseTwo {
+    /// The candidates' validation runs, in candidate order.
+    pub validation: Vec<Job>,
+    /// The Monte Carlo stage, after them.
+    pub montecarlo: MonteCarloJobs,
+}
+
+/// The Monte Carlo stage's jobs: every parameter set at every sample, set
+/// by set, ids counting on from `first_id`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MonteCarloJobs {
+    first_id: u64,
+    samples: usize,
+    sets: Vec<(ParamSet, Suspension)>,
+}
+
+impl MonteCarloJobs {
+    /// The stage's ids.
+    pub fn ids(&self) -> std::ops::Range<u64> {
+        self.first_id..self.first_id + (self.samples * self.sets.len()) as u64
+    }
+
+    /// What job `id` is for, without making its case.
+    pub fn stage(&self, id: u64) -> Option<Stage> {
+        if !self.ids().contains(&id) {
+            return None;
+        }
+        let index = usize::try_from(id - self.first_id).ok()?;
+        let (set, _) = *self.sets.get(index / self.samples)?;
+        Some(Stage::MonteCarlo {
+            set,
+            sample: index % self.samples,
+        })
+    }
+
+    /// Job `id` of the stage, made now.
+    pub fn job(&self, plan: &StudyPlan, id: u64) -> Option<Job> {
+        let stage = self.stage(id)?;
+        let Stage::MonteCarlo { set, sample } = stage else {
+            return None;
+        };
+        let &(_, suspension) = self.sets.iter().find(|(s, _)| *s == set)?;
+        Some(Job {
+            id,
+            stage,
+            case: plan.montecarlo_case(suspension, sample)?,
+        })
+    }
+}
+
+impl PhaseTwo {
+    /// Number of jobs.
+    pub fn len(&self) -> usize {
+        self.validation.len() + self.montecarlo.ids().count()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every job's id and stage, in id order, without making a case.
+    pub fn stages(&self) -> impl Iterator<Item = (u64, Stage)> + '_ {
+        self.validation.iter().map(|job| (job.id, job.stage)).chain(
+            self.montecarlo
+                .ids()
+                .filter_map(|id| self.montecarlo.stage(id).map(|stage| (id, stage))),
+        )
+    }
+
+    /// Every job, made now, in id order (tests and small studies; the
+    /// planner makes the Monte Carlo jobs one at a time).
+    pub fn jobs(&self, plan: &StudyPlan) -> Vec<Job> {
+        self.validation
+            .iter()
+            .cloned()
+            .chain(
+                self.montecarlo
+                    .ids()
+                    .filter_map(|id| self.montecarlo.job(plan, id)),
+            )
+            .collect()
+    }
+}
+
 /// A validated study and the designs it implies.
 #[derive(Clone, Debug)]
 pub struct StudyPlan {
@@ -1032,8 +1121,8 @@ impl StudyPlan {
     }
 
     /// Jobs that validate the decision's candidates. Ids continue after
-    /// phase one's, in candidate order.
-    pub fn phase_two(&self, decision: &Decision) -> Result<Vec<Job>, StudyError> {
+    /// phase one's, in candidate order; the Monte Carlo stage follows.
+    pub fn phase_two(&self, decision: &Decision) -> Result<PhaseTwo, StudyError> {
         if decision.candidates.is_empty() || decision.candidates.len() > MAX_CANDIDATES {
             return Err(StudyError::Decision {
                 reason: format!(
@@ -1042,7 +1131,7 @@ impl StudyPlan {
                 ),
             });
         }
-        let mut jobs = Vec::new();
+        let mut validation = Vec::new();
         let mut id = self.phase_one.len() as u64;
         for (k, candidate) in decision.candidates.iter().enumerate() {
             let s = candidate.suspension;
@@ -1057,31 +1146,30 @@ impl StudyPlan {
                 }
             }
             for (stage, case) in self.validation_jobs(ParamSet::Candidate(k), s) {
-                jobs.push(Job { id, stage, case });
+                validation.push(Job { id, stage, case });
                 id += 1;
             }
         }
         // The Monte Carlo stage comes last and holds every set, the initial
         // suspension too: all sets then run while the same workers are busy,
         // and the stage's progress is one stretch.
-        let sets = std::iter::once((ParamSet::Initial, self.config.initial)).chain(
-            decision
-                .candidates
-                .iter()
-                .enumerate()
-                .map(|(k, candidate)| (ParamSet::Candidate(k), candidate.suspension)),
-        );
-        for (set, suspension) in sets {
-            for (sample, case) in self.montecarlo_cases(suspension).into_iter().enumerate() {
-                jobs.push(Job {
-                    id,
-                    stage: Stage::MonteCarlo { set, sample },
-                    case,
-                });
-                id += 1;
-            }
-        }
-        Ok(jobs)
+        let sets = std::iter::once((ParamSet::Initial, self.config.initial))
+            .chain(
+                decision
+                    .candidates
+                    .iter()
+                    .enumerate()
+                    .map(|(k, candidate)| (ParamSet::Candidate(k), candidate.suspension)),
+            )
+            .collect();
+        Ok(PhaseTwo {
+            validation,
+            montecarlo: MonteCarloJobs {
+                first_id: id,
+                samples: self.montecarlo.len(),
+                sets,
+            },
+        })
     }
 
     /// The Monte Carlo stage's samples (empty when it is off).
@@ -1089,16 +1177,12 @@ impl StudyPlan {
         &self.montecarlo
     }
 
-    /// `suspension` at every Monte Carlo sample, each on its own track.
-    fn montecarlo_cases(&self, suspension: Suspension) -> Vec<SimulationCase> {
-        self.montecarlo
-            .iter()
-            .map(|sample| {
-                let mut case = self.case(suspension, sample.condition);
-                case.settings.track.seed = sample.track_seed;
-                case
-            })
-            .collect()
+    /// `suspension` at Monte Carlo sample `sample`, on the sample's track.
+    fn montecarlo_case(&self, suspension: Suspension, sample: usize) -> Option<SimulationCase> {
+        let drawn = self.montecarlo.get(sample)?;
+        let mut case = self.case(suspension, drawn.condition);
+        case.settings.track.seed = drawn.track_seed;
+        Some(case)
     }
 
     /// Number of phase-two jobs per candidate.
@@ -1251,10 +1335,12 @@ mod tests {
                 suspension: plan.inner_suspension(k),
             })
             .collect();
-        let jobs = plan
+        let two = plan
             .phase_two(&Decision { candidates })
             .expect("a valid decision");
-        assert_eq!(jobs.len(), plan.phase_two_jobs(2));
+        assert_eq!(two.len(), plan.phase_two_jobs(2));
+        let jobs = two.jobs(&plan);
+        assert_eq!(jobs.len(), two.len());
         let samples = plan.montecarlo_samples();
         let mut seen = std::collections::BTreeMap::new();
         for job in &jobs {
@@ -1292,10 +1378,18 @@ mod tests {
         let two = plan.phase_two(&decision).unwrap();
         assert_eq!(two.len(), plan.phase_two_jobs(2));
         let first = plan.phase_one().len() as u64;
-        for (k, job) in two.iter().enumerate() {
+        let jobs = two.jobs(&plan);
+        for (k, job) in jobs.iter().enumerate() {
             assert_eq!(job.id, first + k as u64);
         }
+        // Stages read without making cases are those of the made jobs.
+        let stages: Vec<(u64, Stage)> = jobs.iter().map(|job| (job.id, job.stage)).collect();
+        assert_eq!(two.stages().collect::<Vec<_>>(), stages);
+        let beyond = two.montecarlo.ids().end;
+        assert_eq!(two.montecarlo.job(&plan, beyond), None);
+        assert_eq!(two.montecarlo.stage(first), None, "a validation job's id");
         assert_eq!(plan.phase_two(&decision).unwrap(), two, "deterministic");
+        assert_eq!(plan.phase_two(&decision).unwrap().jobs(&plan), jobs);
         assert!(plan.phase_two(&Decision::default()).is_err());
     }
 

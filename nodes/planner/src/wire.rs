@@ -143,7 +143,7 @@ mod tests {
         let decision = Decision {
             candidates: vec![candidate(0), candidate(1)],
         };
-        let two = plan.phase_two(&decision).expect("plans");
+        let two = plan.phase_two(&decision).expect("plans").jobs(&plan);
         assert_eq!(stages(&two), [CANDIDATE_VALIDATION, MONTE_CARLO]);
         for code in [
             TRAINING,

@@ -78,6 +78,8 @@ fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>)
 struct Fixture {
     plan: StudyPlan,
     results: StudyResults,
+    /// Every job's outcome, as the analyzer received it.
+    outcomes: BTreeMap<u64, JobOutcome>,
 }
 
 static FIXTURE: LazyLock<Fixture> = LazyLock::new(|| {
@@ -90,9 +92,13 @@ static FIXTURE: LazyLock<Fixture> = LazyLock::new(|| {
         fit_surrogates(&plan, &outcomes).expect("the fake outputs are smooth enough to fit");
     let robust = decide(&plan, &surrogates, &outcomes).expect("decision");
     let phase_two = plan.phase_two(&robust.decision).expect("phase two");
-    run(&plan, &phase_two, &mut outcomes);
+    run(&plan, &phase_two.jobs(&plan), &mut outcomes);
     let results = assemble(&plan, &surrogates, &robust, &outcomes).expect("assembled results");
-    Fixture { plan, results }
+    Fixture {
+        plan,
+        results,
+        outcomes,
+    }
 });
 
 fn fixture() -> &'static Fixture {
@@ -1293,11 +1299,19 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     let back: StudyResults = serde_json::from_slice(&json.contents).expect("results.json parses");
     // The phase-two jobs are the plan's, not results: results.json leaves them out.
     let mut expected = f.results.clone();
-    expected.robust.phase_two.clear();
+    expected.robust.phase_two = Default::default();
     assert_eq!(back, expected);
-    // Every run of the study is there with all its outputs.
-    let planned = f.plan.phase_one().len() + f.results.robust.phase_two.len();
+    // Every run of the study but the Monte Carlo stage's is there with all
+    // its outputs.
+    let two = &f.results.robust.phase_two;
+    let montecarlo = two.montecarlo.ids();
+    assert!(
+        !montecarlo.is_empty(),
+        "the fixture has a Monte Carlo stage"
+    );
+    let planned = f.plan.phase_one().len() + two.len() - montecarlo.clone().count();
     assert_eq!(back.runs.len(), planned);
+    assert!(back.runs.keys().all(|id| !montecarlo.contains(id)));
     let first = back.training.first().expect("a training run");
     assert_eq!(back.runs[&first.job], first.ride);
     assert_eq!(
@@ -1342,7 +1356,7 @@ fn the_monte_carlo_table_is_the_statistics_of_the_stages_runs() {
     let sets = set_names(&f.results);
     assert_eq!(table.rows.len(), sets.len());
     let mut by_set: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
-    for job in &f.results.robust.phase_two {
+    for job in f.results.robust.phase_two.jobs(&f.plan) {
         if let Stage::MonteCarlo { set, sample } = job.stage {
             let name = match set {
                 ParamSet::Initial => "initial".to_owned(),
@@ -1351,7 +1365,7 @@ fn the_monte_carlo_table_is_the_statistics_of_the_stages_runs() {
             by_set
                 .entry(name)
                 .or_default()
-                .push((sample, f.results.runs[&job.id].w));
+                .push((sample, f.outcomes[&job.id].as_ref().expect("a run").w));
         }
     }
     let limit = f.plan.config.montecarlo.limit_w;

@@ -48,7 +48,9 @@ use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
 use super::dispatch::{Planner, Verdict};
-use super::{DecisionWire, JobPlan, Link, PlannedJob, PlannerError, PlannerOptions, run_linked};
+use super::{
+    DecisionWire, JobPlan, Link, PhaseJobs, PlannedJob, PlannerError, PlannerOptions, run_linked,
+};
 
 /// How often a host pulls even when it needs nothing, so it learns the
 /// end of the study and its results never wait long.
@@ -833,8 +835,8 @@ impl JobPlan for RelayPlan {
     fn phase_one(&self) -> Vec<PlannedJob> {
         Vec::new()
     }
-    fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
-        Ok(Vec::new())
+    fn phase_two(&self, _decision: &DecisionWire) -> Result<PhaseJobs<'_>, String> {
+        Ok(PhaseJobs::default())
     }
     fn simulator(&self) -> Simulator {
         self.simulator.clone()

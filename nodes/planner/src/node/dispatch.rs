@@ -21,7 +21,9 @@ use railopt_simulator::protocol::describe_inputs;
 use railopt_simulator::wire::{decode_outputs, encode_case};
 
 use super::journal::{JournalOrder, JournalRecord};
-use super::{JobPlan, PlannedJob, PlannerError, PlannerOptions, PlannerSummary};
+use super::{
+    GeneratedJobs, JobPlan, PhaseJobs, PlannedJob, PlannerError, PlannerOptions, PlannerSummary,
+};
 
 /// A job handed out: to which worker node, since when.
 #[derive(Debug)]
@@ -30,31 +32,94 @@ struct Lease {
     since: Instant,
 }
 
-/// Which jobs exist, which are pending, leased, done.
+/// A job made and not done yet: what it is, its wire form, its progress
+/// stage.
+#[derive(Debug)]
+struct OpenJob {
+    job: PlannedJob,
+    wire: CaseWire,
+    stage: u32,
+}
+
+/// Jobs of the plan not made yet: ids `next..end`, made in id order as
+/// workers ask ([`GeneratedJobs`]).
+struct Fresh<'p> {
+    next: u64,
+    jobs: GeneratedJobs<'p>,
+}
+
+impl std::fmt::Debug for Fresh<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Fresh({}..{})", self.next, self.jobs.ids.end)
+    }
+}
+
+/// Ids of done jobs: every id below `below`, and those in `above`. Jobs go
+/// out lowest id first, so `above` holds about as many ids as are in
+/// flight, and a long study keeps no set the size of its runs.
 #[derive(Debug, Default)]
-pub(super) struct Book {
-    /// Every planned job; what it is only until its result is accepted
-    /// (a long study would otherwise keep every case it ever ran).
-    jobs: BTreeMap<u64, Option<Box<PlannedJob>>>,
-    /// The wire form of each job not done yet.
-    wires: BTreeMap<u64, CaseWire>,
+struct DoneIds {
+    below: u64,
+    above: BTreeSet<u64>,
+    count: u64,
+}
+
+impl DoneIds {
+    fn contains(&self, id: u64) -> bool {
+        id < self.below || self.above.contains(&id)
+    }
+
+    fn insert(&mut self, id: u64) {
+        if self.contains(id) {
+            return;
+        }
+        self.count += 1;
+        if id != self.below {
+            self.above.insert(id);
+            return;
+        }
+        self.below += 1;
+        while self.above.first() == Some(&self.below) {
+            self.above.pop_first();
+            self.below += 1;
+        }
+    }
+
+    fn len(&self) -> u64 {
+        self.count
+    }
+}
+
+/// Which jobs exist, which are pending, leased, done.
+///
+/// A job is made (its case built and encoded) when it is listed by the
+/// plan or, for a [`GeneratedJobs`] stretch, when it is first handed out;
+/// it is forgotten once its result is accepted. The book's size follows
+/// the jobs in flight, not the study's runs.
+#[derive(Debug, Default)]
+pub(super) struct Book<'p> {
+    /// Jobs made and not done yet.
+    open: BTreeMap<u64, OpenJob>,
+    /// Jobs the plan generates on demand, not made yet.
+    fresh: Option<Fresh<'p>>,
+    /// Jobs planned so far.
+    planned: u64,
+    /// Made jobs waiting for a worker (the fresh ones wait too).
     pending: BTreeSet<u64>,
     leases: HashMap<u64, Lease>,
     /// How many leases each worker node holds.
     held: HashMap<u128, usize>,
     /// Workers whose lease expired: served again once they deliver.
     stuck: HashSet<u128>,
-    done: BTreeSet<u64>,
+    done: DoneIds,
     /// Every accepted result, when the planner's caller asked to keep them
     /// ([`PlannerOptions::keep_results`]).
     results: Option<BTreeMap<u64, JobResult>>,
     /// The longest a finished job took, as its worker measured it.
     slowest_job: Duration,
-    /// Each job's [`study_stage`] code.
-    stages: HashMap<u64, u32>,
 }
 
-impl Book {
+impl<'p> Book<'p> {
     /// Jobs whose lease no longer holds: `(lost, expired)`, leased to a
     /// node that is gone, or held longer than the stuck limit, which is
     /// `timeout` or, for slow studies, a multiple of the slowest job.
@@ -101,42 +166,95 @@ impl Book {
         self.held.get(&node).copied().unwrap_or(0)
     }
 
-    /// The lowest job not done yet: pending or leased.
+    /// The lowest job not done yet: pending, leased or not made yet.
     fn first_unfinished(&self) -> Option<u64> {
-        let pending = self.pending.first().copied();
-        let leased = self.leases.keys().min().copied();
-        match (pending, leased) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        }
+        [
+            self.pending.first().copied(),
+            self.leases.keys().min().copied(),
+            self.fresh_next(),
+        ]
+        .into_iter()
+        .flatten()
+        .min()
     }
 
-    fn add(&mut self, jobs: Vec<PlannedJob>) {
-        for job in jobs {
-            let wire = encode_case(&job.case);
-            self.add_wired(job, wire);
+    /// The next generated job's id, if any is left.
+    fn fresh_next(&self) -> Option<u64> {
+        self.fresh
+            .as_ref()
+            .filter(|fresh| fresh.next < fresh.jobs.ids.end)
+            .map(|fresh| fresh.next)
+    }
+
+    /// The progress stage of job `id`.
+    fn stage(&self, id: u64) -> Option<u32> {
+        if let Some(open) = self.open.get(&id) {
+            return Some(open.stage);
         }
+        self.fresh
+            .as_ref()
+            .filter(|fresh| fresh.jobs.ids.contains(&id))
+            .map(|fresh| fresh.jobs.stage_code)
     }
 
     /// Adds a job with its wire form as given (a relay keeps the very case
     /// its study encoded).
-    fn add_wired(&mut self, job: PlannedJob, wire: CaseWire) {
-        let open = !self.done.contains(&job.id);
-        if open {
-            self.wires.insert(job.id, wire);
-            self.pending.insert(job.id);
+    fn add_wired(&mut self, job: PlannedJob, wire: CaseWire, stage: u32) {
+        if self.done.contains(job.id) || self.open.contains_key(&job.id) {
+            return;
         }
-        self.jobs.insert(job.id, open.then(|| Box::new(job)));
+        self.pending.insert(job.id);
+        self.open.insert(job.id, OpenJob { job, wire, stage });
+    }
+
+    /// The lowest pending job, made now if it is the next generated one.
+    fn take_pending(&mut self) -> Option<u64> {
+        loop {
+            let fresh = self.fresh_next();
+            if let Some(&id) = self.pending.first()
+                && fresh.is_none_or(|next| id < next)
+            {
+                self.pending.pop_first();
+                return Some(id);
+            }
+            let id = fresh?;
+            let generated = self.fresh.as_mut()?;
+            generated.next = id + 1;
+            // A replayed job is done already.
+            if self.done.contains(id) || self.open.contains_key(&id) {
+                continue;
+            }
+            let Some(job) = (generated.jobs.make)(id) else {
+                continue;
+            };
+            let stage = generated.jobs.stage_code;
+            let wire = encode_case(&job.case);
+            self.open.insert(id, OpenJob { job, wire, stage });
+            return Some(id);
+        }
+    }
+
+    /// Jobs waiting for a worker, the generated ones not made yet too.
+    #[cfg(feature = "cluster")]
+    fn pending_count(&self) -> u64 {
+        let fresh = self
+            .fresh
+            .as_ref()
+            .map_or(0, |f| f.jobs.ids.end.saturating_sub(f.next));
+        self.pending.len() as u64 + fresh
+    }
+
+    /// The wire form of a made job.
+    fn wire(&self, id: u64) -> CaseWire {
+        self.open.get(&id).map(|open| open.wire).unwrap_or_default()
     }
 
     /// Records an accepted (or replayed) result: the job is done, and what
     /// it was is no longer needed.
     fn accept(&mut self, result: JobResult) {
         self.done.insert(result.job_id);
-        self.wires.remove(&result.job_id);
-        if let Some(job) = self.jobs.get_mut(&result.job_id) {
-            *job = None;
-        }
+        self.open.remove(&result.job_id);
+        self.pending.remove(&result.job_id);
         if let Some(results) = &mut self.results {
             results.insert(result.job_id, result);
         }
@@ -229,7 +347,7 @@ pub(super) struct Planner<'p, R> {
     command: Vec<String>,
     /// Journal records of an earlier run, by job id.
     replay: BTreeMap<u64, JournalRecord>,
-    book: Book,
+    book: Book<'p>,
     summary: PlannerSummary,
     status: StudyStatus,
     /// The stage of the last status handed out, to announce each change.
@@ -303,7 +421,7 @@ impl<'p, R> Planner<'p, R> {
             consumers: options.consumers,
             lease_timeout,
             command,
-            journal: JournalOrder::new(replay.keys().copied()),
+            journal: JournalOrder::default(),
             replay,
             book: Book {
                 results: options.keep_results.then(BTreeMap::new),
@@ -320,7 +438,10 @@ impl<'p, R> Planner<'p, R> {
             to_replay: Vec::new(),
             waiting: VecDeque::new(),
         };
-        let jobs = plan.phase_one();
+        let jobs = PhaseJobs {
+            listed: plan.phase_one(),
+            generated: None,
+        };
         planner.queue(jobs)?;
         Ok(planner)
     }
@@ -337,10 +458,21 @@ impl<'p, R> Planner<'p, R> {
     }
 
     /// Adds `jobs` to the book; those the journal holds are done and wait
-    /// to be replayed.
-    fn queue(&mut self, jobs: Vec<PlannedJob>) -> Result<(), PlannerError> {
+    /// to be replayed. Of the generated jobs only those the journal holds
+    /// are made now, to check them against their lines.
+    fn queue(&mut self, jobs: PhaseJobs<'p>) -> Result<(), PlannerError> {
+        let PhaseJobs { listed, generated } = jobs;
+        let replayed_generated: Vec<PlannedJob> = generated
+            .as_ref()
+            .map(|generated| {
+                self.replay
+                    .range(generated.ids.clone())
+                    .filter_map(|(&id, _)| (generated.make)(id))
+                    .collect()
+            })
+            .unwrap_or_default();
         let mut replayed = 0;
-        for job in &jobs {
+        for job in listed.iter().chain(&replayed_generated) {
             let Some(record) = self.replay.get(&job.id) else {
                 continue;
             };
@@ -374,10 +506,19 @@ impl<'p, R> Planner<'p, R> {
             self.to_replay.push(result);
             replayed += 1;
         }
-        for job in &jobs {
-            self.book.stages.insert(job.id, self.plan.stage_code(job));
+        self.book.planned += listed.len() as u64;
+        for job in listed {
+            let stage = self.plan.stage_code(&job);
+            let wire = encode_case(&job.case);
+            self.book.add_wired(job, wire, stage);
         }
-        self.book.add(jobs);
+        if let Some(generated) = generated {
+            self.book.planned += generated.ids.end.saturating_sub(generated.ids.start);
+            self.book.fresh = Some(Fresh {
+                next: generated.ids.start,
+                jobs: generated,
+            });
+        }
         self.summary.replayed += replayed;
         self.status.replayed = self.summary.replayed;
         Ok(())
@@ -394,18 +535,13 @@ impl<'p, R> Planner<'p, R> {
             self.plan.planned_phase_two_jobs()
         };
         let stage = match self.book.first_unfinished() {
-            Some(job) => self
-                .book
-                .stages
-                .get(&job)
-                .copied()
-                .unwrap_or(study_stage::JOBS),
+            Some(job) => self.book.stage(job).unwrap_or(study_stage::JOBS),
             None if self.phase_two_planned => study_stage::REPORT,
             None => study_stage::DECISION,
         };
         StudyStatus {
-            done: self.book.done.len() as u64,
-            total: (self.book.jobs.len() + predicted) as u64,
+            done: self.book.done.len(),
+            total: self.book.planned + predicted as u64,
             requeued: self.summary.requeued,
             duplicates: self.summary.duplicates,
             stage,
@@ -458,11 +594,11 @@ impl<'p, R> Planner<'p, R> {
 
     /// A worker delivered `result`.
     pub(super) fn on_result(&mut self, result: JobResult, now: Instant) -> Verdict {
-        if self.book.done.contains(&result.job_id) {
+        if self.book.done.contains(result.job_id) {
             self.summary.duplicates += 1;
             return Verdict::Duplicate;
         }
-        let Some(Some(job)) = self.book.jobs.get(&result.job_id) else {
+        let Some(OpenJob { job, .. }) = self.book.open.get(&result.job_id) else {
             return Verdict::Foreign;
         };
         // A run that failed stops the study; a job its worker rejected as
@@ -496,7 +632,6 @@ impl<'p, R> Planner<'p, R> {
         record.command = self.command.clone();
         self.journal.hold(record);
         self.book.release(result.job_id);
-        self.book.pending.remove(&result.job_id);
         self.book.stuck.remove(&result.worker_node_id);
         self.book.slowest_job = self
             .book
@@ -507,7 +642,7 @@ impl<'p, R> Planner<'p, R> {
         self.book.accept(result);
         self.wake_batch.note(now);
         Verdict::Accepted {
-            journal: self.journal.due(&self.book.jobs),
+            journal: self.journal.due(self.book.first_unfinished()),
         }
     }
 
@@ -521,8 +656,8 @@ impl<'p, R> Planner<'p, R> {
         if self.phase_two_planned {
             return Ok(Vec::new());
         }
-        let jobs = self
-            .plan
+        let plan = self.plan;
+        let jobs = plan
             .phase_two(decision)
             .map_err(PlannerError::StudyFailed)?;
         self.queue(jobs)?;
@@ -568,7 +703,7 @@ impl<'p, R> Planner<'p, R> {
         }
         for job in lost.into_iter().chain(expired) {
             self.book.release(job);
-            if !self.book.done.contains(&job) {
+            if !self.book.done.contains(job) {
                 self.book.pending.insert(job);
                 self.summary.requeued += 1;
             }
@@ -601,15 +736,18 @@ impl<'p, R> Planner<'p, R> {
         if !self.consumers_ready {
             return None;
         }
-        let job_id = self.book.pending.pop_first()?;
-        let waiting = self.waiting.remove(index)?;
+        let job_id = self.book.take_pending()?;
+        let Some(waiting) = self.waiting.remove(index) else {
+            self.book.pending.insert(job_id);
+            return None;
+        };
         self.book.lease(job_id, waiting.worker.node_id, now);
         self.workers_seen.insert(waiting.worker.node_id);
         let reply = WorkReply {
             kind: reply_kind::JOB,
             stage: 0,
             job_id,
-            case: self.book.wires.get(&job_id).copied().unwrap_or_default(),
+            case: self.book.wire(job_id),
         };
         Some((waiting, reply))
     }
@@ -630,14 +768,11 @@ impl<'p, R> Planner<'p, R> {
         }
         let mut batch = Vec::new();
         while batch.len() < want {
-            let Some(job_id) = self.book.pending.pop_first() else {
+            let Some(job_id) = self.book.take_pending() else {
                 break;
             };
             self.book.lease(job_id, node, now);
-            batch.push((
-                job_id,
-                self.book.wires.get(&job_id).copied().unwrap_or_default(),
-            ));
+            batch.push((job_id, self.book.wire(job_id)));
         }
         if !batch.is_empty() {
             self.workers_seen.insert(node);
@@ -651,7 +786,7 @@ impl<'p, R> Planner<'p, R> {
     /// to this host again) is left as it is.
     pub(super) fn add_remote_jobs(&mut self, jobs: Vec<(u64, CaseWire)>) {
         for (id, wire) in jobs {
-            if self.book.jobs.contains_key(&id) {
+            if self.book.open.contains_key(&id) || self.book.done.contains(id) {
                 continue;
             }
             // The case is decoded only for error messages; a worker rejects
@@ -662,15 +797,15 @@ impl<'p, R> Planner<'p, R> {
                 stage: serde_json::Value::Null,
                 case,
             };
-            self.book.stages.insert(id, study_stage::JOBS);
-            self.book.add_wired(job, wire);
+            self.book.planned += 1;
+            self.book.add_wired(job, wire, study_stage::JOBS);
         }
     }
 
     #[cfg(feature = "cluster")]
     /// Jobs not done yet: pending or leased.
     pub(super) fn outstanding(&self) -> usize {
-        self.book.pending.len() + self.book.leases.len()
+        self.book.pending_count() as usize + self.book.leases.len()
     }
 
     #[cfg(feature = "cluster")]
@@ -689,7 +824,9 @@ impl<'p, R> Planner<'p, R> {
     pub(super) fn on_reply_lost(&mut self, reply: &WorkReply) {
         if reply.kind == reply_kind::JOB {
             self.book.release(reply.job_id);
-            self.book.pending.insert(reply.job_id);
+            if !self.book.done.contains(reply.job_id) {
+                self.book.pending.insert(reply.job_id);
+            }
         }
     }
 
@@ -761,6 +898,10 @@ mod tests {
     struct CountingPlan {
         first: Vec<PlannedJob>,
         second: Vec<PlannedJob>,
+        /// Phase two's jobs made on demand, after `second`.
+        generated: std::ops::Range<u64>,
+        /// How many generated jobs were made.
+        made: Cell<usize>,
         phase_two_calls: Cell<usize>,
         /// What the plan predicts of phase two before the decision.
         predicted_two: usize,
@@ -768,12 +909,20 @@ mod tests {
 
     impl CountingPlan {
         fn new(first: std::ops::Range<u64>, second: std::ops::Range<u64>) -> Self {
+            let end = second.end;
             Self {
                 first: jobs(first),
                 second: jobs(second),
+                generated: end..end,
+                made: Cell::new(0),
                 phase_two_calls: Cell::new(0),
                 predicted_two: 0,
             }
+        }
+
+        fn generating(mut self, generated: std::ops::Range<u64>) -> Self {
+            self.generated = generated;
+            self
         }
     }
 
@@ -781,9 +930,22 @@ mod tests {
         fn phase_one(&self) -> Vec<PlannedJob> {
             self.first.clone()
         }
-        fn phase_two(&self, _decision: &DecisionWire) -> Result<Vec<PlannedJob>, String> {
+        fn phase_two(&self, _decision: &DecisionWire) -> Result<PhaseJobs<'_>, String> {
             self.phase_two_calls.set(self.phase_two_calls.get() + 1);
-            Ok(self.second.clone())
+            let generated = &self.generated;
+            Ok(PhaseJobs {
+                listed: self.second.clone(),
+                generated: (!generated.is_empty()).then(|| GeneratedJobs {
+                    ids: generated.clone(),
+                    stage_code: study_stage::MONTE_CARLO,
+                    make: Box::new(move |id| {
+                        self.made.set(self.made.get() + 1);
+                        (self.generated.contains(&id))
+                            .then(|| jobs(id..id + 1).pop())
+                            .flatten()
+                    }),
+                }),
+            })
         }
         fn planned_phase_two_jobs(&self) -> usize {
             self.predicted_two
@@ -874,6 +1036,16 @@ mod tests {
             Verdict::Accepted { journal } => journal.iter().map(|r| r.job_id).collect(),
             other => panic!("expected an accepted result, got {other:?}"),
         }
+    }
+
+    /// The decision arrives: the ids of the replayed results to publish.
+    fn replayed_at_decision(planner: &mut Planner<'_, &'static str>, now: Instant) -> Vec<u64> {
+        planner
+            .on_decision(&decision(), now)
+            .expect("plans")
+            .iter()
+            .map(|r| r.job_id)
+            .collect()
     }
 
     const JOB: u32 = reply_kind::JOB;
@@ -1120,16 +1292,116 @@ mod tests {
         );
         assert_eq!(journaled(p.on_result(result(1, 10), now)), [1, 3]);
         // Phase two: job 4 is replayed, only job 5 runs.
-        let replayed: Vec<u64> = p
-            .on_decision(&decision(), now)
-            .expect("plans")
-            .iter()
-            .map(|r| r.job_id)
-            .collect();
+        let replayed = replayed_at_decision(&mut p, now);
         assert_eq!(replayed, [4]);
         assert_eq!(next(&mut p, now), Some(("w3", JOB, 5)));
         assert_eq!(journaled(p.on_result(result(5, 10), now)), [5]);
         assert_eq!(p.into_summary().replayed, 3);
+    }
+
+    #[test]
+    fn generated_jobs_are_made_only_as_they_go_out_and_forgotten_once_done() {
+        // Phase two: job 2 listed, then a million generated jobs.
+        let plan = CountingPlan::new(0..2, 2..3).generating(3..1_000_003);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        for (handle, job) in [("a", 0), ("b", 1)] {
+            assert_eq!(ask(&mut p, handle, 10, now), Some((handle, JOB, job)));
+        }
+        assert!(p.on_decision(&decision(), now).expect("plans").is_empty());
+        assert_eq!(plan.made.get(), 0, "nothing made before it goes out");
+        assert_eq!(p.status().total, 1_000_003);
+        assert_eq!(p.status().stage, study_stage::TRAINING);
+        // Lowest id first: the listed job, then the generated ones in order.
+        assert_eq!(ask(&mut p, "c", 10, now), Some(("c", JOB, 2)));
+        assert_eq!(ask(&mut p, "d", 11, now), Some(("d", JOB, 3)));
+        assert_eq!(ask(&mut p, "e", 12, now), Some(("e", JOB, 4)));
+        assert_eq!(plan.made.get(), 2);
+        // A generated job's case is the one the plan makes for its id.
+        let mut handed = None;
+        p.on_request("f", request(13));
+        if let Some((_, reply)) = p.next_reply(now) {
+            handed = railopt_simulator::wire::decode_case(&reply.case).ok();
+        }
+        assert_eq!(handed, Some(jobs(5..6).remove(0).case));
+        for job in [0, 1, 2, 4, 3, 5] {
+            assert!(matches!(
+                p.on_result(result(job, 10), now),
+                Verdict::Accepted { .. }
+            ));
+        }
+        assert_eq!(p.status().done, 6);
+        assert_eq!(p.status().stage, study_stage::MONTE_CARLO);
+        assert_eq!(p.on_result(result(4, 10), now), Verdict::Duplicate);
+        assert_eq!(p.on_result(result(9, 10), now), Verdict::Foreign, "not out");
+        // What is kept is the jobs in flight: none now.
+        assert!(p.book.open.is_empty() && p.book.done.above.is_empty());
+        assert_eq!(p.book.done.below, 6);
+    }
+
+    #[test]
+    fn a_lost_generated_job_goes_out_again_before_the_next_is_made() {
+        let plan = CountingPlan::new(0..0, 0..0).generating(0..5);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        p.on_decision(&decision(), now).expect("plans");
+        assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 0)));
+        assert_eq!(ask(&mut p, "b", 11, now), Some(("b", JOB, 1)));
+        let alive: HashSet<u128> = [11].into();
+        assert_eq!(p.on_scan(&alive, now).requeued, 1);
+        assert_eq!(ask(&mut p, "c", 11, now), Some(("c", JOB, 0)));
+        assert_eq!(ask(&mut p, "d", 11, now), Some(("d", JOB, 2)));
+        assert_eq!(plan.made.get(), 3, "job 0 was made once");
+        // The journal waits for job 0, then takes everything below the
+        // lowest unfinished job.
+        assert!(journaled(p.on_result(result(1, 11), now)).is_empty());
+        assert_eq!(journaled(p.on_result(result(0, 11), now)), [0, 1]);
+    }
+
+    #[test]
+    fn replayed_generated_jobs_are_checked_against_the_plan_and_skipped() {
+        let plan = CountingPlan::new(0..1, 0..0).generating(1..5);
+        let record = |id: u64| (id, JournalRecord::new(&jobs(id..id + 1)[0], &result(id, 7)));
+        let replay: BTreeMap<u64, JournalRecord> = [record(0), record(2), record(3)].into();
+        let mut p: Planner<'_, &'static str> =
+            Planner::new(&plan, &PlannerOptions::default(), replay).expect("matching journal");
+        let now = Instant::now();
+        let replayed = replayed_at_decision(&mut p, now);
+        assert_eq!(replayed, [0, 2, 3]);
+        assert_eq!(p.status().done, 3);
+        assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 1)));
+        assert_eq!(ask(&mut p, "b", 10, now), Some(("b", JOB, 4)));
+        assert_eq!(ask(&mut p, "c", 10, now), None);
+        assert_eq!(
+            journaled(p.on_result(result(4, 10), now)),
+            Vec::<u64>::new()
+        );
+        assert_eq!(journaled(p.on_result(result(1, 10), now)), [1, 4]);
+
+        // A journal line that the plan would make otherwise is refused.
+        let mut other = jobs(3..4).remove(0);
+        other.case.suspension.kpz_kn_per_m = 1.0;
+        let replay: BTreeMap<u64, JournalRecord> =
+            [(3, JournalRecord::new(&other, &result(3, 7)))].into();
+        let mut p: Planner<'_, ()> =
+            Planner::new(&plan, &PlannerOptions::default(), replay).expect("phase one matches");
+        assert!(matches!(
+            p.on_decision(&decision(), now),
+            Err(PlannerError::Journal { .. })
+        ));
+    }
+
+    #[test]
+    fn done_ids_keep_a_watermark_and_only_what_finished_above_it() {
+        let mut done = DoneIds::default();
+        for id in [2, 0, 5, 0] {
+            done.insert(id);
+        }
+        assert_eq!((done.len(), done.below), (3, 1));
+        assert!(done.contains(0) && done.contains(2) && !done.contains(1));
+        done.insert(1);
+        assert_eq!((done.below, done.above.len()), (3, 1), "5 is still above");
+        assert!(done.contains(5) && !done.contains(4) && !done.contains(3));
     }
 
     #[test]
@@ -1298,7 +1570,7 @@ mod tests {
         assert!(!p.consumers_due(now), "woken once");
     }
 
-    fn book_with_leases(leases: &[(u64, u128, Instant)]) -> Book {
+    fn book_with_leases(leases: &[(u64, u128, Instant)]) -> Book<'static> {
         let mut book = Book::default();
         for &(job, node, since) in leases {
             book.lease(job, node, since);

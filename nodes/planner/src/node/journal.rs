@@ -13,7 +13,7 @@
 //! an external model also records its `command` on every line, so a resume
 //! with another model is refused.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
@@ -188,55 +188,36 @@ impl Journal {
 }
 
 /// Puts accepted results into job-id order for the journal: a record is
-/// due once every lower-id job of the plan is written.
+/// due once every lower-id job of the plan is done (each done job's line
+/// is then in the file or due with it).
 #[derive(Debug, Default)]
 pub(super) struct JournalOrder {
-    /// Jobs whose line is in the file: from an earlier run, or written now.
-    written: BTreeSet<u64>,
     /// Accepted results waiting for a lower id.
     held: BTreeMap<u64, JournalRecord>,
-    /// Every planned job below this id is written.
-    frontier: u64,
 }
 
 impl JournalOrder {
-    /// An order whose file already holds the lines of `on_file` (resume).
-    pub(super) fn new(on_file: impl IntoIterator<Item = u64>) -> Self {
-        Self {
-            written: on_file.into_iter().collect(),
-            ..Self::default()
-        }
-    }
-
     /// Holds `record` until its turn.
     pub(super) fn hold(&mut self, record: JournalRecord) {
         self.held.insert(record.job_id, record);
     }
 
-    /// The held records now due, in id order, given the jobs of the plan
-    /// (which grow when phase two is planned).
-    pub(super) fn due<V>(&mut self, planned: &BTreeMap<u64, V>) -> Vec<JournalRecord> {
-        let mut due = Vec::new();
-        for &id in planned.range(self.frontier..).map(|(id, _)| id) {
-            if !self.written.contains(&id) {
-                let Some(record) = self.held.remove(&id) else {
-                    self.frontier = id;
-                    return due;
-                };
-                self.written.insert(id);
-                due.push(record);
-            }
-            self.frontier = id.saturating_add(1);
-        }
-        due
+    /// The held records now due, in id order, given the lowest job of the
+    /// plan not done yet (`None`: every planned job is done).
+    pub(super) fn due(&mut self, first_unfinished: Option<u64>) -> Vec<JournalRecord> {
+        let later = match first_unfinished {
+            Some(id) => self.held.split_off(&id),
+            None => BTreeMap::new(),
+        };
+        std::mem::replace(&mut self.held, later)
+            .into_values()
+            .collect()
     }
 
     /// Every held record, in id order, whatever is missing below it: what
     /// a stopping planner must not lose.
     pub(super) fn flush(&mut self) -> Vec<JournalRecord> {
-        let held = std::mem::take(&mut self.held);
-        self.written.extend(held.keys());
-        held.into_values().collect()
+        std::mem::take(&mut self.held).into_values().collect()
     }
 }
 
@@ -276,50 +257,30 @@ mod tests {
         records.iter().map(|r| r.job_id).collect()
     }
 
-    fn plan(ids: impl IntoIterator<Item = u64>) -> BTreeMap<u64, ()> {
-        ids.into_iter().map(|id| (id, ())).collect()
-    }
-
     #[test]
-    fn records_wait_for_every_lower_planned_id() {
-        let planned = plan(0..5);
+    fn records_wait_for_the_lowest_unfinished_job() {
         let mut order = JournalOrder::default();
         order.hold(record(2));
-        assert!(order.due(&planned).is_empty(), "0 and 1 are missing");
+        assert!(order.due(Some(0)).is_empty(), "0 and 1 are missing");
         order.hold(record(0));
-        assert_eq!(ids(&order.due(&planned)), [0]);
+        assert_eq!(ids(&order.due(Some(1))), [0]);
         order.hold(record(1));
-        assert_eq!(ids(&order.due(&planned)), [1, 2]);
+        assert_eq!(ids(&order.due(Some(3))), [1, 2]);
         order.hold(record(4));
-        assert!(order.due(&planned).is_empty());
+        assert!(order.due(Some(3)).is_empty());
         order.hold(record(3));
-        assert_eq!(ids(&order.due(&planned)), [3, 4]);
+        assert_eq!(ids(&order.due(Some(5))), [3, 4]);
+        order.hold(record(7));
+        assert_eq!(ids(&order.due(None)), [7], "every planned job done");
         assert!(order.flush().is_empty(), "nothing left behind");
     }
 
     #[test]
-    fn phase_two_continues_after_phase_one_and_lines_on_file_count_as_written() {
-        // Jobs 0 and 3 are in the file already (a resumed study).
-        let mut order = JournalOrder::new([0, 3]);
-        let mut planned = plan(0..3);
-        order.hold(record(1));
-        order.hold(record(2));
-        assert_eq!(ids(&order.due(&planned)), [1, 2]);
-        // Phase two adds 3..6; 3 is on file, so 4 is next.
-        planned.extend(plan(3..6));
-        order.hold(record(5));
-        assert!(order.due(&planned).is_empty());
-        order.hold(record(4));
-        assert_eq!(ids(&order.due(&planned)), [4, 5]);
-    }
-
-    #[test]
     fn a_flush_writes_every_held_record_in_id_order_despite_gaps() {
-        let planned = plan(0..6);
         let mut order = JournalOrder::default();
         for id in [5, 1, 3] {
             order.hold(record(id));
-            assert!(order.due(&planned).is_empty(), "job 0 never finished");
+            assert!(order.due(Some(0)).is_empty(), "job 0 never finished");
         }
         assert_eq!(ids(&order.flush()), [1, 3, 5]);
         assert!(order.flush().is_empty(), "each record is written once");
