@@ -302,17 +302,34 @@ pub fn analyse(
     })
 }
 
-/// The empirical distribution function of `w` as a step line: points
-/// `(w_(i), (i−1)/n)` and `(w_(i), i/n)` for every order statistic.
-pub fn ecdf_steps(w: &[f64]) -> (Vec<f64>, Vec<f64>) {
+/// Steps of the distribution figure per set, at most: a figure a few
+/// hundred pixels high cannot show finer steps, and a Monte Carlo stage of
+/// 25,000 runs a set would otherwise draw 50,000 points a line.
+pub const ECDF_MAX_STEPS: usize = 1000;
+
+/// The empirical distribution function of `w` as a step line, with at most
+/// `max_steps` steps: points `(w_(i), y_prev)` and `(w_(i), i/n)` at every
+/// order statistic when there are no more than `max_steps` samples, else at
+/// every ⌈n/max_steps⌉-th or so (the last one always). Every point lies on
+/// the exact function, and the line is never more than `1/max_steps + 1/n`
+/// below it.
+pub fn ecdf_steps(w: &[f64], max_steps: usize) -> (Vec<f64>, Vec<f64>) {
     let mut sorted = w.to_vec();
     sorted.sort_by(f64::total_cmp);
-    let n = sorted.len() as f64;
-    let mut x = Vec::with_capacity(2 * sorted.len());
-    let mut y = Vec::with_capacity(2 * sorted.len());
-    for (i, value) in sorted.iter().enumerate() {
-        x.extend([*value, *value]);
-        y.extend([i as f64 / n, (i + 1) as f64 / n]);
+    let n = sorted.len();
+    let steps = n.min(max_steps.max(1));
+    let mut x = Vec::with_capacity(2 * steps);
+    let mut y = Vec::with_capacity(2 * steps);
+    let mut below = 0.0;
+    for step in 1..=steps {
+        // The order statistic closing step `step` of `steps`: all of them
+        // when `steps == n`.
+        let rank = (step * n).div_ceil(steps);
+        let value = sorted[rank - 1];
+        let share = rank as f64 / n as f64;
+        x.extend([value, value]);
+        y.extend([below, share]);
+        below = share;
     }
     (x, y)
 }
@@ -435,11 +452,34 @@ mod tests {
 
     #[test]
     fn the_ecdf_steps_from_zero_to_one_through_every_sample() {
-        let (x, y) = ecdf_steps(&[3.0, 1.0, 2.0]);
+        let (x, y) = ecdf_steps(&[3.0, 1.0, 2.0], ECDF_MAX_STEPS);
         assert_eq!(x, [1.0, 1.0, 2.0, 2.0, 3.0, 3.0]);
-        assert_eq!(y[0], 0.0);
-        assert_eq!(y[5], 1.0);
-        assert!(y.windows(2).all(|p| p[0] <= p[1]));
+        assert_eq!(y, [0.0, 1.0 / 3.0, 1.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0, 1.0]);
+    }
+
+    #[test]
+    fn a_thinned_ecdf_lies_on_the_exact_one_and_stays_within_a_step_of_it() {
+        let w = normal_sample(25_013, 4);
+        let max_steps = 1000;
+        let (x, y) = ecdf_steps(&w, max_steps);
+        assert_eq!(x.len(), 2 * max_steps);
+        let n = w.len() as f64;
+        // The exact function, counted directly.
+        let exact = |at: f64| w.iter().filter(|&&v| v <= at).count() as f64 / n;
+        for pair in x.chunks(2).zip(y.chunks(2)) {
+            let ([x0, x1], [y0, y1]) = (pair.0, pair.1) else {
+                panic!("points come in pairs")
+            };
+            assert_eq!(x0, x1, "a vertical step");
+            assert!(y0 < y1);
+            assert_eq!(*y1, exact(*x1), "the step's top is on the function");
+            // Just below the step the function is at least the line's level
+            // and at most a step and a sample above it.
+            let before = exact(x0 - 1e-12);
+            assert!(*y0 <= before + 1e-12 && before <= y0 + 1.0 / max_steps as f64 + 1.0 / n);
+        }
+        assert_eq!((y[0], y[y.len() - 1]), (0.0, 1.0));
+        assert_eq!(x[x.len() - 1], w.iter().copied().fold(f64::MIN, f64::max));
     }
 
     #[test]

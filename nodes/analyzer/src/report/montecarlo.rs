@@ -8,7 +8,7 @@ use railopt_planner::montecarlo::{Distribution, TrackSamples};
 use super::format::{f3, strings};
 use super::{Inputs, Section};
 use crate::AnalysisError;
-use crate::montecarlo::{Interval, MonteCarloResults, ecdf_steps};
+use crate::montecarlo::{ECDF_MAX_STEPS, Interval, MonteCarloResults, ecdf_steps};
 use crate::plot::{self, Chart, Series};
 
 fn interval(i: &Interval) -> String {
@@ -129,7 +129,7 @@ pub(super) fn montecarlo(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         .sets
         .iter()
         .map(|set| {
-            let (x, y) = ecdf_steps(&set.w);
+            let (x, y) = ecdf_steps(&set.w, ECDF_MAX_STEPS);
             Series::new(set.name.clone(), x, y)
         })
         .collect();
