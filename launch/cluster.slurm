@@ -8,9 +8,11 @@
 # meet it through a Zenoh router of the same Zenoh version (1.10.2) on a
 # gateway both sides reach: `zenohd -e tcp/STUDY:7447 -l tcp/0.0.0.0:7447`
 # connects the router to the study's endpoint, and the hosts connect to
-# the router (`--connect tcp/GATEWAY:7447`). `railopt study` itself has no
-# option to connect to a router, and this recipe is not exercised by the
-# tests; see the README's "Hosts of a cluster".
+# the router (`--connect tcp/GATEWAY:7447`). A host is a Zenoh client,
+# which a router always forwards for. `tests/cluster.rs` runs a host
+# through such a router (the router in the test's process, configured as
+# that command line configures zenohd); `railopt study` itself has no
+# option to connect to a router. See the README's "Hosts of a cluster".
 #
 #   sbatch --nodes=4 launch/cluster.slurm [--config study.toml]
 #

@@ -5,8 +5,10 @@
 //! with `--workers 0` gives the local run's `runs.jsonl`, `results.json`
 //! and `report.md` byte for byte with one remote host, with two, and with
 //! one killed by SIGKILL mid-study (its workers end with it) and another
-//! joining; a host with the wrong token is refused and leaves the study
-//! alone; a host that comes after the study finished exits cleanly.
+//! joining, and with a host that reaches the study only through a Zenoh
+//! router (what `zenohd` runs, here in the test's process); a host with the
+//! wrong token is refused and leaves the study alone; a host that comes
+//! after the study finished exits cleanly.
 //! Without namespaces the test says so and fails rather than test less.
 
 use std::io::{BufRead, BufReader};
@@ -40,6 +42,29 @@ fn free_endpoint() -> String {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
     let port = listener.local_addr().expect("address").port();
     format!("tcp/127.0.0.1:{port}")
+}
+
+/// A Zenoh router, as `zenohd -e STUDY -l ENDPOINT` runs one (the recipe
+/// of `launch/cluster.slurm` for hosts in another subnet): it listens on a
+/// fresh endpoint and connects to the study's. Returns the session (the
+/// router runs until it is dropped) and its endpoint.
+fn zenoh_router(study_endpoint: &str) -> (zenoh::Session, String) {
+    use zenoh::Wait;
+    let endpoint = free_endpoint();
+    let list = |e: &str| serde_json::to_string(&[e]).expect("endpoint list");
+    let mut config = zenoh::Config::default();
+    for (key, value) in [
+        ("mode", "\"router\"".to_owned()),
+        ("scouting/multicast/enabled", "false".to_owned()),
+        ("listen/endpoints", list(&endpoint)),
+        ("connect/endpoints", list(study_endpoint)),
+    ] {
+        config
+            .insert_json5(key, &value)
+            .unwrap_or_else(|e| panic!("router config {key}: {e}"));
+    }
+    let session = zenoh::open(config).wait().expect("the router opens");
+    (session, endpoint)
 }
 
 /// A `railopt host` in its own mount namespace, its stderr collected.
@@ -288,6 +313,21 @@ fn remote_hosts_give_the_local_results_bit_for_bit_however_many_and_whatever_die
     assert!(jobs_ran(&said) > 0, "the second host took over");
     assert_study_succeeded(study, &id);
     assert_same_outputs(&reference, &killed, "a killed host and another joining");
+
+    // A host that reaches the study only through a router.
+    let routed = dir.path().join("routed-host");
+    let (study, id, endpoint, token) = listening_study(&routed);
+    let (router, router_endpoint) = zenoh_router(&endpoint);
+    let host = Host::start(&router_endpoint, &token, 2, &[]);
+    let (status, said) = host.finish();
+    assert!(
+        status.success(),
+        "the host behind the router failed: {said}"
+    );
+    assert_eq!(jobs_ran(&said), total, "it ran every job once");
+    assert_study_succeeded(study, &id);
+    assert_same_outputs(&reference, &routed, "a host behind a Zenoh router");
+    drop(router);
 
     // The study is over and gone: a host that comes now has nothing to do.
     let late = Host::start(&endpoint, &token, 1, &["--wait-s", "2"]);

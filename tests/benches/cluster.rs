@@ -8,6 +8,9 @@
 //!   how busy the dispatch keeps the workers, not the two shared cores),
 //!   2 local workers against 1 local worker + a host with 1, and against
 //!   a host with 2 and none local;
+//!   and how busy the host's workers were: the time they spent in jobs
+//!   over their number times the host's working span (its first job's
+//!   start to its last job's end);
 //! * messaging cost per remote job: 3000 no-op jobs through a host with
 //!   one worker.
 //!
@@ -21,6 +24,7 @@
 mod common;
 mod support;
 
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
@@ -37,6 +41,40 @@ fn sleep_job(_: &CaseWire) -> JobOutcome {
     Ok(RunOutputs::default())
 }
 
+/// What the host's workers did in a round: time in jobs, and the span
+/// from the first job's start to the last job's end.
+#[derive(Debug, Clone, Copy, Default)]
+struct HostWork {
+    busy: Duration,
+    first_start: Option<Instant>,
+    last_end: Option<Instant>,
+}
+
+static HOST_WORK: Mutex<HostWork> = Mutex::new(HostWork {
+    busy: Duration::ZERO,
+    first_start: None,
+    last_end: None,
+});
+
+/// [`sleep_job`] on the host's workers, timed.
+fn timed_sleep_job(case: &CaseWire) -> JobOutcome {
+    let start = Instant::now();
+    let outcome = sleep_job(case);
+    let end = Instant::now();
+    if let Ok(mut work) = HOST_WORK.lock() {
+        work.busy += end - start;
+        work.first_start = Some(work.first_start.map_or(start, |t| t.min(start)));
+        work.last_end = Some(work.last_end.map_or(end, |t| t.max(end)));
+    }
+    outcome
+}
+
+/// The share of the span the host's `workers` spent in jobs.
+fn host_busy(work: HostWork, workers: usize) -> Option<f64> {
+    let span = work.last_end?.duration_since(work.first_start?);
+    Some(work.busy.as_secs_f64() / (span.as_secs_f64() * workers as f64))
+}
+
 fn noop_job(_: &CaseWire) -> JobOutcome {
     Ok(RunOutputs::default())
 }
@@ -45,7 +83,7 @@ fn main() {
     let n = 1000;
     let fixed = support::default_cases(n);
     let ideal = JOB.as_secs_f64() * n as f64 / 2.0;
-    run(&fixed, 2, None, sleep_job);
+    run(&fixed, 2, None, sleep_job, sleep_job);
     for (local, remote, batch) in [
         (2, None, None),
         (1, Some(1), None),
@@ -53,8 +91,29 @@ fn main() {
         (0, Some(2), Some(4)),
     ] {
         let runs: Vec<Run> = (0..ROUNDS)
-            .map(|_| run(&fixed, local, remote.map(|w| (w, batch)), sleep_job))
+            .map(|_| {
+                run(
+                    &fixed,
+                    local,
+                    remote.map(|w| (w, batch)),
+                    sleep_job,
+                    timed_sleep_job,
+                )
+            })
             .collect();
+        let busy: Vec<f64> = runs.iter().filter_map(|r| r.host_busy).collect();
+        let busy = if busy.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; host's workers busy {} % (median {:.1} %)",
+                busy.iter()
+                    .map(|b| format!("{:.1}", 100.0 * b))
+                    .collect::<Vec<_>>()
+                    .join(" / "),
+                100.0 * median(busy.clone())
+            )
+        };
         let what = match remote {
             None => format!("{local} local workers"),
             Some(w) => format!(
@@ -65,7 +124,7 @@ fn main() {
         let wall = median(runs.iter().map(|r| r.wall.as_secs_f64()).collect());
         println!(
             "throughput, {n} jobs of 5 ms, {what}: wall {} s; median {wall:.3} s = {:.0} jobs/s, \
-             {:.1} % of the ideal {ideal:.2} s{}",
+             {:.1} % of the ideal {ideal:.2} s{busy}{}",
             rounds(&runs),
             n as f64 / wall,
             100.0 * ideal / wall,
@@ -76,7 +135,7 @@ fn main() {
     let n = 3000;
     let fixed = support::default_cases(n);
     let runs: Vec<Run> = (0..ROUNDS)
-        .map(|_| run(&fixed, 0, Some((1, None)), noop_job))
+        .map(|_| run(&fixed, 0, Some((1, None)), noop_job, noop_job))
         .collect();
     let steady = median(
         runs.iter()
@@ -124,19 +183,24 @@ struct Run {
     wall: Duration,
     steady: Duration,
     relay: Option<RelaySummary>,
+    /// The share of their working span the host's workers spent in jobs
+    /// (when they run [`timed_sleep_job`]).
+    host_busy: Option<f64>,
     /// Leases the study's planner voided as stuck (held past the lease
     /// timeout), and results it dropped as duplicates.
     expired: u64,
     duplicates: u64,
 }
 
-/// One study of `fixed`: `local` workers in the study's domain and, with
-/// `remote = Some((workers, batch))`, a host joined over Zenoh.
+/// One study of `fixed`: `local` workers in the study's domain running
+/// `exec` and, with `remote = Some((workers, batch))`, a host joined over
+/// Zenoh whose workers run `host_exec`.
 fn run(
     fixed: &FixedPlan,
     local: usize,
     remote: Option<(usize, Option<usize>)>,
     exec: fn(&CaseWire) -> JobOutcome,
+    host_exec: fn(&CaseWire) -> JobOutcome,
 ) -> Run {
     let n = fixed.first.len();
     let id = common::domain();
@@ -149,6 +213,9 @@ fn run(
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let token = cluster::new_token();
+    if let Ok(mut work) = HOST_WORK.lock() {
+        *work = HostWork::default();
+    }
     let options = PlannerOptions {
         consumers: 1,
         listen: Some(Listen {
@@ -176,7 +243,11 @@ fn run(
                 };
                 for _ in 0..workers {
                     s.spawn(move || {
-                        run_worker::<ipc::Service>(host_config, &WorkerOptions::default(), exec)
+                        run_worker::<ipc::Service>(
+                            host_config,
+                            &WorkerOptions::default(),
+                            host_exec,
+                        )
                     });
                 }
                 cluster::run_relay(*joined, host_config, workers, batch).expect("relay")
@@ -191,10 +262,17 @@ fn run(
     let wall = started.elapsed();
     msg::sweep_study_files(&id).expect("sweep");
     msg::sweep_study_files(&host_id).expect("sweep");
+    let host_busy = remote.and_then(|(workers, _)| {
+        HOST_WORK
+            .lock()
+            .ok()
+            .and_then(|work| host_busy(*work, workers))
+    });
     Run {
         wall,
         steady,
         relay,
+        host_busy,
         expired,
         duplicates,
     }

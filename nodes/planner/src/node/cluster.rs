@@ -67,10 +67,25 @@ fn cluster_error(what: &'static str, detail: impl std::fmt::Display) -> PlannerE
     }
 }
 
-/// A Zenoh peer config: TCP only, no multicast or gossip scouting (peers
-/// meet at the endpoints they are given), a short link lease so a cut
-/// connection is noticed within seconds.
+/// Where a Zenoh session stands: the study listens as a peer; a host
+/// connects as a client, to the study or to a router in between.
+///
+/// A router forwards everything to and from its clients, but between two
+/// peers only when gossip tells it they cannot reach each other, and
+/// gossip is off here. As a client a host reaches the study alike whether
+/// its endpoint is the study's own or a router's (`zenohd -e STUDY`), and
+/// it needs no port of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Study,
+    Host,
+}
+
+/// A Zenoh config for `role`: TCP only, no multicast or gossip scouting
+/// (sessions meet at the endpoints they are given), a short link lease so
+/// a cut connection is noticed within seconds.
 fn zenoh_config(
+    role: Role,
     listen: Option<&str>,
     connect: Option<&str>,
 ) -> Result<zenoh::Config, PlannerError> {
@@ -87,7 +102,14 @@ fn zenoh_config(
     };
     let lease_ms = wire::LINK_LEASE.as_millis().to_string();
     let settings = [
-        ("mode", "\"peer\"".to_owned()),
+        (
+            "mode",
+            match role {
+                Role::Study => "\"peer\"",
+                Role::Host => "\"client\"",
+            }
+            .to_owned(),
+        ),
         ("scouting/multicast/enabled", "false".to_owned()),
         ("scouting/gossip/enabled", "false".to_owned()),
         ("listen/endpoints", endpoints(listen)?),
@@ -240,7 +262,7 @@ impl Gateway {
         );
         let simulator_wire =
             encode_simulator(simulator).map_err(|e| PlannerError::StudyFailed(e.to_string()))?;
-        let session = open_session(zenoh_config(Some(endpoint), None)?, endpoint)?;
+        let session = open_session(zenoh_config(Role::Study, Some(endpoint), None)?, endpoint)?;
         let waker = spawn_waker::<S>(config)?;
         let (events_tx, events) = crossbeam_channel::unbounded();
 
@@ -543,11 +565,22 @@ fn new_host_id() -> u128 {
     rand::rng().random()
 }
 
-/// Joins the study at `endpoint` with `token`: declares this host's
-/// liveliness and says hello, trying again until `wait` has passed while
-/// nothing answers. A refusal (wrong token, another schema) is an error.
+/// Joins the study at `endpoint` (the study's own, or a router's that
+/// connects to it) with `token`: connects, declares this host's liveliness
+/// and says hello, trying again until `wait` has passed while nothing
+/// answers. A refusal (wrong token, another schema) is an error.
 pub fn join(endpoint: &str, token: &str, wait: Duration) -> Result<Join, PlannerError> {
-    let session = open_session(zenoh_config(None, Some(endpoint))?, endpoint)?;
+    let deadline = Instant::now() + wait;
+    // A client's session opens only once its endpoint answers: a host may
+    // start before its study, or come after it ended.
+    let session = loop {
+        let config = zenoh_config(Role::Host, None, Some(endpoint))?;
+        match open_session(config, endpoint) {
+            Ok(session) => break session,
+            Err(_) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(200)),
+            Err(_) => return Ok(Join::NoStudy),
+        }
+    };
     let host = new_host_id();
     let liveliness = session
         .liveliness()
@@ -562,7 +595,6 @@ pub fn join(endpoint: &str, token: &str, wait: Duration) -> Result<Join, Planner
         hello: true,
         results: Vec::new(),
     };
-    let deadline = Instant::now() + wait;
     loop {
         let answer = exchange(&session, &hello)
             .map_err(|reason| PlannerError::Refused(format!("{endpoint}: {reason}")))?;
@@ -1026,8 +1058,8 @@ mod tests {
 
     #[test]
     fn only_tcp_endpoints_make_a_config() {
-        let config = zenoh_config(Some("tcp/127.0.0.1:7447"), None);
+        let config = zenoh_config(Role::Study, Some("tcp/127.0.0.1:7447"), None);
         assert!(config.is_ok(), "{:?}", config.err());
-        assert!(zenoh_config(None, Some("udp/127.0.0.1:7447")).is_err());
+        assert!(zenoh_config(Role::Host, None, Some("udp/127.0.0.1:7447")).is_err());
     }
 }

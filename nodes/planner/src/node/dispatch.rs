@@ -109,8 +109,11 @@ pub(super) struct Book<'p> {
     leases: HashMap<u64, Lease>,
     /// How many leases each worker node holds.
     held: HashMap<u128, usize>,
-    /// Workers whose lease expired: served again once they deliver.
-    stuck: HashSet<u128>,
+    /// Workers whose lease expired, and when: served again once they
+    /// deliver, or once another stuck limit has passed (the job may have
+    /// been lost, not merely slow, and the worker would otherwise never
+    /// run again).
+    stuck: HashMap<u128, Instant>,
     done: DoneIds,
     /// Every accepted result, when the planner's caller asked to keep them
     /// ([`PlannerOptions::keep_results`]).
@@ -129,7 +132,7 @@ impl<'p> Book<'p> {
         now: Instant,
         timeout: Duration,
     ) -> (Vec<u64>, Vec<u64>) {
-        let limit = timeout.max(self.slowest_job * msg::LEASE_TIMEOUT_PER_SLOWEST_JOB);
+        let limit = self.stuck_limit(timeout);
         let mut lost = Vec::new();
         let mut expired = Vec::new();
         for (job, lease) in &self.leases {
@@ -143,6 +146,19 @@ impl<'p> Book<'p> {
         lost.sort_unstable();
         expired.sort_unstable();
         (lost, expired)
+    }
+
+    /// How long a lease may be held: `timeout` or, for slow studies, a
+    /// multiple of the slowest job.
+    fn stuck_limit(&self, timeout: Duration) -> Duration {
+        timeout.max(self.slowest_job * msg::LEASE_TIMEOUT_PER_SLOWEST_JOB)
+    }
+
+    /// Whether `node` sits on an expired lease and gets no job now.
+    fn is_stuck(&self, node: u128, now: Instant, timeout: Duration) -> bool {
+        self.stuck
+            .get(&node)
+            .is_some_and(|&since| now.duration_since(since) <= self.stuck_limit(timeout))
     }
 
     fn lease(&mut self, job: u64, node: u128, now: Instant) {
@@ -698,7 +714,7 @@ impl<'p, R> Planner<'p, R> {
         // A worker that sat on a job gets no more until it answers.
         for job in &expired {
             if let Some(lease) = self.book.leases.get(job) {
-                self.book.stuck.insert(lease.node);
+                self.book.stuck.insert(lease.node, now);
             }
         }
         for job in lost.into_iter().chain(expired) {
@@ -728,7 +744,12 @@ impl<'p, R> Planner<'p, R> {
     pub(super) fn next_reply(&mut self, now: Instant) -> Option<(Waiting<R>, WorkReply)> {
         let finished = self.finished.is_some();
         let index = (0..self.waiting.len())
-            .filter(|&i| finished || !self.book.stuck.contains(&self.waiting[i].worker.node_id))
+            .filter(|&i| {
+                finished
+                    || !self
+                        .book
+                        .is_stuck(self.waiting[i].worker.node_id, now, self.lease_timeout)
+            })
             .min_by_key(|&i| self.book.held_by(self.waiting[i].worker.node_id))?;
         if finished {
             return self.waiting.remove(index).map(|w| (w, shutdown_reply()));
@@ -763,7 +784,10 @@ impl<'p, R> Planner<'p, R> {
         want: usize,
         now: Instant,
     ) -> Vec<(u64, CaseWire)> {
-        if self.finished.is_some() || !self.consumers_ready || self.book.stuck.contains(&node) {
+        if self.finished.is_some()
+            || !self.consumers_ready
+            || self.book.is_stuck(node, now, self.lease_timeout)
+        {
             return Vec::new();
         }
         let mut batch = Vec::new();
@@ -1132,6 +1156,32 @@ mod tests {
         assert_eq!(p.on_result(result(0, 20), late), Verdict::Duplicate);
         let summary = p.into_summary();
         assert_eq!((summary.expired, summary.requeued), (1, 1));
+    }
+
+    #[test]
+    fn a_stuck_worker_that_never_delivers_is_served_again_after_another_stuck_limit() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let options = PlannerOptions {
+            lease_timeout: Duration::from_secs(1),
+            ..PlannerOptions::default()
+        };
+        let mut p = planner(&plan, &options);
+        let t0 = Instant::now();
+        let at = |s: f64| t0 + Duration::from_secs_f64(s);
+        assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
+        let alive: HashSet<u128> = [10].into_iter().collect();
+        // Expired at 1.5 s (limit 1 s): stuck from then on.
+        assert_eq!(p.on_scan(&alive, at(1.5)).requeued, 1);
+        assert_eq!(ask(&mut p, "a2", 10, at(1.5)), None);
+        assert_eq!(next(&mut p, at(2.5)), None, "within a limit of the mark");
+        // Its job was lost, not slow: a limit after the mark it runs again,
+        // the lowest pending job first.
+        assert_eq!(next(&mut p, at(2.6)), Some(("a2", JOB, 0)));
+        // Sitting on that one too marks it again, from the new expiry.
+        assert_eq!(p.on_scan(&alive, at(4.0)).requeued, 2);
+        assert_eq!(ask(&mut p, "a3", 10, at(4.5)), None);
+        assert_eq!(next(&mut p, at(5.1)), Some(("a3", JOB, 0)));
+        assert_eq!(p.into_summary().expired, 2);
     }
 
     #[test]
