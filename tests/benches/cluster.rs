@@ -9,8 +9,8 @@
 //!   2 local workers against 1 local worker + a host with 1, and against
 //!   a host with 2 and none local;
 //!   and how busy the host's workers were: the time they spent in jobs
-//!   over their number times the host's working span (its first job's
-//!   start to its last job's end);
+//!   over their working spans (each worker's first job's start to its
+//!   last job's end);
 //! * messaging cost per remote job: 3000 no-op jobs through a host with
 //!   one worker.
 //!
@@ -41,38 +41,60 @@ fn sleep_job(_: &CaseWire) -> JobOutcome {
     Ok(RunOutputs::default())
 }
 
-/// What the host's workers did in a round: time in jobs, and the span
-/// from the first job's start to the last job's end.
-#[derive(Debug, Clone, Copy, Default)]
-struct HostWork {
+/// What one of the host's workers did in a round: time in jobs, jobs,
+/// and the span from its first job's start to its last job's end.
+#[derive(Debug, Clone, Copy)]
+struct WorkerWork {
     busy: Duration,
-    first_start: Option<Instant>,
-    last_end: Option<Instant>,
+    jobs: u32,
+    first_start: Instant,
+    last_end: Instant,
 }
 
-static HOST_WORK: Mutex<HostWork> = Mutex::new(HostWork {
-    busy: Duration::ZERO,
-    first_start: None,
-    last_end: None,
-});
+/// The host's workers' work in a round, by the thread that ran the jobs.
+static HOST_WORK: Mutex<Vec<(std::thread::ThreadId, WorkerWork)>> = Mutex::new(Vec::new());
 
 /// [`sleep_job`] on the host's workers, timed.
 fn timed_sleep_job(case: &CaseWire) -> JobOutcome {
     let start = Instant::now();
     let outcome = sleep_job(case);
     let end = Instant::now();
+    let thread = std::thread::current().id();
     if let Ok(mut work) = HOST_WORK.lock() {
-        work.busy += end - start;
-        work.first_start = Some(work.first_start.map_or(start, |t| t.min(start)));
-        work.last_end = Some(work.last_end.map_or(end, |t| t.max(end)));
+        match work.iter_mut().find(|(t, _)| *t == thread) {
+            Some((_, w)) => {
+                w.busy += end - start;
+                w.jobs += 1;
+                w.last_end = end;
+            }
+            None => work.push((
+                thread,
+                WorkerWork {
+                    busy: end - start,
+                    jobs: 1,
+                    first_start: start,
+                    last_end: end,
+                },
+            )),
+        }
     }
     outcome
 }
 
-/// The share of the span the host's `workers` spent in jobs.
-fn host_busy(work: HostWork, workers: usize) -> Option<f64> {
-    let span = work.last_end?.duration_since(work.first_start?);
-    Some(work.busy.as_secs_f64() / (span.as_secs_f64() * workers as f64))
+/// The share of their working spans (each worker's own, so a worker's
+/// late start does not count) the host's workers spent in jobs, and the
+/// mean time of a job (a 5 ms sleep takes longer).
+fn host_busy(work: &[(std::thread::ThreadId, WorkerWork)]) -> Option<(f64, Duration)> {
+    if work.is_empty() {
+        return None;
+    }
+    let busy: Duration = work.iter().map(|(_, w)| w.busy).sum();
+    let span: Duration = work
+        .iter()
+        .map(|(_, w)| w.last_end.duration_since(w.first_start))
+        .sum();
+    let jobs: u32 = work.iter().map(|(_, w)| w.jobs).sum();
+    Some((busy.as_secs_f64() / span.as_secs_f64(), busy / jobs.max(1)))
 }
 
 fn noop_job(_: &CaseWire) -> JobOutcome {
@@ -101,17 +123,27 @@ fn main() {
                 )
             })
             .collect();
-        let busy: Vec<f64> = runs.iter().filter_map(|r| r.host_busy).collect();
+        let busy: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r.host_busy)
+            .map(|b| b.0)
+            .collect();
+        let job_ms: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r.host_busy)
+            .map(|b| b.1.as_secs_f64() * 1e3)
+            .collect();
         let busy = if busy.is_empty() {
             String::new()
         } else {
             format!(
-                "; host's workers busy {} % (median {:.1} %)",
+                "; host's workers busy {} % (median {:.1} %), a job {:.2} ms on average (median)",
                 busy.iter()
                     .map(|b| format!("{:.1}", 100.0 * b))
                     .collect::<Vec<_>>()
                     .join(" / "),
-                100.0 * median(busy.clone())
+                100.0 * median(busy.clone()),
+                median(job_ms)
             )
         };
         let what = match remote {
@@ -185,7 +217,7 @@ struct Run {
     relay: Option<RelaySummary>,
     /// The share of their working span the host's workers spent in jobs
     /// (when they run [`timed_sleep_job`]).
-    host_busy: Option<f64>,
+    host_busy: Option<(f64, Duration)>,
     /// Leases the study's planner voided as stuck (held past the lease
     /// timeout), and results it dropped as duplicates.
     expired: u64,
@@ -214,7 +246,7 @@ fn run(
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let token = cluster::new_token();
     if let Ok(mut work) = HOST_WORK.lock() {
-        *work = HostWork::default();
+        work.clear();
     }
     let options = PlannerOptions {
         consumers: 1,
@@ -262,12 +294,7 @@ fn run(
     let wall = started.elapsed();
     msg::sweep_study_files(&id).expect("sweep");
     msg::sweep_study_files(&host_id).expect("sweep");
-    let host_busy = remote.and_then(|(workers, _)| {
-        HOST_WORK
-            .lock()
-            .ok()
-            .and_then(|work| host_busy(*work, workers))
-    });
+    let host_busy = remote.and_then(|_| HOST_WORK.lock().ok().and_then(|work| host_busy(&work)));
     Run {
         wall,
         steady,
