@@ -1130,14 +1130,19 @@ mod tests {
         assert_eq!((summary.requeued, summary.expired), (2, 0));
     }
 
-    #[test]
-    fn a_stuck_worker_gets_no_job_until_it_delivers() {
-        let plan = CountingPlan::new(0..3, 0..0);
+    /// A planner of `plan` whose leases are presumed stuck after a second.
+    fn one_second_leases(plan: &CountingPlan) -> Planner<'_, &'static str> {
         let options = PlannerOptions {
             lease_timeout: Duration::from_secs(1),
             ..PlannerOptions::default()
         };
-        let mut p = planner(&plan, &options);
+        planner(plan, &options)
+    }
+
+    #[test]
+    fn a_stuck_worker_gets_no_job_until_it_delivers() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let mut p = one_second_leases(&plan);
         let t0 = Instant::now();
         let late = t0 + Duration::from_secs(5);
         assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
@@ -1161,11 +1166,7 @@ mod tests {
     #[test]
     fn a_stuck_worker_that_never_delivers_is_served_again_after_another_stuck_limit() {
         let plan = CountingPlan::new(0..3, 0..0);
-        let options = PlannerOptions {
-            lease_timeout: Duration::from_secs(1),
-            ..PlannerOptions::default()
-        };
-        let mut p = planner(&plan, &options);
+        let mut p = one_second_leases(&plan);
         let t0 = Instant::now();
         let at = |s: f64| t0 + Duration::from_secs_f64(s);
         assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
@@ -1259,11 +1260,7 @@ mod tests {
     #[test]
     fn after_completion_every_request_gets_shutdown() {
         let plan = CountingPlan::new(0..4, 0..0);
-        let options = PlannerOptions {
-            lease_timeout: Duration::from_secs(1),
-            ..PlannerOptions::default()
-        };
-        let mut p = planner(&plan, &options);
+        let mut p = one_second_leases(&plan);
         let t0 = Instant::now();
         assert_eq!(ask(&mut p, "a1", 10, t0), Some(("a1", JOB, 0)));
         let alive: HashSet<u128> = [10, 20].into_iter().collect();
