@@ -591,34 +591,42 @@ pub struct MonteCarloJobs {
 }
 
 impl MonteCarloJobs {
+    /// Number of jobs.
+    pub fn len(&self) -> usize {
+        self.samples * self.sets.len()
+    }
+
+    /// Whether the stage is off.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// The stage's ids.
     pub fn ids(&self) -> std::ops::Range<u64> {
-        self.first_id..self.first_id + (self.samples * self.sets.len()) as u64
+        self.first_id..self.first_id + self.len() as u64
+    }
+
+    /// The parameter set and sample of job `id`.
+    fn locate(&self, id: u64) -> Option<(&(ParamSet, Suspension), usize)> {
+        let index = usize::try_from(id.checked_sub(self.first_id)?).ok()?;
+        if index >= self.len() {
+            return None;
+        }
+        Some((self.sets.get(index / self.samples)?, index % self.samples))
     }
 
     /// What job `id` is for, without making its case.
     pub fn stage(&self, id: u64) -> Option<Stage> {
-        if !self.ids().contains(&id) {
-            return None;
-        }
-        let index = usize::try_from(id - self.first_id).ok()?;
-        let (set, _) = *self.sets.get(index / self.samples)?;
-        Some(Stage::MonteCarlo {
-            set,
-            sample: index % self.samples,
-        })
+        let (&(set, _), sample) = self.locate(id)?;
+        Some(Stage::MonteCarlo { set, sample })
     }
 
     /// Job `id` of the stage, made now.
     pub fn job(&self, plan: &StudyPlan, id: u64) -> Option<Job> {
-        let stage = self.stage(id)?;
-        let Stage::MonteCarlo { set, sample } = stage else {
-            return None;
-        };
-        let &(_, suspension) = self.sets.iter().find(|(s, _)| *s == set)?;
+        let (&(set, suspension), sample) = self.locate(id)?;
         Some(Job {
             id,
-            stage,
+            stage: Stage::MonteCarlo { set, sample },
             case: plan.montecarlo_case(suspension, sample)?,
         })
     }
@@ -627,7 +635,7 @@ impl MonteCarloJobs {
 impl PhaseTwo {
     /// Number of jobs.
     pub fn len(&self) -> usize {
-        self.validation.len() + self.montecarlo.ids().count()
+        self.validation.len() + self.montecarlo.len()
     }
 
     /// Whether there are none.

@@ -1309,7 +1309,7 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
         !montecarlo.is_empty(),
         "the fixture has a Monte Carlo stage"
     );
-    let planned = f.plan.phase_one().len() + two.len() - montecarlo.clone().count();
+    let planned = f.plan.phase_one().len() + two.len() - two.montecarlo.len();
     assert_eq!(back.runs.len(), planned);
     assert!(back.runs.keys().all(|id| !montecarlo.contains(id)));
     let first = back.training.first().expect("a training run");
