@@ -30,8 +30,9 @@ use crate::wire::{
 
 /// Version of the cluster messages; a peer speaking another is refused
 /// with a message that names both. v2: a case carries `CaseWire/v2` (the
-/// record length, the wheel-load band, the ride statistic, the air spring).
-pub const CLUSTER_SCHEMA: u32 = 2;
+/// record length, the wheel-load band, the ride statistic, the air spring);
+/// v3: `CaseWire/v3` (the hybrid solver's code).
+pub const CLUSTER_SCHEMA: u32 = 3;
 /// Largest encoded message either side accepts (checked before decoding).
 pub const MAX_CLUSTER_MESSAGE_BYTES: usize = 1 << 20;
 /// Most jobs in one batch and most results in one pull: keeps a message
@@ -437,8 +438,9 @@ mod tests {
             decode::<Pull>(b"not json"),
             Err(MessageError::ClusterMessage { .. })
         ));
+        let malformed = format!(r#"{{"schema": {CLUSTER_SCHEMA}, "token": 5}}"#);
         assert!(matches!(
-            decode::<Pull>(br#"{"schema": 2, "token": 5}"#),
+            decode::<Pull>(malformed.as_bytes()),
             Err(MessageError::ClusterMessage { .. })
         ));
         let other = br#"{"schema": 1, "token": "t", "anything": []}"#;
@@ -446,7 +448,8 @@ mod tests {
             panic!("another schema decoded");
         };
         let text = error.to_string();
-        assert!(text.contains("v1") && text.contains("v2"), "{text}");
+        let ours = format!("v{CLUSTER_SCHEMA}");
+        assert!(text.contains("v1") && text.contains(&ours), "{text}");
     }
 
     #[test]

@@ -102,6 +102,8 @@ pub mod codes {
     pub const SOLVER_TIME: u32 = 0;
     /// `SolverKind::Freq`.
     pub const SOLVER_FREQ: u32 = 1;
+    /// `SolverKind::Hybrid`.
+    pub const SOLVER_HYBRID: u32 = 2;
     /// `Spectrum::GermanHigh`.
     pub const SPECTRUM_GERMAN_HIGH: u32 = 0;
     /// `Spectrum::GermanLow`.
@@ -134,7 +136,7 @@ pub mod codes {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
 )]
 #[repr(C)]
-#[type_name("railopt/CaseWire/v2")]
+#[type_name("railopt/CaseWire/v3")]
 #[allow(missing_docs)] // field names mirror `SimulationCase` one to one
 pub struct CaseWire {
     // vehicle

@@ -238,7 +238,7 @@ const TABLE: &[Entry] = &[
         ],
     },
     Entry {
-        name: "railopt/CaseWire/v2",
+        name: "railopt/CaseWire/v3",
         size: 400,
         align: 8,
         fields: &[

@@ -46,7 +46,7 @@ pub struct Args {
     #[arg(long)]
     pub straight: bool,
     /// Solver: time or freq (default time; freq needs straight track).
-    #[arg(long, value_name = "time|freq", value_parser = parse_solver)]
+    #[arg(long, value_name = "time|freq|hybrid", value_parser = parse_solver)]
     pub solver: Option<SolverKind>,
     /// Car-body model: rigid or flexible (default rigid).
     #[arg(long, value_name = "rigid|flexible", value_parser = parse_model)]
@@ -75,12 +75,15 @@ pub struct Args {
     pub job: Option<PathBuf>,
 }
 
-/// Parses `time|freq`.
+/// Parses `time|freq|hybrid`.
 pub fn parse_solver(text: &str) -> Result<SolverKind, String> {
     match text {
         "time" => Ok(SolverKind::Time),
         "freq" => Ok(SolverKind::Freq),
-        other => Err(format!("unknown solver `{other}` (expected time or freq)")),
+        "hybrid" => Ok(SolverKind::Hybrid),
+        other => Err(format!(
+            "unknown solver `{other}` (expected time, freq or hybrid)"
+        )),
     }
 }
 

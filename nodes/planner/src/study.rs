@@ -779,7 +779,7 @@ impl StudyPlan {
         if config.settings.solver == SolverKind::Freq {
             return Err(invalid(
                 "settings.solver",
-                "the frequency-domain solver handles straight track only, and every run of a study is in a curve; use \"time\"",
+                "the frequency-domain solver handles straight track only, and every run of a study is in a curve; use \"hybrid\" or \"time\"",
             ));
         }
         if t.holdout_runs == 1 {

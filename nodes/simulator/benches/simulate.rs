@@ -1,8 +1,9 @@
 //! One run of the default section (2000 m, German high, 1–80 m, 200 Hz
 //! record) at 300 km/h with each solver and model on straight track, and
-//! the time-domain run in a curve of 7000 m radius (the default tangent,
-//! transition and cant rules, with the roll moment), as the study's
-//! curved conditions run.
+//! the time-domain and hybrid runs in a curve of 7000 m radius (the default
+//! tangent, transition and cant rules, with the roll moment), as the
+//! study's curved conditions run; then the Monte Carlo stage's mixed runs
+//! with each of the two solvers a study can use.
 //! Targets: frequency domain ≤ 0.8 ms, time domain (rigid) ≤ 3 ms per run.
 
 use std::hint::black_box;
@@ -28,6 +29,12 @@ fn bench(c: &mut Criterion) {
             ModelKind::Flexible,
             Some(7000.0),
         ),
+        (
+            "curve_hybrid_rigid",
+            SolverKind::Hybrid,
+            ModelKind::Rigid,
+            Some(7000.0),
+        ),
     ] {
         let mut case = SimulationCase::default();
         case.condition.speed_kmh = 300.0;
@@ -41,26 +48,32 @@ fn bench(c: &mut Criterion) {
     }
     // The Monte Carlo stage's runs: every one at another speed (so another
     // record length), radius and track realisation, with its limit outputs.
-    let mixed: Vec<_> = (0..MIXED_CASES)
-        .map(|i| {
-            let share = (i as f64 * 0.618_034).fract();
-            let mut case = SimulationCase::default();
-            case.condition.speed_kmh = 180.0 + 120.0 * share;
-            case.condition.radius_m = Some(6000.0 + 3000.0 * (1.0 - share));
-            case.settings.track.seed = 1000 + i as u64;
-            let Ok(checked) = case.check() else {
-                panic!("the mixed cases must be valid");
-            };
-            checked
-        })
-        .collect();
-    let mut next = 0;
-    c.bench_function("montecarlo_time_rigid", |b| {
-        b.iter(|| {
-            next = (next + 1) % mixed.len();
-            black_box(mixed[next].run_with_limits())
-        })
-    });
+    for (name, solver) in [
+        ("montecarlo_time_rigid", SolverKind::Time),
+        ("montecarlo_hybrid_rigid", SolverKind::Hybrid),
+    ] {
+        let mixed: Vec<_> = (0..MIXED_CASES)
+            .map(|i| {
+                let share = (i as f64 * 0.618_034).fract();
+                let mut case = SimulationCase::default();
+                case.condition.speed_kmh = 180.0 + 120.0 * share;
+                case.condition.radius_m = Some(6000.0 + 3000.0 * (1.0 - share));
+                case.settings.track.seed = 1000 + i as u64;
+                case.settings.solver = solver;
+                let Ok(checked) = case.check() else {
+                    panic!("the mixed cases must be valid");
+                };
+                checked
+            })
+            .collect();
+        let mut next = 0;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                next = (next + 1) % mixed.len();
+                black_box(mixed[next].run_with_limits())
+            })
+        });
+    }
 }
 
 /// Cases the Monte Carlo bench cycles through; more than a thread's FFT

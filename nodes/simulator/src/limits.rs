@@ -111,14 +111,6 @@ impl LinearOutput {
     pub fn harmonic(&self, omega: f64, q: &[Complex64], rails: &[Complex64]) -> Complex64 {
         SparseOutput::new(self).harmonic(omega, q, rails)
     }
-
-    /// The rail part for rail displacements `z` and velocities `dz` of one
-    /// instant (no accelerations: used for the piecewise-linear cant).
-    pub fn rail_value(&self, z: &[f64; RAIL_INPUTS], dz: &[f64; RAIL_INPUTS]) -> f64 {
-        (0..RAIL_INPUTS)
-            .map(|i| self.rail[i] * z[i] + self.rail_velocity[i] * dz[i])
-            .sum()
-    }
 }
 
 /// A [`LinearOutput`] without its zero coefficients, to evaluate at many
@@ -163,6 +155,20 @@ impl SparseOutput {
         }
     }
 
+    /// The output `r·q` of the displacements alone, for the row `r`.
+    pub fn of_displacements(row: &[f64]) -> Self {
+        Self {
+            state: row
+                .iter()
+                .enumerate()
+                .filter(|&(_, &r)| r != 0.0)
+                .map(|(i, &r)| (i, r, 0.0))
+                .collect(),
+            rail: Vec::new(),
+            rail_max_frequency_hz: f64::INFINITY,
+        }
+    }
+
     /// See [`LinearOutput::rail_harmonic`].
     pub fn rail_harmonic(&self, omega: f64, rails: &[Complex64]) -> Complex64 {
         if omega > std::f64::consts::TAU * self.rail_max_frequency_hz {
@@ -182,6 +188,117 @@ impl SparseOutput {
             .map(|&(i, a, c)| Complex64::new(a, omega * c) * q[i])
             .sum();
         state + self.rail_harmonic(omega, rails)
+    }
+}
+
+/// Complex amplitudes at many harmonics, real and imaginary parts apart,
+/// one row of `len` harmonics per entry: what an output evaluates at every
+/// harmonic at once ([`SparseOutput::harmonics`]), a term at a time over
+/// the harmonics, which the processor does several lanes at a time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SplitAmplitudes {
+    re: Vec<f64>,
+    im: Vec<f64>,
+    len: usize,
+}
+
+impl SplitAmplitudes {
+    /// `rows` rows of `len` zeros.
+    pub fn zeros(rows: usize, len: usize) -> Self {
+        Self {
+            re: vec![0.0; rows * len],
+            im: vec![0.0; rows * len],
+            len,
+        }
+    }
+
+    /// Harmonics per row.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the rows hold no harmonic.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Sets harmonic `i` of row `row`.
+    pub fn set(&mut self, row: usize, i: usize, value: Complex64) {
+        self.re[row * self.len + i] = value.re;
+        self.im[row * self.len + i] = value.im;
+    }
+
+    /// Harmonic `i` of row `row`.
+    pub fn get(&self, row: usize, i: usize) -> Complex64 {
+        Complex64::new(self.re[row * self.len + i], self.im[row * self.len + i])
+    }
+
+    /// Row `row`: its real and its imaginary parts.
+    pub fn row(&self, row: usize) -> (&[f64], &[f64]) {
+        let range = row * self.len..(row + 1) * self.len;
+        (&self.re[range.clone()], &self.im[range])
+    }
+}
+
+impl SparseOutput {
+    /// [`SparseOutput::harmonic`] at every harmonic i: angular frequency
+    /// `omega[i]`, DOF d's response at `q` row d and rail input r's
+    /// amplitude at `rails` row r; into row 0 of `out` (two rows, the
+    /// second scratch). The same numbers: each term is formed and summed
+    /// in the same order.
+    pub fn harmonics(
+        &self,
+        omega: &[f64],
+        q: &SplitAmplitudes,
+        rails: &SplitAmplitudes,
+        out: &mut SplitAmplitudes,
+    ) {
+        let len = omega.len().min(out.len);
+        let (out_re, rail_re) = out.re.split_at_mut(out.len);
+        let (out_im, rail_im) = out.im.split_at_mut(out.len);
+        let (omega, out_re, out_im) = (&omega[..len], &mut out_re[..len], &mut out_im[..len]);
+        out_re.fill(0.0);
+        out_im.fill(0.0);
+        for &(d, a, c) in &self.state {
+            let (x_re, x_im) = q.row(d);
+            let terms = omega.iter().zip(&x_re[..len]).zip(&x_im[..len]);
+            for ((y_re, y_im), ((&w, &x_re), &x_im)) in
+                out_re.iter_mut().zip(out_im.iter_mut()).zip(terms)
+            {
+                // (a + iωc)(x_re + i x_im)
+                let wc = w * c;
+                *y_re += a * x_re - wc * x_im;
+                *y_im += a * x_im + wc * x_re;
+            }
+        }
+        if self.rail.is_empty() {
+            return;
+        }
+        // The rail part counts the harmonics up to its band's end (ω grows
+        // with i); it is summed apart and then added, as in `harmonic`.
+        let limit = std::f64::consts::TAU * self.rail_max_frequency_hz;
+        let counted = omega.partition_point(|&w| w <= limit);
+        let omega = &omega[..counted];
+        let (rail_re, rail_im) = (&mut rail_re[..counted], &mut rail_im[..counted]);
+        rail_re.fill(0.0);
+        rail_im.fill(0.0);
+        for &(r, d, e, h) in &self.rail {
+            let (x_re, x_im) = rails.row(r);
+            let terms = omega.iter().zip(&x_re[..counted]).zip(&x_im[..counted]);
+            for ((y_re, y_im), ((&w, &x_re), &x_im)) in
+                rail_re.iter_mut().zip(rail_im.iter_mut()).zip(terms)
+            {
+                // (d − ω²h + iωe)(x_re + i x_im)
+                let (real, imag) = (d - w * w * h, w * e);
+                *y_re += real * x_re - imag * x_im;
+                *y_im += real * x_im + imag * x_re;
+            }
+        }
+        let rails = rail_re.iter().zip(rail_im.iter());
+        for ((y_re, y_im), (r_re, r_im)) in out_re.iter_mut().zip(out_im.iter_mut()).zip(rails) {
+            *y_re += r_re;
+            *y_im += r_im;
+        }
     }
 }
 

@@ -247,6 +247,10 @@ pub enum SolverKind {
     Time,
     /// Exact periodic steady state, harmonic by harmonic; straight track only.
     Freq,
+    /// The track's exact periodic steady state from the frequency domain
+    /// plus the curve's response stepped in time from rest (the model is
+    /// linear, so the two add); any track, no warm-up.
+    Hybrid,
 }
 
 /// Track irregularity spectrum.
@@ -441,10 +445,12 @@ pub struct SimSettings {
     pub ride: RideSettings,
     /// Rate of the recorded floor accelerations (Hz).
     pub sample_rate_hz: f64,
-    /// Integration step of the time-domain solver (s).
+    /// Integration step of the time-domain solver and of the hybrid's
+    /// curve part (s).
     pub time_step_s: f64,
     /// Simulated time before recording starts, so that the start-up
-    /// transient has died out (s).
+    /// transient has died out (s); the time solver's only (the hybrid
+    /// starts in the periodic steady state).
     pub warmup_s: f64,
     /// Recorded span (s), the same at every speed so that every run's W
     /// comes from the same number of ride windows: the whole windows that
@@ -460,7 +466,7 @@ impl Default for SimSettings {
     fn default() -> Self {
         Self {
             model: ModelKind::Rigid,
-            solver: SolverKind::Time,
+            solver: SolverKind::Hybrid,
             track: TrackSettings::default(),
             curve: CurveSettings::default(),
             ride: RideSettings::default(),

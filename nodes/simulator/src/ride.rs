@@ -251,7 +251,10 @@ impl Windowing {
                 // Bins 0 and n/2 (even n) hold their component's full
                 // amplitude once; every other bin holds half of it.
                 let scale = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
-                *amplitude = scale * value.norm() / self.weight_sum;
+                // |X| as √(re² + im²): `hypot`'s guard against overflow
+                // costs a fifth of the ride index and no amplitude comes
+                // near the range it guards.
+                *amplitude = scale * value.norm_sqr().sqrt() / self.weight_sum;
             }
             per_window(&amplitudes);
             start += self.hop;

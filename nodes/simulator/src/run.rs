@@ -14,7 +14,7 @@
 //! would meet such an N in most runs. The record is the first `record_s` of the
 //! period, cut to the whole ride windows it holds (the same number at every
 //! speed; see [`crate::ride::windows_in`]), so the section must be run
-//! through in no less than `record_s`. Both solvers produce the same
+//! through in no less than `record_s`. All three solvers produce the same
 //! samples:
 //!
 //! * `freq`: harmonic k of the track drives the vehicle at `ω = v Ω_k` and
@@ -33,6 +33,16 @@
 //!   holds them linear between steps). Curve geometry ([`crate::curve`]) is
 //!   added to the left (outer) rail at each step and the roll moment acts on
 //!   the car body.
+//! * `hybrid` (the study's solver): the model is linear, so a run in a curve
+//!   is the track's response plus the curve's. The track's comes from the
+//!   frequency domain as in `freq`: the exact periodic steady state, with
+//!   neither the warm-up's leftover transient nor the hold's error. The
+//!   curve's is stepped as in `time`, with the same step and scheme, from
+//!   rest at the start of the record, where every position is still on the
+//!   tangent; between two samples whose positions lie on the same segments
+//!   of the layout the curve's inputs are linear in time, and a sample
+//!   interval is one product ([`Discretised::advance_ramp`]). On straight
+//!   track it is `freq`.
 //!
 //! Measuring points ([`crate::vehicle::measuring_points`]): above the front
 //! and rear bogie centres `sensor_lateral_offset_m` to the left, and the car
@@ -43,7 +53,9 @@
 //! wheel unloading) as further linear outputs: in `freq` their harmonics
 //! are assembled like the accelerations'; in `time` their state part is
 //! read from the stepper and their rail part (exact, from the track's
-//! harmonics) and the curve's cant and lateral load transfer are added.
+//! harmonics) and the curve's cant and lateral load transfer are added;
+//! in `hybrid` the curve's state part and the same closed-form curve
+//! terms are added to `freq`'s.
 
 use std::cell::RefCell;
 
@@ -54,7 +66,9 @@ use serde::{Deserialize, Serialize};
 use crate::curve::{CurveGeometry, Segment};
 use crate::error::SimError;
 use crate::fft::{fft_friendly_length, inverse_plan};
-use crate::limits::{AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals, SparseOutput};
+use crate::limits::{
+    AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals, SparseOutput, SplitAmplitudes,
+};
 use crate::params::{Load, ModelKind, SimulationCase, SolverKind, Suspension, VehicleParams};
 use crate::ride::{self, Direction};
 use crate::solver::{Discretised, HarmonicSolver};
@@ -227,8 +241,12 @@ impl SimulationCase {
             ));
         }
         let record_span_s = record as f64 / rate;
-        let steps = (record_span_s + warmup) / dt;
-        if steps > MAX_STEPS as f64 && s.solver == SolverKind::Time {
+        let steps = match s.solver {
+            SolverKind::Time => (record_span_s + warmup) / dt,
+            SolverKind::Hybrid => record_span_s / dt,
+            SolverKind::Freq => 0.0,
+        };
+        if steps > MAX_STEPS as f64 {
             return Err(SimError::TooLarge {
                 what: "time steps",
                 count: steps as u64,
@@ -265,6 +283,114 @@ impl SimulationCase {
             record,
             period_s,
         })
+    }
+}
+
+/// The three floor accelerations and the limit outputs in the order of
+/// [`LimitOutputs::all`], wheel loads still in N.
+struct RawSignals {
+    rate_hz: f64,
+    accelerations: [Vec<f64>; 3],
+    limits: Vec<Vec<f64>>,
+}
+
+/// How a run's steps lie: `per_sample` steps of `dt` a sample interval.
+struct StepTiming {
+    rate_hz: f64,
+    per_sample: usize,
+    dt: f64,
+}
+
+/// A stepped run's outputs `(ã, b̃)` of the shifted state and the input
+/// (see [`Discretised::shifted_output`]).
+struct StepOutputs {
+    /// The floor accelerations at the measuring points.
+    accelerations: Vec<(Vec<f64>, Vec<f64>)>,
+    /// The state parts of the limit outputs, in the order of
+    /// [`LimitOutputs::all`].
+    limits: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+/// A stepped run's shifted state and input at every recorded sample, so
+/// that the outputs are formed afterwards a row at a time over many
+/// samples. The samples are kept in chunks of [`SAMPLE_CHUNK`], each chunk
+/// one row per entry: the rows an output reads stay in the nearest cache
+/// while it is formed over the chunk.
+struct SampledRun {
+    states: Vec<f64>,
+    inputs: Vec<f64>,
+    state_rows: usize,
+    input_rows: usize,
+    record: usize,
+}
+
+/// Samples per chunk of a [`SampledRun`]: a chunk of some 25 rows fills
+/// about half of a 48 KB first-level cache.
+const SAMPLE_CHUNK: usize = 128;
+
+impl SampledRun {
+    fn new(states: usize, inputs: usize, record: usize) -> Self {
+        let chunks = record.div_ceil(SAMPLE_CHUNK);
+        Self {
+            states: scratch(chunks * states * SAMPLE_CHUNK),
+            inputs: scratch(chunks * inputs * SAMPLE_CHUNK),
+            state_rows: states,
+            input_rows: inputs,
+            record,
+        }
+    }
+
+    /// Keeps the shifted state and the input of `sample`.
+    fn set(&mut self, sample: usize, shifted: &[f64], f: &[f64]) {
+        let (chunk, at) = (sample / SAMPLE_CHUNK, sample % SAMPLE_CHUNK);
+        let rows = &mut self.states[chunk * self.state_rows * SAMPLE_CHUNK..];
+        for (row, &value) in rows.chunks_exact_mut(SAMPLE_CHUNK).zip(shifted) {
+            row[at] = value;
+        }
+        let rows = &mut self.inputs[chunk * self.input_rows * SAMPLE_CHUNK..];
+        for (row, &value) in rows.chunks_exact_mut(SAMPLE_CHUNK).zip(f) {
+            row[at] = value;
+        }
+    }
+
+    /// Adds each output `y = ã·x̃ + b̃·f` at every sample from the chunk
+    /// that holds sample `from` on (the state and the input are zero
+    /// before `from`) to its signal: the floor accelerations to
+    /// `accelerations`, the limits' state parts to `limits`.
+    fn add_outputs(
+        self,
+        from: usize,
+        outputs: &StepOutputs,
+        accelerations: &mut [Vec<f64>; 3],
+        limits: &mut [Vec<f64>],
+    ) {
+        let mut from_state = [0.0; SAMPLE_CHUNK];
+        let mut from_inputs = [0.0; SAMPLE_CHUNK];
+        let (state_chunk, input_chunk) = (
+            self.state_rows * SAMPLE_CHUNK,
+            self.input_rows * SAMPLE_CHUNK,
+        );
+        for c in from / SAMPLE_CHUNK..self.record.div_ceil(SAMPLE_CHUNK) {
+            let states = &self.states[c * state_chunk..(c + 1) * state_chunk];
+            let inputs = &self.inputs[c * input_chunk..(c + 1) * input_chunk];
+            let first = c * SAMPLE_CHUNK;
+            let len = SAMPLE_CHUNK.min(self.record - first);
+            let pairs = accelerations
+                .iter_mut()
+                .zip(&outputs.accelerations)
+                .chain(limits.iter_mut().zip(&outputs.limits));
+            for (signal, (a, b)) in pairs {
+                // Each sum in the order of its terms.
+                dot_rows(a, states, SAMPLE_CHUNK, &mut from_state[..len]);
+                dot_rows(b, inputs, SAMPLE_CHUNK, &mut from_inputs[..len]);
+                let sums = from_state.iter().zip(&from_inputs);
+                for (y, (&x, &u)) in signal[first..first + len].iter_mut().zip(sums) {
+                    *y += x + u;
+                }
+            }
+        }
+        keep(self.states);
+        keep(self.inputs);
     }
 }
 
@@ -342,6 +468,7 @@ impl CheckedCase {
         let signals = match self.case.settings.solver {
             SolverKind::Freq => self.run_freq(&harmonics)?,
             SolverKind::Time => self.run_time(&harmonics)?,
+            SolverKind::Hybrid => self.run_hybrid(&harmonics)?,
         };
         let all_finite = [&signals.front, &signals.centre, &signals.rear]
             .into_iter()
@@ -418,8 +545,14 @@ impl CheckedCase {
     }
 
     fn run_freq(&self, harmonics: &Harmonics) -> Result<Signals, SimError> {
+        Ok(self.finish(self.freq_response(harmonics)?))
+    }
+
+    /// The exact periodic steady state of the track's excitation, harmonic
+    /// by harmonic, at the recorded samples.
+    fn freq_response(&self, harmonics: &Harmonics) -> Result<RawSignals, SimError> {
         let n = self.samples;
-        let rows = sparse_rows(&self.output_rows());
+        let rows = self.output_rows();
         let dofs = self.model.dofs();
         // The limits read every DOF, so every subsystem is solved.
         let every_dof: Vec<usize> = (0..dofs).collect();
@@ -430,14 +563,17 @@ impl CheckedCase {
         let coupling = RailCoupling::new(&self.model, &every_dof);
         let phasors = delay_table(&self.model.delays_m, harmonics);
         let inverse = inverse_plan(n);
-        let mut spectra: Vec<Vec<Complex64>> = (0..3).map(|_| inverse.make_input_vec()).collect();
         let limits: Vec<_> = self.limits.all().map(SparseOutput::new).collect();
-        let mut limit_spectra: Vec<Vec<Complex64>> =
-            limits.iter().map(|_| inverse.make_input_vec()).collect();
+        // Per harmonic the solve; then per output its amplitudes at every
+        // harmonic, a term at a time over the harmonics.
+        let count = harmonics.left.len();
+        let mut omegas = Vec::with_capacity(count);
+        let mut responses = SplitAmplitudes::zeros(dofs, count);
+        let mut rails = SplitAmplitudes::zeros(RAIL_INPUTS, count);
         let mut work = Vec::with_capacity(dofs * dofs);
         let mut force = vec![Complex64::new(0.0, 0.0); dofs];
         let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
-        for i in 0..harmonics.left.len() {
+        for i in 0..count {
             let k = harmonics.first_k + i;
             let big_omega = harmonics.omega(i);
             let omega = self.speed_m_s * big_omega;
@@ -448,33 +584,68 @@ impl CheckedCase {
             );
             coupling.force(omega, &inputs, &mut force);
             solver.solve(omega, &mut force, &mut work)?;
-            for (spectrum, row) in spectra.iter_mut().zip(&rows) {
-                add_harmonic(spectrum, n, k, -omega * omega * response(row, &force));
+            omegas.push(omega);
+            for (d, &q) in force.iter().enumerate() {
+                responses.set(d, i, q);
             }
-            for (spectrum, output) in limit_spectra.iter_mut().zip(&limits) {
-                add_harmonic(spectrum, n, k, output.harmonic(omega, &force, &inputs));
+            for (r, &u) in inputs.iter().enumerate() {
+                rails.set(r, i, u);
             }
         }
-        let mut out = Vec::with_capacity(3);
-        for spectrum in spectra {
-            out.push(self.recorded(inverse.as_ref(), spectrum, "inverse FFT of the response")?);
+        let mut amplitudes = SplitAmplitudes::zeros(2, count);
+        // One spectrum and one period's signal, used by each output in
+        // turn: they stay in the cache.
+        let mut spectrum = inverse.make_input_vec();
+        let mut period = scratch(n);
+        let mut signal_of = |amplitudes: &SplitAmplitudes,
+                             scale: &dyn Fn(usize, Complex64) -> Complex64,
+                             stage: &'static str|
+         -> Result<Vec<f64>, SimError> {
+            spectrum.fill(Complex64::new(0.0, 0.0));
+            for i in 0..count {
+                let k = harmonics.first_k + i;
+                add_harmonic(&mut spectrum, n, k, scale(i, amplitudes.get(0, i)));
+            }
+            inverse_fft(inverse.as_ref(), &mut spectrum, &mut period, stage)?;
+            Ok(period[..self.record].to_vec())
+        };
+        let mut accelerations = Vec::with_capacity(rows.len());
+        for row in &rows {
+            // −ω² r·Q, the sum in the order of the row's terms.
+            let acceleration = SparseOutput::of_displacements(row);
+            acceleration.harmonics(&omegas, &responses, &rails, &mut amplitudes);
+            let by_omega = |i: usize, a: Complex64| -omegas[i] * omegas[i] * a;
+            let stage = "inverse FFT of the response";
+            accelerations.push(signal_of(&amplitudes, &by_omega, stage)?);
         }
-        let limit_signals = limit_spectra
-            .into_iter()
-            .map(|spectrum| {
-                self.recorded(inverse.as_ref(), spectrum, "inverse FFT of a limit output")
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let rear = out.pop().unwrap_or_default();
-        let centre = out.pop().unwrap_or_default();
-        let front = out.pop().unwrap_or_default();
-        Ok(Signals {
+        let mut limit_signals = Vec::with_capacity(limits.len());
+        for output in &limits {
+            output.harmonics(&omegas, &responses, &rails, &mut amplitudes);
+            let stage = "inverse FFT of a limit output";
+            limit_signals.push(signal_of(&amplitudes, &|_, a| a, stage)?);
+        }
+        keep(period);
+        let accelerations: [Vec<f64>; 3] =
+            accelerations.try_into().map_err(|_| SimError::Numerical {
+                stage: "floor accelerations",
+            })?;
+        Ok(RawSignals {
             rate_hz: n as f64 / self.period_s,
+            accelerations,
+            limits: limit_signals,
+        })
+    }
+
+    /// The signals of `raw`, the wheel loads turned into unloadings.
+    fn finish(&self, raw: RawSignals) -> Signals {
+        let [front, centre, rear] = raw.accelerations;
+        Signals {
+            rate_hz: raw.rate_hz,
             front,
             centre,
             rear,
-            limits: self.limit_signals(limit_signals),
-        })
+            limits: self.limit_signals(raw.limits),
+        }
     }
 
     /// The rail part of every limit output that reads the rails (None for
@@ -607,45 +778,64 @@ impl CheckedCase {
         Ok(out)
     }
 
-    fn run_time(&self, harmonics: &Harmonics) -> Result<Signals, SimError> {
-        let settings = &self.case.settings;
-        let v = self.speed_m_s;
-        let n = self.samples;
-        let rate = n as f64 / self.period_s;
+    /// The steps of the time solver and of the hybrid's curve part: a
+    /// sample interval holds a whole number of them.
+    fn step_timing(&self) -> StepTiming {
+        let rate = self.samples as f64 / self.period_s;
         let sample_dt = 1.0 / rate;
-        let per_sample = ((sample_dt / settings.time_step_s).round() as usize).max(1);
-        let dt = sample_dt / per_sample as f64;
-        let warmup_steps = (settings.warmup_s / dt).ceil() as usize;
+        let per_sample = ((sample_dt / self.case.settings.time_step_s).round() as usize).max(1);
+        StepTiming {
+            rate_hz: rate,
+            per_sample,
+            dt: sample_dt / per_sample as f64,
+        }
+    }
 
+    /// The DOFs the stepper's input vector drives: those the rails move
+    /// (rows of the rail-input matrices that are not zero), and the car
+    /// body's roll when the curve's roll moment acts on it.
+    fn forced_dofs(&self) -> Vec<usize> {
         let model = &self.model;
-        let dofs = model.dofs();
-        let roll_moment = self.curve.as_ref().is_some_and(|c| c.roll_moment);
-        // Only rows of the rail-input matrices that are non-zero are forced.
-        let mut forced: Vec<usize> = (0..dofs)
+        let mut forced: Vec<usize> = (0..model.dofs())
             .filter(|&i| {
                 (0..RAIL_INPUTS).any(|j| {
                     model.rail_stiffness[(i, j)] != 0.0 || model.rail_damping[(i, j)] != 0.0
                 })
             })
             .collect();
-        if roll_moment && !forced.contains(&BODY_ROLL) {
+        if self.roll_moment() && !forced.contains(&BODY_ROLL) {
             forced.push(BODY_ROLL);
             forced.sort_unstable();
         }
-        let block = MAX_BLOCK;
-        let disc = Discretised::new(
+        forced
+    }
+
+    /// The model discretised with step `dt` for the inputs `forced`, in
+    /// blocks of up to `block` steps.
+    fn discretised(
+        &self,
+        forced: &[usize],
+        dt: f64,
+        block: usize,
+    ) -> Result<Discretised, SimError> {
+        let model = &self.model;
+        Discretised::new(
             [&model.mass, &model.damping, &model.stiffness],
-            &forced,
+            forced,
             dt,
             block,
-        )?;
+        )
+    }
 
-        // A period of the track holds a whole number of steps.
-        let period = n * per_sample;
-        let held = harmonics.hold_compensated(v, dt);
-        let track_forces = self.track_forces(&held, &forced, per_sample)?;
-        let m = forced.len();
-        let left_rows: Vec<[f64; 2 * WHEELSETS]> = forced
+    fn roll_moment(&self) -> bool {
+        self.curve.as_ref().is_some_and(|c| c.roll_moment)
+    }
+
+    /// Per forced DOF, its rail-input stiffness and damping on the left
+    /// rail under each wheelset: what the cant acts through.
+    fn left_rail_rows(&self, forced: &[usize]) -> Vec<[f64; 2 * WHEELSETS]> {
+        let model = &self.model;
+        forced
             .iter()
             .map(|&dof| {
                 std::array::from_fn(|i| {
@@ -657,9 +847,104 @@ impl CheckedCase {
                     matrix[(dof, 2 * (i % WHEELSETS))]
                 })
             })
+            .collect()
+    }
+
+    /// The curve's inputs to the stepper for the inputs `forced`.
+    fn curve_forces<'a>(
+        &self,
+        curve: &'a CurveGeometry,
+        forced: &[usize],
+        left_rows: &'a [[f64; 2 * WHEELSETS]],
+    ) -> CurveForces<'a> {
+        let roll_moment = curve.roll_moment;
+        CurveForces {
+            curve,
+            speed_m_s: self.speed_m_s,
+            delays_m: self.model.delays_m,
+            body_offset_m: self.vehicle.l_c + self.vehicle.l_t,
+            b: self.vehicle.b,
+            body_mass_kg: self.vehicle.body_mass_kg,
+            roll_arm_m: self.vehicle.cg_height - self.vehicle.secondary_height,
+            roll_slot: forced
+                .iter()
+                .position(|&dof| dof == BODY_ROLL)
+                .filter(|_| roll_moment),
+            left_rows,
+            parts: Vec::with_capacity(forced.len()),
+            roll: 0.0,
+            steady: SteadyParts::default(),
+        }
+    }
+
+    /// The floor accelerations `r·q̈`, `q̈ = M⁻¹(E f − K q − C q̇)`, and
+    /// the state parts of the limit outputs, as outputs `(ã, b̃)` of the
+    /// shifted state and the input (see [`Discretised::shifted_output`]).
+    fn stepped_outputs(
+        &self,
+        disc: &Discretised,
+        forced: &[usize],
+    ) -> Result<StepOutputs, SimError> {
+        let model = &self.model;
+        let dofs = model.dofs();
+        let inv_mass = model
+            .mass
+            .clone()
+            .try_inverse()
+            .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
+        let accelerations = self
+            .output_rows()
+            .iter()
+            .map(|row| {
+                let r = nalgebra::DVector::from_row_slice(row).transpose() * &inv_mass;
+                let mut state_row = vec![0.0; 2 * dofs];
+                for j in 0..dofs {
+                    let mut k = 0.0;
+                    let mut c = 0.0;
+                    for i in 0..dofs {
+                        k += r[i] * model.stiffness[(i, j)];
+                        c += r[i] * model.damping[(i, j)];
+                    }
+                    state_row[j] = -k;
+                    state_row[dofs + j] = -c;
+                }
+                let force_row: Vec<f64> = forced.iter().map(|&dof| r[dof]).collect();
+                disc.shifted_output(&state_row, &force_row)
+            })
             .collect();
-        let body_offset = self.vehicle.l_c + self.vehicle.l_t;
-        let roll_arm = self.vehicle.cg_height - self.vehicle.secondary_height;
+        let limits = self
+            .limits
+            .all()
+            .map(|output| disc.shifted_output(&output.state_row(), &vec![0.0; forced.len()]))
+            .collect();
+        Ok(StepOutputs {
+            accelerations,
+            limits,
+        })
+    }
+
+    fn run_time(&self, harmonics: &Harmonics) -> Result<Signals, SimError> {
+        let settings = &self.case.settings;
+        let v = self.speed_m_s;
+        let StepTiming {
+            rate_hz: rate,
+            per_sample,
+            dt,
+        } = self.step_timing();
+        let warmup_steps = (settings.warmup_s / dt).ceil() as usize;
+
+        let model = &self.model;
+        let dofs = model.dofs();
+        let forced = self.forced_dofs();
+        let block = MAX_BLOCK;
+        let disc = self.discretised(&forced, dt, block)?;
+
+        // A period of the track holds a whole number of steps.
+        let period = self.samples * per_sample;
+        let held = harmonics.hold_compensated(v, dt);
+        let track_forces = self.track_forces(&held, &forced, per_sample)?;
+        let m = forced.len();
+        let left_rows = self.left_rail_rows(&forced);
         let time_of = |step: usize| {
             if step >= warmup_steps {
                 (step - warmup_steps) as f64 * dt
@@ -672,23 +957,10 @@ impl CheckedCase {
             |step: usize| (step as i64 - warmup_steps as i64).rem_euclid(period as i64) as usize;
         // The inputs after `step` steps: the track's, and on a curve the
         // cant under each wheelset (left rail) and the roll moment.
-        let mut curve_forces = self.curve.as_ref().map(|curve| CurveForces {
-            curve,
-            speed_m_s: v,
-            delays_m: model.delays_m,
-            body_offset_m: body_offset,
-            b: self.vehicle.b,
-            body_mass_kg: self.vehicle.body_mass_kg,
-            roll_arm_m: roll_arm,
-            roll_slot: forced
-                .iter()
-                .position(|&dof| dof == BODY_ROLL)
-                .filter(|_| roll_moment),
-            left_rows: &left_rows,
-            parts: Vec::with_capacity(m),
-            roll: 0.0,
-            steady: SteadyParts::default(),
-        });
+        let mut curve_forces = self
+            .curve
+            .as_ref()
+            .map(|curve| self.curve_forces(curve, &forced, &left_rows));
         // `index` is `period_index(step)`, which a caller that goes step by
         // step keeps without a division per step.
         let force_at =
@@ -716,39 +988,7 @@ impl CheckedCase {
         x[..dofs].copy_from_slice(q0.as_slice());
         let mut stepping = disc.start(&x, &forces[..m]);
 
-        // Acceleration outputs r·q̈ with q̈ = M⁻¹(E f − K q − C q̇), as
-        // functions of the shifted state and the input.
-        let inv_mass = model
-            .mass
-            .clone()
-            .try_inverse()
-            .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
-        let outputs: Vec<(Vec<f64>, Vec<f64>)> = self
-            .output_rows()
-            .iter()
-            .map(|row| {
-                let r = nalgebra::DVector::from_row_slice(row).transpose() * &inv_mass;
-                let mut state_row = vec![0.0; 2 * dofs];
-                for j in 0..dofs {
-                    let mut k = 0.0;
-                    let mut c = 0.0;
-                    for i in 0..dofs {
-                        k += r[i] * model.stiffness[(i, j)];
-                        c += r[i] * model.damping[(i, j)];
-                    }
-                    state_row[j] = -k;
-                    state_row[dofs + j] = -c;
-                }
-                let force_row: Vec<f64> = forced.iter().map(|&dof| r[dof]).collect();
-                disc.shifted_output(&state_row, &force_row)
-            })
-            .collect();
-
-        let limit_rows: Vec<(Vec<f64>, Vec<f64>)> = self
-            .limits
-            .all()
-            .map(|output| disc.shifted_output(&output.state_row(), &vec![0.0; m]))
-            .collect();
+        let outputs = self.stepped_outputs(&disc, &forced)?;
         let mut limit_values = self.limit_rail_parts(harmonics)?;
         let mut limit_signals: Vec<Vec<f64>> = limit_values
             .iter_mut()
@@ -756,12 +996,7 @@ impl CheckedCase {
             .collect();
 
         let record = self.record;
-        let states = disc.states();
-        // The shifted state and the input at every sample, one row per
-        // entry, so that the outputs are formed afterwards a row at a time
-        // over all samples.
-        let mut state_samples = scratch(states * record);
-        let mut input_samples = scratch(m * record);
+        let mut samples = SampledRun::new(disc.states(), m, record);
         // Sample j is taken after warmup + j·per_sample steps.
         let mut step = 0;
         let mut f = vec![0.0; m];
@@ -788,99 +1023,188 @@ impl CheckedCase {
                 step += len;
             }
             force_at(&mut curve_forces, step, period_index(step), &mut f);
-            let shifted = stepping.shifted();
-            for (row, &value) in state_samples.chunks_exact_mut(record).zip(shifted) {
-                row[sample] = value;
-            }
-            for (row, &value) in input_samples.chunks_exact_mut(record).zip(&f) {
-                row[sample] = value;
-            }
-        }
-        let mut sums = vec![0.0; record];
-        let mut output_at_samples = |(a, b): &(Vec<f64>, Vec<f64>), signal: &mut [f64]| {
-            // y = ã·x̃ + b̃·f, each sum in the order of its terms.
-            dot_rows(a, &state_samples, signal);
-            dot_rows(b, &input_samples, &mut sums);
-            for (y, &from_inputs) in signal.iter_mut().zip(&sums) {
-                *y += from_inputs;
-            }
-        };
-        let signals: Vec<Vec<f64>> = outputs
-            .iter()
-            .map(|output| {
-                let mut signal = vec![0.0; record];
-                output_at_samples(output, &mut signal);
-                signal
-            })
-            .collect();
-        let mut state_part = vec![0.0; record];
-        for (signal, output) in limit_signals.iter_mut().zip(&limit_rows) {
-            output_at_samples(output, &mut state_part);
-            for (y, &part) in signal.iter_mut().zip(&state_part) {
-                *y += part;
-            }
-        }
-        if let Some(curve) = &self.curve {
-            let mut steady = SteadyParts::default();
-            let mut parts = Vec::new();
-            for sample in 0..record {
-                let t = time_of(warmup_steps + sample * per_sample);
-                if steady.stale(segments_at(curve, v, &model.delays_m, None, t)) {
-                    self.curve_limit_parts(curve, t, &mut parts);
-                }
-                for (signal, &(rail, transfer)) in limit_signals.iter_mut().zip(&parts) {
-                    signal[sample] += rail;
-                    if let Some(transfer) = transfer {
-                        signal[sample] += transfer;
-                    }
-                }
-            }
+            samples.set(sample, stepping.shifted(), &f);
         }
         keep(track_forces);
-        keep(state_samples);
-        keep(input_samples);
-        let [front, centre, rear]: [Vec<f64>; 3] =
-            signals.try_into().map_err(|_| SimError::Numerical {
-                stage: "floor accelerations",
-            })?;
-        Ok(Signals {
+        let mut accelerations: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; record]);
+        samples.add_outputs(0, &outputs, &mut accelerations, &mut limit_signals);
+        if let Some(curve) = &self.curve {
+            self.add_curve_limit_parts(curve, per_sample, dt, &mut limit_signals);
+        }
+        Ok(self.finish(RawSignals {
             rate_hz: rate,
-            front,
-            centre,
-            rear,
-            limits: self.limit_signals(limit_signals),
-        })
+            accelerations,
+            limits: limit_signals,
+        }))
+    }
+
+    /// The hybrid solver: the frequency domain's periodic steady state of
+    /// the track, plus on a curve the curve's own response, stepped with
+    /// the time solver's scheme and step from rest. The model is linear,
+    /// so the two add exactly; the track part carries no warm-up transient
+    /// and no hold error, and the curve part starts where it is still zero
+    /// (every position on the tangent), so no warm-up is needed at all.
+    ///
+    /// The curve's inputs are linear in time wherever every position stays
+    /// on one segment of the layout (zero on the tangent, a ramp in the
+    /// transition, constant on the circle), so between two samples whose
+    /// positions lie on the same segments the steps' inputs are
+    /// interpolated from the two samples' inputs; only across a segment's
+    /// end are they worked out step by step.
+    fn run_hybrid(&self, harmonics: &Harmonics) -> Result<Signals, SimError> {
+        let mut raw = self.freq_response(harmonics)?;
+        if let Some(curve) = &self.curve {
+            self.add_curve_response(curve, &mut raw)?;
+        }
+        Ok(self.finish(raw))
+    }
+
+    /// Adds the curve's own response (see [`Self::run_hybrid`]) to `raw`.
+    fn add_curve_response(
+        &self,
+        curve: &CurveGeometry,
+        raw: &mut RawSignals,
+    ) -> Result<(), SimError> {
+        let StepTiming { per_sample, dt, .. } = self.step_timing();
+        let model = &self.model;
+        let forced = self.forced_dofs();
+        let m = forced.len();
+        let disc = self.discretised(&forced, dt, per_sample)?;
+        let left_rows = self.left_rail_rows(&forced);
+        let mut forces = self.curve_forces(curve, &forced, &left_rows);
+        let body = curve.roll_moment.then_some(forces.body_offset_m);
+        let time_of = |step: usize| step as f64 * dt;
+        let segments =
+            |step: usize| segments_at(curve, self.speed_m_s, &model.delays_m, body, time_of(step));
+        let record = self.record;
+        let mut samples = SampledRun::new(disc.states(), m, record);
+        let mut stepping = disc.start(&vec![0.0; disc.states()], &vec![0.0; m]);
+        // The first sample the curve's inputs reach: the response is zero
+        // before it.
+        let mut started = None;
+        let mut now = vec![0.0; m];
+        let mut next = vec![0.0; m];
+        let mut block = vec![0.0; per_sample * m];
+        let mut ends = vec![0.0; 2 * m];
+        for sample in 0..record {
+            samples.set(sample, stepping.shifted(), &now);
+            if sample + 1 == record {
+                break;
+            }
+            let (first, last) = (sample * per_sample, (sample + 1) * per_sample);
+            let end = segments(last);
+            // Until a position leaves the tangent the curve's inputs, and so
+            // its response, are zero.
+            if started.is_none() && end.iter().all(|s| *s == Segment::Tangent) {
+                continue;
+            }
+            started.get_or_insert(sample);
+            next.fill(0.0);
+            forces.add(time_of(last), &mut next);
+            if segments(first) == end {
+                ends[..m].copy_from_slice(&now);
+                ends[m..].copy_from_slice(&next);
+                disc.advance_ramp(&mut stepping, &ends);
+            } else {
+                block.fill(0.0);
+                for (k, step) in block.chunks_exact_mut(m.max(1)).enumerate() {
+                    forces.add(time_of(first + k), step);
+                }
+                disc.advance(&mut stepping, per_sample, &block);
+            }
+            std::mem::swap(&mut now, &mut next);
+        }
+        let outputs = self.stepped_outputs(&disc, &forced)?;
+        let from = started.unwrap_or(record);
+        samples.add_outputs(from, &outputs, &mut raw.accelerations, &mut raw.limits);
+        self.add_curve_limit_parts(curve, per_sample, dt, &mut raw.limits);
+        Ok(())
+    }
+
+    /// Adds what the curve adds to each limit output directly (see
+    /// [`Self::curve_limit_parts`]) at every recorded sample; sample j is
+    /// `j · per_sample` steps of `dt` into the record.
+    fn add_curve_limit_parts(
+        &self,
+        curve: &CurveGeometry,
+        per_sample: usize,
+        dt: f64,
+        limit_signals: &mut [Vec<f64>],
+    ) {
+        let v = self.speed_m_s;
+        // Per limit output, its weights on the left rail under each
+        // wheelset: the cant's height, then its rate.
+        let weights: Vec<[f64; 2 * WHEELSETS]> = self
+            .limits
+            .all()
+            .map(|output| {
+                std::array::from_fn(|i| {
+                    if i < WHEELSETS {
+                        output.rail[2 * i]
+                    } else {
+                        output.rail_velocity[2 * (i - WHEELSETS)]
+                    }
+                })
+            })
+            .collect();
+        let mut steady = SteadyParts::default();
+        let mut parts = Vec::new();
+        for sample in 0..self.record {
+            let t = (sample * per_sample) as f64 * dt;
+            let key = segments_at(curve, v, &self.model.delays_m, None, t);
+            // On the tangent every part is zero.
+            if key.iter().all(|segment| *segment == Segment::Tangent) {
+                continue;
+            }
+            if steady.stale(key) {
+                self.curve_limit_parts(curve, t, &weights, &mut parts);
+            }
+            for (signal, &(rail, transfer)) in limit_signals.iter_mut().zip(&parts) {
+                signal[sample] += rail;
+                if let Some(transfer) = transfer {
+                    signal[sample] += transfer;
+                }
+            }
+        }
     }
 
     /// What the curve adds to each limit output at time `t`: the cant
-    /// under each wheelset (left rail) and, with the roll moment, the
-    /// lateral load transfer below the air springs (see [`crate::limits`]),
-    /// the two kept apart so that they are added one after the other.
+    /// under each wheelset (left rail) through the outputs' `weights` on
+    /// it (see [`Self::add_curve_limit_parts`]) and, with the roll moment,
+    /// the lateral load transfer below the air springs (see
+    /// [`crate::limits`]), the two kept apart so that they are added one
+    /// after the other.
     fn curve_limit_parts(
         &self,
         curve: &CurveGeometry,
         t: f64,
+        weights: &[[f64; 2 * WHEELSETS]],
         parts: &mut Vec<(f64, Option<f64>)>,
     ) {
         let v = self.speed_m_s;
-        let mut z = [0.0; RAIL_INPUTS];
-        let mut dz = [0.0; RAIL_INPUTS];
+        let mut cant = [0.0; WHEELSETS];
+        let mut rate = [0.0; WHEELSETS];
         let mut unbalanced = [0.0; WHEELSETS];
         for (j, &a) in self.model.delays_m.iter().enumerate() {
             let s = v * t - a;
-            z[2 * j] = curve.outer_rail_m(s);
-            dz[2 * j] = v * curve.outer_rail_slope(s);
+            cant[j] = curve.outer_rail_m(s);
+            rate[j] = v * curve.outer_rail_slope(s);
             unbalanced[j] = curve.unbalanced_acceleration(s, v, self.vehicle.b);
         }
         let per_acceleration = self.limits.curve_load_per_acceleration_kg;
         parts.clear();
-        parts.extend(self.limits.all().enumerate().map(|(index, output)| {
+        parts.extend(weights.iter().enumerate().map(|(index, w)| {
             let transfer = (curve.roll_moment && index >= AIR_SPRINGS + AXLE_BOXES).then(|| {
                 let wheel = index - AIR_SPRINGS - AXLE_BOXES;
                 let outer = if wheel.is_multiple_of(2) { 1.0 } else { -1.0 };
                 outer * per_acceleration * unbalanced[wheel / 2]
             });
-            (output.rail_value(&z, &dz), transfer)
+            // The rail part `Σ_i d_i z_i + e_i ż_i` over the rail inputs
+            // in their order; the cant raises the left rails only.
+            let rail: f64 = (0..WHEELSETS)
+                .map(|j| w[j] * cant[j] + w[WHEELSETS + j] * rate[j])
+                .sum();
+            (rail, transfer)
         }));
     }
 }
@@ -888,6 +1212,10 @@ impl CheckedCase {
 /// The segments of a curve's layout under each wheelset and, last, under
 /// the car body's roll-moment position (`None`: not asked for) at time
 /// `t`.
+// Out of line: inlined into the stepping loops it made the hybrid's Monte
+// Carlo runs a tenth slower (callgrind: 747 → 682 million instructions for
+// 16 of them).
+#[inline(never)]
 fn segments_at(
     curve: &CurveGeometry,
     speed_m_s: f64,
@@ -1020,17 +1348,17 @@ impl CurveForces<'_> {
     }
 }
 
-/// `out[i] = Σ_j row_j · columns[j][i]` with the columns of `out.len()`
-/// entries one after the other: per i the sum of a dot product
-/// (`Iterator::sum`, from −0 in the order of j), for all i at once. Zero
-/// coefficients are skipped: their terms are exact zeros, which change no
-/// sum that is not itself zero.
-fn dot_rows(row: &[f64], columns: &[f64], out: &mut [f64]) {
+/// `out[i] = Σ_j row_j · columns[j][i]` with column j at `j · stride` of
+/// `columns`: per i the sum of a dot product (`Iterator::sum`, from −0 in
+/// the order of j), for all i at once. Zero coefficients are skipped:
+/// their terms are exact zeros, which change no sum that is not itself
+/// zero.
+fn dot_rows(row: &[f64], columns: &[f64], stride: usize, out: &mut [f64]) {
     out.fill(-0.0);
     if out.is_empty() {
         return;
     }
-    for (&r, column) in row.iter().zip(columns.chunks_exact(out.len())) {
+    for (&r, column) in row.iter().zip(columns.chunks(stride)) {
         if r == 0.0 {
             continue;
         }

@@ -326,6 +326,9 @@ struct StepPart {
     max_block: usize,
     /// The length of the whole input vector f.
     all_inputs: usize,
+    /// Where the 2m columns of `[P₀ | P₁]` find theirs in `[f₀ | f_B]`:
+    /// entry `inputs[c]` and `all_inputs + inputs[c]`.
+    ramp_index: Vec<usize>,
     /// Its rows, [`SLAB`] groups at a time.
     slabs: Vec<Slab>,
 }
@@ -340,6 +343,10 @@ struct Slab {
     powers: Vec<f64>,
     /// The B·m columns of `[Φ^{B−1} H, …, H]`.
     gains: Vec<f64>,
+    /// The 2m columns of `[P₀ | P₁]`: a block of B steps whose inputs run
+    /// linearly from f₀ to the next block's first input f_B adds
+    /// `P₀ f₀ + P₁ f_B` (see [`Discretised::advance_ramp`]).
+    ramp: Vec<f64>,
 }
 
 impl StepPart {
@@ -376,6 +383,40 @@ impl StepPart {
         steps: usize,
         out: &mut [f64],
     ) {
+        let height = G * LANES;
+        // A block of L steps takes the last L slots: columns Φ^{L−1} H, …, H.
+        let skip = (self.max_block - steps) * self.inputs.len();
+        let offset = (self.max_block - steps) * self.all_inputs;
+        let inputs = Columns {
+            columns: &slab.gains[skip * height..],
+            index: &self.gain_index[skip..],
+            values: forces,
+            offset,
+        };
+        self.combine::<G>(slab, state, steps, inputs, out);
+    }
+
+    /// One slab of `Φ^B x̃ + P₀ f₀ + P₁ f_B` into `out` for `ends` =
+    /// `[f₀ | f_B]` (see [`Discretised::advance_ramp`]).
+    fn slab_ramp<const G: usize>(&self, slab: &Slab, state: &[f64], ends: &[f64], out: &mut [f64]) {
+        let inputs = Columns {
+            columns: &slab.ramp,
+            index: &self.ramp_index,
+            values: ends,
+            offset: 0,
+        };
+        self.combine::<G>(slab, state, self.max_block, inputs, out);
+    }
+
+    /// One slab of `Φ^L x̃ + Σ_j column_j · value_j` into `out`.
+    fn combine<const G: usize>(
+        &self,
+        slab: &Slab,
+        state: &[f64],
+        steps: usize,
+        inputs: Columns<'_>,
+        out: &mut [f64],
+    ) {
         let s = self.states();
         let height = G * LANES;
         // Column j takes its factor from values[index[j] − offset].
@@ -396,11 +437,7 @@ impl StepPart {
         // processor can work on both at once.
         let powers = &slab.powers[(steps - 1) * s * height..steps * s * height];
         let from_state = accumulate(powers, &self.power_index, state, 0);
-        // A block of L steps takes the last L slots: columns Φ^{L−1} H, …, H.
-        let skip = (self.max_block - steps) * self.inputs.len();
-        let offset = (self.max_block - steps) * self.all_inputs;
-        let gains = &slab.gains[skip * height..];
-        let from_inputs = accumulate(gains, &self.gain_index[skip..], forces, offset);
+        let from_inputs = accumulate(inputs.columns, inputs.index, inputs.values, inputs.offset);
         let sums = from_state
             .as_flattened()
             .iter()
@@ -409,6 +446,15 @@ impl StepPart {
             *o = a + b;
         }
     }
+}
+
+/// Input columns of a slab and where each finds its factor:
+/// `values[index[j] − offset]`.
+struct Columns<'a> {
+    columns: &'a [f64],
+    index: &'a [usize],
+    values: &'a [f64],
+    offset: usize,
 }
 
 /// Rows `row0..row0 + height` of the matrix (zero past its last row),
@@ -478,6 +524,11 @@ impl Discretised {
             let s = 2 * part_dofs.len();
             let (slabs, hold) =
                 discretise_part(matrices, &part_dofs, &inputs, forced, step_s, max_block)?;
+            let ramp_index = inputs
+                .iter()
+                .copied()
+                .chain(inputs.iter().map(|&c| forced.len() + c))
+                .collect();
             scratch = slabs
                 .iter()
                 .map(|b| b.row0 + b.groups * LANES)
@@ -491,6 +542,7 @@ impl Discretised {
                 gain_index,
                 max_block,
                 all_inputs: forced.len(),
+                ramp_index,
                 slabs,
             });
             offset += s;
@@ -560,6 +612,27 @@ impl Discretised {
             }
         }
         (a, b)
+    }
+
+    /// Advances a run by [`Discretised::max_block`] steps whose inputs are
+    /// linear in time: `f_k = (1 − k/B) f₀ + (k/B) f_B` for `ends` =
+    /// `[f₀ | f_B]`, f_B the input of the instant after the block. The same as
+    /// [`Discretised::advance`] with those inputs, up to round-off, for
+    /// one product with `[Φ^B | P₀ | P₁]` instead of B with the gains.
+    pub fn advance_ramp(&self, run: &mut Stepping, ends: &[f64]) {
+        let (state, scratch) = run.values.split_at_mut(self.states());
+        for part in &self.parts {
+            for slab in &part.slabs {
+                match slab.groups {
+                    1 => part.slab_ramp::<1>(slab, state, ends, scratch),
+                    2 => part.slab_ramp::<2>(slab, state, ends, scratch),
+                    3 => part.slab_ramp::<3>(slab, state, ends, scratch),
+                    _ => part.slab_ramp::<SLAB>(slab, state, ends, scratch),
+                }
+            }
+            let s = part.states();
+            state[part.offset..part.offset + s].copy_from_slice(&scratch[..s]);
+        }
     }
 
     /// Advances a run by `steps` steps (at most [`Discretised::max_block`])
@@ -668,10 +741,21 @@ fn discretise_part(
     for (j, g) in step_gains.iter().rev().enumerate() {
         gains.columns_mut(j * m, m).copy_from(g);
     }
+    // Step k of a block takes f_k = (1 − k/B) f₀ + (k/B) f_B through
+    // Φ^{B−1−k} H.
+    let mut ramp = DMatrix::<f64>::zeros(s, 2 * m);
+    for (k, gain) in step_gains.iter().rev().enumerate() {
+        let share = k as f64 / max_block as f64;
+        let mut from = ramp.columns_mut(0, m);
+        from += gain * (1.0 - share);
+        let mut to = ramp.columns_mut(m, m);
+        to += gain * share;
+    }
     let all_finite = powers
         .iter()
         .chain([&gains])
-        .all(|p| p.iter().all(|x| x.is_finite()));
+        .all(|p| p.iter().all(|x| x.is_finite()))
+        && ramp.iter().all(|x| x.is_finite());
     if !all_finite {
         return Err(SimError::Numerical {
             stage: "powers of the transition matrix",
@@ -691,6 +775,7 @@ fn discretise_part(
                     .flat_map(|p| rows_of(p, row0, height))
                     .collect(),
                 gains: rows_of(&gains, row0, height),
+                ramp: rows_of(&ramp, row0, height),
             }
         })
         .collect();

@@ -87,6 +87,7 @@ pub fn encode_case(case: &SimulationCase) -> CaseWire {
         solver: match case.settings.solver {
             SolverKind::Time => codes::SOLVER_TIME,
             SolverKind::Freq => codes::SOLVER_FREQ,
+            SolverKind::Hybrid => codes::SOLVER_HYBRID,
         },
         spectrum: match t.spectrum {
             Spectrum::GermanHigh => codes::SPECTRUM_GERMAN_HIGH,
@@ -164,6 +165,7 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
         &[
             (codes::SOLVER_TIME, SolverKind::Time),
             (codes::SOLVER_FREQ, SolverKind::Freq),
+            (codes::SOLVER_HYBRID, SolverKind::Hybrid),
         ],
     )?;
     let spectrum = code(

@@ -263,6 +263,7 @@ impl<'a> Reference<'a> {
 fn cases() -> Vec<SimulationCase> {
     let case = |model, speed_kmh, load| {
         let mut case = SimulationCase::default();
+        case.settings.solver = SolverKind::Time;
         case.settings.model = model;
         case.condition.speed_kmh = speed_kmh;
         case.condition.load = load;
@@ -291,38 +292,57 @@ fn cases() -> Vec<SimulationCase> {
 /// (measured: 3e-15 at 1 ms steps, 3e-13 at 0.07 ms).
 const ROUND_OFF: f64 = 1e-12;
 
+/// The dense recursion from equilibrium plus a push (free transients in
+/// every mode) under the inputs `input(k)` for `steps` steps: its states
+/// and each state's largest magnitude.
+fn dense_run(
+    reference: &Reference,
+    dense: &DenseHold,
+    steps: usize,
+    input: impl Fn(usize) -> Vec<f64>,
+) -> (Vec<DVector<f64>>, Vec<f64>) {
+    let mut x = reference.equilibrium(0);
+    let n = x.len() / 2;
+    for i in 0..n {
+        x[n + i] += 0.01;
+    }
+    let mut states = vec![x.clone()];
+    for k in 0..steps {
+        x = dense.step(&x, &input(k), &input(k + 1));
+        states.push(x.clone());
+    }
+    let range = (0..2 * n)
+        .map(|i| states.iter().map(|x| x[i].abs()).fold(0.0, f64::max))
+        .collect();
+    (states, range)
+}
+
+/// A case's reference, its dense recursion and the solver's
+/// discretisation in blocks of up to `block` steps.
+fn recursions(checked: &CheckedCase, block: usize) -> (Reference<'_>, DenseHold, Discretised) {
+    let reference = Reference::new(checked, 8);
+    let model = checked.model();
+    let dense = DenseHold::new(model, &reference.forced, reference.dt);
+    let disc = Discretised::new(
+        [&model.mass, &model.damping, &model.stiffness],
+        &reference.forced,
+        reference.dt,
+        block,
+    )
+    .expect("discretised");
+    (reference, dense, disc)
+}
+
 #[test]
 fn block_steps_on_the_subsystems_equal_the_dense_recursion() {
     for case in cases() {
         let checked = case.check().expect("valid case");
-        let reference = Reference::new(&checked, 8);
-        let model = checked.model();
-        let forced = &reference.forced;
-        let dense = DenseHold::new(model, forced, reference.dt);
-        let disc = Discretised::new(
-            [&model.mass, &model.damping, &model.stiffness],
-            forced,
-            reference.dt,
-            64,
-        )
-        .expect("discretised");
+        let (reference, dense, disc) = recursions(&checked, 64);
         let steps = 4000;
         let forces: Vec<Vec<f64>> = (0..=steps).map(|k| reference.forces(k)).collect();
-        // Equilibrium plus a push: free transients in every mode.
-        let mut x = reference.equilibrium(0);
-        let n = model.dofs();
-        for i in 0..n {
-            x[n + i] += 0.01;
-        }
-        let mut run = disc.start(x.as_slice(), &forces[0]);
-        let mut dense_states = vec![x.clone()];
-        for k in 0..steps {
-            x = dense.step(&x, &forces[k], &forces[k + 1]);
-            dense_states.push(x.clone());
-        }
-        let range: Vec<f64> = (0..2 * n)
-            .map(|i| dense_states.iter().map(|x| x[i].abs()).fold(0.0, f64::max))
-            .collect();
+        let (dense_states, range) = dense_run(&reference, &dense, steps, |k| forces[k].clone());
+        let n = range.len() / 2;
+        let mut run = disc.start(dense_states[0].as_slice(), &forces[0]);
         // Blocks of every length a run uses, and odd ones.
         let mut step = 0;
         for &len in [1, 5, 64, 3, 17, 64, 2, 40].iter().cycle() {
@@ -337,6 +357,45 @@ fn block_steps_on_the_subsystems_equal_the_dense_recursion() {
                 assert!(
                     error <= ROUND_OFF * range[i],
                     "{:?}: state {i} after {step} steps off by {error:e} of {:e}",
+                    case.condition,
+                    range[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn ramp_blocks_equal_the_dense_recursion_with_inputs_linear_in_between() {
+    // The hybrid's curve part steps a sample interval at a time with
+    // inputs that run linearly from one sample's to the next's.
+    for case in cases() {
+        let checked = case.check().expect("valid case");
+        let block = 5;
+        let (reference, dense, disc) = recursions(&checked, block);
+        let blocks = 800;
+        // The track's forces at the block ends, linear in between.
+        let ends: Vec<Vec<f64>> = (0..=blocks).map(|b| reference.forces(b * block)).collect();
+        let input = |k: usize| -> Vec<f64> {
+            let (b, r) = (k / block, k % block);
+            let share = r as f64 / block as f64;
+            let (from, to) = (&ends[b], &ends[(b + 1).min(blocks)]);
+            from.iter()
+                .zip(to)
+                .map(|(a, z)| (1.0 - share) * a + share * z)
+                .collect()
+        };
+        let (dense_states, range) = dense_run(&reference, &dense, blocks * block, input);
+        let n = range.len() / 2;
+        let mut run = disc.start(dense_states[0].as_slice(), &ends[0]);
+        for b in 0..blocks {
+            disc.advance_ramp(&mut run, &[ends[b].as_slice(), &ends[b + 1]].concat());
+            let state = disc.state(&run, &ends[b + 1]);
+            for i in 0..2 * n {
+                let error = (state[i] - dense_states[(b + 1) * block][i]).abs();
+                assert!(
+                    error <= ROUND_OFF * range[i],
+                    "{:?}: state {i} after block {b} off by {error:e} of {:e}",
                     case.condition,
                     range[i]
                 );
@@ -413,7 +472,9 @@ fn runs_equal_the_reference_scheme_within_its_interpolation_error() {
 fn the_deviation_is_the_reference_grid_error() {
     // Halving the reference's grid step must shrink the deviation about
     // 2⁴-fold if it is the Hermite interpolation error and nothing else.
-    let checked = SimulationCase::default().check().expect("valid case");
+    let mut case = SimulationCase::default();
+    case.settings.solver = SolverKind::Time;
+    let checked = case.check().expect("valid case");
     let (coarse, _) = deviation(&checked, &Reference::new(&checked, 8));
     let (fine, _) = deviation(&checked, &Reference::new(&checked, 16));
     assert!(coarse > 8.0 * fine, "grid 8: {coarse:e}, grid 16: {fine:e}");

@@ -246,6 +246,7 @@ fn the_time_solver_converges_on_the_frequency_solver_at_fourth_order() {
 #[test]
 fn halving_the_time_step_moves_w_by_less_than_half_a_percent() {
     let mut case = SimulationCase::default();
+    case.settings.solver = SolverKind::Time;
     case.settings.time_step_s = 0.001;
     let coarse = run(&case);
     case.settings.time_step_s = 0.0005;
@@ -489,35 +490,39 @@ proptest! {
 fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
     // Sampled speeds give nearly every run its own record length, so a
     // worker's thread meets many FFT lengths in an order set by the pool;
-    // each run must come out bit for bit as on a fresh thread.
-    let case = |speed_kmh: f64| {
-        let mut case = SimulationCase::default();
-        case.settings.track.section_length_m = 1000.0;
-        case.settings.warmup_s = 1.0;
-        case.settings.record_s = 10.0;
-        case.settings.ride.window_s = 2.0;
-        case.condition.speed_kmh = speed_kmh;
-        case.condition.radius_m = Some(7000.0);
-        case
-    };
-    let speeds: Vec<f64> = (0..40)
-        .map(|i| 180.0 + (f64::from(i) * 37.77) % 120.0)
-        .collect();
-    let fresh: Vec<RunFigures> = speeds
-        .iter()
-        .map(|&speed| {
-            let case = case(speed);
-            std::thread::spawn(move || run(&case).figures)
-                .join()
-                .expect("the run's thread")
-        })
-        .collect();
-    // The same runs on one thread, in reverse order.
-    let mut one_thread: Vec<RunFigures> = speeds
-        .iter()
-        .rev()
-        .map(|&s| run(&case(s)).figures)
-        .collect();
-    one_thread.reverse();
-    assert_eq!(fresh, one_thread);
+    // each run must come out bit for bit as on a fresh thread, with
+    // either solver a study runs.
+    for solver in [SolverKind::Hybrid, SolverKind::Time] {
+        let case = |speed_kmh: f64| {
+            let mut case = SimulationCase::default();
+            case.settings.solver = solver;
+            case.settings.track.section_length_m = 1000.0;
+            case.settings.warmup_s = 1.0;
+            case.settings.record_s = 10.0;
+            case.settings.ride.window_s = 2.0;
+            case.condition.speed_kmh = speed_kmh;
+            case.condition.radius_m = Some(7000.0);
+            case
+        };
+        let speeds: Vec<f64> = (0..40)
+            .map(|i| 180.0 + (f64::from(i) * 37.77) % 120.0)
+            .collect();
+        let fresh: Vec<RunFigures> = speeds
+            .iter()
+            .map(|&speed| {
+                let case = case(speed);
+                std::thread::spawn(move || run(&case).figures)
+                    .join()
+                    .expect("the run's thread")
+            })
+            .collect();
+        // The same runs on one thread, in reverse order.
+        let mut one_thread: Vec<RunFigures> = speeds
+            .iter()
+            .rev()
+            .map(|&s| run(&case(s)).figures)
+            .collect();
+        one_thread.reverse();
+        assert_eq!(fresh, one_thread, "{solver:?}");
+    }
 }

@@ -4,7 +4,7 @@
 
 use railopt_planner::study::{SURROGATE_FACTORS, SweepVariable};
 use railopt_simulator::modes::{Motion, vehicle_modes};
-use railopt_simulator::{AirSpring, Load, Simulator};
+use railopt_simulator::{AirSpring, Load, Simulator, SolverKind};
 
 use super::format::{
     anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
@@ -334,10 +334,21 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
             ],
             vec![
                 "time step / output rate / warm-up".into(),
-                format!(
-                    "{} s / {} Hz / {} s",
-                    settings.time_step_s, settings.sample_rate_hz, settings.warmup_s
-                ),
+                match settings.solver {
+                    // The hybrid starts in the periodic steady state.
+                    SolverKind::Hybrid => format!(
+                        "{} s (curve part) / {} Hz / none (periodic steady state)",
+                        settings.time_step_s, settings.sample_rate_hz
+                    ),
+                    SolverKind::Time => format!(
+                        "{} s / {} Hz / {} s",
+                        settings.time_step_s, settings.sample_rate_hz, settings.warmup_s
+                    ),
+                    SolverKind::Freq => format!(
+                        "– / {} Hz / none (periodic steady state)",
+                        settings.sample_rate_hz
+                    ),
+                },
             ],
             vec![
                 "training design".into(),
