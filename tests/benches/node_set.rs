@@ -52,6 +52,9 @@ fn main() {
             .map(|i| {
                 let mut case = base[i % base.len()].case.clone();
                 case.settings.track.seed = i as u64;
+                // The time solver, as the figures in the README were
+                // measured with.
+                case.settings.solver = railopt_simulator::SolverKind::Time;
                 PlannedJob {
                     id: i as u64,
                     stage: serde_json::Value::Null,

@@ -203,13 +203,19 @@ pub struct SplitAmplitudes {
 }
 
 impl SplitAmplitudes {
-    /// `rows` rows of `len` zeros.
-    pub fn zeros(rows: usize, len: usize) -> Self {
-        Self {
-            re: vec![0.0; rows * len],
-            im: vec![0.0; rows * len],
-            len,
-        }
+    /// `rows` rows of `len` harmonics in the buffers `re` and `im`, their
+    /// entries whatever the buffers held: for a caller that sets every
+    /// entry it reads (fresh zeroed pages for every run cost more than
+    /// the run's arithmetic on them).
+    pub fn in_buffers(rows: usize, len: usize, mut re: Vec<f64>, mut im: Vec<f64>) -> Self {
+        re.resize(rows * len, 0.0);
+        im.resize(rows * len, 0.0);
+        Self { re, im, len }
+    }
+
+    /// The buffers back, for [`SplitAmplitudes::in_buffers`].
+    pub fn into_buffers(self) -> (Vec<f64>, Vec<f64>) {
+        (self.re, self.im)
     }
 
     /// Harmonics per row.

@@ -568,8 +568,12 @@ impl CheckedCase {
         // harmonic, a term at a time over the harmonics.
         let count = harmonics.left.len();
         let mut omegas = Vec::with_capacity(count);
-        let mut responses = SplitAmplitudes::zeros(dofs, count);
-        let mut rails = SplitAmplitudes::zeros(RAIL_INPUTS, count);
+        let split = |rows: usize| {
+            SplitAmplitudes::in_buffers(rows, count, scratch(rows * count), scratch(rows * count))
+        };
+        // Every entry is set below, harmonic by harmonic.
+        let mut responses = split(dofs);
+        let mut rails = split(RAIL_INPUTS);
         let mut work = Vec::with_capacity(dofs * dofs);
         let mut force = vec![Complex64::new(0.0, 0.0); dofs];
         let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
@@ -592,7 +596,8 @@ impl CheckedCase {
                 rails.set(r, i, u);
             }
         }
-        let mut amplitudes = SplitAmplitudes::zeros(2, count);
+        // Each output sets the rows it reads.
+        let mut amplitudes = split(2);
         // One spectrum and one period's signal, used by each output in
         // turn: they stay in the cache.
         let mut spectrum = inverse.make_input_vec();
@@ -625,6 +630,11 @@ impl CheckedCase {
             limit_signals.push(signal_of(&amplitudes, &|_, a| a, stage)?);
         }
         keep(period);
+        for buffers in [responses, rails, amplitudes] {
+            let (re, im) = buffers.into_buffers();
+            keep(re);
+            keep(im);
+        }
         let accelerations: [Vec<f64>; 3] =
             accelerations.try_into().map_err(|_| SimError::Numerical {
                 stage: "floor accelerations",
@@ -1499,8 +1509,10 @@ fn inverse_fft(
         .map_err(|_| SimError::Numerical { stage })
 }
 
-/// Most buffers a thread keeps in [`BUFFERS`].
-const MAX_KEPT_BUFFERS: usize = 4;
+/// Most buffers a thread keeps in [`BUFFERS`]: as many as a run of either
+/// stepping solver uses at once (the hybrid: its frequency part's six
+/// split rows and the period's signal, then its curve part's two).
+const MAX_KEPT_BUFFERS: usize = 8;
 
 thread_local! {
     /// A thread's scratch for the inverse FFTs (the transforms write it
