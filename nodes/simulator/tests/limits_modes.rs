@@ -336,3 +336,54 @@ fn levelled_air_springs_keep_the_body_bounce_frequency() {
         "{levelled_ratio} vs {ratio}"
     );
 }
+
+#[test]
+fn every_output_over_all_harmonics_at_once_is_the_same_as_harmonic_by_harmonic() {
+    // The frequency solver forms each output over all harmonics at once;
+    // the sweeps and the time solver's rail parts take one harmonic at a
+    // time. Both must give the same bits, the rail band's cut included.
+    use railopt_simulator::limits::{SparseOutput, SplitAmplitudes};
+    use railopt_simulator::vehicle::RAIL_INPUTS;
+    let mut case = SimulationCase::default();
+    case.condition.speed_kmh = 330.0;
+    let checked = case.check().expect("valid case");
+    let dofs = checked.model().dofs();
+    let count = 700;
+    // Up to 60 Hz: the wheel loads' rail part stops at 20 Hz.
+    let omegas: Vec<f64> = (0..count)
+        .map(|i| std::f64::consts::TAU * 60.0 * (i + 1) as f64 / count as f64)
+        .collect();
+    let value = |row: usize, i: usize| {
+        let phase = 0.37 * (row * count + i) as f64;
+        Complex64::new(phase.sin() * 1e-3, (1.3 * phase).cos() * 1e-3)
+    };
+    let split = |rows: usize| {
+        let mut amplitudes = SplitAmplitudes::in_buffers(rows, count, Vec::new(), Vec::new());
+        for row in 0..rows {
+            for i in 0..count {
+                amplitudes.set(row, i, value(row, i));
+            }
+        }
+        amplitudes
+    };
+    let (q, rails) = (split(dofs), split(RAIL_INPUTS));
+    let mut out = SplitAmplitudes::in_buffers(2, count, Vec::new(), Vec::new());
+    let mut outputs = 0;
+    for output in checked.limit_outputs().all() {
+        let sparse = SparseOutput::new(output);
+        sparse.harmonics(&omegas, &q, &rails, &mut out);
+        for (i, &omega) in omegas.iter().enumerate() {
+            let q_i: Vec<Complex64> = (0..dofs).map(|d| q.get(d, i)).collect();
+            let rails_i: Vec<Complex64> = (0..RAIL_INPUTS).map(|r| rails.get(r, i)).collect();
+            let one = sparse.harmonic(omega, &q_i, &rails_i);
+            let all = out.get(0, i);
+            // Equal as numbers (a sum of zeros may differ in its sign).
+            assert!(
+                one == all,
+                "output {outputs}, harmonic {i}: {one} against {all}"
+            );
+        }
+        outputs += 1;
+    }
+    assert_eq!(outputs, 20);
+}
