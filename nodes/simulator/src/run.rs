@@ -611,8 +611,7 @@ impl CheckedCase {
                 let k = harmonics.first_k + i;
                 add_harmonic(&mut spectrum, n, k, scale(i, amplitudes.get(0, i)));
             }
-            inverse_fft(inverse.as_ref(), &mut spectrum, &mut period, stage)?;
-            Ok(period[..self.record].to_vec())
+            self.recorded(inverse.as_ref(), &mut spectrum, &mut period, stage)
         };
         let mut accelerations = Vec::with_capacity(rows.len());
         for row in &rows {
@@ -685,29 +684,34 @@ impl CheckedCase {
                 }
             }
         }
-        spectra
+        let mut period = scratch(n);
+        let signals = spectra
             .into_iter()
             .map(|spectrum| {
                 let stage = "inverse FFT of a limit output's rail part";
                 spectrum
-                    .map(|spectrum| self.recorded(inverse.as_ref(), spectrum, stage))
+                    .map(|mut spectrum| {
+                        self.recorded(inverse.as_ref(), &mut spectrum, &mut period, stage)
+                    })
                     .transpose()
             })
-            .collect()
+            .collect::<Result<Vec<_>, _>>();
+        keep(period);
+        signals
     }
 
     /// The recorded samples (the first of the period) of a half spectrum
-    /// built with [`add_harmonic`].
+    /// built with [`add_harmonic`], through `period`, a buffer of the
+    /// period's length (the transform uses `spectrum` as scratch).
     fn recorded(
         &self,
         inverse: &dyn ComplexToReal<f64>,
-        mut spectrum: Vec<Complex64>,
+        spectrum: &mut [Complex64],
+        period: &mut [f64],
         stage: &'static str,
     ) -> Result<Vec<f64>, SimError> {
-        let mut signal = inverse.make_output_vec();
-        inverse_fft(inverse, &mut spectrum, &mut signal, stage)?;
-        signal.truncate(self.record);
-        Ok(signal)
+        inverse_fft(inverse, spectrum, period, stage)?;
+        Ok(period[..self.record].to_vec())
     }
 
     /// The track's generalised forces on the `forced` DOFs after each of
