@@ -239,6 +239,11 @@ impl SplitAmplitudes {
         Complex64::new(self.re[row * self.len + i], self.im[row * self.len + i])
     }
 
+    /// Every row, real parts and imaginary parts, row after row.
+    pub fn rows_mut(&mut self) -> (&mut [f64], &mut [f64]) {
+        (&mut self.re, &mut self.im)
+    }
+
     /// Row `row`: its real and its imaginary parts.
     pub fn row(&self, row: usize) -> (&[f64], &[f64]) {
         let range = row * self.len..(row + 1) * self.len;
@@ -263,19 +268,31 @@ impl SparseOutput {
         let (out_re, rail_re) = out.re.split_at_mut(out.len);
         let (out_im, rail_im) = out.im.split_at_mut(out.len);
         let (omega, out_re, out_im) = (&omega[..len], &mut out_re[..len], &mut out_im[..len]);
-        out_re.fill(0.0);
-        out_im.fill(0.0);
+        // The first term is written, the others added: the same sums as
+        // from zero (0 + x = x), without a pass that zeroes the rows.
+        let mut first = true;
         for &(d, a, c) in &self.state {
             let (x_re, x_im) = q.row(d);
             let terms = omega.iter().zip(&x_re[..len]).zip(&x_im[..len]);
-            for ((y_re, y_im), ((&w, &x_re), &x_im)) in
-                out_re.iter_mut().zip(out_im.iter_mut()).zip(terms)
-            {
-                // (a + iωc)(x_re + i x_im)
-                let wc = w * c;
-                *y_re += a * x_re - wc * x_im;
-                *y_im += a * x_im + wc * x_re;
+            let outs = out_re.iter_mut().zip(out_im.iter_mut());
+            if std::mem::take(&mut first) {
+                for ((y_re, y_im), ((&w, &x_re), &x_im)) in outs.zip(terms) {
+                    // (a + iωc)(x_re + i x_im)
+                    let wc = w * c;
+                    *y_re = a * x_re - wc * x_im;
+                    *y_im = a * x_im + wc * x_re;
+                }
+            } else {
+                for ((y_re, y_im), ((&w, &x_re), &x_im)) in outs.zip(terms) {
+                    let wc = w * c;
+                    *y_re += a * x_re - wc * x_im;
+                    *y_im += a * x_im + wc * x_re;
+                }
             }
+        }
+        if first {
+            out_re.fill(0.0);
+            out_im.fill(0.0);
         }
         if self.rail.is_empty() {
             return;
@@ -286,18 +303,23 @@ impl SparseOutput {
         let counted = omega.partition_point(|&w| w <= limit);
         let omega = &omega[..counted];
         let (rail_re, rail_im) = (&mut rail_re[..counted], &mut rail_im[..counted]);
-        rail_re.fill(0.0);
-        rail_im.fill(0.0);
-        for &(r, d, e, h) in &self.rail {
+        for (term, &(r, d, e, h)) in self.rail.iter().enumerate() {
             let (x_re, x_im) = rails.row(r);
             let terms = omega.iter().zip(&x_re[..counted]).zip(&x_im[..counted]);
-            for ((y_re, y_im), ((&w, &x_re), &x_im)) in
-                rail_re.iter_mut().zip(rail_im.iter_mut()).zip(terms)
-            {
-                // (d − ω²h + iωe)(x_re + i x_im)
-                let (real, imag) = (d - w * w * h, w * e);
-                *y_re += real * x_re - imag * x_im;
-                *y_im += real * x_im + imag * x_re;
+            let outs = rail_re.iter_mut().zip(rail_im.iter_mut());
+            if term == 0 {
+                for ((y_re, y_im), ((&w, &x_re), &x_im)) in outs.zip(terms) {
+                    // (d − ω²h + iωe)(x_re + i x_im)
+                    let (real, imag) = (d - w * w * h, w * e);
+                    *y_re = real * x_re - imag * x_im;
+                    *y_im = real * x_im + imag * x_re;
+                }
+            } else {
+                for ((y_re, y_im), ((&w, &x_re), &x_im)) in outs.zip(terms) {
+                    let (real, imag) = (d - w * w * h, w * e);
+                    *y_re += real * x_re - imag * x_im;
+                    *y_im += real * x_im + imag * x_re;
+                }
             }
         }
         let rails = rail_re.iter().zip(rail_im.iter());

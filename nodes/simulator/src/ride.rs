@@ -29,6 +29,9 @@
 //! of the spectral weighting over to the filter (a documented choice, not
 //! a standard).
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use num_complex::Complex64;
 
 use crate::error::SimError;
@@ -175,6 +178,33 @@ fn validate_rate(settings: &RideSettings, rate_hz: f64) -> Result<usize, SimErro
     Ok(n as usize)
 }
 
+thread_local! {
+    /// The Hann windows a thread used last, by length: a run weighs its
+    /// three floor points with the same window, and a study's runs at one
+    /// speed all do.
+    static HANN_WINDOWS: RefCell<Vec<Rc<[f64]>>> = RefCell::default();
+}
+
+/// Hann windows a thread keeps.
+const KEPT_HANN_WINDOWS: usize = 4;
+
+/// The Hann window of n samples, `w_i = (1 − cos(2π i / n)) / 2`.
+fn hann(n: usize) -> Rc<[f64]> {
+    HANN_WINDOWS.with_borrow_mut(|kept| {
+        if let Some(window) = kept.iter().find(|w| w.len() == n) {
+            return Rc::clone(window);
+        }
+        let window: Rc<[f64]> = (0..n)
+            .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
+            .collect();
+        if kept.len() == KEPT_HANN_WINDOWS {
+            kept.remove(0);
+        }
+        kept.push(Rc::clone(&window));
+        window
+    })
+}
+
 /// The ride index's cut of a signal into windows: length, hop and weights.
 struct Windowing {
     /// Samples per window.
@@ -182,7 +212,7 @@ struct Windowing {
     /// Samples from one window start to the next.
     hop: usize,
     /// Window weights.
-    weights: Vec<f64>,
+    weights: Rc<[f64]>,
     /// Σw, the amplitude correction.
     weight_sum: f64,
 }
@@ -207,11 +237,9 @@ impl Windowing {
             });
         }
         let hop = hop_of(settings, n);
-        let weights: Vec<f64> = match (settings.method, settings.window) {
-            (RideMethod::Gb5599, Window::Hann) => (0..n)
-                .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
-                .collect(),
-            _ => vec![1.0; n],
+        let weights = match (settings.method, settings.window) {
+            (RideMethod::Gb5599, Window::Hann) => hann(n),
+            _ => vec![1.0; n].into(),
         };
         let weight_sum = weights.iter().sum();
         Ok(Self {
@@ -240,7 +268,7 @@ impl Windowing {
         while start + n <= signal_m_s2.len() {
             let segment = &signal_m_s2[start..start + n];
             let mean = segment.iter().sum::<f64>() / n as f64;
-            for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(&self.weights) {
+            for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(self.weights.iter()) {
                 *slot = (x - mean) * w;
             }
             fft.process(&mut input, &mut spectrum)

@@ -403,6 +403,19 @@ struct Signals {
     limits: LimitSignals,
 }
 
+impl Signals {
+    /// Hands every signal's buffer to the thread's kept buffers.
+    fn recycle(self) {
+        let limits = self.limits;
+        [self.front, self.centre, self.rear]
+            .into_iter()
+            .chain(limits.air_spring_m)
+            .chain(limits.axle_box_m)
+            .chain(limits.wheel_unloading)
+            .for_each(keep);
+    }
+}
+
 impl CheckedCase {
     /// The case as given.
     pub fn case(&self) -> &SimulationCase {
@@ -427,7 +440,9 @@ impl CheckedCase {
     /// Runs the case and returns its ride indices.
     pub fn run(&self) -> Result<RunOutput, SimError> {
         let signals = self.signals()?;
-        self.evaluate(&signals)
+        let output = self.evaluate(&signals);
+        signals.recycle();
+        output
     }
 
     /// The limit outputs the run records.
@@ -475,7 +490,7 @@ impl CheckedCase {
             .chain(&signals.limits.air_spring_m)
             .chain(&signals.limits.axle_box_m)
             .chain(&signals.limits.wheel_unloading)
-            .all(|s| s.iter().all(|x| x.is_finite()));
+            .all(|s| all_finite(s));
         if all_finite {
             Ok(signals)
         } else {
@@ -574,59 +589,62 @@ impl CheckedCase {
         // Every entry is set below, harmonic by harmonic.
         let mut responses = split(dofs);
         let mut rails = split(RAIL_INPUTS);
-        let mut work = Vec::with_capacity(dofs * dofs);
-        let mut force = vec![Complex64::new(0.0, 0.0); dofs];
         let mut inputs = [Complex64::new(0.0, 0.0); RAIL_INPUTS];
         for i in 0..count {
             let k = harmonics.first_k + i;
             let big_omega = harmonics.omega(i);
-            let omega = self.speed_m_s * big_omega;
+            omegas.push(self.speed_m_s * big_omega);
             coupling.delayed(
                 phasors.at(k),
                 [harmonics.left[i], harmonics.right[i]],
                 &mut inputs,
             );
-            coupling.force(omega, &inputs, &mut force);
-            solver.solve(omega, &mut force, &mut work)?;
-            omegas.push(omega);
-            for (d, &q) in force.iter().enumerate() {
-                responses.set(d, i, q);
-            }
             for (r, &u) in inputs.iter().enumerate() {
                 rails.set(r, i, u);
             }
         }
+        // The forces, then the responses in their place, every harmonic
+        // at once.
+        coupling.forces(&omegas, &rails, &mut responses);
+        let (response_re, response_im) = responses.rows_mut();
+        solver.solve_harmonics(&omegas, response_re, response_im)?;
         // Each output sets the rows it reads.
         let mut amplitudes = split(2);
         // One spectrum and one period's signal, used by each output in
         // turn: they stay in the cache.
         let mut spectrum = inverse.make_input_vec();
         let mut period = scratch(n);
+        // Row 0 of `amplitudes`, each harmonic times its factor (if any).
         let mut signal_of = |amplitudes: &SplitAmplitudes,
-                             scale: &dyn Fn(usize, Complex64) -> Complex64,
+                             factors: Option<&[f64]>,
                              stage: &'static str|
          -> Result<Vec<f64>, SimError> {
-            spectrum.fill(Complex64::new(0.0, 0.0));
-            for i in 0..count {
-                let k = harmonics.first_k + i;
-                add_harmonic(&mut spectrum, n, k, scale(i, amplitudes.get(0, i)));
+            let (re, im) = amplitudes.row(0);
+            match factors {
+                Some(factors) => set_harmonics(&mut spectrum, n, harmonics.first_k, count, |i| {
+                    factors[i] * Complex64::new(re[i], im[i])
+                }),
+                None => set_harmonics(&mut spectrum, n, harmonics.first_k, count, |i| {
+                    Complex64::new(re[i], im[i])
+                }),
             }
             self.recorded(inverse.as_ref(), &mut spectrum, &mut period, stage)
         };
+        // −ω², which turns a displacement's amplitude into its acceleration's.
+        let minus_omega_squared: Vec<f64> = omegas.iter().map(|&w| -w * w).collect();
         let mut accelerations = Vec::with_capacity(rows.len());
         for row in &rows {
             // −ω² r·Q, the sum in the order of the row's terms.
             let acceleration = SparseOutput::of_displacements(row);
             acceleration.harmonics(&omegas, &responses, &rails, &mut amplitudes);
-            let by_omega = |i: usize, a: Complex64| -omegas[i] * omegas[i] * a;
             let stage = "inverse FFT of the response";
-            accelerations.push(signal_of(&amplitudes, &by_omega, stage)?);
+            accelerations.push(signal_of(&amplitudes, Some(&minus_omega_squared), stage)?);
         }
         let mut limit_signals = Vec::with_capacity(limits.len());
         for output in &limits {
             output.harmonics(&omegas, &responses, &rails, &mut amplitudes);
             let stage = "inverse FFT of a limit output";
-            limit_signals.push(signal_of(&amplitudes, &|_, a| a, stage)?);
+            limit_signals.push(signal_of(&amplitudes, None, stage)?);
         }
         keep(period);
         for buffers in [responses, rails, amplitudes] {
@@ -711,7 +729,9 @@ impl CheckedCase {
         stage: &'static str,
     ) -> Result<Vec<f64>, SimError> {
         inverse_fft(inverse, spectrum, period, stage)?;
-        Ok(period[..self.record].to_vec())
+        let mut signal = scratch(self.record);
+        signal.copy_from_slice(&period[..self.record]);
+        Ok(signal)
     }
 
     /// The track's generalised forces on the `forced` DOFs after each of
@@ -1006,7 +1026,7 @@ impl CheckedCase {
         let mut limit_values = self.limit_rail_parts(harmonics)?;
         let mut limit_signals: Vec<Vec<f64>> = limit_values
             .iter_mut()
-            .map(|part| part.take().unwrap_or_else(|| vec![0.0; self.record]))
+            .map(|part| part.take().unwrap_or_else(|| zeroed(self.record)))
             .collect();
 
         let record = self.record;
@@ -1040,7 +1060,7 @@ impl CheckedCase {
             samples.set(sample, stepping.shifted(), &f);
         }
         keep(track_forces);
-        let mut accelerations: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; record]);
+        let mut accelerations: [Vec<f64>; 3] = std::array::from_fn(|_| zeroed(record));
         samples.add_outputs(0, &outputs, &mut accelerations, &mut limit_signals);
         if let Some(curve) = &self.curve {
             self.add_curve_limit_parts(curve, per_sample, dt, &mut limit_signals);
@@ -1435,6 +1455,43 @@ impl RailCoupling {
         }
     }
 
+    /// [`RailCoupling::force`] at every harmonic i, of angular frequency
+    /// `omegas[i]` and rail inputs in column i of `rails`, into column i
+    /// of `forces` (a row per DOF); the same sums, term by term.
+    fn forces(&self, omegas: &[f64], rails: &SplitAmplitudes, forces: &mut SplitAmplitudes) {
+        let count = omegas.len();
+        let (force_re, force_im) = forces.rows_mut();
+        let rows = force_re
+            .chunks_exact_mut(count)
+            .zip(force_im.chunks_exact_mut(count));
+        for ((out_re, out_im), terms) in rows.zip(&self.rows) {
+            if terms.is_empty() {
+                out_re.fill(0.0);
+                out_im.fill(0.0);
+            }
+            // The first term is written, the others added (0 + x = x).
+            for (term, &(j, k, c)) in terms.iter().enumerate() {
+                let (u_re, u_im) = rails.row(j);
+                let columns = omegas.iter().zip(u_re).zip(u_im);
+                let outs = out_re.iter_mut().zip(out_im.iter_mut());
+                if term == 0 {
+                    for ((y_re, y_im), ((&w, &x_re), &x_im)) in outs.zip(columns) {
+                        // (k + iωc)(x_re + i x_im)
+                        let wc = w * c;
+                        *y_re = k * x_re - wc * x_im;
+                        *y_im = k * x_im + wc * x_re;
+                    }
+                } else {
+                    for ((y_re, y_im), ((&w, &x_re), &x_im)) in outs.zip(columns) {
+                        let wc = w * c;
+                        *y_re += k * x_re - wc * x_im;
+                        *y_im += k * x_im + wc * x_re;
+                    }
+                }
+            }
+        }
+    }
+
     /// Generalised force amplitude `(K_u + iω C_u) u` into `force`.
     fn force(&self, omega: f64, inputs: &[Complex64], force: &mut [Complex64]) {
         for (slot, row) in force.iter_mut().zip(&self.rows) {
@@ -1513,18 +1570,19 @@ fn inverse_fft(
         .map_err(|_| SimError::Numerical { stage })
 }
 
-/// Most buffers a thread keeps in [`BUFFERS`]: as many as a run of either
-/// stepping solver uses at once (the hybrid: its frequency part's six
-/// split rows and the period's signal, then its curve part's two).
-const MAX_KEPT_BUFFERS: usize = 8;
+/// Most buffers a thread keeps in [`BUFFERS`]: as many as a run holds at
+/// once, its 23 recorded signals (given back by [`CheckedCase::run`]) and
+/// the solvers' own (the hybrid: its frequency part's six split rows and
+/// the period's signal, then its curve part's two).
+const MAX_KEPT_BUFFERS: usize = 32;
 
 thread_local! {
     /// A thread's scratch for the inverse FFTs (the transforms write it
     /// before they read it, so it carries nothing from one to the next).
     static FFT_SCRATCH: RefCell<Vec<Complex64>> = RefCell::default();
-    /// A thread's large buffers of a time-domain run (track forces, the
-    /// states at the samples), kept for the next run: fresh ones of that
-    /// size come from the system page by page.
+    /// A thread's large buffers of a run (track forces, states at the
+    /// samples, recorded signals), kept for the next run: fresh ones of
+    /// that size come from the system page by page.
     static BUFFERS: RefCell<Vec<Vec<f64>>> = RefCell::default();
 }
 
@@ -1533,8 +1591,41 @@ thread_local! {
 /// last user left (zeroing megabytes that are overwritten anyway is
 /// memory traffic for nothing).
 fn scratch(len: usize) -> Vec<f64> {
-    let mut buffer = BUFFERS.with_borrow_mut(Vec::pop).unwrap_or_default();
+    let mut buffer = BUFFERS
+        .with_borrow_mut(|buffers| {
+            // The smallest kept buffer that holds `len`, else the largest
+            // (it grows): buffers of every size are kept together.
+            let fits = |b: &&Vec<f64>| b.capacity() >= len;
+            let best = (buffers.iter().enumerate())
+                .filter(|(_, b)| fits(b))
+                .min_by_key(|(_, b)| b.capacity())
+                .or_else(|| buffers.iter().enumerate().max_by_key(|(_, b)| b.capacity()))
+                .map(|(i, _)| i);
+            best.map(|i| buffers.swap_remove(i))
+        })
+        .unwrap_or_default();
     buffer.resize(len, 0.0);
+    buffer
+}
+
+/// Whether every sample is finite, checked four lanes at a time without
+/// a branch per sample: `0·x` is 0 for a finite x and NaN otherwise.
+fn all_finite(signal: &[f64]) -> bool {
+    let mut lanes = [0.0; 4];
+    let chunks = signal.chunks_exact(4);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (lane, &x) in lanes.iter_mut().zip(chunk) {
+            *lane += x * 0.0;
+        }
+    }
+    lanes.iter().all(|&lane| lane == 0.0) && rest.iter().all(|x| x.is_finite())
+}
+
+/// A [`scratch`] buffer of `len` zeros, for a caller that adds to it.
+fn zeroed(len: usize) -> Vec<f64> {
+    let mut buffer = scratch(len);
+    buffer.fill(0.0);
     buffer
 }
 
@@ -1545,6 +1636,37 @@ fn keep(buffer: Vec<f64>) {
             buffers.push(buffer);
         }
     });
+}
+
+/// The half spectrum of an inverse real FFT that holds the `count`
+/// harmonics from `first_k` on, harmonic `first_k + i` with the amplitude
+/// `amplitude(i)`, and nothing else: what [`add_harmonic`] builds on a
+/// zeroed spectrum. When every harmonic lies strictly between bin 0 and
+/// the Nyquist bin (the usual band) each owns its bin, which is then
+/// written once instead of zeroed and added to.
+fn set_harmonics(
+    spectrum: &mut [Complex64],
+    n: usize,
+    first_k: usize,
+    count: usize,
+    amplitude: impl Fn(usize) -> Complex64,
+) {
+    let zero = Complex64::new(0.0, 0.0);
+    let end = first_k + count;
+    if first_k > 0 && 2 * end <= n + 1 && end <= spectrum.len() {
+        let (below, rest) = spectrum.split_at_mut(first_k);
+        let (band, above) = rest.split_at_mut(count);
+        below.fill(zero);
+        for (i, slot) in band.iter_mut().enumerate() {
+            *slot = 0.5 * amplitude(i);
+        }
+        above.fill(zero);
+    } else {
+        spectrum.fill(zero);
+        for i in 0..count {
+            add_harmonic(spectrum, n, first_k + i, amplitude(i));
+        }
+    }
 }
 
 /// Adds `Re(a e^{iω t})` with ω on bin k of an n-sample period to the

@@ -18,7 +18,12 @@
 //!   performs exactly the operations that elimination on the whole matrix
 //!   performs on its rows (the couplings to the other subsystems are exact
 //!   zeros), so the split changes no digit; subsystems whose response is not
-//!   wanted are not solved at all.
+//!   wanted are not solved at all. A run solves its ~2000 harmonics with
+//!   [`HarmonicSolver::solve_harmonics`]: each subsystem eliminated in one
+//!   order fixed per case (minimum degree, no pivot search, the entries
+//!   that stay zero skipped), sixteen harmonics side by side, and any
+//!   harmonic whose pivot fails the threshold test solved again with
+//!   partial pivoting. It agrees with the pivoting solve to round-off.
 //! * Time domain ([`Discretised`]): the first-order form `ẋ = A x + B f`,
 //!   `x = [q; q̇]`, is discretised exactly for an input that is linear
 //!   between steps (first-order hold):
@@ -256,18 +261,24 @@ pub fn harmonic_response(
 #[derive(Clone, Debug, PartialEq)]
 pub struct HarmonicSolver {
     parts: Vec<Restricted>,
+    /// Per part, its elimination for [`HarmonicSolver::solve_harmonics`].
+    eliminations: Vec<OrderedElimination>,
 }
 
 impl HarmonicSolver {
     /// Splits `[M, C, K]` into its subsystems and keeps those that hold a
     /// DOF of `wanted`, the DOFs whose response is asked for.
     pub fn new([mass, damping, stiffness]: [&DMatrix<f64>; 3], wanted: &[usize]) -> Self {
-        let parts = subsystems(mass, damping, stiffness)
+        let parts: Vec<Restricted> = subsystems(mass, damping, stiffness)
             .into_iter()
             .filter(|dofs| dofs.iter().any(|d| wanted.contains(d)))
             .map(|dofs| Restricted::new([mass, damping, stiffness], dofs))
             .collect();
-        Self { parts }
+        let eliminations = parts.iter().map(OrderedElimination::new).collect();
+        Self {
+            parts,
+            eliminations,
+        }
     }
 
     /// The DOFs of the kept subsystems.
@@ -293,6 +304,313 @@ impl HarmonicSolver {
             }
         }
         Ok(())
+    }
+
+    /// [`HarmonicSolver::solve`] at every harmonic i of angular frequency
+    /// `omegas[i]`, the forces and responses in rows of `omegas.len()`
+    /// harmonics (row d for DOF d, real parts in `re`, imaginary in `im`),
+    /// [`HARMONIC_LANES`] harmonics at a time through each part's
+    /// [`OrderedElimination`]. The results agree with
+    /// [`HarmonicSolver::solve`] up to round-off (the order of elimination
+    /// differs) and do not depend on how the harmonics are grouped.
+    pub fn solve_harmonics(
+        &self,
+        omegas: &[f64],
+        re: &mut [f64],
+        im: &mut [f64],
+    ) -> Result<(), SimError> {
+        let count = omegas.len();
+        let zero = [0.0; HARMONIC_LANES];
+        let (mut a_re, mut a_im) = (Vec::new(), Vec::new());
+        let mut work = Vec::new();
+        for (part, elimination) in self.parts.iter().zip(&self.eliminations) {
+            let n = part.dofs.len();
+            // Row of the whole model that holds position p of the elimination.
+            let rows: Vec<usize> = elimination.order.iter().map(|&i| part.dofs[i]).collect();
+            let mut b_re = vec![zero; n];
+            let mut b_im = vec![zero; n];
+            let mut fallback =
+                vec![Complex64::new(0.0, 0.0); part.dofs.iter().max().map_or(0, |&d| d + 1)];
+            for start in (0..count).step_by(HARMONIC_LANES) {
+                let lanes = HARMONIC_LANES.min(count - start);
+                // Lanes past the last harmonic repeat its frequency with no
+                // force; their results are dropped.
+                let omega: Lanes = std::array::from_fn(|h| omegas[start + h.min(lanes - 1)]);
+                for (p, &row) in rows.iter().enumerate() {
+                    let at = row * count + start;
+                    if lanes < HARMONIC_LANES {
+                        b_re[p] = zero;
+                        b_im[p] = zero;
+                    }
+                    b_re[p][..lanes].copy_from_slice(&re[at..at + lanes]);
+                    b_im[p][..lanes].copy_from_slice(&im[at..at + lanes]);
+                }
+                let regular =
+                    elimination.solve(&omega, [&mut a_re, &mut a_im], [&mut b_re, &mut b_im]);
+                let solved = regular[..lanes].iter().all(|&r| r);
+                for (p, &row) in rows.iter().enumerate() {
+                    let at = row * count + start;
+                    let (out_re, out_im) = (&mut re[at..at + lanes], &mut im[at..at + lanes]);
+                    if solved {
+                        out_re.copy_from_slice(&b_re[p][..lanes]);
+                        out_im.copy_from_slice(&b_im[p][..lanes]);
+                        continue;
+                    }
+                    for (h, &ok) in regular[..lanes].iter().enumerate() {
+                        if ok {
+                            out_re[h] = b_re[p][h];
+                            out_im[h] = b_im[p][h];
+                        }
+                    }
+                }
+                // The harmonics whose elimination was not regular, solved
+                // again with pivoting from their forces (left in place).
+                let unsolved = regular[..lanes].iter().enumerate().filter(|(_, ok)| !**ok);
+                for (h, _) in unsolved {
+                    let i = start + h;
+                    for &row in &part.dofs {
+                        fallback[row] = Complex64::new(re[row * count + i], im[row * count + i]);
+                    }
+                    if !part.solve(omegas[i], &mut fallback, &mut work) {
+                        return Err(singular(omegas[i]));
+                    }
+                    for &row in &part.dofs {
+                        re[row * count + i] = fallback[row].re;
+                        im[row * count + i] = fallback[row].im;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Harmonics that [`HarmonicSolver::solve_harmonics`] solves side by side:
+/// every step of an elimination in a fixed order is the same for all of
+/// them, so each runs over this many lanes at once, which the processor
+/// does several at a time.
+const HARMONIC_LANES: usize = 16;
+
+/// One number per harmonic of a group of [`HARMONIC_LANES`].
+type Lanes = [f64; HARMONIC_LANES];
+
+/// A pivot smaller than this share of the largest entry below it in its
+/// column sends the harmonic to the pivoting solve (threshold pivoting's
+/// usual test, which bounds the growth of the entries as partial
+/// pivoting does, by `1 + 1/threshold` a step).
+const PIVOT_THRESHOLD: f64 = 0.1;
+
+/// A subsystem's elimination in an order fixed once (minimum degree on the
+/// pattern of M, C and K), without pivoting and skipping the entries that
+/// stay zero, for many harmonics at once.
+///
+/// Why no pivoting is safe here: taken in any order, the leading blocks of
+/// `K − ω² M + iω C` are `K_s − ω² M_s + iω C_s` with `C_s` a principal block
+/// of C. When C is positive definite (every DOF reached by a damper), no
+/// such block is singular at ω > 0 (`xᴴ D x` has the imaginary part
+/// `ω xᴴ C x > 0`), so no pivot of the fixed order vanishes. Where one
+/// still comes out small beside the entries below it (see
+/// [`PIVOT_THRESHOLD`]; an undamped model near a resonance, say), that
+/// harmonic is solved again with partial pivoting ([`Restricted::solve`]),
+/// so the result never rests on the order being lucky.
+#[derive(Clone, Debug, PartialEq)]
+struct OrderedElimination {
+    /// `order[p]`: the part's local DOF eliminated p-th.
+    order: Vec<usize>,
+    /// Per position p, the later positions j > p whose entries (p, j) and
+    /// (j, p) are non-zero once the positions before p are eliminated.
+    later: Vec<Vec<usize>>,
+    /// The entries of the reordered matrix that start non-zero: position
+    /// `p·n + q` with its stiffness, mass and damping.
+    entries: Vec<(usize, f64, f64, f64)>,
+    /// Positions `p·n + q` that start zero and fill in.
+    fills: Vec<usize>,
+}
+
+impl OrderedElimination {
+    fn new(part: &Restricted) -> Self {
+        let n = part.dofs.len();
+        let nonzero = |i: usize, j: usize| {
+            [&part.stiffness, &part.mass, &part.damping]
+                .iter()
+                .any(|m| m[i * n + j] != 0.0 || m[j * n + i] != 0.0)
+        };
+        let mut linked: Vec<Vec<bool>> = (0..n)
+            .map(|i| (0..n).map(|j| i != j && nonzero(i, j)).collect())
+            .collect();
+        let mut done = vec![false; n];
+        let mut order = Vec::with_capacity(n);
+        for _ in 0..n {
+            // The DOF with the fewest links left (the lowest on a tie): its
+            // elimination fills in the fewest entries.
+            let degree = |i: usize| (0..n).filter(|&j| !done[j] && linked[i][j]).count();
+            let Some(next) = (0..n).filter(|&i| !done[i]).min_by_key(|&i| degree(i)) else {
+                break;
+            };
+            let neighbours: Vec<usize> = (0..n).filter(|&j| !done[j] && linked[next][j]).collect();
+            for &a in &neighbours {
+                for &b in &neighbours {
+                    if a != b {
+                        linked[a][b] = true;
+                    }
+                }
+            }
+            done[next] = true;
+            order.push(next);
+        }
+        let position: Vec<usize> = {
+            let mut position = vec![0; n];
+            for (p, &i) in order.iter().enumerate() {
+                position[i] = p;
+            }
+            position
+        };
+        let later: Vec<Vec<usize>> = (0..n)
+            .map(|p| {
+                let mut after: Vec<usize> = (0..n)
+                    .filter(|&j| linked[order[p]][j] && position[j] > p)
+                    .map(|j| position[j])
+                    .collect();
+                after.sort_unstable();
+                after
+            })
+            .collect();
+        let entries: Vec<(usize, f64, f64, f64)> = (0..n)
+            .flat_map(|p| (0..n).map(move |q| (p, q)))
+            .filter_map(|(p, q)| {
+                let (i, j) = (order[p], order[q]);
+                let index = i * n + j;
+                let values = (part.stiffness[index], part.mass[index], part.damping[index]);
+                (values != (0.0, 0.0, 0.0)).then_some((p * n + q, values.0, values.1, values.2))
+            })
+            .collect();
+        let set: Vec<usize> = entries
+            .iter()
+            .map(|e: &(usize, f64, f64, f64)| e.0)
+            .collect();
+        let fills = (0..n)
+            .flat_map(|p| later[p].iter().flat_map(move |&j| [p * n + j, j * n + p]))
+            .filter(|index| !set.contains(index))
+            .collect();
+        Self {
+            order,
+            later,
+            entries,
+            fills,
+        }
+    }
+
+    /// Solves `D(ω_h) x_h = b_h` for the harmonics of one group: `omega`
+    /// per lane, `b` the right-hand sides by position (real and imaginary
+    /// parts), replaced by x. `a` is scratch for the n² matrix entries.
+    /// Returns per lane whether its elimination stayed regular (see
+    /// [`PIVOT_SHARE`]).
+    fn solve(
+        &self,
+        omega: &Lanes,
+        [a_re, a_im]: [&mut Vec<Lanes>; 2],
+        [b_re, b_im]: [&mut [Lanes]; 2],
+    ) -> [bool; HARMONIC_LANES] {
+        let n = self.order.len();
+        let zero = [0.0; HARMONIC_LANES];
+        // Entries that start zero and fill in are zeroed by `fills`; the
+        // others are set here.
+        a_re.resize(n * n, zero);
+        a_im.resize(n * n, zero);
+        for &index in &self.fills {
+            a_re[index] = zero;
+            a_im[index] = zero;
+        }
+        let omega_squared: Lanes = std::array::from_fn(|h| omega[h] * omega[h]);
+        for &(index, k, m, c) in &self.entries {
+            for (entry, &w2) in a_re[index].iter_mut().zip(&omega_squared) {
+                *entry = k - w2 * m;
+            }
+            for (entry, &w) in a_im[index].iter_mut().zip(omega) {
+                *entry = w * c;
+            }
+        }
+        // Per lane the smallest margin of a pivot's squared size over the
+        // threshold's share of the largest below it: not positive when a
+        // pivot was too small.
+        let mut margin = [f64::INFINITY; HARMONIC_LANES];
+        for p in 0..n {
+            let pivot = p * n + p;
+            let mut below = zero;
+            for &i in &self.later[p] {
+                let (x_re, x_im) = (&a_re[i * n + p], &a_im[i * n + p]);
+                for h in 0..HARMONIC_LANES {
+                    below[h] = below[h].max(x_re[h] * x_re[h] + x_im[h] * x_im[h]);
+                }
+            }
+            // The pivot is only needed again as a divisor: keep its
+            // inverse in its place.
+            let (pivot_re, pivot_im) = (&mut a_re[pivot], &mut a_im[pivot]);
+            for h in 0..HARMONIC_LANES {
+                let (re, im) = (pivot_re[h], pivot_im[h]);
+                let size = re * re + im * im;
+                margin[h] = margin[h].min(size - PIVOT_THRESHOLD * PIVOT_THRESHOLD * below[h]);
+                let scale = 1.0 / size;
+                pivot_re[h] = re * scale;
+                pivot_im[h] = -im * scale;
+            }
+            let (inv_re, inv_im) = (a_re[pivot], a_im[pivot]);
+            let (b_top_re, b_rest_re) = b_re.split_at_mut(p + 1);
+            let (b_top_im, b_rest_im) = b_im.split_at_mut(p + 1);
+            let (bp_re, bp_im) = (&b_top_re[p], &b_top_im[p]);
+            for &i in &self.later[p] {
+                let (top_re, rows_re) = a_re.split_at_mut(i * n);
+                let (top_im, rows_im) = a_im.split_at_mut(i * n);
+                let (row_re, row_im) = (&mut rows_re[..n], &mut rows_im[..n]);
+                let (pivot_re, pivot_im) = (&top_re[p * n..p * n + n], &top_im[p * n..p * n + n]);
+                // The factor a_ip / a_pp.
+                let mut f_re = zero;
+                let mut f_im = zero;
+                for h in 0..HARMONIC_LANES {
+                    let (x, y) = (row_re[p][h], row_im[p][h]);
+                    f_re[h] = x * inv_re[h] - y * inv_im[h];
+                    f_im[h] = x * inv_im[h] + y * inv_re[h];
+                }
+                for &j in &self.later[p] {
+                    let (u_re, u_im) = (&pivot_re[j], &pivot_im[j]);
+                    let (t_re, t_im) = (&mut row_re[j], &mut row_im[j]);
+                    for h in 0..HARMONIC_LANES {
+                        t_re[h] -= f_re[h] * u_re[h] - f_im[h] * u_im[h];
+                        t_im[h] -= f_re[h] * u_im[h] + f_im[h] * u_re[h];
+                    }
+                }
+                let (t_re, t_im) = (&mut b_rest_re[i - p - 1], &mut b_rest_im[i - p - 1]);
+                for h in 0..HARMONIC_LANES {
+                    t_re[h] -= f_re[h] * bp_re[h] - f_im[h] * bp_im[h];
+                    t_im[h] -= f_re[h] * bp_im[h] + f_im[h] * bp_re[h];
+                }
+            }
+        }
+        // Zero where every result is finite (0·x), NaN where one is not.
+        let mut finite = zero;
+        for p in (0..n).rev() {
+            let (mut sum_re, mut sum_im) = (b_re[p], b_im[p]);
+            for &j in &self.later[p] {
+                let (u_re, u_im) = (&a_re[p * n + j], &a_im[p * n + j]);
+                let (x_re, x_im) = (&b_re[j], &b_im[j]);
+                for h in 0..HARMONIC_LANES {
+                    sum_re[h] -= u_re[h] * x_re[h] - u_im[h] * x_im[h];
+                    sum_im[h] -= u_re[h] * x_im[h] + u_im[h] * x_re[h];
+                }
+            }
+            let (inv_re, inv_im) = (&a_re[p * n + p], &a_im[p * n + p]);
+            let (out_re, out_im) = (&mut b_re[p], &mut b_im[p]);
+            for h in 0..HARMONIC_LANES {
+                let (x_re, x_im) = (
+                    sum_re[h] * inv_re[h] - sum_im[h] * inv_im[h],
+                    sum_re[h] * inv_im[h] + sum_im[h] * inv_re[h],
+                );
+                out_re[h] = x_re;
+                out_im[h] = x_im;
+                finite[h] += x_re * 0.0 + x_im * 0.0;
+            }
+        }
+        std::array::from_fn(|h| margin[h] > 0.0 && finite[h] == 0.0)
     }
 }
 

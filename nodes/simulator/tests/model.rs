@@ -289,3 +289,126 @@ fn the_subsystem_solve_gives_the_dense_solve_bit_for_bit() {
         }
     }
 }
+
+/// Each harmonic's response by the pivoting solve, for forces in rows.
+fn pivoted_by_harmonic(
+    solver: &HarmonicSolver,
+    omegas: &[f64],
+    re: &[f64],
+    im: &[f64],
+    dofs: usize,
+) -> Vec<Complex64> {
+    let count = omegas.len();
+    let mut work = Vec::new();
+    let mut out = vec![Complex64::new(0.0, 0.0); dofs * count];
+    for (i, &omega) in omegas.iter().enumerate() {
+        let mut force: Vec<Complex64> = (0..dofs)
+            .map(|d| Complex64::new(re[d * count + i], im[d * count + i]))
+            .collect();
+        solver.solve(omega, &mut force, &mut work).expect("regular");
+        for (d, q) in force.into_iter().enumerate() {
+            out[d * count + i] = q;
+        }
+    }
+    out
+}
+
+#[test]
+fn harmonics_solved_side_by_side_agree_with_the_pivoting_solve() {
+    // 2003 harmonics: not a multiple of the lanes, so the last group is
+    // partly empty; 0.2 to 700 rad/s covers every mode of both models.
+    let count = 2003;
+    let omegas: Vec<f64> = (0..count)
+        .map(|i| 0.2 * (3500.0f64).powf(i as f64 / (count - 1) as f64))
+        .collect();
+    for model in [ModelKind::Rigid, ModelKind::Flexible] {
+        for load in [Load::No, Load::Full] {
+            let m = Model::new(&default_vehicle(load), model);
+            let dofs = m.dofs();
+            let all: Vec<usize> = (0..dofs).collect();
+            let solver = HarmonicSolver::new([&m.mass, &m.damping, &m.stiffness], &all);
+            let re: Vec<f64> = (0..dofs * count)
+                .map(|j| ((j * 7919) % 101) as f64 - 50.0)
+                .collect();
+            let im: Vec<f64> = (0..dofs * count)
+                .map(|j| ((j * 104_729) % 97) as f64 - 48.0)
+                .collect();
+            let expected = pivoted_by_harmonic(&solver, &omegas, &re, &im, dofs);
+            let (mut got_re, mut got_im) = (re.clone(), im.clone());
+            solver
+                .solve_harmonics(&omegas, &mut got_re, &mut got_im)
+                .expect("regular");
+            for i in 0..count {
+                let size = (0..dofs)
+                    .map(|d| expected[d * count + i].norm())
+                    .fold(0.0, f64::max);
+                for d in 0..dofs {
+                    let got = Complex64::new(got_re[d * count + i], got_im[d * count + i]);
+                    let error = (got - expected[d * count + i]).norm();
+                    assert!(
+                        error <= 1e-12 * size,
+                        "{model:?} {load:?} omega {} dof {d}: {got} against {}",
+                        omegas[i],
+                        expected[d * count + i]
+                    );
+                }
+            }
+            // The same harmonics one at a time give the same numbers: a
+            // harmonic's result does not depend on its neighbours.
+            for i in [0, 17, count - 1] {
+                let (mut one_re, mut one_im): (Vec<f64>, Vec<f64>) = (0..dofs)
+                    .map(|d| (re[d * count + i], im[d * count + i]))
+                    .unzip();
+                solver
+                    .solve_harmonics(&omegas[i..=i], &mut one_re, &mut one_im)
+                    .expect("regular");
+                for d in 0..dofs {
+                    assert_eq!(one_re[d], got_re[d * count + i]);
+                    assert_eq!(one_im[d], got_im[d * count + i]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_pivot_too_small_for_the_fixed_order_falls_back_to_pivoting() {
+    // Undamped, two masses on springs: at ω² = k₁/m₁ the first pivot
+    // k₁ − ω² m₁ vanishes (to round-off) though the matrix is regular, so
+    // elimination without pivoting would divide by almost nothing.
+    let (m1, m2, k1, k2, k12) = (2.0, 3.0, 800.0, 900.0, 300.0);
+    let mass = DMatrix::from_row_slice(2, 2, &[m1, 0.0, 0.0, m2]);
+    let damping = DMatrix::zeros(2, 2);
+    let stiffness = DMatrix::from_row_slice(2, 2, &[k1, -k12, -k12, k2]);
+    let solver = HarmonicSolver::new([&mass, &damping, &stiffness], &[0, 1]);
+    let resonance = (k1 / m1).sqrt();
+    let omegas = [1.0, resonance, 30.0];
+    let re = [1.0, 2.0, 3.0, 0.5, -1.0, 0.25];
+    let im = [0.0; 6];
+    let expected = pivoted_by_harmonic(&solver, &omegas, &re, &im, 2);
+    let (mut got_re, mut got_im) = (re, im);
+    solver
+        .solve_harmonics(&omegas, &mut got_re, &mut got_im)
+        .expect("regular");
+    // The harmonic at the resonance took the pivoting solve itself.
+    for d in 0..2 {
+        assert_eq!(
+            Complex64::new(got_re[d * 3 + 1], got_im[d * 3 + 1]),
+            expected[d * 3 + 1]
+        );
+    }
+    // Its response, checked against the closed form of the 2 × 2 inverse.
+    let det = (k1 - resonance * resonance * m1) * (k2 - resonance * resonance * m2) - k12 * k12;
+    let x0 = ((k2 - resonance * resonance * m2) * re[1] + k12 * re[4]) / det;
+    assert!(
+        (got_re[1] - x0).abs() <= 1e-9 * x0.abs(),
+        "{} against {x0}",
+        got_re[1]
+    );
+    for i in [0, 2] {
+        for d in 0..2 {
+            let got = Complex64::new(got_re[d * 3 + i], got_im[d * 3 + i]);
+            assert!((got - expected[d * 3 + i]).norm() <= 1e-12 * expected[d * 3 + i].norm());
+        }
+    }
+}
