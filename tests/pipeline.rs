@@ -91,7 +91,7 @@ fn run_with(
             .count() as u64;
         Outcome {
             planner: planner.results,
-            analyzer,
+            analyzer: analyzer.to_map(),
             jobs_per_worker,
             requeued: planner.requeued,
             abandoned,

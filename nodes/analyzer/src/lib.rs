@@ -19,6 +19,7 @@ pub mod montecarlo;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod optimize;
+pub mod outcomes;
 #[cfg(feature = "node")]
 pub mod output;
 pub mod plot;

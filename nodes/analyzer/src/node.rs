@@ -8,11 +8,12 @@
 //! 3. Collects the accepted results of every job of both phases (keyed by
 //!    job id, first copy wins; the planner already de-duplicates), each
 //!    decoded once on arrival into what the analysis reads: a run's
-//!    outputs or its error, not the whole wire message.
+//!    outputs or its error, not the whole wire message, and of a Monte
+//!    Carlo run only W, in a table ([`crate::outcomes`]).
 //! 4. Calls `finish` (the report) with the results in job-id order and
 //!    publishes the completion, after which the planner ends the study.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::ops::ControlFlow;
 
 use iceoryx2::config::Config;
@@ -27,6 +28,7 @@ use railopt_messages::{
 };
 use railopt_planner::study::StudyPlan;
 
+use crate::outcomes::Outcomes;
 use crate::study::JobOutcome;
 use railopt_planner::wire::encode_decision;
 
@@ -41,20 +43,16 @@ pub trait StudyAnalysis {
     fn decide(
         &mut self,
         surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobOutcome>,
+        results: &Outcomes,
     ) -> Result<(DecisionWire, Vec<u64>), String>;
-    /// Whether the analysis needs only W of job `id` (the Monte Carlo
-    /// stage's runs): its further outputs are then not kept, so a long
-    /// stage costs the analyzer a W a run.
-    fn needs_only_w(&self, _id: u64) -> bool {
-        false
+    /// The jobs of which the analysis needs only W (the Monte Carlo
+    /// stage's runs, known with the decision): kept in a table, so a long
+    /// stage costs the analyzer 9 bytes a run.
+    fn montecarlo_ids(&self) -> Option<std::ops::Range<u64>> {
+        None
     }
     /// Everything arrived: write the report.
-    fn finish(
-        &mut self,
-        surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobOutcome>,
-    ) -> Result<(), String>;
+    fn finish(&mut self, surrogates: &Surrogates, results: &Outcomes) -> Result<(), String>;
 }
 
 /// The study's analysis: the robust design on the surrogate decides
@@ -83,7 +81,7 @@ impl StudyAnalysis for StudyReport<'_> {
     fn decide(
         &mut self,
         surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobOutcome>,
+        results: &Outcomes,
     ) -> Result<(DecisionWire, Vec<u64>), String> {
         let started = std::time::Instant::now();
         let robust =
@@ -98,17 +96,13 @@ impl StudyAnalysis for StudyReport<'_> {
         Ok((wire, ids))
     }
 
-    fn needs_only_w(&self, id: u64) -> bool {
+    fn montecarlo_ids(&self) -> Option<std::ops::Range<u64>> {
         self.robust
             .as_ref()
-            .is_some_and(|robust| robust.phase_two.montecarlo.ids().contains(&id))
+            .map(|robust| robust.phase_two.montecarlo.ids())
     }
 
-    fn finish(
-        &mut self,
-        surrogates: &Surrogates,
-        results: &BTreeMap<u64, JobOutcome>,
-    ) -> Result<(), String> {
+    fn finish(&mut self, surrogates: &Surrogates, results: &Outcomes) -> Result<(), String> {
         let robust = self
             .robust
             .as_ref()
@@ -156,7 +150,7 @@ pub enum AnalyzerError {
 pub fn run_analyzer<S: Service>(
     config: &Config,
     analysis: &mut dyn StudyAnalysis,
-) -> Result<BTreeMap<u64, JobOutcome>, AnalyzerError>
+) -> Result<Outcomes, AnalyzerError>
 where
     Listener<S>: SynchronousMultiplexing,
 {
@@ -208,8 +202,10 @@ where
         Ok(())
     };
 
+    // The jobs the report needs outside the Monte Carlo table (all of
+    // whose jobs it needs).
     let mut wanted: BTreeSet<u64> = analysis.phase_one_ids().into_iter().collect();
-    let mut results: BTreeMap<u64, JobOutcome> = BTreeMap::new();
+    let mut results = Outcomes::new();
     // How many of `wanted` are in `results`: counted as they come, since
     // looking them all up at every wake-up grows with the square of a
     // study's size.
@@ -226,16 +222,8 @@ where
                 .receive()
                 .map_err(fail(msg::ACCEPTED, "receiving"))?
             {
-                if let std::collections::btree_map::Entry::Vacant(slot) =
-                    results.entry(sample.job_id)
-                {
-                    let mut kept = outcome(&sample);
-                    if let Ok(outputs) = &mut kept
-                        && analysis.needs_only_w(sample.job_id)
-                    {
-                        outputs.extra.clear();
-                    }
-                    slot.insert(kept);
+                if !results.contains(sample.job_id) {
+                    results.insert(sample.job_id, outcome(&sample));
                     wanted_arrived += usize::from(wanted.contains(&sample.job_id));
                 }
             }
@@ -255,13 +243,17 @@ where
             // design calibrates the limits' margins) as well as the model.
             if model.is_none()
                 && pending.is_some()
-                && decision_inputs.iter().all(|id| results.contains_key(id))
+                && decision_inputs.iter().all(|&id| results.contains(id))
                 && let Some(fitted) = pending.take()
             {
                 match analysis.decide(&fitted, &results) {
                     Ok((decision, phase_two)) => {
-                        for id in phase_two {
-                            if wanted.insert(id) && results.contains_key(&id) {
+                        if let Some(ids) = analysis.montecarlo_ids() {
+                            results.set_montecarlo(ids);
+                        }
+                        let table = results.montecarlo_ids();
+                        for id in phase_two.into_iter().filter(|id| !table.contains(id)) {
+                            if wanted.insert(id) && results.contains(id) {
                                 wanted_arrived += 1;
                             }
                         }
@@ -282,10 +274,11 @@ where
             if !done
                 && let Some(fitted) = &model
                 && wanted_arrived == wanted.len()
+                && results.montecarlo_complete()
             {
                 done = true;
                 // Only the study's own jobs (a stray id is dropped).
-                results.retain(|id, _| wanted.contains(id));
+                results.retain_outside(|id| wanted.contains(&id));
                 match analysis.finish(fitted, &results) {
                     Ok(()) => complete(true, "")?,
                     Err(message) => {

@@ -28,6 +28,7 @@ use crate::feasibility::{
 };
 use crate::montecarlo::MonteCarloResults;
 use crate::optimize::{SearchSettings, maximize, maximize_constrained};
+use crate::outcomes::Outcomes;
 use crate::{
     AnalysisError, Anova, Comparison, Goal, InnerArray, Optimum, TaguchiAnalysis, analyze, compare,
     noise_anova, predict_at, rank::kendall_tau, sn_ratio,
@@ -259,7 +260,7 @@ pub fn decision_inputs(plan: &StudyPlan) -> Vec<u64> {
 fn crossed_shortfall(
     plan: &StudyPlan,
     surrogates: &Surrogates,
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
     output: &str,
 ) -> Result<Option<f64>, AnalysisError> {
     let model = surrogate_of(surrogates, output)?;
@@ -272,7 +273,7 @@ fn crossed_shortfall(
         let Stage::Truth { inner, .. } = job.stage else {
             continue;
         };
-        let simulated = match results.get(&id) {
+        let simulated = match results.get(id) {
             Some(Ok(outputs)) => outputs.get(output),
             Some(Err(_)) => None,
             None => return Err(AnalysisError::MissingResult { job: id }),
@@ -298,7 +299,7 @@ fn crossed_shortfall(
 pub fn decide(
     plan: &StudyPlan,
     surrogates: &Surrogates,
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
 ) -> Result<RobustOutcome, AnalysisError> {
     let model = &surrogates.w;
     let crossed = plan.crossed_design();
@@ -900,19 +901,19 @@ pub struct StudyResults {
 }
 
 struct Lookup<'a> {
-    results: &'a BTreeMap<u64, JobOutcome>,
+    results: &'a Outcomes,
     failures: Vec<FailedJob>,
 }
 
 impl Lookup<'_> {
     fn w(&mut self, job: u64, stage: Stage) -> Result<f64, AnalysisError> {
-        match self.results.get(&job) {
-            Some(Ok(ride)) => Ok(ride.w),
+        match self.results.w(job) {
+            Some(Ok(w)) => Ok(w),
             Some(Err(reason)) => {
                 self.failures.push(FailedJob {
                     job,
                     stage,
-                    reason: reason.clone(),
+                    reason: reason.to_owned(),
                 });
                 Ok(f64::NAN)
             }
@@ -925,10 +926,10 @@ impl Lookup<'_> {
 /// them from the accepted results: the plan's fit task run on `results`.
 pub fn fit_surrogates(
     plan: &StudyPlan,
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
 ) -> Result<Surrogates, railopt_fitter::FitError> {
     plan.fit_task().run(|id, output| {
-        results.get(&id).map(|outcome| match outcome {
+        results.get(id).map(|outcome| match outcome {
             Ok(outputs) if output == railopt_fitter::W_OUTPUT => Ok(Some(outputs.w)),
             Ok(outputs) => Ok(outputs.get(output)),
             Err(message) => Err(message.clone()),
@@ -940,14 +941,14 @@ pub fn fit_surrogates(
 pub fn samples(
     plan: &StudyPlan,
     ids: &[u64],
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
 ) -> Result<Vec<Sample>, AnalysisError> {
     ids.iter()
         .map(|&id| {
             let job = plan
                 .job(id)
                 .ok_or(AnalysisError::MissingResult { job: id })?;
-            match results.get(&id) {
+            match results.get(id) {
                 Some(Ok(ride)) => Ok(Sample {
                     job: id,
                     inputs: plan.surrogate_point(&job.case),
@@ -969,7 +970,7 @@ pub fn assemble(
     plan: &StudyPlan,
     surrogates: &Surrogates,
     robust: &RobustOutcome,
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
 ) -> Result<StudyResults, AnalysisError> {
     let model = &surrogates.w;
     let phase_two = &robust.phase_two;
@@ -1115,7 +1116,7 @@ fn confirm_limits(
     plan: &StudyPlan,
     limits: &[DesignLimit],
     robust: &RobustOutcome,
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
     conditions: usize,
 ) -> LimitConfirmation {
     let sets = 1 + robust.decision.candidates.len();
@@ -1133,7 +1134,7 @@ fn confirm_limits(
         };
         if let (Some(slot), Some(Ok(outputs))) = (
             values.get_mut(row).and_then(|set| set.get_mut(condition)),
-            results.get(&job.id),
+            results.get(job.id),
         ) {
             for (value, limit) in slot.iter_mut().zip(limits) {
                 *value = outputs.get(&limit.output).unwrap_or(f64::NAN);
@@ -1244,7 +1245,7 @@ pub fn report_files(
     plan: &StudyPlan,
     surrogates: &Surrogates,
     robust: &RobustOutcome,
-    results: &BTreeMap<u64, JobOutcome>,
+    results: &Outcomes,
 ) -> Result<Vec<crate::report::ReportFile>, AnalysisError> {
     let assembled = assemble(plan, surrogates, robust, results)?;
     let histories = crate::report::histories(plan, &assembled)?;

@@ -5,10 +5,9 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::collections::BTreeMap;
-
+use railopt_analyzer::outcomes::Outcomes;
 use railopt_analyzer::report::{histories, render};
-use railopt_analyzer::study::{JobOutcome, assemble, decide, fit_surrogates};
+use railopt_analyzer::study::{assemble, decide, fit_surrogates};
 use railopt_planner::study::{Job, ParamSet, Stage, StudyConfig};
 use railopt_simulator::Suspension;
 
@@ -37,7 +36,7 @@ starts = 3
 runs = 8
 "#;
 
-fn run(jobs: &[Job], results: &mut BTreeMap<u64, JobOutcome>) {
+fn run(jobs: &[Job], results: &mut Outcomes) {
     for job in jobs {
         let outcome = job
             .case
@@ -52,12 +51,14 @@ fn run(jobs: &[Job], results: &mut BTreeMap<u64, JobOutcome>) {
 #[test]
 fn reduced_study_end_to_end() {
     let plan = StudyConfig::from_toml(REDUCED).unwrap().check().unwrap();
-    let mut results = BTreeMap::new();
+    let mut results = Outcomes::new();
     run(&plan.phase_one(), &mut results);
     let surrogates = fit_surrogates(&plan, &results).unwrap();
     let model = &surrogates.w;
     let robust = decide(&plan, &surrogates, &results).unwrap();
     assert!(!robust.decision.candidates.is_empty());
+    // As the analyzer node keeps them: the Monte Carlo runs' W in a table.
+    results.set_montecarlo(robust.phase_two.montecarlo.ids());
     // The best run is the inner run of largest surrogate S/N among those
     // that keep the limits.
     let limits = robust.limits.as_ref().unwrap();
@@ -113,7 +114,7 @@ fn reduced_study_end_to_end() {
     let truth = assembled.truth.as_ref().unwrap();
     for job in plan.phase_one() {
         if let Stage::Truth { inner, outer } = job.stage {
-            let Ok(ride) = &results[&job.id] else {
+            let Some(Ok(ride)) = results.get(job.id) else {
                 panic!("failed")
             };
             assert_eq!(truth.simulated_w[inner][outer], ride.w);
@@ -220,7 +221,7 @@ fn with_travel_limit(max_mm: f64) -> railopt_planner::study::StudyPlan {
 fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simulator_confirms_it() {
     // A limit no design reaches: the unconstrained choices.
     let loose = with_travel_limit(1000.0);
-    let mut results = BTreeMap::new();
+    let mut results = Outcomes::new();
     run(&loose.phase_one(), &mut results);
     let surrogates = fit_surrogates(&loose, &results).unwrap();
     assert_eq!(surrogates.outputs.len(), 1);
@@ -258,7 +259,7 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
     let mut simulated_worst = vec![f64::NEG_INFINITY; free_limits.inner_worst.len()];
     for job in loose.phase_one() {
         if let Stage::Truth { inner, .. } = job.stage {
-            let Ok(outputs) = &results[&job.id] else {
+            let Some(Ok(outputs)) = results.get(job.id) else {
                 panic!("failed")
             };
             let travel = outputs.get("secondary_travel_max_mm").unwrap();
@@ -334,7 +335,7 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
                 ParamSet::Initial => 0,
                 ParamSet::Candidate(k) => k + 1,
             };
-            let Ok(outputs) = &results[&job.id] else {
+            let Some(Ok(outputs)) = results.get(job.id) else {
                 panic!("failed")
             };
             maxima[row] = maxima[row].max(outputs.get("secondary_travel_max_mm").unwrap());

@@ -16,7 +16,8 @@ use super::limits::limits;
 use super::montecarlo::montecarlo;
 use super::sections::*;
 use super::{Inputs, NamedHistory, ReportFile, SECTIONS, Section, render};
-use crate::study::{FailedJob, JobOutcome, StudyResults, assemble, decide, fit_surrogates};
+use crate::outcomes::Outcomes;
+use crate::study::{FailedJob, StudyResults, assemble, decide, fit_surrogates};
 
 mod html;
 
@@ -54,7 +55,7 @@ fn fake_secondary_travel(x: &[f64]) -> f64 {
     10.0 + 3500.0 / x[2] + 0.03 * x[4]
 }
 
-fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut BTreeMap<u64, JobOutcome>) {
+fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut Outcomes) {
     for job in jobs {
         let x = plan.surrogate_point(&job.case);
         let w = fake_w(&x);
@@ -79,18 +80,20 @@ struct Fixture {
     plan: StudyPlan,
     results: StudyResults,
     /// Every job's outcome, as the analyzer received it.
-    outcomes: BTreeMap<u64, JobOutcome>,
+    outcomes: Outcomes,
 }
 
 static FIXTURE: LazyLock<Fixture> = LazyLock::new(|| {
     let plan = StudyConfig::from_toml(SMALL)
         .and_then(|config| config.check())
         .expect("the fixture study is valid");
-    let mut outcomes = BTreeMap::new();
+    let mut outcomes = Outcomes::new();
     run(&plan, &plan.phase_one(), &mut outcomes);
     let surrogates =
         fit_surrogates(&plan, &outcomes).expect("the fake outputs are smooth enough to fit");
     let robust = decide(&plan, &surrogates, &outcomes).expect("decision");
+    // As the analyzer node does once it has decided.
+    outcomes.set_montecarlo(robust.phase_two.montecarlo.ids());
     let phase_two = plan.phase_two(&robust.decision).expect("phase two");
     run(&plan, &phase_two.jobs(&plan), &mut outcomes);
     let results = assemble(&plan, &surrogates, &robust, &outcomes).expect("assembled results");
@@ -1365,7 +1368,7 @@ fn the_monte_carlo_table_is_the_statistics_of_the_stages_runs() {
             by_set
                 .entry(name)
                 .or_default()
-                .push((sample, f.outcomes[&job.id].as_ref().expect("a run").w));
+                .push((sample, f.outcomes.w(job.id).expect("held").expect("a run")));
         }
     }
     let limit = f.plan.config.montecarlo.limit_w;
