@@ -440,10 +440,10 @@ impl LimitSignals {
     pub fn from_outputs(mut signals: Vec<Vec<f64>>, static_wheel_load_n: f64) -> Self {
         let mut wheel_unloading = signals.split_off((AIR_SPRINGS + AXLE_BOXES).min(signals.len()));
         let axle_box_m = signals.split_off(AIR_SPRINGS.min(signals.len()));
+        // One division, then a product a sample.
+        let per_newton = -1.0 / static_wheel_load_n;
         for signal in &mut wheel_unloading {
-            signal
-                .iter_mut()
-                .for_each(|dq| *dq = -*dq / static_wheel_load_n);
+            signal.iter_mut().for_each(|dq| *dq *= per_newton);
         }
         Self {
             air_spring_m: signals,

@@ -225,7 +225,17 @@ impl Windowing {
     fn new(signal_m_s2: &[f64], rate_hz: f64, settings: &RideSettings) -> Result<Self, SimError> {
         validate(settings, "ride")?;
         let n = validate_rate(settings, rate_hz)?;
-        if let Some((index, &value)) = signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite())
+        // A pass without a branch per sample (0·x is NaN only for a
+        // non-finite x); the sample is looked for only when there is one.
+        let lanes = signal_m_s2.chunks(8).fold([0.0; 8], |mut lanes, chunk| {
+            for (lane, &x) in lanes.iter_mut().zip(chunk) {
+                *lane += x * 0.0;
+            }
+            lanes
+        });
+        if lanes.iter().any(|lane| !lane.is_finite())
+            && let Some((index, &value)) =
+                signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite())
         {
             return Err(SimError::NonFiniteSample { index, value });
         }
@@ -251,12 +261,14 @@ impl Windowing {
     }
 
     /// Hands the one-sided peak amplitudes `A_k`, k = 0..=N/2, of each
-    /// window to `per_window`, in time order. Each window has its own mean
-    /// removed first, so a slow drift of the signal does not leak into the
-    /// lowest bins.
+    /// window to `per_window`, in time order; only the bins `wanted` are
+    /// worked out (the others hold whatever they held). Each window has its
+    /// own mean removed first, so a slow drift of the signal does not leak
+    /// into the lowest bins.
     fn for_each(
         &self,
         signal_m_s2: &[f64],
+        wanted: std::ops::Range<usize>,
         mut per_window: impl FnMut(&[f64]),
     ) -> Result<(), SimError> {
         let n = self.n;
@@ -275,7 +287,8 @@ impl Windowing {
                 .map_err(|_| SimError::Numerical {
                     stage: "FFT of a ride window",
                 })?;
-            for (k, (amplitude, value)) in amplitudes.iter_mut().zip(&spectrum).enumerate() {
+            let bins = amplitudes.iter_mut().zip(&spectrum).enumerate();
+            for (k, (amplitude, value)) in bins.skip(wanted.start).take(wanted.len()) {
                 // Bins 0 and n/2 (even n) hold their component's full
                 // amplitude once; every other bin holds half of it.
                 let scale = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
@@ -317,7 +330,7 @@ pub fn amplitude_spectrum(
     let windowing = Windowing::new(signal_m_s2, rate_hz, settings)?;
     let mut sum = vec![0.0; windowing.n / 2 + 1];
     let mut windows = 0usize;
-    windowing.for_each(signal_m_s2, |amplitudes| {
+    windowing.for_each(signal_m_s2, 0..windowing.n / 2 + 1, |amplitudes| {
         for (acc, a) in sum.iter_mut().zip(amplitudes) {
             *acc += a;
         }
@@ -370,7 +383,12 @@ pub fn sperling(
         .collect();
 
     let mut window_w = Vec::new();
-    windowing.for_each(signal_m_s2, |amplitudes| {
+    // Only the band's bins are weighed.
+    let wanted = match (bins.first(), bins.last()) {
+        (Some(&(first, _)), Some(&(last, _))) => first..last + 1,
+        _ => 0..0,
+    };
+    windowing.for_each(signal_m_s2, wanted, |amplitudes| {
         let mut total = 0.0;
         for &(k, c) in &bins {
             let amplitude = amplitudes[k];

@@ -20,6 +20,9 @@
 //! Rails: `z_L = z_v + b φ_c`, `z_R = z_v − b φ_c` (left rail first; y points
 //! to the left as in [`crate::vehicle`]).
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -130,6 +133,49 @@ pub struct Harmonics {
     pub right: Vec<Complex64>,
 }
 
+/// What a realisation's amplitudes depend on (not its seed).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct AmplitudeKey {
+    spectrum: Spectrum,
+    first: usize,
+    last: usize,
+    /// Bits of ΔΩ and of b.
+    d_omega: u64,
+    b: u64,
+}
+
+/// The amplitudes `(a_v, a_c b)` of a band's harmonics.
+type Amplitudes = Rc<[(f64, f64)]>;
+
+/// Amplitude sets a thread keeps.
+const KEPT_AMPLITUDES: usize = 4;
+
+thread_local! {
+    /// The amplitudes `(a_v, a_c b)` of the harmonics, by what they depend
+    /// on: every run of a study has the same spectrum, band, section and
+    /// rail spacing, and only its random phases differ.
+    static AMPLITUDES: RefCell<Vec<(AmplitudeKey, Amplitudes)>> = RefCell::default();
+}
+
+/// The amplitudes of `key`, made by `make` the first time on this thread.
+fn amplitudes(key: AmplitudeKey, make: impl FnOnce() -> Amplitudes) -> Amplitudes {
+    if let Some(found) = AMPLITUDES.with_borrow(|kept| {
+        kept.iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, a)| Rc::clone(a))
+    }) {
+        return found;
+    }
+    let made = make();
+    AMPLITUDES.with_borrow_mut(|kept| {
+        if kept.len() == KEPT_AMPLITUDES {
+            kept.remove(0);
+        }
+        kept.push((key, Rc::clone(&made)));
+    });
+    made
+}
+
 impl Harmonics {
     /// Draws the realisation for checked `settings` (see the module doc).
     pub fn new(settings: &TrackSettings, b: f64) -> Result<Self, SimError> {
@@ -145,14 +191,28 @@ impl Harmonics {
         let count = last + 1 - first;
         let mut left = Vec::with_capacity(count);
         let mut right = Vec::with_capacity(count);
-        for k in first..=last {
-            let omega = k as f64 * d_omega;
-            let a_v = (2.0 * vertical_psd(settings.spectrum, omega) * d_omega).sqrt();
-            let a_c = (2.0 * cross_level_psd(settings.spectrum, omega, b) * d_omega).sqrt();
+        let key = AmplitudeKey {
+            spectrum: settings.spectrum,
+            first,
+            last,
+            d_omega: d_omega.to_bits(),
+            b: b.to_bits(),
+        };
+        let amplitudes = amplitudes(key, || {
+            (first..=last)
+                .map(|k| {
+                    let omega = k as f64 * d_omega;
+                    let a_v = (2.0 * vertical_psd(settings.spectrum, omega) * d_omega).sqrt();
+                    let a_c = (2.0 * cross_level_psd(settings.spectrum, omega, b) * d_omega).sqrt();
+                    (a_v, a_c * b)
+                })
+                .collect()
+        });
+        for &(a_v, a_c_b) in amplitudes.iter() {
             let phase_v: f64 = profile_rng.random::<f64>() * std::f64::consts::TAU;
             let phase_c: f64 = cross_rng.random::<f64>() * std::f64::consts::TAU;
             let zv = Complex64::from_polar(a_v, phase_v);
-            let zc = Complex64::from_polar(a_c * b, phase_c);
+            let zc = Complex64::from_polar(a_c_b, phase_c);
             left.push(zv + zc);
             right.push(zv - zc);
         }

@@ -526,3 +526,50 @@ fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
         assert_eq!(fresh, one_thread, "{solver:?}");
     }
 }
+
+#[test]
+fn a_realisation_is_the_same_whatever_the_thread_drew_before() {
+    // A thread keeps the amplitudes of the bands it drew; what it drew
+    // before must not leak into another band, rail spacing or spectrum.
+    let draws = [
+        (TrackSettings::default(), 0.75),
+        (
+            TrackSettings {
+                min_wavelength_m: 2.0,
+                seed: 7,
+                ..TrackSettings::default()
+            },
+            0.75,
+        ),
+        (TrackSettings::default(), 0.7175),
+        (
+            TrackSettings {
+                spectrum: Spectrum::GermanLow,
+                ..TrackSettings::default()
+            },
+            0.75,
+        ),
+        (
+            TrackSettings {
+                section_length_m: 1500.0,
+                ..TrackSettings::default()
+            },
+            0.75,
+        ),
+        (TrackSettings::default(), 0.75),
+    ];
+    let in_turn: Vec<_> = draws
+        .iter()
+        .map(|(settings, b)| track::Harmonics::new(settings, *b).expect("valid"))
+        .collect();
+    for ((settings, b), drawn) in draws.iter().zip(&in_turn) {
+        let fresh = std::thread::scope(|s| {
+            s.spawn(|| track::Harmonics::new(settings, *b).expect("valid"))
+                .join()
+                .expect("thread")
+        });
+        assert_eq!(drawn, &fresh, "{settings:?}, b = {b}");
+    }
+    assert_ne!(in_turn[0], in_turn[2], "another rail spacing");
+    assert_eq!(in_turn[0], in_turn[5]);
+}
