@@ -205,6 +205,20 @@ fn hann(n: usize) -> Rc<[f64]> {
     })
 }
 
+/// Whether every sample is finite, checked four lanes at a time without
+/// a branch per sample: `0·x` is 0 for a finite x and NaN otherwise.
+pub(crate) fn all_finite(signal: &[f64]) -> bool {
+    let mut lanes = [0.0; 4];
+    let chunks = signal.chunks_exact(4);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (lane, &x) in lanes.iter_mut().zip(chunk) {
+            *lane += x * 0.0;
+        }
+    }
+    lanes.iter().all(|&lane| lane == 0.0) && rest.iter().all(|x| x.is_finite())
+}
+
 /// The ride index's cut of a signal into windows: length, hop and weights.
 struct Windowing {
     /// Samples per window.
@@ -225,15 +239,8 @@ impl Windowing {
     fn new(signal_m_s2: &[f64], rate_hz: f64, settings: &RideSettings) -> Result<Self, SimError> {
         validate(settings, "ride")?;
         let n = validate_rate(settings, rate_hz)?;
-        // A pass without a branch per sample (0·x is NaN only for a
-        // non-finite x); the sample is looked for only when there is one.
-        let lanes = signal_m_s2.chunks(8).fold([0.0; 8], |mut lanes, chunk| {
-            for (lane, &x) in lanes.iter_mut().zip(chunk) {
-                *lane += x * 0.0;
-            }
-            lanes
-        });
-        if lanes.iter().any(|lane| !lane.is_finite())
+        // The sample is looked for only when there is one.
+        if !all_finite(signal_m_s2)
             && let Some((index, &value)) =
                 signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite())
         {

@@ -454,6 +454,10 @@ impl CheckedCase {
     pub fn run_with_limits(&self) -> Result<(RunOutput, LimitSignals), SimError> {
         let signals = self.signals()?;
         let output = self.evaluate(&signals)?;
+        // The caller keeps the limit signals; the accelerations go back.
+        [signals.front, signals.centre, signals.rear]
+            .into_iter()
+            .for_each(keep);
         Ok((output, signals.limits))
     }
 
@@ -490,7 +494,7 @@ impl CheckedCase {
             .chain(&signals.limits.air_spring_m)
             .chain(&signals.limits.axle_box_m)
             .chain(&signals.limits.wheel_unloading)
-            .all(|s| all_finite(s));
+            .all(|s| ride::all_finite(s));
         if all_finite {
             Ok(signals)
         } else {
@@ -610,10 +614,8 @@ impl CheckedCase {
         solver.solve_harmonics(&omegas, response_re, response_im)?;
         // Each output sets the rows it reads.
         let mut amplitudes = split(2);
-        // One spectrum and one period's signal, used by each output in
-        // turn: they stay in the cache.
+        // One spectrum, used by each output in turn: it stays in the cache.
         let mut spectrum = inverse.make_input_vec();
-        let mut period = scratch(n);
         // Row 0 of `amplitudes`, each harmonic times its factor (if any).
         let mut signal_of = |amplitudes: &SplitAmplitudes,
                              factors: Option<&[f64]>,
@@ -628,7 +630,7 @@ impl CheckedCase {
                     Complex64::new(re[i], im[i])
                 }),
             }
-            self.recorded(inverse.as_ref(), &mut spectrum, &mut period, stage)
+            self.recorded(inverse.as_ref(), &mut spectrum, stage)
         };
         // −ω², which turns a displacement's amplitude into its acceleration's.
         let minus_omega_squared: Vec<f64> = omegas.iter().map(|&w| -w * w).collect();
@@ -646,7 +648,6 @@ impl CheckedCase {
             let stage = "inverse FFT of a limit output";
             limit_signals.push(signal_of(&amplitudes, None, stage)?);
         }
-        keep(period);
         for buffers in [responses, rails, amplitudes] {
             let (re, im) = buffers.into_buffers();
             keep(re);
@@ -702,35 +703,30 @@ impl CheckedCase {
                 }
             }
         }
-        let mut period = scratch(n);
-        let signals = spectra
+        spectra
             .into_iter()
             .map(|spectrum| {
                 let stage = "inverse FFT of a limit output's rail part";
                 spectrum
-                    .map(|mut spectrum| {
-                        self.recorded(inverse.as_ref(), &mut spectrum, &mut period, stage)
-                    })
+                    .map(|mut spectrum| self.recorded(inverse.as_ref(), &mut spectrum, stage))
                     .transpose()
             })
-            .collect::<Result<Vec<_>, _>>();
-        keep(period);
-        signals
+            .collect()
     }
 
     /// The recorded samples (the first of the period) of a half spectrum
-    /// built with [`add_harmonic`], through `period`, a buffer of the
-    /// period's length (the transform uses `spectrum` as scratch).
+    /// built with [`add_harmonic`] (the transform uses `spectrum` as
+    /// scratch): the whole period transformed into a kept buffer, then cut
+    /// to the record, so nothing is copied.
     fn recorded(
         &self,
         inverse: &dyn ComplexToReal<f64>,
         spectrum: &mut [Complex64],
-        period: &mut [f64],
         stage: &'static str,
     ) -> Result<Vec<f64>, SimError> {
-        inverse_fft(inverse, spectrum, period, stage)?;
-        let mut signal = scratch(self.record);
-        signal.copy_from_slice(&period[..self.record]);
+        let mut signal = scratch(self.samples);
+        inverse_fft(inverse, spectrum, &mut signal, stage)?;
+        signal.truncate(self.record);
         Ok(signal)
     }
 
@@ -1572,8 +1568,8 @@ fn inverse_fft(
 
 /// Most buffers a thread keeps in [`BUFFERS`]: as many as a run holds at
 /// once, its 23 recorded signals (given back by [`CheckedCase::run`]) and
-/// the solvers' own (the hybrid: its frequency part's six split rows and
-/// the period's signal, then its curve part's two).
+/// the solvers' own (the hybrid: its frequency part's six split rows,
+/// then its curve part's two).
 const MAX_KEPT_BUFFERS: usize = 32;
 
 thread_local! {
@@ -1606,20 +1602,6 @@ fn scratch(len: usize) -> Vec<f64> {
         .unwrap_or_default();
     buffer.resize(len, 0.0);
     buffer
-}
-
-/// Whether every sample is finite, checked four lanes at a time without
-/// a branch per sample: `0·x` is 0 for a finite x and NaN otherwise.
-fn all_finite(signal: &[f64]) -> bool {
-    let mut lanes = [0.0; 4];
-    let chunks = signal.chunks_exact(4);
-    let rest = chunks.remainder();
-    for chunk in chunks {
-        for (lane, &x) in lanes.iter_mut().zip(chunk) {
-            *lane += x * 0.0;
-        }
-    }
-    lanes.iter().all(|&lane| lane == 0.0) && rest.iter().all(|x| x.is_finite())
 }
 
 /// A [`scratch`] buffer of `len` zeros, for a caller that adds to it.

@@ -491,8 +491,10 @@ fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
     // Sampled speeds give nearly every run its own record length, so a
     // worker's thread meets many FFT lengths in an order set by the pool;
     // each run must come out bit for bit as on a fresh thread, with
-    // either solver a study runs.
-    for solver in [SolverKind::Hybrid, SolverKind::Time] {
+    // every solver (the frequency solver on straight track). Its buffers
+    // come back to the thread after each run and hold the last run's
+    // numbers when the next takes them.
+    for solver in [SolverKind::Hybrid, SolverKind::Time, SolverKind::Freq] {
         let case = |speed_kmh: f64| {
             let mut case = SimulationCase::default();
             case.settings.solver = solver;
@@ -501,7 +503,7 @@ fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
             case.settings.record_s = 10.0;
             case.settings.ride.window_s = 2.0;
             case.condition.speed_kmh = speed_kmh;
-            case.condition.radius_m = Some(7000.0);
+            case.condition.radius_m = (solver != SolverKind::Freq).then_some(7000.0);
             case
         };
         let speeds: Vec<f64> = (0..40)
