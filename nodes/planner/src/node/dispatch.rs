@@ -489,7 +489,8 @@ impl<'p, R> Planner<'p, R> {
             .unwrap_or_default();
         let mut replayed = 0;
         for job in listed.iter().chain(&replayed_generated) {
-            let Some(record) = self.replay.get(&job.id) else {
+            // Its result takes its place: the record is not needed again.
+            let Some(record) = self.replay.remove(&job.id) else {
                 continue;
             };
             if record.command != self.command {

@@ -118,22 +118,24 @@ pub fn read_journal(path: &Path) -> Result<BTreeMap<u64, JournalRecord>, Planner
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
         Err(e) => return Err(journal_err(e.to_string())),
     };
-    let lines: Vec<String> = std::io::BufReader::new(file)
-        .lines()
-        .collect::<Result<_, _>>()
-        .map_err(|e| journal_err(e.to_string()))?;
+    // Line by line: a long study's journal is hundreds of megabytes, and
+    // only its records are kept. A bad line is an error once another line
+    // follows it.
     let mut records = BTreeMap::new();
-    let count = lines.len();
-    for (index, line) in lines.iter().enumerate() {
+    let mut bad: Option<String> = None;
+    for (index, line) in std::io::BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(|e| journal_err(e.to_string()))?;
+        if let Some(reason) = bad.take() {
+            return Err(journal_err(reason));
+        }
         if line.trim().is_empty() {
             continue;
         }
-        match serde_json::from_str::<JournalRecord>(line) {
+        match serde_json::from_str::<JournalRecord>(&line) {
             Ok(record) => {
                 records.insert(record.job_id, record);
             }
-            Err(_) if index + 1 == count => {}
-            Err(e) => return Err(journal_err(format!("line {}: {e}", index + 1))),
+            Err(e) => bad = Some(format!("line {}: {e}", index + 1)),
         }
     }
     Ok(records)
