@@ -488,8 +488,14 @@ impl OrderedElimination {
             .iter()
             .map(|e: &(usize, f64, f64, f64)| e.0)
             .collect();
+        // The diagonal too: a DOF with nothing on it (no mass, spring or
+        // damper) must read zero, not the scratch's last contents, and so
+        // fail its pivot.
         let fills = (0..n)
-            .flat_map(|p| later[p].iter().flat_map(move |&j| [p * n + j, j * n + p]))
+            .flat_map(|p| {
+                let off_diagonal = later[p].iter().flat_map(move |&j| [p * n + j, j * n + p]);
+                std::iter::once(p * n + p).chain(off_diagonal)
+            })
             .filter(|index| !set.contains(index))
             .collect();
         Self {
@@ -549,7 +555,14 @@ impl OrderedElimination {
             for h in 0..HARMONIC_LANES {
                 let (re, im) = (pivot_re[h], pivot_im[h]);
                 let size = re * re + im * im;
-                margin[h] = margin[h].min(size - PIVOT_THRESHOLD * PIVOT_THRESHOLD * below[h]);
+                // An overflowing size would give a zero inverse that
+                // passes the finite check: it fails here instead.
+                let share = if size < f64::INFINITY {
+                    size - PIVOT_THRESHOLD * PIVOT_THRESHOLD * below[h]
+                } else {
+                    f64::NEG_INFINITY
+                };
+                margin[h] = margin[h].min(share);
                 let scale = 1.0 / size;
                 pivot_re[h] = re * scale;
                 pivot_im[h] = -im * scale;

@@ -412,3 +412,18 @@ fn a_pivot_too_small_for_the_fixed_order_falls_back_to_pivoting() {
         }
     }
 }
+
+#[test]
+fn a_dof_with_nothing_on_it_is_singular_side_by_side_as_one_at_a_time() {
+    // DOF 1 has no mass, spring or damper: its own part, and singular. It
+    // is solved after DOF 0's part, whose entries the scratch still holds.
+    let mass = DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 0.0]);
+    let damping = DMatrix::from_row_slice(2, 2, &[3.0, 0.0, 0.0, 0.0]);
+    let stiffness = DMatrix::from_row_slice(2, 2, &[800.0, 0.0, 0.0, 0.0]);
+    let solver = HarmonicSolver::new([&mass, &damping, &stiffness], &[0, 1]);
+    let omegas = [5.0, 7.0];
+    let (mut re, mut im) = ([1.0, 1.0, 1.0, 1.0], [0.0; 4]);
+    let mut force = vec![Complex64::new(1.0, 0.0); 2];
+    assert!(solver.solve(5.0, &mut force, &mut Vec::new()).is_err());
+    assert!(solver.solve_harmonics(&omegas, &mut re, &mut im).is_err());
+}

@@ -121,17 +121,19 @@ pub fn read_journal(path: &Path) -> Result<BTreeMap<u64, JournalRecord>, Planner
     // Line by line: a long study's journal is hundreds of megabytes, and
     // only its records are kept. A bad line is an error once another line
     // follows it.
+    // Lines as bytes: a line torn inside a multi-byte character is only a
+    // bad last line.
     let mut records = BTreeMap::new();
     let mut bad: Option<String> = None;
-    for (index, line) in std::io::BufReader::new(file).lines().enumerate() {
+    for (index, line) in std::io::BufReader::new(file).split(b'\n').enumerate() {
         let line = line.map_err(|e| journal_err(e.to_string()))?;
         if let Some(reason) = bad.take() {
             return Err(journal_err(reason));
         }
-        if line.trim().is_empty() {
+        if line.trim_ascii().is_empty() {
             continue;
         }
-        match serde_json::from_str::<JournalRecord>(&line) {
+        match serde_json::from_slice::<JournalRecord>(&line) {
             Ok(record) => {
                 records.insert(record.job_id, record);
             }
@@ -141,6 +143,27 @@ pub fn read_journal(path: &Path) -> Result<BTreeMap<u64, JournalRecord>, Planner
     Ok(records)
 }
 
+/// The length of `file` up to and with its last newline (0 without one),
+/// read backwards a block at a time: a journal is hundreds of megabytes.
+fn whole_lines_len(file: &std::fs::File) -> std::io::Result<u64> {
+    use std::io::{Read, Seek, SeekFrom};
+    const BLOCK: u64 = 64 * 1024;
+    let mut reader = file;
+    let mut end = file.metadata()?.len();
+    let mut block = vec![0u8; BLOCK as usize];
+    while end > 0 {
+        let start = end.saturating_sub(BLOCK);
+        let bytes = &mut block[..(end - start) as usize];
+        reader.seek(SeekFrom::Start(start))?;
+        reader.read_exact(bytes)?;
+        if let Some(at) = bytes.iter().rposition(|&b| b == b'\n') {
+            return Ok(start + at as u64 + 1);
+        }
+        end = start;
+    }
+    Ok(0)
+}
+
 /// The journal file, open for writing.
 pub(super) struct Journal {
     path: PathBuf,
@@ -148,19 +171,30 @@ pub(super) struct Journal {
 }
 
 impl Journal {
-    /// Opens `path`: appending when resuming, truncating otherwise.
+    /// Opens `path`: appending when resuming, truncating otherwise. A
+    /// resumed journal loses its torn last line (one without its newline,
+    /// which [`read_journal`] skipped) first, so the first appended record
+    /// starts a line of its own.
     pub(super) fn open(path: &Path, resume: bool) -> Result<Self, PlannerError> {
+        let err = |e: std::io::Error| PlannerError::Journal {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        };
         let mut options = std::fs::OpenOptions::new();
         options.create(true);
         if resume {
-            options.append(true);
+            // Read too: its torn tail is looked for from the end.
+            options.append(true).read(true);
         } else {
             options.write(true).truncate(true);
         }
-        let file = options.open(path).map_err(|e| PlannerError::Journal {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
+        let file = options.open(path).map_err(err)?;
+        if resume {
+            let whole = whole_lines_len(&file).map_err(err)?;
+            if whole < file.metadata().map_err(err)?.len() {
+                file.set_len(whole).map_err(err)?;
+            }
+        }
         Ok(Self {
             path: path.to_owned(),
             file,
@@ -362,6 +396,51 @@ mod tests {
         assert_eq!(records.len(), 1);
         std::fs::write(&path, format!("{}\n{line}\n", &line[..line.len() / 2])).expect("write");
         assert!(read_journal(&path).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_resumed_journal_drops_its_torn_tail_before_appending() {
+        let dir = std::env::temp_dir().join(format!("railopt-torn-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("runs.jsonl");
+        let record = |id: u64, message: &str| {
+            let job = PlannedJob {
+                id,
+                stage: serde_json::Value::Null,
+                case: SimulationCase::default(),
+            };
+            let mut result = unit_result();
+            result.job_id = id;
+            let mut record = JournalRecord::new(&job, &result);
+            record.message = message.to_owned();
+            record
+        };
+        let first = serde_json::to_string(&record(1, "")).expect("serialises");
+        // The torn line ends inside the two bytes of an "é".
+        let torn = serde_json::to_string(&record(2, "vérifié")).expect("serialises");
+        let cut = torn.find('é').expect("an é") + 1;
+        std::fs::write(&path, format!("{first}\n")).expect("write");
+        let mut bytes = std::fs::read(&path).expect("read");
+        bytes.extend_from_slice(&torn.as_bytes()[..cut]);
+        std::fs::write(&path, &bytes).expect("write");
+        assert_eq!(
+            read_journal(&path).expect("a torn tail is skipped").len(),
+            1
+        );
+        let mut journal = Journal::open(&path, true).expect("opens");
+        journal.append(&[record(3, "")]).expect("appends");
+        drop(journal);
+        let records = read_journal(&path).expect("reads");
+        assert_eq!(records.keys().copied().collect::<Vec<_>>(), vec![1, 3]);
+        assert_eq!(
+            std::fs::read_to_string(&path)
+                .expect("text")
+                .lines()
+                .count(),
+            2,
+            "the torn tail is gone, the new record on a line of its own"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
