@@ -29,6 +29,7 @@ pub mod cli;
 pub mod curve;
 pub mod error;
 pub mod fft;
+mod kept;
 pub mod limits;
 pub mod modes;
 #[cfg(feature = "node")]

@@ -23,6 +23,7 @@ use crate::error::SimError;
 use crate::params::{Load, ModelKind, Suspension, VehicleParams};
 use crate::vehicle::{
     BENDING, BODY_BOUNCE, BODY_PITCH, BODY_ROLL, CheckedVehicle, FRONT_BOGIE, Model, REAR_BOGIE,
+    inverse_of_mass,
 };
 
 /// The motions a mode is named after, in report order.
@@ -109,11 +110,7 @@ pub fn vehicle_modes(
 /// The modes of an assembled model (see the module doc).
 pub fn modes(model: &Model) -> Result<Vec<Mode>, SimError> {
     let n = model.dofs();
-    let inv_mass = model
-        .mass
-        .clone()
-        .try_inverse()
-        .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
+    let inv_mass = inverse_of_mass(&model.mass)?;
     let mk = &inv_mass * &model.stiffness;
     let mc = &inv_mass * &model.damping;
     let state = DMatrix::from_fn(2 * n, 2 * n, |i, j| match (i < n, j < n) {

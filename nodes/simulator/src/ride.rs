@@ -35,6 +35,7 @@ use std::rc::Rc;
 use num_complex::Complex64;
 
 use crate::error::SimError;
+use crate::kept::{Kept, kept};
 use crate::params::{RideMethod, RideSettings, Window};
 use crate::vehicle::positive;
 
@@ -182,7 +183,7 @@ thread_local! {
     /// The Hann windows a thread used last, by length: a run weighs its
     /// three floor points with the same window, and a study's runs at one
     /// speed all do.
-    static HANN_WINDOWS: RefCell<Vec<Rc<[f64]>>> = RefCell::default();
+    static HANN_WINDOWS: Kept<usize, [f64]> = RefCell::default();
 }
 
 /// Hann windows a thread keeps.
@@ -190,18 +191,10 @@ const KEPT_HANN_WINDOWS: usize = 4;
 
 /// The Hann window of n samples, `w_i = (1 − cos(2π i / n)) / 2`.
 fn hann(n: usize) -> Rc<[f64]> {
-    HANN_WINDOWS.with_borrow_mut(|kept| {
-        if let Some(window) = kept.iter().find(|w| w.len() == n) {
-            return Rc::clone(window);
-        }
-        let window: Rc<[f64]> = (0..n)
+    kept(&HANN_WINDOWS, n, KEPT_HANN_WINDOWS, || {
+        (0..n)
             .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
-            .collect();
-        if kept.len() == KEPT_HANN_WINDOWS {
-            kept.remove(0);
-        }
-        kept.push(Rc::clone(&window));
-        window
+            .collect()
     })
 }
 

@@ -74,7 +74,8 @@ use crate::ride::{self, Direction};
 use crate::solver::{Discretised, HarmonicSolver};
 use crate::track::{self, Harmonics};
 use crate::vehicle::{
-    BODY_ROLL, CheckedVehicle, Model, Point, RAIL_INPUTS, measuring_points, non_negative, positive,
+    BODY_ROLL, CheckedVehicle, Model, Point, RAIL_INPUTS, inverse_of_mass, measuring_points,
+    non_negative, positive,
 };
 
 /// Largest number of recorded samples per signal.
@@ -917,11 +918,7 @@ impl CheckedCase {
     ) -> Result<StepOutputs, SimError> {
         let model = &self.model;
         let dofs = model.dofs();
-        let inv_mass = model
-            .mass
-            .clone()
-            .try_inverse()
-            .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
+        let inv_mass = inverse_of_mass(&model.mass)?;
         let accelerations = self
             .output_rows()
             .iter()

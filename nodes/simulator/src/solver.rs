@@ -1002,10 +1002,7 @@ pub fn hold_matrices(
     let n = mass.nrows();
     let m = forced.len();
     let s = 2 * n;
-    let inv_mass = mass
-        .clone()
-        .try_inverse()
-        .ok_or(SimError::SingularSystem { freq_hz: 0.0 })?;
+    let inv_mass = crate::vehicle::inverse_of_mass(mass)?;
     let mk = &inv_mass * stiffness;
     let mc = &inv_mass * damping;
     let size = s + 2 * m;

@@ -21,13 +21,13 @@
 //! to the left as in [`crate::vehicle`]).
 
 use std::cell::RefCell;
-use std::rc::Rc;
 
 use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::SimError;
+use crate::kept::{Kept, kept};
 use crate::params::{Spectrum, TrackSettings};
 use crate::vehicle::{non_negative, positive};
 
@@ -144,9 +144,6 @@ struct AmplitudeKey {
     b: u64,
 }
 
-/// The amplitudes `(a_v, a_c b)` of a band's harmonics.
-type Amplitudes = Rc<[(f64, f64)]>;
-
 /// Amplitude sets a thread keeps.
 const KEPT_AMPLITUDES: usize = 4;
 
@@ -154,26 +151,7 @@ thread_local! {
     /// The amplitudes `(a_v, a_c b)` of the harmonics, by what they depend
     /// on: every run of a study has the same spectrum, band, section and
     /// rail spacing, and only its random phases differ.
-    static AMPLITUDES: RefCell<Vec<(AmplitudeKey, Amplitudes)>> = RefCell::default();
-}
-
-/// The amplitudes of `key`, made by `make` the first time on this thread.
-fn amplitudes(key: AmplitudeKey, make: impl FnOnce() -> Amplitudes) -> Amplitudes {
-    if let Some(found) = AMPLITUDES.with_borrow(|kept| {
-        kept.iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, a)| Rc::clone(a))
-    }) {
-        return found;
-    }
-    let made = make();
-    AMPLITUDES.with_borrow_mut(|kept| {
-        if kept.len() == KEPT_AMPLITUDES {
-            kept.remove(0);
-        }
-        kept.push((key, Rc::clone(&made)));
-    });
-    made
+    static AMPLITUDES: Kept<AmplitudeKey, [(f64, f64)]> = RefCell::default();
 }
 
 impl Harmonics {
@@ -198,7 +176,7 @@ impl Harmonics {
             d_omega: d_omega.to_bits(),
             b: b.to_bits(),
         };
-        let amplitudes = amplitudes(key, || {
+        let amplitudes = kept(&AMPLITUDES, key, KEPT_AMPLITUDES, || {
             (first..=last)
                 .map(|k| {
                     let omega = k as f64 * d_omega;

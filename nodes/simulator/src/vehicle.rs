@@ -382,6 +382,14 @@ pub struct Model {
     pub delays_m: [f64; 4],
 }
 
+/// `M⁻¹`, for the first-order form `ẋ = A x + B f`; an error when M is
+/// singular (a validated vehicle's never is: its masses are positive).
+pub fn inverse_of_mass(mass: &DMatrix<f64>) -> Result<DMatrix<f64>, SimError> {
+    mass.clone()
+        .try_inverse()
+        .ok_or(SimError::SingularSystem { freq_hz: 0.0 })
+}
+
 impl Model {
     /// Assembles M, C, K and the rail-input matrices.
     pub fn new(v: &CheckedVehicle, kind: ModelKind) -> Self {
