@@ -30,6 +30,7 @@ pub mod curve;
 pub mod error;
 pub mod fft;
 mod kept;
+mod lanes;
 pub mod limits;
 pub mod modes;
 #[cfg(feature = "node")]
@@ -45,6 +46,7 @@ pub mod vehicle;
 pub mod wire;
 
 pub use error::SimError;
+pub use lanes::with_portable_code;
 pub use params::*;
 pub use protocol::{ModelOutputs, Simulator, SimulatorConfig};
 pub use run::{

@@ -48,6 +48,7 @@
 use num_complex::Complex64;
 
 use crate::curve::GRAVITY;
+use crate::lanes;
 use crate::vehicle::{CheckedVehicle, Model, RAIL_INPUTS, air_spring_rows, axle_boxes};
 
 /// Air springs of the car: front bogie left, right; rear bogie left, right.
@@ -264,6 +265,38 @@ impl SparseOutput {
         rails: &SplitAmplitudes,
         out: &mut SplitAmplitudes,
     ) {
+        struct Harmonics<'a> {
+            output: &'a SparseOutput,
+            omega: &'a [f64],
+            q: &'a SplitAmplitudes,
+            rails: &'a SplitAmplitudes,
+            out: &'a mut SplitAmplitudes,
+        }
+        impl lanes::Kernel for Harmonics<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self) {
+                (self.output).harmonics_here(self.omega, self.q, self.rails, self.out)
+            }
+        }
+        lanes::on_widest_unit(Harmonics {
+            output: self,
+            omega,
+            q,
+            rails,
+            out,
+        })
+    }
+
+    /// [`SparseOutput::harmonics`], compiled where it is called.
+    #[inline(always)]
+    fn harmonics_here(
+        &self,
+        omega: &[f64],
+        q: &SplitAmplitudes,
+        rails: &SplitAmplitudes,
+        out: &mut SplitAmplitudes,
+    ) {
         let len = omega.len().min(out.len);
         let (out_re, rail_re) = out.re.split_at_mut(out.len);
         let (out_im, rail_im) = out.im.split_at_mut(out.len);
@@ -465,17 +498,10 @@ impl LimitSignals {
     /// Largest unloading ΔQ/Q₀ of any wheel (negative when every wheel
     /// always carries more than its static load).
     pub fn wheel_unloading_max(&self) -> f64 {
-        self.wheel_unloading
-            .iter()
-            .flatten()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max)
+        (self.wheel_unloading.iter()).fold(f64::NEG_INFINITY, |m, signal| lanes::largest(signal, m))
     }
 }
 
 fn largest_magnitude(signals: &[Vec<f64>]) -> f64 {
-    signals
-        .iter()
-        .flatten()
-        .fold(0.0, |m: f64, x| m.max(x.abs()))
+    (signals.iter()).fold(0.0, |m, signal| lanes::largest_magnitude(signal, m))
 }

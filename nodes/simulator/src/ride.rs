@@ -198,20 +198,6 @@ fn hann(n: usize) -> Rc<[f64]> {
     })
 }
 
-/// Whether every sample is finite, checked four lanes at a time without
-/// a branch per sample: `0·x` is 0 for a finite x and NaN otherwise.
-pub(crate) fn all_finite(signal: &[f64]) -> bool {
-    let mut lanes = [0.0; 4];
-    let chunks = signal.chunks_exact(4);
-    let rest = chunks.remainder();
-    for chunk in chunks {
-        for (lane, &x) in lanes.iter_mut().zip(chunk) {
-            *lane += x * 0.0;
-        }
-    }
-    lanes.iter().all(|&lane| lane == 0.0) && rest.iter().all(|x| x.is_finite())
-}
-
 /// The ride index's cut of a signal into windows: length, hop and weights.
 struct Windowing {
     /// Samples per window.
@@ -233,7 +219,7 @@ impl Windowing {
         validate(settings, "ride")?;
         let n = validate_rate(settings, rate_hz)?;
         // The sample is looked for only when there is one.
-        if !all_finite(signal_m_s2)
+        if !crate::lanes::all_finite(signal_m_s2)
             && let Some((index, &value)) =
                 signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite())
         {
@@ -276,14 +262,17 @@ impl Windowing {
         let mut input = fft.make_input_vec();
         let mut spectrum: Vec<Complex64> = fft.make_output_vec();
         let mut amplitudes = vec![0.0; spectrum.len()];
+        // One scratch for every window (`process` would allocate and zero
+        // one per window: an odd length's Bluestein scratch is large).
+        let mut scratch = fft.make_scratch_vec();
         let mut start = 0;
         while start + n <= signal_m_s2.len() {
             let segment = &signal_m_s2[start..start + n];
-            let mean = segment.iter().sum::<f64>() / n as f64;
+            let mean = crate::lanes::sum(segment) / n as f64;
             for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(self.weights.iter()) {
                 *slot = (x - mean) * w;
             }
-            fft.process(&mut input, &mut spectrum)
+            fft.process_with_scratch(&mut input, &mut spectrum, &mut scratch)
                 .map_err(|_| SimError::Numerical {
                     stage: "FFT of a ride window",
                 })?;

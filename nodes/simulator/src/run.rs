@@ -66,6 +66,7 @@ use serde::{Deserialize, Serialize};
 use crate::curve::{CurveGeometry, Segment};
 use crate::error::SimError;
 use crate::fft::{fft_friendly_length, inverse_plan};
+use crate::lanes;
 use crate::limits::{
     AIR_SPRINGS, AXLE_BOXES, LimitOutputs, LimitSignals, SparseOutput, SplitAmplitudes,
 };
@@ -365,6 +366,32 @@ impl SampledRun {
         accelerations: &mut [Vec<f64>; 3],
         limits: &mut [Vec<f64>],
     ) {
+        struct Add<'a>(
+            SampledRun,
+            usize,
+            &'a StepOutputs,
+            &'a mut [Vec<f64>; 3],
+            &'a mut [Vec<f64>],
+        );
+        impl lanes::Kernel for Add<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self) {
+                self.0.add_outputs_here(self.1, self.2, self.3, self.4)
+            }
+        }
+        lanes::on_widest_unit(Add(self, from, outputs, accelerations, limits))
+    }
+
+    /// [`SampledRun::add_outputs`], compiled where it is called.
+    #[inline(always)]
+    fn add_outputs_here(
+        self,
+        from: usize,
+        outputs: &StepOutputs,
+        accelerations: &mut [Vec<f64>; 3],
+        limits: &mut [Vec<f64>],
+    ) {
         let mut from_state = [0.0; SAMPLE_CHUNK];
         let mut from_inputs = [0.0; SAMPLE_CHUNK];
         let (state_chunk, input_chunk) = (
@@ -495,7 +522,7 @@ impl CheckedCase {
             .chain(&signals.limits.air_spring_m)
             .chain(&signals.limits.axle_box_m)
             .chain(&signals.limits.wheel_unloading)
-            .all(|s| ride::all_finite(s));
+            .all(|s| lanes::all_finite(s));
         if all_finite {
             Ok(signals)
         } else {
@@ -525,7 +552,7 @@ impl CheckedCase {
             settings,
             Direction::Vertical,
         )?;
-        let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt();
+        let rms = |x: &[f64]| (lanes::sum_of_squares(x) / x.len().max(1) as f64).sqrt();
         let governing = if front.w >= rear.w { &front } else { &rear };
         let window_min = governing
             .window_w
@@ -1380,6 +1407,7 @@ impl CurveForces<'_> {
 /// the order of j), for all i at once. Zero coefficients are skipped:
 /// their terms are exact zeros, which change no sum that is not itself
 /// zero.
+#[inline(always)]
 fn dot_rows(row: &[f64], columns: &[f64], stride: usize, out: &mut [f64]) {
     out.fill(-0.0);
     if out.is_empty() {
@@ -1452,6 +1480,25 @@ impl RailCoupling {
     /// `omegas[i]` and rail inputs in column i of `rails`, into column i
     /// of `forces` (a row per DOF); the same sums, term by term.
     fn forces(&self, omegas: &[f64], rails: &SplitAmplitudes, forces: &mut SplitAmplitudes) {
+        struct Forces<'a>(
+            &'a RailCoupling,
+            &'a [f64],
+            &'a SplitAmplitudes,
+            &'a mut SplitAmplitudes,
+        );
+        impl lanes::Kernel for Forces<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self) {
+                self.0.forces_here(self.1, self.2, self.3)
+            }
+        }
+        lanes::on_widest_unit(Forces(self, omegas, rails, forces))
+    }
+
+    /// [`RailCoupling::forces`], compiled where it is called.
+    #[inline(always)]
+    fn forces_here(&self, omegas: &[f64], rails: &SplitAmplitudes, forces: &mut SplitAmplitudes) {
         let count = omegas.len();
         let (force_re, force_im) = forces.rows_mut();
         let rows = force_re

@@ -56,6 +56,7 @@ use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use crate::error::SimError;
+use crate::lanes;
 
 /// The independent subsystems of (M, C, K): each a sorted list of degrees
 /// of freedom, no two coupled by any of the three matrices, in the order of
@@ -319,6 +320,25 @@ impl HarmonicSolver {
         re: &mut [f64],
         im: &mut [f64],
     ) -> Result<(), SimError> {
+        struct Solve<'a>(&'a HarmonicSolver, &'a [f64], &'a mut [f64], &'a mut [f64]);
+        impl lanes::Kernel for Solve<'_> {
+            type Output = Result<(), SimError>;
+            #[inline(always)]
+            fn run(self) -> Self::Output {
+                self.0.solve_harmonics_here(self.1, self.2, self.3)
+            }
+        }
+        lanes::on_widest_unit(Solve(self, omegas, re, im))
+    }
+
+    /// [`HarmonicSolver::solve_harmonics`], compiled where it is called.
+    #[inline(always)]
+    fn solve_harmonics_here(
+        &self,
+        omegas: &[f64],
+        re: &mut [f64],
+        im: &mut [f64],
+    ) -> Result<(), SimError> {
         let count = omegas.len();
         let zero = [0.0; HARMONIC_LANES];
         let (mut a_re, mut a_im) = (Vec::new(), Vec::new());
@@ -511,6 +531,7 @@ impl OrderedElimination {
     /// parts), replaced by x. `a` is scratch for the n² matrix entries.
     /// Returns per lane whether its elimination stayed regular (see
     /// [`PIVOT_SHARE`]).
+    #[inline(always)]
     fn solve(
         &self,
         omega: &Lanes,
@@ -706,6 +727,7 @@ impl StepPart {
 
     /// One slab of `Φ^L x̃ + Σ_k Φ^{L−1−k} H f_{n+k}` into `out`, for the
     /// shifted state `state` and the block's inputs `forces`.
+    #[inline(always)]
     fn slab<const G: usize>(
         &self,
         slab: &Slab,
@@ -729,6 +751,7 @@ impl StepPart {
 
     /// One slab of `Φ^B x̃ + P₀ f₀ + P₁ f_B` into `out` for `ends` =
     /// `[f₀ | f_B]` (see [`Discretised::advance_ramp`]).
+    #[inline(always)]
     fn slab_ramp<const G: usize>(&self, slab: &Slab, state: &[f64], ends: &[f64], out: &mut [f64]) {
         let inputs = Columns {
             columns: &slab.ramp,
@@ -740,6 +763,7 @@ impl StepPart {
     }
 
     /// One slab of `Φ^L x̃ + Σ_j column_j · value_j` into `out`.
+    #[inline(always)]
     fn combine<const G: usize>(
         &self,
         slab: &Slab,
@@ -951,6 +975,20 @@ impl Discretised {
     /// [`Discretised::advance`] with those inputs, up to round-off, for
     /// one product with `[Φ^B | P₀ | P₁]` instead of B with the gains.
     pub fn advance_ramp(&self, run: &mut Stepping, ends: &[f64]) {
+        struct Ramp<'a>(&'a Discretised, &'a mut Stepping, &'a [f64]);
+        impl lanes::Kernel for Ramp<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self) {
+                self.0.advance_ramp_here(self.1, self.2)
+            }
+        }
+        lanes::on_widest_unit(Ramp(self, run, ends))
+    }
+
+    /// [`Discretised::advance_ramp`], compiled where it is called.
+    #[inline(always)]
+    fn advance_ramp_here(&self, run: &mut Stepping, ends: &[f64]) {
         let (state, scratch) = run.values.split_at_mut(self.states());
         for part in &self.parts {
             for slab in &part.slabs {
@@ -970,6 +1008,20 @@ impl Discretised {
     /// given the inputs of the first `steps` instants: `forces` holds
     /// f_n, …, f_{n+steps−1}, one after the other.
     pub fn advance(&self, run: &mut Stepping, steps: usize, forces: &[f64]) {
+        struct Advance<'a>(&'a Discretised, &'a mut Stepping, usize, &'a [f64]);
+        impl lanes::Kernel for Advance<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self) {
+                self.0.advance_here(self.1, self.2, self.3)
+            }
+        }
+        lanes::on_widest_unit(Advance(self, run, steps, forces))
+    }
+
+    /// [`Discretised::advance`], compiled where it is called.
+    #[inline(always)]
+    fn advance_here(&self, run: &mut Stepping, steps: usize, forces: &[f64]) {
         let steps = steps.min(self.max_block);
         if steps == 0 {
             return;

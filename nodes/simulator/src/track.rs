@@ -147,6 +147,11 @@ struct AmplitudeKey {
 /// Amplitude sets a thread keeps.
 const KEPT_AMPLITUDES: usize = 4;
 
+/// Random phases whose sines and cosines are taken together: a vector
+/// sine and cosine costs little more than one scalar pair, and the scalar
+/// pairs were a tenth of a frequency-domain run.
+const PHASE_LANES: usize = 4;
+
 thread_local! {
     /// The amplitudes `(a_v, a_c b)` of the harmonics, by what they depend
     /// on: every run of a study has the same spectrum, band, section and
@@ -186,13 +191,27 @@ impl Harmonics {
                 })
                 .collect()
         });
-        for &(a_v, a_c_b) in amplitudes.iter() {
-            let phase_v: f64 = profile_rng.random::<f64>() * std::f64::consts::TAU;
-            let phase_c: f64 = cross_rng.random::<f64>() * std::f64::consts::TAU;
-            let zv = Complex64::from_polar(a_v, phase_v);
-            let zc = Complex64::from_polar(a_c_b, phase_c);
-            left.push(zv + zc);
-            right.push(zv - zc);
+        // Four harmonics at a time (the last group padded with zero
+        // phases), so that every phase goes through the same sine and
+        // cosine whatever the band's length.
+        for group in amplitudes.chunks(PHASE_LANES) {
+            let mut phase_v = [0.0; PHASE_LANES];
+            let mut phase_c = [0.0; PHASE_LANES];
+            for (v, c) in phase_v.iter_mut().zip(&mut phase_c).take(group.len()) {
+                *v = profile_rng.random::<f64>() * std::f64::consts::TAU;
+                *c = cross_rng.random::<f64>() * std::f64::consts::TAU;
+            }
+            let (sin_v, cos_v) = wide::f64x4::from(phase_v).sin_cos();
+            let (sin_c, cos_c) = wide::f64x4::from(phase_c).sin_cos();
+            let (sin_v, cos_v) = (sin_v.to_array(), cos_v.to_array());
+            let (sin_c, cos_c) = (sin_c.to_array(), cos_c.to_array());
+            for (h, &(a_v, a_c_b)) in group.iter().enumerate() {
+                // a e^{iφ}, as `Complex64::from_polar(a, φ)` forms it.
+                let zv = Complex64::new(a_v * cos_v[h], a_v * sin_v[h]);
+                let zc = Complex64::new(a_c_b * cos_c[h], a_c_b * sin_c[h]);
+                left.push(zv + zc);
+                right.push(zv - zc);
+            }
         }
         Ok(Self {
             section_length_m: l,

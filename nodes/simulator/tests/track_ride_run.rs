@@ -530,6 +530,30 @@ fn a_runs_result_does_not_depend_on_what_ran_before_on_its_thread() {
 }
 
 #[test]
+fn a_run_is_the_same_bit_for_bit_on_a_host_without_the_wide_vector_unit() {
+    // The harmonic solve, the outputs, the stepping and the reductions run
+    // compiled for the widest vector unit found at run time; a host
+    // without it runs the portable code. A study mixing such hosts must
+    // get the same numbers from both.
+    let bits = |output: &RunOutput| serde_json::to_string(output).expect("serialise");
+    for solver in [SolverKind::Freq, SolverKind::Hybrid, SolverKind::Time] {
+        for model in [ModelKind::Rigid, ModelKind::Flexible] {
+            let mut case = SimulationCase::default();
+            case.settings.solver = solver;
+            case.settings.model = model;
+            case.settings.track.seed = 11;
+            case.condition.speed_kmh = 270.0;
+            case.condition.radius_m = (solver != SolverKind::Freq).then_some(6500.0);
+            let widest = run(&case);
+            let portable = with_portable_code(|| run(&case));
+            assert_eq!(bits(&widest), bits(&portable), "{solver:?}, {model:?}");
+            // Every figure, the limits among them, is a real number.
+            assert!(widest.figures.w > 0.5 && widest.figures.primary_travel_max_mm > 0.0);
+        }
+    }
+}
+
+#[test]
 fn a_realisation_is_the_same_whatever_the_thread_drew_before() {
     // A thread keeps the amplitudes of the bands it drew; what it drew
     // before must not leak into another band, rail spacing or spectrum.
