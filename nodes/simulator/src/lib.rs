@@ -15,6 +15,9 @@
 //! * [`limits`]: spring travels and wheel unloading from the same run;
 //! * [`modes`]: natural frequencies and damping ratios of the rigid modes;
 //! * [`run`]: a checked case, its run and the frequency response;
+//! * `lanes` (inside): the hot loops shaped for the vector unit and run
+//!   compiled for the widest one present, with [`with_portable_code`] to
+//!   check that this changes no bit;
 //! * [`protocol`]: the job protocol `railopt-job/1` through which a study
 //!   drives an external vehicle model, and the `[simulator]` section.
 //!

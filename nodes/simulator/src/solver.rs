@@ -310,8 +310,8 @@ impl HarmonicSolver {
     /// [`HarmonicSolver::solve`] at every harmonic i of angular frequency
     /// `omegas[i]`, the forces and responses in rows of `omegas.len()`
     /// harmonics (row d for DOF d, real parts in `re`, imaginary in `im`),
-    /// [`HARMONIC_LANES`] harmonics at a time through each part's
-    /// [`OrderedElimination`]. The results agree with
+    /// sixteen harmonics at a time through each part's
+    /// elimination in a fixed order. The results agree with
     /// [`HarmonicSolver::solve`] up to round-off (the order of elimination
     /// differs) and do not depend on how the harmonics are grouped.
     pub fn solve_harmonics(
@@ -358,10 +358,14 @@ impl HarmonicSolver {
                 let omega: Lanes = std::array::from_fn(|h| omegas[start + h.min(lanes - 1)]);
                 for (p, &row) in rows.iter().enumerate() {
                     let at = row * count + start;
-                    if lanes < HARMONIC_LANES {
-                        b_re[p] = zero;
-                        b_im[p] = zero;
+                    // A whole group is a copy of known length, which the
+                    // compiler makes moves instead of a call to memcpy.
+                    if lanes == HARMONIC_LANES {
+                        b_re[p].copy_from_slice(&re[at..at + HARMONIC_LANES]);
+                        b_im[p].copy_from_slice(&im[at..at + HARMONIC_LANES]);
+                        continue;
                     }
+                    (b_re[p], b_im[p]) = (zero, zero);
                     b_re[p][..lanes].copy_from_slice(&re[at..at + lanes]);
                     b_im[p][..lanes].copy_from_slice(&im[at..at + lanes]);
                 }
@@ -370,6 +374,11 @@ impl HarmonicSolver {
                 let solved = regular[..lanes].iter().all(|&r| r);
                 for (p, &row) in rows.iter().enumerate() {
                     let at = row * count + start;
+                    if solved && lanes == HARMONIC_LANES {
+                        re[at..at + HARMONIC_LANES].copy_from_slice(&b_re[p]);
+                        im[at..at + HARMONIC_LANES].copy_from_slice(&b_im[p]);
+                        continue;
+                    }
                     let (out_re, out_im) = (&mut re[at..at + lanes], &mut im[at..at + lanes]);
                     if solved {
                         out_re.copy_from_slice(&b_re[p][..lanes]);

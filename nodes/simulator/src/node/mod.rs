@@ -8,7 +8,7 @@
 //! only for the job it runs next and one ahead, so load balances itself and
 //! a worker that joins mid-study just starts asking.
 //!
-//! A worker is stateless: a job carries the whole [`SimulationCase`], so a
+//! A worker is stateless: a job carries the whole [`SimulationCase`](crate::SimulationCase), so a
 //! worker joins a study with nothing but the study id. A job that fails
 //! validation (non-finite, out of range, unknown code) or whose run fails
 //! gets an error result; a panic inside the simulator is caught and reported
