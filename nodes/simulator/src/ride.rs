@@ -36,6 +36,7 @@ use num_complex::Complex64;
 
 use crate::error::SimError;
 use crate::kept::{Kept, kept};
+use crate::lanes;
 use crate::params::{RideMethod, RideSettings, Window};
 use crate::vehicle::positive;
 
@@ -198,6 +199,42 @@ fn hann(n: usize) -> Rc<[f64]> {
     })
 }
 
+/// The one-sided peak amplitudes of the bins `wanted` of a window of `n`
+/// samples from its spectrum.
+struct BandAmplitudes<'a> {
+    n: usize,
+    spectrum: &'a [Complex64],
+    amplitudes: &'a mut [f64],
+    wanted: std::ops::Range<usize>,
+    /// Σw of the window, the amplitude correction.
+    weight_sum: f64,
+}
+
+impl lanes::Kernel for BandAmplitudes<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let wanted = self.wanted;
+        let (amplitudes, spectrum) = (
+            &mut self.amplitudes[wanted.clone()],
+            &self.spectrum[wanted.clone()],
+        );
+        // |X| as √(re² + im²): `hypot`'s guard against overflow costs a
+        // fifth of the ride index and no amplitude comes near the range it
+        // guards. Every bin but 0 and n/2 (even n) holds half its
+        // component's amplitude; those two hold it once.
+        for (amplitude, value) in amplitudes.iter_mut().zip(spectrum) {
+            *amplitude = 2.0 * value.norm_sqr().sqrt() / self.weight_sum;
+        }
+        // Halving is exact: the same number as the amplitude taken once.
+        let once = [Some(0), self.n.is_multiple_of(2).then_some(self.n / 2)];
+        for k in once.into_iter().flatten().filter(|k| wanted.contains(k)) {
+            amplitudes[k - wanted.start] *= 0.5;
+        }
+    }
+}
+
 /// The ride index's cut of a signal into windows: length, hop and weights.
 struct Windowing {
     /// Samples per window.
@@ -219,7 +256,7 @@ impl Windowing {
         validate(settings, "ride")?;
         let n = validate_rate(settings, rate_hz)?;
         // The sample is looked for only when there is one.
-        if !crate::lanes::all_finite(signal_m_s2)
+        if !lanes::all_finite(signal_m_s2)
             && let Some((index, &value)) =
                 signal_m_s2.iter().enumerate().find(|(_, x)| !x.is_finite())
         {
@@ -268,7 +305,7 @@ impl Windowing {
         let mut start = 0;
         while start + n <= signal_m_s2.len() {
             let segment = &signal_m_s2[start..start + n];
-            let mean = crate::lanes::sum(segment) / n as f64;
+            let mean = lanes::sum(segment) / n as f64;
             for ((slot, &x), &w) in input.iter_mut().zip(segment).zip(self.weights.iter()) {
                 *slot = (x - mean) * w;
             }
@@ -276,16 +313,13 @@ impl Windowing {
                 .map_err(|_| SimError::Numerical {
                     stage: "FFT of a ride window",
                 })?;
-            let bins = amplitudes.iter_mut().zip(&spectrum).enumerate();
-            for (k, (amplitude, value)) in bins.skip(wanted.start).take(wanted.len()) {
-                // Bins 0 and n/2 (even n) hold their component's full
-                // amplitude once; every other bin holds half of it.
-                let scale = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
-                // |X| as √(re² + im²): `hypot`'s guard against overflow
-                // costs a fifth of the ride index and no amplitude comes
-                // near the range it guards.
-                *amplitude = scale * value.norm_sqr().sqrt() / self.weight_sum;
-            }
+            lanes::on_widest_unit(BandAmplitudes {
+                n,
+                spectrum: &spectrum,
+                amplitudes: &mut amplitudes,
+                wanted: wanted.clone(),
+                weight_sum: self.weight_sum,
+            });
             per_window(&amplitudes);
             start += self.hop;
         }
