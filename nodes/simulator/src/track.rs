@@ -147,6 +147,13 @@ struct AmplitudeKey {
 /// Amplitude sets a thread keeps.
 const KEPT_AMPLITUDES: usize = 4;
 
+/// The sines and the cosines of `phases`, four at a time (vector code
+/// for the portable target: the same numbers on every host).
+fn sines_and_cosines(phases: [f64; PHASE_LANES]) -> ([f64; PHASE_LANES], [f64; PHASE_LANES]) {
+    let (sines, cosines) = wide::f64x4::from(phases).sin_cos();
+    (sines.to_array(), cosines.to_array())
+}
+
 /// Random phases whose sines and cosines are taken together: a vector
 /// sine and cosine costs little more than one scalar pair, and the scalar
 /// pairs were a tenth of a frequency-domain run.
@@ -201,10 +208,8 @@ impl Harmonics {
                 *v = profile_rng.random::<f64>() * std::f64::consts::TAU;
                 *c = cross_rng.random::<f64>() * std::f64::consts::TAU;
             }
-            let (sin_v, cos_v) = wide::f64x4::from(phase_v).sin_cos();
-            let (sin_c, cos_c) = wide::f64x4::from(phase_c).sin_cos();
-            let (sin_v, cos_v) = (sin_v.to_array(), cos_v.to_array());
-            let (sin_c, cos_c) = (sin_c.to_array(), cos_c.to_array());
+            let (sin_v, cos_v) = sines_and_cosines(phase_v);
+            let (sin_c, cos_c) = sines_and_cosines(phase_c);
             for (h, &(a_v, a_c_b)) in group.iter().enumerate() {
                 // a e^{iφ}, as `Complex64::from_polar(a, φ)` forms it.
                 let zv = Complex64::new(a_v * cos_v[h], a_v * sin_v[h]);
@@ -370,4 +375,38 @@ pub fn generate(
         left_m,
         right_m,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_phases_sines_and_cosines_are_the_standard_ones_to_rounding() {
+        // Phases are 2π u for u in [0, 1): the whole turn, its ends and
+        // the quadrant boundaries where the reduction switches.
+        let tau = std::f64::consts::TAU;
+        let mut phases: Vec<f64> = (0..40_000).map(|i| tau * f64::from(i) / 40_000.0).collect();
+        phases.extend([
+            0.0,
+            tau * (1.0 - f64::EPSILON),
+            tau / 4.0,
+            tau / 2.0,
+            3.0 * tau / 4.0,
+        ]);
+        let mut worst = 0.0f64;
+        for group in phases.chunks(PHASE_LANES) {
+            let mut four = [0.0; PHASE_LANES];
+            four[..group.len()].copy_from_slice(group);
+            let (sines, cosines) = sines_and_cosines(four);
+            for (h, &phase) in group.iter().enumerate() {
+                let (sin, cos) = phase.sin_cos();
+                worst = worst
+                    .max((sines[h] - sin).abs())
+                    .max((cosines[h] - cos).abs());
+            }
+        }
+        // Two units in the last place of 1.
+        assert!(worst <= 2.0 * f64::EPSILON, "largest difference {worst:e}");
+    }
 }
