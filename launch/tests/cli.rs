@@ -770,7 +770,16 @@ mod track {
         // The profile is periodic with the section length: positions 0, step,
         // … below the length, i.e. ceil(length/step) rows, no closing row.
         for (step, rows) in [("0.25", 400), ("0.3", 334)] {
-            let (_, p) = track(&["--length", "100", "--step", step, "--seed", "3"]);
+            let (_, p) = track(&[
+                "--length",
+                "100",
+                "--max-wavelength",
+                "80",
+                "--step",
+                step,
+                "--seed",
+                "3",
+            ]);
             assert_eq!(p.header, "position_m,left_m,right_m");
             assert_eq!(p.rows.len(), rows, "step {step}");
             let step: f64 = step.parse().expect("number");
@@ -780,6 +789,22 @@ mod track {
             }
             assert!(p.rows.last().map_or(0.0, |r| r[0]) < 100.0);
         }
+    }
+
+    #[test]
+    fn the_default_band_is_the_study_s() {
+        // `railopt track` with no band flags draws the very profile of the
+        // study's default track settings.
+        let (_, p) = track(&["--step", "0.5"]);
+        let settings = railopt_simulator::TrackSettings::default();
+        let b = railopt_simulator::VehicleParams::default().contact_semi_spacing_m;
+        let expected = railopt_simulator::track::generate(&settings, b, 0.5).expect("track");
+        assert_eq!(p.rows.len(), expected.position_m.len());
+        for (row, i) in p.rows.iter().zip(0..) {
+            assert_eq!(row[1], expected.left_m[i]);
+            assert_eq!(row[2], expected.right_m[i]);
+        }
+        assert_eq!(settings.max_wavelength_m, 200.0);
     }
 
     #[test]
@@ -829,6 +854,8 @@ mod track {
             "german-high",
             "--length",
             "8000",
+            "--max-wavelength",
+            "80",
             "--step",
             "0.25",
             "--seed",
@@ -847,6 +874,8 @@ mod track {
             "german-low",
             "--length",
             "8000",
+            "--max-wavelength",
+            "80",
             "--step",
             "0.25",
             "--seed",
@@ -863,7 +892,7 @@ mod track {
             (&["--step", "-1"], &["step_m"]),
             (&["--length", "50"], &["section_length_m", "50"]),
             (&["--length", "nan"], &["section_length_m", "NaN"]),
-            (&["--min-wavelength", "100"], &["max_wavelength_m"]),
+            (&["--min-wavelength", "250"], &["max_wavelength_m"]),
         ];
         for (flags, needles) in cases {
             let mut args = vec!["track"];

@@ -31,8 +31,9 @@ use crate::wire::{
 /// Version of the cluster messages; a peer speaking another is refused
 /// with a message that names both. v2: a case carries `CaseWire/v2` (the
 /// record length, the wheel-load band, the ride statistic, the air spring);
-/// v3: `CaseWire/v3` (the hybrid solver's code).
-pub const CLUSTER_SCHEMA: u32 = 3;
+/// v3: `CaseWire/v3` (the hybrid solver's code); v4: `CaseWire/v4` (the
+/// anti-roll bar).
+pub const CLUSTER_SCHEMA: u32 = 4;
 /// Largest encoded message either side accepts (checked before decoding).
 pub const MAX_CLUSTER_MESSAGE_BYTES: usize = 1 << 20;
 /// Most jobs in one batch and most results in one pull: keeps a message

@@ -74,7 +74,7 @@ pub mod reply_kind {
 /// The planner's answer to one [`WorkRequest`]: one job or "shutdown".
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/WorkReply/v2")]
+#[type_name("railopt/WorkReply/v3")]
 pub struct WorkReply {
     /// One of [`reply_kind`].
     pub kind: u32,
@@ -136,7 +136,7 @@ pub mod codes {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
 )]
 #[repr(C)]
-#[type_name("railopt/CaseWire/v3")]
+#[type_name("railopt/CaseWire/v4")]
 #[allow(missing_docs)] // field names mirror `SimulationCase` one to one
 pub struct CaseWire {
     // vehicle
@@ -161,6 +161,7 @@ pub struct CaseWire {
     pub mass_per_passenger_kg: f64,
     pub bending_frequency_hz: f64,
     pub bending_damping_ratio: f64,
+    pub anti_roll_bar_knm_per_rad: f64,
     // suspension
     pub kpz_kn_per_m: f64,
     pub cpz_kns_per_m: f64,

@@ -3,7 +3,10 @@
 
 use std::io::Write;
 
-use railopt_simulator::{Spectrum, TrackSettings, VehicleParams, track};
+use railopt_simulator::{
+    DEFAULT_MAX_WAVELENGTH_M, DEFAULT_MIN_WAVELENGTH_M, Spectrum, TrackSettings, VehicleParams,
+    track,
+};
 
 /// Arguments of `railopt track`.
 #[derive(Debug, clap::Args)]
@@ -15,7 +18,7 @@ pub struct Args {
     #[arg(
         long,
         value_name = "M",
-        default_value_t = 2000.0,
+        default_value_t = TrackSettings::default().section_length_m,
         allow_hyphen_values = true
     )]
     pub length: f64,
@@ -28,21 +31,21 @@ pub struct Args {
     )]
     pub step: f64,
     /// Seed of the random phases.
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = TrackSettings::default().seed)]
     pub seed: u64,
-    /// Shortest wavelength of the band (m).
+    /// Shortest wavelength of the band (m); the study's default band.
     #[arg(
         long,
         value_name = "M",
-        default_value_t = 1.0,
+        default_value_t = DEFAULT_MIN_WAVELENGTH_M,
         allow_hyphen_values = true
     )]
     pub min_wavelength: f64,
-    /// Longest wavelength of the band (m).
+    /// Longest wavelength of the band (m); the study's default band.
     #[arg(
         long,
         value_name = "M",
-        default_value_t = 80.0,
+        default_value_t = DEFAULT_MAX_WAVELENGTH_M,
         allow_hyphen_values = true
     )]
     pub max_wavelength: f64,

@@ -248,11 +248,18 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
         );
     }
 
-    // A limit whose bound lies at the median inner run: about half the
-    // runs keep it, and the soft corner that W prefers does not.
+    // A limit whose bound lies between the least-travelling inner run and
+    // the unconstrained best run: some runs keep it, and the choice that W
+    // alone prefers does not.
     let mut worst: Vec<f64> = free_limits.inner_worst.iter().map(|row| row[0]).collect();
     worst.sort_by(f64::total_cmp);
-    let median = worst[worst.len() / 2];
+    let free_best = &free.candidates[0];
+    let best_worst = worst_of(free_best.suspension);
+    assert!(
+        worst[0] < best_worst,
+        "an inner run travels less than the unconstrained best run"
+    );
+    let target = 0.5 * (worst[0] + best_worst);
     let travel_limit = &free_limits.limits[0];
     // The crossed design's shortfall, recomputed from its runs: how far the
     // surrogate's worst case of an inner run fell below the simulated one.
@@ -277,12 +284,21 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
             .crossed_shortfall
             .expect("the reduced study simulates the crossed design"),
     );
-    let max_mm = median / 0.95 + error;
+    // The bound is the limit less its margin, the larger of 5 % of the
+    // limit and the surrogate's error: the limit that puts it at `target`.
+    let max_mm = if 0.05 * target / 0.95 >= error {
+        target / 0.95
+    } else {
+        target + error
+    };
     let tight = with_travel_limit(max_mm);
     let limited = decide(&tight, &surrogates, &results).unwrap();
     let limits = limited.limits.as_ref().unwrap();
     let bound = limits.limits[0].surrogate_bound();
-    assert!(bound >= median - 1e-9 && bound < max_mm);
+    assert!(
+        (bound - target).abs() < 1e-9 * max_mm,
+        "{bound} vs {target}"
+    );
     let feasible = limits.inner_feasible.iter().filter(|&&f| f).count();
     assert!(feasible > 0 && feasible < limits.inner_feasible.len());
     for (run, &ok) in limits.inner_feasible.iter().enumerate() {
@@ -299,7 +315,6 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
         );
         assert_eq!(row[0].to_bits(), worst_of(candidate.suspension).to_bits());
     }
-    let free_best = &free.candidates[0];
     assert!(limited.candidates[0].predicted_sn <= free_best.predicted_sn);
     let refused = limits
         .refused

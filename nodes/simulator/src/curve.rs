@@ -15,16 +15,41 @@
 //! level. The GB 5599 floor sensors sit 1 m to the left, i.e. on the outer
 //! side. The cant angle is `h/(2b)`.
 //!
-//! Optionally ([`CurveSettings::unbalanced_roll_moment`]) the car body feels
-//! the quasi-static roll moment of the unbalanced lateral acceleration
-//! `a_u = v² κ(s) − g h(s)/(2b)` acting at the centre of mass, about the
-//! secondary suspension plane: `M_φ = −m a_u (h_cg − h_s)` (negative: a cant
-//! deficiency leans the body outward, lowering the left side). Lateral
-//! dynamics are not modelled; the reaction on the bogies is neglected.
+//! Optionally ([`CurveSettings::unbalanced_roll_moment`]) the vehicle feels
+//! the quasi-static roll moments of curving:
+//! * on the car body, the centrifugal force `m v² κ(s)` at its centre of
+//!   mass, about the air-spring plane: `M_φ = −m v² κ (h_cg − h_s)`
+//!   (negative: it leans the body outward, lowering the left side). The
+//!   cant's share, `g h/(2b)` of the unbalanced acceleration, is not in it:
+//!   the model's gravity term acts on the body's absolute roll (see
+//!   [`crate::vehicle`]), so on canted track gravity leans the body inward
+//!   by itself, and the two together give `−m a_u (h_cg − h_s)` with
+//!   `a_u = v² κ − g h/(2b)`, to first order in the roll.
+//! * on each bogie frame, half the car body's lateral force in the track
+//!   plane, `m a_u / 2`, which the frame takes at the air-spring height h_s
+//!   and hands to its wheelsets at axle height r₀:
+//!   `M_t = −(m a_u / 2)(h_s − r₀)`, with a_u at the bogie centre. Through
+//!   the axle-box springs it reaches the axle-box travel and the wheel loads.
+//!   The frame's own centrifugal force acts at axle height (its centre of
+//!   mass is taken there, as in [`crate::limits`]) and rolls nothing.
+//!
+//! Lateral dynamics are not modelled: these moments are quasi-static,
+//! following the layout under the car body's and the bogies' centres.
+//!
+//! The cant ramps linearly over the transition, as the cant-rate rule
+//! designs it: the rail's vertical velocity steps by `v · h / L_t` (at most
+//! the cant-rate limit, 28 mm/s, at the design speed) where the ramp starts
+//! and ends. These kinks are meant: they are the excitation a linear ramp
+//! gives a vehicle, and their transient is part of the travel and the W of
+//! a curve run. A rounded ramp (a sine or Bloss ramp) is not offered: no
+//! reference the project holds fixes its shape or length.
 
 use crate::error::SimError;
 use crate::params::CurveSettings;
 use crate::vehicle::{non_negative, positive};
+
+/// What the report says of the transition's shape (see the module doc).
+pub const RAMP_NOTE: &str = "linear cant ramps as the cant-rate rule designs them; the step in rail velocity where a ramp starts and ends is meant, and its transient is part of a curve run's travel and W";
 
 /// Standard gravity (m/s²).
 pub const GRAVITY: f64 = 9.806_65;
@@ -129,9 +154,16 @@ impl CurveGeometry {
         }
     }
 
+    /// Centripetal acceleration `v² κ(s)` of the track at `s` for speed `v`
+    /// (m/s), in the horizontal plane; positive toward the curve's outside
+    /// as a force.
+    pub fn centrifugal_acceleration(&self, s: f64, v: f64) -> f64 {
+        v * v * self.curvature(s)
+    }
+
     /// Unbalanced lateral acceleration in the track plane at `s` for speed
     /// `v` (m/s); positive outward (cant deficiency).
     pub fn unbalanced_acceleration(&self, s: f64, v: f64, b: f64) -> f64 {
-        v * v * self.curvature(s) - GRAVITY * self.outer_rail_m(s) / (2.0 * b)
+        self.centrifugal_acceleration(s, v) - GRAVITY * self.outer_rail_m(s) / (2.0 * b)
     }
 }

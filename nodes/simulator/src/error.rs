@@ -18,6 +18,19 @@ pub enum SimError {
         /// Why it is rejected.
         reason: &'static str,
     },
+    /// The car body's weight above the air springs rolls it over faster
+    /// than the suspension holds it: the roll stiffness of the secondary
+    /// and primary suspensions in series does not exceed `m g h`.
+    #[error(
+        "the car body is unstable in roll: the secondary and primary roll stiffness in series, {suspension_mn_m_per_rad:.3} MN·m/rad, must exceed the gravity term m·g·(h_cg − h_s), {gravity_mn_m_per_rad:.3} MN·m/rad (raise vehicle.anti_roll_bar_knm_per_rad or suspension.ksz_kn_per_m)"
+    )]
+    RollUnstable {
+        /// `S P / (S + P)`, S the secondary and P the primary roll
+        /// stiffness of the car (MN·m/rad).
+        suspension_mn_m_per_rad: f64,
+        /// `m g (h_cg − h_s)` (MN·m/rad).
+        gravity_mn_m_per_rad: f64,
+    },
     /// The frequency-domain solver needs a periodic (straight) track.
     #[error(
         "the frequency-domain solver handles straight track only (radius {radius_m} m given); use the time-domain solver for curves"

@@ -19,14 +19,18 @@
 //!   with its passengers, on level straight track).
 //! * **Roll load transfer in curves**: the model carries the car body's
 //!   unbalanced lateral force `m_b a_u` down to the air-spring plane as a
-//!   roll moment ([`crate::curve`]); the air springs and axle boxes bring it
-//!   to the wheels. What lies below that plane has no vertical path in the
-//!   model and is added quasi-statically, per wheelset: a quarter of the
-//!   body's force at the air-spring height h_s, half of its bogie's and its
-//!   own at axle height r₀ (the bogie frame's centre of mass is taken at
-//!   axle height), `ΔQ_curve = ± a_u (m_b h_s/4 + m_t r₀/2 + m_w r₀)/(2b)`,
+//!   roll moment on the body, and from there to the axles as roll moments
+//!   on the bogie frames ([`crate::curve`]); the air springs, anti-roll
+//!   bars and axle boxes bring them to the wheels. What lies below the
+//!   axles has no vertical path in the model and is added quasi-statically,
+//!   per wheelset: a quarter of the body's force, half of its bogie's and
+//!   its own, all at axle height r₀ (the bogie frame's centre of mass is
+//!   taken at axle height), `ΔQ_curve = ± a_u r₀ (m_b/4 + m_t/2 + m_w)/(2b)`,
 //!   the outer (left) wheel gaining, with a_u at the wheelset. In a steady
-//!   curve every wheel then carries `Q₀ ± a_u (m_b h_cg + (2 m_t + 4 m_w) r₀)/(8b)`.
+//!   curve every wheel then carries
+//!   `Q₀ ± (a_u (m_b h_cg + (2 m_t + 4 m_w) r₀) − m_b g (h_cg − h_s) φ_r)/(8b)`,
+//!   φ_r the car body's roll relative to the track (negative when it leans
+//!   outward): its weight, leaning with it, shifts load outward too.
 //!
 //! * **Band of the wheel loads**: with the wheelset on the rail, the rail's
 //!   own motion (its acceleration on the wheelset mass, the axle-box
@@ -375,8 +379,8 @@ pub struct LimitOutputs {
     pub wheel_loads: Vec<LinearOutput>,
     /// Static wheel load Q₀ on level straight track (N).
     pub static_wheel_load_n: f64,
-    /// `(m_b h_s/4 + m_t r₀/2 + m_w r₀)/(2b)` (kg): the outer wheel's load
-    /// gain per m/s² of unbalanced acceleration below the air-spring plane.
+    /// `r₀ (m_b/4 + m_t/2 + m_w)/(2b)` (kg): the outer wheel's load gain per
+    /// m/s² of unbalanced acceleration below the axles.
     pub curve_load_per_acceleration_kg: f64,
 }
 
@@ -439,10 +443,7 @@ impl LimitOutputs {
             axle_boxes,
             wheel_loads,
             static_wheel_load_n: GRAVITY * (m_b / 8.0 + m_t / 4.0 + m_w / 2.0),
-            curve_load_per_acceleration_kg: (m_b * vehicle.secondary_height / 4.0
-                + m_t * r0 / 2.0
-                + m_w * r0)
-                / (2.0 * vehicle.b),
+            curve_load_per_acceleration_kg: r0 * (m_b / 4.0 + m_t / 2.0 + m_w) / (2.0 * vehicle.b),
         }
     }
 

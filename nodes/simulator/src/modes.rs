@@ -1,21 +1,31 @@
-//! The vehicle's rigid-body modes: natural frequency and damping ratio of
-//! car-body bounce, pitch and roll and of bogie bounce, pitch and roll,
-//! from the eigenvalues of the state matrix
-//! `A = [0, I; −M⁻¹K, −M⁻¹C]`.
+//! The vehicle's rigid-body modes, each with three figures that a damped
+//! multi-body system keeps apart:
 //!
-//! An underdamped pair `λ = −ζω ± iω√(1−ζ²)` gives `f = |λ|/2π` (the
-//! undamped natural frequency of the mode) and `ζ = −Re λ / |λ|`. A mode is
-//! named after the motion that holds most of its kinetic energy
-//! `|x_i|² M_ii`, its shape x the null vector of `λ²M + λC + K`. Where
-//! several modes share a name (the two bogies' pitch, in- and anti-phase
-//! bogie bounce) the lowest is reported. An overdamped mode (two real
-//! eigenvalues λ₁, λ₂ of the same motion) gives `ω = √(λ₁λ₂)`,
-//! `ζ = −(λ₁ + λ₂)/(2ω) ≥ 1`, from the slowest and the fastest real root of
-//! its motion: exact when the twin modes of the two bogies repeat the same
-//! roots (bogie pitch), an approximation when they differ (in- and
-//! anti-phase bogie bounce).
+//! * the **undamped natural frequency** `f_n`, an eigenvalue `ω²` of
+//!   `K φ = ω² M φ` (the figure of a vehicle data sheet);
+//! * the **damped frequency** `f_d = Im λ / 2π` at which the mode really
+//!   oscillates, λ its eigenvalue of the state matrix
+//!   `A = [0, I; −M⁻¹K, −M⁻¹C]`;
+//! * the **damping ratio** `ζ = −Re λ / |λ|`.
+//!
+//! With damping that is not proportional to M and K (the car body's
+//! dampers sit elsewhere than its springs' mass ratio would put them),
+//! `|λ|` is neither `2π f_n` nor `2π f_d`: at ζ ≈ 0.5 the three differ by
+//! tens of percent, so each is given under its own name.
+//!
+//! A mode is named after the motion that holds most of its kinetic energy
+//! `φ_i² M_ii` in its undamped shape φ; the two bogies' bounce is split into
+//! the in-phase mode (the bogies move together, with the car body's bounce)
+//! and the anti-phase one (with its pitch). Each eigenvalue λ is matched to
+//! the undamped mode its shape x (the null vector of `λ²M + λC + K`) projects
+//! on most, `|φᵀ M x|²`; modes of one frequency (the two bogies' pitch) are
+//! matched as one. A mode matched to a complex pair oscillates; one matched
+//! only to real eigenvalues is **overdamped**: no damped frequency, and
+//! `ζ = −(λ₁ + λ₂) / (2√(λ₁λ₂)) ≥ 1` from the slowest and the fastest of its
+//! roots (exact for a mode that couples to no other, as a bogie's pitch).
+//! Where several modes share a name the lowest is reported.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
@@ -36,8 +46,10 @@ pub enum Motion {
     BodyPitch,
     /// Car-body roll.
     BodyRoll,
-    /// Bogie-frame bounce.
-    BogieBounce,
+    /// Both bogie frames bouncing together.
+    BogieBounceInPhase,
+    /// The bogie frames bouncing against each other.
+    BogieBounceAntiPhase,
     /// Bogie-frame pitch.
     BogiePitch,
     /// Bogie-frame roll.
@@ -48,11 +60,12 @@ pub enum Motion {
 
 impl Motion {
     /// Every motion, in report order.
-    pub const ALL: [Motion; 7] = [
+    pub const ALL: [Motion; 8] = [
         Motion::BodyBounce,
         Motion::BodyPitch,
         Motion::BodyRoll,
-        Motion::BogieBounce,
+        Motion::BogieBounceInPhase,
+        Motion::BogieBounceAntiPhase,
         Motion::BogiePitch,
         Motion::BogieRoll,
         Motion::Bending,
@@ -64,22 +77,39 @@ impl Motion {
             Motion::BodyBounce => "body bounce",
             Motion::BodyPitch => "body pitch",
             Motion::BodyRoll => "body roll",
-            Motion::BogieBounce => "bogie bounce",
+            Motion::BogieBounceInPhase => "bogie bounce, in phase",
+            Motion::BogieBounceAntiPhase => "bogie bounce, anti-phase",
             Motion::BogiePitch => "bogie pitch",
             Motion::BogieRoll => "bogie roll",
             Motion::Bending => "body bending",
         }
     }
+}
 
-    fn of_dof(dof: usize) -> Motion {
+/// The groups of DOFs whose kinetic energy names a mode.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Group {
+    BodyBounce,
+    BodyPitch,
+    BodyRoll,
+    BogieBounce,
+    BogiePitch,
+    BogieRoll,
+    Bending,
+}
+
+impl Group {
+    const COUNT: usize = 7;
+
+    fn of_dof(dof: usize) -> Group {
         match dof {
-            BODY_BOUNCE => Motion::BodyBounce,
-            BODY_PITCH => Motion::BodyPitch,
-            BODY_ROLL => Motion::BodyRoll,
-            BENDING => Motion::Bending,
-            d if d == FRONT_BOGIE || d == REAR_BOGIE => Motion::BogieBounce,
-            d if d == FRONT_BOGIE + 1 || d == REAR_BOGIE + 1 => Motion::BogiePitch,
-            _ => Motion::BogieRoll,
+            BODY_BOUNCE => Group::BodyBounce,
+            BODY_PITCH => Group::BodyPitch,
+            BODY_ROLL => Group::BodyRoll,
+            BENDING => Group::Bending,
+            d if d == FRONT_BOGIE || d == REAR_BOGIE => Group::BogieBounce,
+            d if d == FRONT_BOGIE + 1 || d == REAR_BOGIE + 1 => Group::BogiePitch,
+            _ => Group::BogieRoll,
         }
     }
 }
@@ -89,10 +119,20 @@ impl Motion {
 pub struct Mode {
     /// The motion it is named after.
     pub motion: Motion,
-    /// Undamped natural frequency (Hz).
-    pub frequency_hz: f64,
-    /// Damping ratio (≥ 1 when overdamped).
+    /// Undamped natural frequency `f_n` (Hz), from M and K.
+    pub natural_frequency_hz: f64,
+    /// Damped frequency `Im λ / 2π` (Hz); `None` for an overdamped mode.
+    pub damped_frequency_hz: Option<f64>,
+    /// Damping ratio `−Re λ / |λ|` (≥ 1 when overdamped).
     pub damping_ratio: f64,
+}
+
+impl Mode {
+    /// Whether the mode does not oscillate (ζ ≥ 1).
+    #[must_use]
+    pub fn overdamped(&self) -> bool {
+        self.damped_frequency_hz.is_none()
+    }
 }
 
 /// The modes of a vehicle with `suspension` at `load`, one per motion that
@@ -107,8 +147,148 @@ pub fn vehicle_modes(
     modes(&Model::new(&checked, kind))
 }
 
+/// An undamped mode: `ω` (rad/s) and its mass-normalised shape.
+struct UndampedMode {
+    omega: f64,
+    shape: DVector<f64>,
+    motion: Motion,
+}
+
+/// The undamped modes of (M, K), ascending; M is diagonal and positive, so
+/// `M^{-1/2} K M^{-1/2}` is symmetric and its eigenvectors `u` give the
+/// shapes `φ = M^{-1/2} u` with `φᵀ M φ = 1`.
+fn undamped_modes(model: &Model) -> Vec<UndampedMode> {
+    let n = model.dofs();
+    let inv_sqrt: Vec<f64> = (0..n).map(|i| 1.0 / model.mass[(i, i)].sqrt()).collect();
+    let sym = DMatrix::from_fn(n, n, |i, j| {
+        model.stiffness[(i, j)] * inv_sqrt[i] * inv_sqrt[j]
+    });
+    let eig = nalgebra::SymmetricEigen::new(sym);
+    let mut out: Vec<UndampedMode> = (0..n)
+        .map(|k| {
+            let u = eig.eigenvectors.column(k);
+            let shape = DVector::from_fn(n, |i, _| u[i] * inv_sqrt[i]);
+            UndampedMode {
+                omega: eig.eigenvalues[k].max(0.0).sqrt(),
+                motion: motion_of(model, &shape),
+                shape,
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    out
+}
+
+/// The motion holding most of the kinetic energy of `shape`.
+fn motion_of(model: &Model, shape: &DVector<f64>) -> Motion {
+    let mut energy = [0.0; Group::COUNT];
+    for dof in 0..model.dofs() {
+        energy[Group::of_dof(dof) as usize] += shape[dof] * shape[dof] * model.mass[(dof, dof)];
+    }
+    let best = energy
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(k, _)| k);
+    match best {
+        b if b == Group::BodyBounce as usize => Motion::BodyBounce,
+        b if b == Group::BodyPitch as usize => Motion::BodyPitch,
+        b if b == Group::BodyRoll as usize => Motion::BodyRoll,
+        b if b == Group::BogiePitch as usize => Motion::BogiePitch,
+        b if b == Group::BogieRoll as usize => Motion::BogieRoll,
+        b if b == Group::Bending as usize => Motion::Bending,
+        _ if shape[FRONT_BOGIE] * shape[REAR_BOGIE] >= 0.0 => Motion::BogieBounceInPhase,
+        _ => Motion::BogieBounceAntiPhase,
+    }
+}
+
 /// The modes of an assembled model (see the module doc).
 pub fn modes(model: &Model) -> Result<Vec<Mode>, SimError> {
+    let undamped = undamped_modes(model);
+    let eigenvalues = state_eigenvalues(model)?;
+    let scale = eigenvalues.iter().fold(0.0, |m: f64, l| m.max(l.norm()));
+    // Undamped modes of one frequency (the twin bogies' pitch) form one
+    // cluster: their shapes are any basis of a shared space, so an
+    // eigenvalue is matched to the space, not to one of them.
+    let mut cluster_of = vec![0; undamped.len()];
+    for k in 1..undamped.len() {
+        let same = (undamped[k].omega - undamped[k - 1].omega).abs()
+            <= 1e-7 * undamped[k].omega.max(f64::MIN_POSITIVE);
+        cluster_of[k] = cluster_of[k - 1] + usize::from(!same);
+    }
+    let clusters = cluster_of.last().map_or(0, |&c| c + 1);
+    // Per cluster: its complex eigenvalues (upper half plane) with their
+    // projections, and its real roots.
+    let mut oscillating: Vec<Vec<(f64, Complex64)>> = vec![Vec::new(); clusters];
+    let mut real_roots: Vec<Vec<f64>> = vec![Vec::new(); clusters];
+    for &lambda in &eigenvalues {
+        let complex = lambda.im > 1e-9 * scale;
+        let real = lambda.im.abs() <= 1e-9 * scale && lambda.re < 0.0;
+        if !complex && !real {
+            continue;
+        }
+        let shape = null_vector(model, lambda);
+        let mut projection = vec![0.0; clusters];
+        for (k, mode) in undamped.iter().enumerate() {
+            let p: Complex64 = (0..model.dofs())
+                .map(|i| shape[i] * (mode.shape[i] * model.mass[(i, i)]))
+                .sum();
+            projection[cluster_of[k]] += p.norm_sqr();
+        }
+        let (best, share) = projection
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or((0, 0.0), |(c, &p)| (c, p));
+        if complex {
+            oscillating[best].push((share, lambda));
+        } else {
+            real_roots[best].push(lambda.re);
+        }
+    }
+    let mut out = Vec::new();
+    for motion in Motion::ALL {
+        let Some(k) = undamped.iter().position(|m| m.motion == motion) else {
+            continue;
+        };
+        let cluster = cluster_of[k];
+        let mode = &undamped[k];
+        let best = oscillating[cluster]
+            .iter()
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|&(_, lambda)| lambda);
+        let (damped_frequency_hz, damping_ratio) = match best {
+            Some(lambda) => (
+                Some(lambda.im / std::f64::consts::TAU),
+                -lambda.re / lambda.norm(),
+            ),
+            None => (None, overdamped_ratio(model, mode, &real_roots[cluster])),
+        };
+        out.push(Mode {
+            motion,
+            natural_frequency_hz: mode.omega / std::f64::consts::TAU,
+            damped_frequency_hz,
+            damping_ratio,
+        });
+    }
+    Ok(out)
+}
+
+/// ζ of an overdamped mode from its slowest and fastest real roots; with
+/// fewer than two matched, the modal estimate `φᵀ C φ / 2ω` (exact where
+/// the mode couples to no other through C).
+fn overdamped_ratio(model: &Model, mode: &UndampedMode, roots: &[f64]) -> f64 {
+    let slowest = roots.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let fastest = roots.iter().copied().fold(f64::INFINITY, f64::min);
+    if roots.len() >= 2 && fastest < slowest {
+        return -(slowest + fastest) / (2.0 * (slowest * fastest).sqrt());
+    }
+    let modal_damping = (&model.damping * &mode.shape).dot(&mode.shape);
+    modal_damping / (2.0 * mode.omega)
+}
+
+/// The eigenvalues of the first-order form `A = [0, I; −M⁻¹K, −M⁻¹C]`.
+fn state_eigenvalues(model: &Model) -> Result<Vec<Complex64>, SimError> {
     let n = model.dofs();
     let inv_mass = inverse_of_mass(&model.mass)?;
     let mk = &inv_mass * &model.stiffness;
@@ -119,7 +299,7 @@ pub fn modes(model: &Model) -> Result<Vec<Mode>, SimError> {
         (false, true) => -mk[(i - n, j)],
         (false, false) => -mc[(i - n, j - n)],
     });
-    let eigenvalues = state.complex_eigenvalues();
+    let eigenvalues: Vec<Complex64> = state.complex_eigenvalues().iter().copied().collect();
     if eigenvalues
         .iter()
         .any(|l| !l.re.is_finite() || !l.im.is_finite())
@@ -128,55 +308,12 @@ pub fn modes(model: &Model) -> Result<Vec<Mode>, SimError> {
             stage: "eigenvalues of the state matrix",
         });
     }
-    let scale = eigenvalues.iter().fold(0.0, |m: f64, l| m.max(l.norm()));
-    let mut underdamped: Vec<(Motion, Complex64)> = Vec::new();
-    let mut real: Vec<(Motion, f64)> = Vec::new();
-    for &lambda in eigenvalues.iter() {
-        if lambda.im > 1e-9 * scale {
-            underdamped.push((dominant_motion(model, lambda), lambda));
-        } else if lambda.im.abs() <= 1e-9 * scale && lambda.re < 0.0 {
-            real.push((dominant_motion(model, lambda), lambda.re));
-        }
-    }
-    let mut out = Vec::new();
-    for motion in Motion::ALL {
-        let lowest = underdamped
-            .iter()
-            .filter(|(m, _)| *m == motion)
-            .map(|&(_, l)| l)
-            .min_by(|a, b| a.norm().total_cmp(&b.norm()));
-        if let Some(lambda) = lowest {
-            out.push(Mode {
-                motion,
-                frequency_hz: lambda.norm() / std::f64::consts::TAU,
-                damping_ratio: -lambda.re / lambda.norm(),
-            });
-            continue;
-        }
-        let mut roots: Vec<f64> = real
-            .iter()
-            .filter(|(m, _)| *m == motion)
-            .map(|&(_, r)| r)
-            .collect();
-        roots.sort_by(|a, b| b.total_cmp(a));
-        // The slowest and the fastest root: the pair of one mode when its
-        // twin (the other bogie) repeats both roots.
-        if let (Some(&first), Some(&second)) = (roots.first(), roots.last())
-            && roots.len() >= 2
-        {
-            let omega = (first * second).sqrt();
-            out.push(Mode {
-                motion,
-                frequency_hz: omega / std::f64::consts::TAU,
-                damping_ratio: -(first + second) / (2.0 * omega),
-            });
-        }
-    }
-    Ok(out)
+    Ok(eigenvalues)
 }
 
-/// The motion holding most of the kinetic energy of the mode of `lambda`.
-fn dominant_motion(model: &Model, lambda: Complex64) -> Motion {
+/// The shape x of the mode of `lambda`: the right singular vector of
+/// `λ²M + λC + K` with the smallest singular value.
+fn null_vector(model: &Model, lambda: Complex64) -> Vec<Complex64> {
     let n = model.dofs();
     let dynamic = DMatrix::from_fn(n, n, |i, j| {
         lambda * lambda * model.mass[(i, j)]
@@ -185,7 +322,7 @@ fn dominant_motion(model: &Model, lambda: Complex64) -> Motion {
     });
     let svd = dynamic.svd(false, true);
     let Some(v_t) = svd.v_t else {
-        return Motion::of_dof(BODY_BOUNCE);
+        return vec![Complex64::new(0.0, 0.0); n];
     };
     let smallest = svd
         .singular_values
@@ -193,15 +330,5 @@ fn dominant_motion(model: &Model, lambda: Complex64) -> Motion {
         .enumerate()
         .min_by(|a, b| a.1.total_cmp(b.1))
         .map_or(0, |(k, _)| k);
-    let mut energy = [0.0; Motion::ALL.len()];
-    for dof in 0..n {
-        let share = v_t[(smallest, dof)].norm_sqr() * model.mass[(dof, dof)];
-        energy[Motion::of_dof(dof) as usize] += share;
-    }
-    let best = energy
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(k, _)| k);
-    Motion::ALL[best]
+    (0..n).map(|dof| v_t[(smallest, dof)].conj()).collect()
 }

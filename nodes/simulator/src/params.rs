@@ -74,6 +74,15 @@ pub struct VehicleParams {
     pub bending_damping_ratio: f64,
     /// How the air springs answer the passenger load (see [`AirSpring`]).
     pub air_spring: AirSpring,
+    /// Torsional stiffness of the anti-roll bar between the car body and
+    /// each bogie frame (kN·m/rad, per bogie; 0: no bar). Not in the paper;
+    /// 2500 kN·m/rad, the middle of the 2–3 MN·m/rad that parameter sets of
+    /// 300–350 km/h intermediate cars give (the reference's "order of
+    /// MN·m/rad per bogie"): with it the car body's roll is about nine
+    /// times as stiff as on the air springs alone (4 Ksz d_s², 0.62 MN·m/rad
+    /// with Table 1's Ksz), which keeps the quasi-static air-spring travel
+    /// in curves to a few millimetres.
+    pub anti_roll_bar_knm_per_rad: f64,
 }
 
 /// How the air-spring stiffness follows the passenger load.
@@ -116,6 +125,7 @@ impl Default for VehicleParams {
             bending_frequency_hz: 10.0,
             bending_damping_ratio: 0.02,
             air_spring: AirSpring::ConstantStiffness,
+            anti_roll_bar_knm_per_rad: 2500.0,
         }
     }
 }
@@ -291,7 +301,8 @@ pub struct TrackSettings {
     pub spectrum: Spectrum,
     /// Shortest wavelength in the band (m).
     pub min_wavelength_m: f64,
-    /// Longest wavelength in the band (m).
+    /// Longest wavelength in the band (m); [`DEFAULT_MAX_WAVELENGTH_M`]
+    /// unless set.
     pub max_wavelength_m: f64,
     /// Length of the simulated section (m). The straight-track profile is
     /// periodic with this length, so its harmonics lie on the grid
@@ -302,12 +313,29 @@ pub struct TrackSettings {
     pub seed: u64,
 }
 
+/// Shortest wavelength of the default track band (m): 1 m, the short end of
+/// EN 13848-1's band D1 (3–25 m) and below, where the bogie filters the
+/// input away.
+pub const DEFAULT_MIN_WAVELENGTH_M: f64 = 1.0;
+
+/// Longest wavelength of the default track band (m).
+///
+/// A wavelength λ arrives at f = v/λ, so the band's long end decides what
+/// excites the car body: Sperling's band starts at 0.5 Hz, which at the
+/// study's top speed of 350 km/h is λ = 194 m, and the car-body bounce
+/// (0.67 Hz) and pitch (0.86 Hz) lie above it. EN 13848-1 adds the band D3
+/// (70–150 m for the longitudinal level, up to 200 m for alignment) for
+/// high-speed lines. 200 m covers both: every speed up to 360 km/h gets
+/// input over the whole ride band. An 80 m cut, by contrast, stops at
+/// 1.04 Hz at 300 km/h, above both body modes.
+pub const DEFAULT_MAX_WAVELENGTH_M: f64 = 200.0;
+
 impl Default for TrackSettings {
     fn default() -> Self {
         Self {
             spectrum: Spectrum::GermanHigh,
-            min_wavelength_m: 1.0,
-            max_wavelength_m: 80.0,
+            min_wavelength_m: DEFAULT_MIN_WAVELENGTH_M,
+            max_wavelength_m: DEFAULT_MAX_WAVELENGTH_M,
             section_length_m: 2000.0,
             seed: 1,
         }
@@ -328,8 +356,10 @@ pub struct CurveSettings {
     pub max_cant_rate_mm_per_s: f64,
     /// Tangent track between the start of the section and the transition.
     pub tangent_length_m: f64,
-    /// Apply the quasi-static roll moment of the unbalanced lateral
-    /// acceleration to the car body (see [`crate::curve`]).
+    /// Apply the quasi-static roll moments of curving to the car body and
+    /// the bogie frames, and the load transfer below the axle boxes (see
+    /// [`crate::curve`]); without them the car feels the cant's gravity
+    /// only, as if it stood in the curve.
     pub unbalanced_roll_moment: bool,
 }
 

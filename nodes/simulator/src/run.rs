@@ -31,8 +31,8 @@
 //!   frequency domain and lands on bin k of the period of steps, so one
 //!   inverse FFT per forced DOF gives the forces at every step (the scheme
 //!   holds them linear between steps). Curve geometry ([`crate::curve`]) is
-//!   added to the left (outer) rail at each step and the roll moment acts on
-//!   the car body.
+//!   added to the left (outer) rail at each step and the roll moments act
+//!   on the car body and the bogie frames.
 //! * `hybrid` (the study's solver): the model is linear, so a run in a curve
 //!   is the track's response plus the curve's. The track's comes from the
 //!   frequency domain as in `freq`: the exact periodic steady state, with
@@ -75,8 +75,8 @@ use crate::ride::{self, Direction};
 use crate::solver::{Discretised, HarmonicSolver};
 use crate::track::{self, Harmonics};
 use crate::vehicle::{
-    BODY_ROLL, CheckedVehicle, Model, Point, RAIL_INPUTS, inverse_of_mass, measuring_points,
-    non_negative, positive,
+    BODY_ROLL, CheckedVehicle, FRONT_BOGIE, Model, Point, RAIL_INPUTS, REAR_BOGIE, inverse_of_mass,
+    measuring_points, non_negative, positive,
 };
 
 /// Largest number of recorded samples per signal.
@@ -851,7 +851,8 @@ impl CheckedCase {
 
     /// The DOFs the stepper's input vector drives: those the rails move
     /// (rows of the rail-input matrices that are not zero), and the car
-    /// body's roll when the curve's roll moment acts on it.
+    /// body's and the bogies' roll when the curve's roll moments act on
+    /// them.
     fn forced_dofs(&self) -> Vec<usize> {
         let model = &self.model;
         let mut forced: Vec<usize> = (0..model.dofs())
@@ -861,8 +862,12 @@ impl CheckedCase {
                 })
             })
             .collect();
-        if self.roll_moment() && !forced.contains(&BODY_ROLL) {
-            forced.push(BODY_ROLL);
+        if self.roll_moment() {
+            for dof in ROLLED_DOFS {
+                if !forced.contains(&dof) {
+                    forced.push(dof);
+                }
+            }
             forced.sort_unstable();
         }
         forced
@@ -915,22 +920,21 @@ impl CheckedCase {
         forced: &[usize],
         left_rows: &'a [[f64; 2 * WHEELSETS]],
     ) -> CurveForces<'a> {
-        let roll_moment = curve.roll_moment;
+        let vehicle = &self.vehicle;
+        let slots = ROLLED_DOFS.map(|rolled| forced.iter().position(|&dof| dof == rolled));
         CurveForces {
             curve,
             speed_m_s: self.speed_m_s,
             delays_m: self.model.delays_m,
-            body_offset_m: self.vehicle.l_c + self.vehicle.l_t,
-            b: self.vehicle.b,
-            body_mass_kg: self.vehicle.body_mass_kg,
-            roll_arm_m: self.vehicle.cg_height - self.vehicle.secondary_height,
-            roll_slot: forced
-                .iter()
-                .position(|&dof| dof == BODY_ROLL)
-                .filter(|_| roll_moment),
+            moment_offsets_m: moment_offsets(vehicle),
+            b: vehicle.b,
+            body_mass_kg: vehicle.body_mass_kg,
+            body_roll_arm_m: vehicle.cg_height - vehicle.secondary_height,
+            bogie_roll_arm_m: vehicle.secondary_height - vehicle.wheel_radius,
+            moment_slots: if curve.roll_moment { slots } else { [None; 3] },
             left_rows,
             parts: Vec::with_capacity(forced.len()),
-            roll: 0.0,
+            moments: [0.0; 3],
             steady: SteadyParts::default(),
         }
     }
@@ -1126,10 +1130,17 @@ impl CheckedCase {
         let disc = self.discretised(&forced, dt, per_sample)?;
         let left_rows = self.left_rail_rows(&forced);
         let mut forces = self.curve_forces(curve, &forced, &left_rows);
-        let body = curve.roll_moment.then_some(forces.body_offset_m);
+        let moments = curve.roll_moment.then_some(forces.moment_offsets_m);
         let time_of = |step: usize| step as f64 * dt;
-        let segments =
-            |step: usize| segments_at(curve, self.speed_m_s, &model.delays_m, body, time_of(step));
+        let segments = |step: usize| {
+            segments_at(
+                curve,
+                self.speed_m_s,
+                &model.delays_m,
+                moments,
+                time_of(step),
+            )
+        };
         let record = self.record;
         let mut samples = SampledRun::new(disc.states(), m, record);
         let mut stepping = disc.start(&vec![0.0; disc.states()], &vec![0.0; m]);
@@ -1263,9 +1274,23 @@ impl CheckedCase {
     }
 }
 
+/// The DOFs the curve's roll moments act on: the car body's roll, then the
+/// front and the rear bogie's.
+const ROLLED_DOFS: [usize; 3] = [BODY_ROLL, FRONT_BOGIE + 2, REAR_BOGIE + 2];
+
+/// How far behind the leading wheelset the roll moments of
+/// [`ROLLED_DOFS`] act (m): at the car centre and the bogie centres.
+fn moment_offsets(vehicle: &CheckedVehicle) -> [f64; 3] {
+    let (lc, lt) = (vehicle.l_c, vehicle.l_t);
+    [lc + lt, lt, 2.0 * lc + lt]
+}
+
+/// Segments under every wheelset and, with roll moments, the car centre
+/// and the bogie centres.
+type SegmentKey = [Segment; WHEELSETS + 3];
+
 /// The segments of a curve's layout under each wheelset and, last, under
-/// the car body's roll-moment position (`None`: not asked for) at time
-/// `t`.
+/// the positions of the roll moments (`None`: not asked for) at time `t`.
 // Out of line: inlined into the stepping loops it made the hybrid's Monte
 // Carlo runs a tenth slower (callgrind: 747 → 682 million instructions for
 // 16 of them).
@@ -1274,15 +1299,17 @@ fn segments_at(
     curve: &CurveGeometry,
     speed_m_s: f64,
     delays_m: &[f64; WHEELSETS],
-    body_offset_m: Option<f64>,
+    moment_offsets_m: Option<[f64; 3]>,
     t: f64,
-) -> [Segment; WHEELSETS + 1] {
-    let mut key = [Segment::Tangent; WHEELSETS + 1];
+) -> SegmentKey {
+    let mut key = [Segment::Tangent; WHEELSETS + 3];
     for (segment, &a) in key.iter_mut().zip(delays_m) {
         *segment = curve.segment(speed_m_s * t - a);
     }
-    if let Some(offset) = body_offset_m {
-        key[WHEELSETS] = curve.segment(speed_m_s * t - offset);
+    if let Some(offsets) = moment_offsets_m {
+        for (segment, offset) in key[WHEELSETS..].iter_mut().zip(offsets) {
+            *segment = curve.segment(speed_m_s * t - offset);
+        }
     }
     key
 }
@@ -1294,13 +1321,13 @@ fn segments_at(
 /// segment; the values are those of working it out at every instant.
 #[derive(Default)]
 struct SteadyParts {
-    valid_for: Option<[Segment; WHEELSETS + 1]>,
+    valid_for: Option<SegmentKey>,
 }
 
 impl SteadyParts {
     /// Whether the contribution must be worked out for `key`; remembers
     /// `key` as worked out.
-    fn stale(&mut self, key: [Segment; WHEELSETS + 1]) -> bool {
+    fn stale(&mut self, key: SegmentKey) -> bool {
         let steady = !key.contains(&Segment::Transition);
         let stale = !steady || self.valid_for != Some(key);
         self.valid_for = steady.then_some(key);
@@ -1309,34 +1336,39 @@ impl SteadyParts {
 }
 
 /// The curve's part of the time stepper's inputs: the cant under each
-/// wheelset through the rail-input matrices, and the roll moment on the
-/// car body.
+/// wheelset through the rail-input matrices, and the roll moments on the
+/// car body and the bogie frames ([`crate::curve`]).
 struct CurveForces<'a> {
     curve: &'a CurveGeometry,
     speed_m_s: f64,
     delays_m: [f64; WHEELSETS],
-    /// How far behind the leading wheelset the roll moment acts (m).
-    body_offset_m: f64,
+    /// How far behind the leading wheelset each roll moment acts (m).
+    moment_offsets_m: [f64; 3],
     b: f64,
     body_mass_kg: f64,
-    /// Height of the centre of mass above the secondary suspension (m).
-    roll_arm_m: f64,
-    /// The input that carries the roll moment, if it is applied.
-    roll_slot: Option<usize>,
+    /// Height of the car body's centre of mass above the air springs (m).
+    body_roll_arm_m: f64,
+    /// Height of the air springs above the axles (m): the lever of the
+    /// car body's lateral force on a bogie frame.
+    bogie_roll_arm_m: f64,
+    /// The inputs that carry the roll moments of [`ROLLED_DOFS`], where
+    /// they are applied.
+    moment_slots: [Option<usize>; 3],
     /// Per input, the rail-input stiffness and damping on the left rail
     /// under each wheelset.
     left_rows: &'a [[f64; 2 * WHEELSETS]],
-    /// Per input, the cant's part; and the roll moment.
+    /// Per input, the cant's part; and the roll moments (positive lowers
+    /// the left side).
     parts: Vec<f64>,
-    roll: f64,
+    moments: [f64; 3],
     steady: SteadyParts,
 }
 
 impl CurveForces<'_> {
     /// Adds the curve's inputs at time `t` to the track's, `f`.
     fn add(&mut self, t: f64, f: &mut [f64]) {
-        let body = self.roll_slot.map(|_| self.body_offset_m);
-        let key = segments_at(self.curve, self.speed_m_s, &self.delays_m, body, t);
+        let moments = self.moment_offsets();
+        let key = segments_at(self.curve, self.speed_m_s, &self.delays_m, moments, t);
         if self.steady.stale(key) {
             self.evaluate(t);
         }
@@ -1348,9 +1380,16 @@ impl CurveForces<'_> {
         for (slot, part) in f.iter_mut().zip(&self.parts) {
             *slot += part;
         }
-        if let Some(slot) = self.roll_slot {
-            f[slot] -= self.roll;
+        for (slot, moment) in self.moment_slots.iter().zip(self.moments) {
+            if let Some(slot) = *slot {
+                f[slot] -= moment;
+            }
         }
+    }
+
+    /// Where the roll moments act, if they are applied.
+    fn moment_offsets(&self) -> Option<[f64; 3]> {
+        self.moment_slots[0].map(|_| self.moment_offsets_m)
     }
 
     /// [`CurveForces::add`] for the `steps` steps from `first`, whose
@@ -1366,8 +1405,8 @@ impl CurveForces<'_> {
         f: &mut [f64],
     ) {
         let m = self.left_rows.len().max(1);
-        let body = self.roll_slot.map(|_| self.body_offset_m);
-        let key = |t: f64| segments_at(self.curve, self.speed_m_s, &self.delays_m, body, t);
+        let moments = self.moment_offsets();
+        let key = |t: f64| segments_at(self.curve, self.speed_m_s, &self.delays_m, moments, t);
         let (start, end) = (key(time_of(first)), key(time_of(first + steps - 1)));
         if steps > 1 && start == end && !start.contains(&Segment::Transition) {
             if self.steady.stale(start) {
@@ -1397,8 +1436,18 @@ impl CurveForces<'_> {
                 .iter()
                 .map(|row| row.iter().zip(&cant).map(|(k, u)| k * u).sum::<f64>()),
         );
-        let a_u = curve.unbalanced_acceleration(v * t - self.body_offset_m, v, self.b);
-        self.roll = self.body_mass_kg * a_u * self.roll_arm_m;
+        let [body, front, rear] = self.moment_offsets_m.map(|offset| v * t - offset);
+        let centrifugal = curve.centrifugal_acceleration(body, v);
+        let per_bogie = |s: f64| {
+            0.5 * self.body_mass_kg
+                * curve.unbalanced_acceleration(s, v, self.b)
+                * self.bogie_roll_arm_m
+        };
+        self.moments = [
+            self.body_mass_kg * centrifugal * self.body_roll_arm_m,
+            per_bogie(front),
+            per_bogie(rear),
+        ];
     }
 }
 

@@ -15,7 +15,10 @@
 //! phase. Realised variance is therefore `Σ S(Ω_k) ΔΩ ≈ ∫S dΩ` over the band.
 //! Profile and cross-level angle use two independent phase sets: streams 0
 //! and 1 of a `ChaCha8Rng` seeded with the track seed, so the same seed gives
-//! the same track everywhere (common random numbers).
+//! the same track everywhere (common random numbers). Harmonic k takes draw
+//! k − 1 of each stream whatever the band, so bands that overlap share the
+//! phases of their common harmonics: a longer band adds wavelengths to the
+//! same track.
 //!
 //! Rails: `z_L = z_v + b φ_c`, `z_R = z_v − b φ_c` (left rail first; y points
 //! to the left as in [`crate::vehicle`]).
@@ -144,6 +147,18 @@ struct AmplitudeKey {
     b: u64,
 }
 
+/// The generator of one phase set, placed at harmonic `first`: harmonic k
+/// always takes draw k − 1 of its stream, whatever the band, so that two
+/// bands share the phases of the harmonics they share (a longer band adds
+/// wavelengths to the same track instead of drawing another one).
+fn phase_stream(seed: u64, stream: u64, first: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    // A draw of an f64 takes one u64, two of the generator's 32-bit words.
+    rng.set_word_pos(2 * (first as u128 - 1));
+    rng
+}
+
 /// Amplitude sets a thread keeps.
 const KEPT_AMPLITUDES: usize = 4;
 
@@ -174,10 +189,8 @@ impl Harmonics {
         let (first, last) = band(settings);
         let l = settings.section_length_m;
         let d_omega = 2.0 * std::f64::consts::PI / l;
-        let mut profile_rng = ChaCha8Rng::seed_from_u64(settings.seed);
-        profile_rng.set_stream(0);
-        let mut cross_rng = ChaCha8Rng::seed_from_u64(settings.seed);
-        cross_rng.set_stream(1);
+        let mut profile_rng = phase_stream(settings.seed, 0, first);
+        let mut cross_rng = phase_stream(settings.seed, 1, first);
         let count = last + 1 - first;
         let mut left = Vec::with_capacity(count);
         let mut right = Vec::with_capacity(count);

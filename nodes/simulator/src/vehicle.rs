@@ -24,6 +24,19 @@
 //! * Units inside are SI (kg, m, N, s), converted once from the data-sheet
 //!   units of [`crate::params`].
 //!
+//! # Roll
+//! The car body rolls on the air springs (`4 k_s d_s²`) and on one
+//! anti-roll bar per bogie, a torsion spring `k_arb` on the roll of the
+//! car body relative to the bogie frame. Its weight above the secondary
+//! suspension destabilises it: a body rolled by φ shifts its centre of mass
+//! sideways by `(h_cg − h_s) φ` over the air-spring plane, whose lateral
+//! position the model holds (it has no lateral degrees of freedom), so
+//! gravity adds `−m g (h_cg − h_s)` to the stiffness of the body's absolute
+//! roll. On canted track that term is what leans the body inward: the
+//! curve's applied moment is then the centrifugal part alone (see
+//! [`crate::curve`]). The car is stable in roll when the secondary and
+//! primary roll stiffness in series exceed that term (checked).
+//!
 //! # Passenger load
 //! Passengers `n · m_p · fraction` are spread uniformly over the floor
 //! (length L, width w) at the car-body centre of mass, so they add
@@ -45,6 +58,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::curve::GRAVITY;
 use crate::error::SimError;
 use crate::params::{AirSpring, Load, ModelKind, Suspension, VehicleParams};
 
@@ -118,6 +132,8 @@ pub struct CheckedVehicle {
     pub ks: f64,
     /// Secondary damping per damper (N·s/m).
     pub cs: f64,
+    /// Anti-roll bar per bogie (N·m/rad).
+    pub anti_roll_bar: f64,
 }
 
 fn finite(field: &str, value: f64) -> Result<f64, SimError> {
@@ -180,6 +196,7 @@ impl CheckedVehicle {
         let per_passenger = nn("mass_per_passenger_kg", v.mass_per_passenger_kg)?;
         let bending_f = p("bending_frequency_hz", v.bending_frequency_hz)?;
         let bending_zeta = nn("bending_damping_ratio", v.bending_damping_ratio)?;
+        let anti_roll_bar = nn("anti_roll_bar_knm_per_rad", v.anti_roll_bar_knm_per_rad)? * 1e3;
         if bending_zeta >= 1.0 {
             return Err(SimError::invalid(
                 "vehicle.bending_damping_ratio",
@@ -220,7 +237,7 @@ impl CheckedVehicle {
             AirSpring::ConstantStiffness => ks,
             AirSpring::ConstantFrequency => ks * body_kg / empty_kg,
         };
-        Ok(Self {
+        let checked = Self {
             body_mass_kg: body_kg,
             empty_body_mass_kg: empty_kg,
             body_pitch_inertia: body_pitch * 1e3 + passengers_kg * length * length / 12.0,
@@ -245,7 +262,46 @@ impl CheckedVehicle {
             cp,
             ks,
             cs,
-        })
+            anti_roll_bar,
+        };
+        checked.check_roll_stability()?;
+        Ok(checked)
+    }
+
+    /// The destabilising roll stiffness of the car body's weight above the
+    /// air-spring plane, `m g (h_cg − h_s)` (N·m/rad).
+    pub fn gravity_roll_stiffness(&self) -> f64 {
+        self.body_mass_kg * GRAVITY * (self.cg_height - self.secondary_height)
+    }
+
+    /// Roll stiffness of the car body on its two bogies (air springs and
+    /// anti-roll bars, N·m/rad).
+    pub fn secondary_roll_stiffness(&self) -> f64 {
+        4.0 * self.ks * self.d_s * self.d_s + 2.0 * self.anti_roll_bar
+    }
+
+    /// Roll stiffness of both bogie frames on their axle boxes (N·m/rad).
+    pub fn primary_roll_stiffness(&self) -> f64 {
+        8.0 * self.kp * self.d_p * self.d_p
+    }
+
+    /// Body and bogies rolling together form two springs in series under
+    /// the gravity term: `K = [[S − G, −S], [−S, S + P]]` is positive
+    /// definite exactly when `S P / (S + P) > G` (the bogies rolling
+    /// against each other leave the body still and are always stable).
+    fn check_roll_stability(&self) -> Result<(), SimError> {
+        let s = self.secondary_roll_stiffness();
+        let p = self.primary_roll_stiffness();
+        let g = self.gravity_roll_stiffness();
+        let series = s * p / (s + p);
+        if series > g {
+            Ok(())
+        } else {
+            Err(SimError::RollUnstable {
+                suspension_mn_m_per_rad: series * 1e-6,
+                gravity_mn_m_per_rad: g * 1e-6,
+            })
+        }
     }
 
     /// Distance of each wheelset behind the leading one, `a_j` (m).
@@ -428,6 +484,12 @@ impl Model {
         for spring in air_spring_rows(v, kind) {
             add(&spring.row, v.ks, v.cs);
         }
+        for bogie in [FRONT_BOGIE, REAR_BOGIE] {
+            let mut relative_roll = vec![0.0; n];
+            relative_roll[BODY_ROLL] = 1.0;
+            relative_roll[bogie + 2] = -1.0;
+            add(&relative_roll, v.anti_roll_bar, 0.0);
+        }
         for axle_box in axle_boxes(v, n) {
             let g = &axle_box.row;
             add(g, v.kp, v.cp);
@@ -441,6 +503,7 @@ impl Model {
                 }
             }
         }
+        stiffness[(BODY_ROLL, BODY_ROLL)] -= v.gravity_roll_stiffness();
         Self {
             kind,
             mass,

@@ -50,6 +50,7 @@ pub fn encode_case(case: &SimulationCase) -> CaseWire {
         mass_per_passenger_kg: v.mass_per_passenger_kg,
         bending_frequency_hz: v.bending_frequency_hz,
         bending_damping_ratio: v.bending_damping_ratio,
+        anti_roll_bar_knm_per_rad: v.anti_roll_bar_knm_per_rad,
         kpz_kn_per_m: s.kpz_kn_per_m,
         cpz_kns_per_m: s.cpz_kns_per_m,
         ksz_kn_per_m: s.ksz_kn_per_m,
@@ -240,6 +241,7 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
             bending_frequency_hz: w.bending_frequency_hz,
             bending_damping_ratio: w.bending_damping_ratio,
             air_spring,
+            anti_roll_bar_knm_per_rad: w.anti_roll_bar_knm_per_rad,
         },
         suspension: Suspension {
             kpz_kn_per_m: w.kpz_kn_per_m,
@@ -435,7 +437,7 @@ mod tests {
         // Every field away from its default, so a field dropped or swapped
         // on the way shows up.
         let v = &mut case.vehicle;
-        let fields: [&mut f64; 21] = [
+        let fields: [&mut f64; 22] = [
             &mut v.car_body_mass_t,
             &mut v.car_body_pitch_inertia_t_m2,
             &mut v.car_body_roll_inertia_t_m2,
@@ -457,6 +459,7 @@ mod tests {
             &mut v.mass_per_passenger_kg,
             &mut v.bending_frequency_hz,
             &mut v.bending_damping_ratio,
+            &mut v.anti_roll_bar_knm_per_rad,
         ];
         for (i, f) in fields.into_iter().enumerate() {
             *f += 0.125 * (i as f64 + 1.0);

@@ -59,6 +59,9 @@ fn in_curves_the_hybrid_agrees_with_the_time_solver() {
         case.condition.speed_kmh = speed_kmh;
         case.condition.radius_m = Some(radius_m);
         case.condition.load = Load::Full;
+        // Long enough for the car body's roll (ζ ≈ 0.09 at 1 Hz with the
+        // anti-roll bar) to settle below the scheme's error.
+        case.settings.warmup_s = 40.0;
         let time = figures(&with_solver(&case, SolverKind::Time));
         let hybrid = figures(&with_solver(&case, SolverKind::Hybrid));
         for (name, a, b) in [

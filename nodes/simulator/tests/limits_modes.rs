@@ -127,6 +127,28 @@ fn travels_and_wheel_loads_follow_the_quarter_car_when_every_wheelset_moves_toge
     }
 }
 
+/// The car body's steady roll against the track in a curve, φ_c − θ, from
+/// the closed form of body and bogie roll (both bogies alike): with S the
+/// secondary and P the primary roll stiffness, G = m g (h_cg − h_s),
+/// `(S − G) φ_c − S φ_t = −m (v²/R)(h_cg − h_s)` and
+/// `−S φ_c + (S + P) φ_t = P θ − m a_u (h_s − r₀)`.
+fn body_lean(v: &CheckedVehicle, radius: f64, speed: f64, cant_m: f64) -> f64 {
+    let theta = cant_m / (2.0 * v.b);
+    let centrifugal = speed * speed / radius;
+    let unbalanced = centrifugal - GRAVITY * theta;
+    let s = v.secondary_roll_stiffness();
+    let p = v.primary_roll_stiffness();
+    let g = v.gravity_roll_stiffness();
+    let m = v.body_mass_kg;
+    let f = [
+        -m * centrifugal * (v.cg_height - v.secondary_height),
+        p * theta - m * unbalanced * (v.secondary_height - v.wheel_radius),
+    ];
+    let det = (s - g) * (s + p) - s * s;
+    let body = ((s + p) * f[0] + s * f[1]) / det;
+    body - theta
+}
+
 #[test]
 fn a_steady_curve_transfers_the_static_load_of_the_unbalanced_acceleration() {
     // Same track with and without the curve: the model is linear, so the
@@ -159,9 +181,12 @@ fn a_steady_curve_transfers_the_static_load_of_the_unbalanced_acceleration() {
     let bogie = p.bogie_mass_t * 1e3;
     let wheelset = p.wheelset_mass_t * 1e3;
     let r0 = p.wheel_diameter_m / 2.0;
-    // Σ m h of the lateral forces, over 4 wheelsets and a lever of 2b.
+    // Σ m h of the lateral forces, over 4 wheelsets and a lever of 2b, and
+    // the car body's weight leaning with its roll φ_r against the track.
     let moment = body * p.car_body_cg_height_m + (2.0 * bogie + 4.0 * wheelset) * r0;
-    let outer_gain = a_u * moment / (4.0 * 2.0 * b);
+    let lean = body_lean(checked.vehicle(), radius, v, curve.cant_m);
+    let gravity_moment = checked.vehicle().gravity_roll_stiffness() * lean;
+    let outer_gain = (a_u * moment - gravity_moment) / (4.0 * 2.0 * b);
     let static_load = GRAVITY * (body + 2.0 * bogie + 4.0 * wheelset) / 8.0;
     let expected = outer_gain / static_load;
     assert!(expected.abs() > 0.05, "a clear load transfer: {expected}");
@@ -213,7 +238,7 @@ fn mode(modes: &[railopt_simulator::modes::Mode], motion: Motion) -> (f64, f64) 
         .iter()
         .find(|m| m.motion == motion)
         .unwrap_or_else(|| panic!("{motion:?} missing"));
-    (m.frequency_hz, m.damping_ratio)
+    (m.natural_frequency_hz, m.damping_ratio)
 }
 
 /// The default car with `suspension` at `load`, checked, and its modes.
@@ -250,9 +275,17 @@ fn bogie_pitch_and_body_bounce_match_their_closed_forms() {
     assert!((f / f_expected - 1.0).abs() < 1e-9);
     assert!((zeta / zeta_expected - 1.0).abs() < 1e-9);
     // Body bounce is a root of the quarter car's characteristic equation.
-    let (f, zeta) = mode(&modes, Motion::BodyBounce);
-    let omega = std::f64::consts::TAU * f;
-    let lambda = Complex64::new(-zeta * omega, omega * (1.0 - zeta * zeta).sqrt());
+    let bounce = modes
+        .iter()
+        .find(|m| m.motion == Motion::BodyBounce)
+        .expect("body bounce");
+    let (f_d, zeta) = (
+        bounce.damped_frequency_hz.expect("underdamped"),
+        bounce.damping_ratio,
+    );
+    let damped = std::f64::consts::TAU * f_d;
+    let lambda = Complex64::new(-zeta * damped / (1.0 - zeta * zeta).sqrt(), damped);
+    let f = bounce.natural_frequency_hz;
     let secondary = 2.0 * (checked.ks + lambda * checked.cs);
     let primary = 4.0 * (checked.kp + lambda * checked.cp);
     let a11 = lambda * lambda * checked.body_mass_kg / 2.0 + secondary;
@@ -267,24 +300,6 @@ fn bogie_pitch_and_body_bounce_match_their_closed_forms() {
 }
 
 #[test]
-fn an_overdamped_bogie_pitch_keeps_its_closed_form() {
-    let suspension = Suspension {
-        kpz_kn_per_m: 700.0,
-        cpz_kns_per_m: 32.5,
-        ..Suspension::default()
-    };
-    let (checked, modes) = default_car_modes(&suspension, Load::No);
-    let (f_expected, zeta_expected) = bogie_pitch_closed_form(&checked);
-    assert!(zeta_expected > 1.0, "an overdamped case: {zeta_expected}");
-    let (f, zeta) = mode(&modes, Motion::BogiePitch);
-    assert!((f / f_expected - 1.0).abs() < 1e-6);
-    assert!(
-        (zeta / zeta_expected - 1.0).abs() < 1e-6,
-        "{zeta} vs {zeta_expected}"
-    );
-}
-
-#[test]
 fn without_damping_the_modes_are_the_undamped_natural_frequencies() {
     let suspension = Suspension {
         cpz_kns_per_m: 0.0,
@@ -293,12 +308,17 @@ fn without_damping_the_modes_are_the_undamped_natural_frequencies() {
     };
     let (checked, modes) = default_car_modes(&suspension, Load::Half);
     let natural = Model::new(&checked, ModelKind::Rigid).natural_frequencies_hz();
-    assert_eq!(modes.len(), 6);
+    assert_eq!(modes.len(), 7);
     for m in &modes {
         assert!(m.damping_ratio.abs() < 1e-9, "{m:?}");
+        let damped = m.damped_frequency_hz.expect("undamped modes oscillate");
+        assert!(
+            (damped / m.natural_frequency_hz - 1.0).abs() < 1e-9,
+            "{m:?}"
+        );
         let nearest = natural
             .iter()
-            .map(|f| (f / m.frequency_hz - 1.0).abs())
+            .map(|f| (f / m.natural_frequency_hz - 1.0).abs())
             .fold(f64::INFINITY, f64::min);
         assert!(nearest < 1e-9, "{m:?} not in {natural:?}");
     }

@@ -100,15 +100,27 @@ fn frf_peaks_sit_at_undamped_natural_frequencies() {
             bending_damping_ratio: 0.002,
             ..VehicleParams::default()
         };
-        let checked = CheckedVehicle::new(&vehicle, &suspension, Load::No).expect("valid");
-        let natural = Model::new(&checked, model).natural_frequencies_hz();
+        let modes = railopt_simulator::modes::vehicle_modes(&vehicle, &suspension, Load::No, model)
+            .expect("modes");
+        let natural_of = |motion: railopt_simulator::modes::Motion| {
+            modes
+                .iter()
+                .find(|m| m.motion == motion)
+                .map(|m| m.natural_frequency_hz)
+                .expect("mode")
+        };
         let freqs: Vec<f64> = (0..24_000).map(|i| 0.3 + i as f64 * 0.0005).collect();
         let response = frf(&vehicle, &suspension, Load::No, model, 250.0, &freqs).expect("frf");
         // Body bounce, body pitch and the bogie bounce modes show up above the
         // front bogie, each as the largest value within ±5 % of the mode (the
         // wheel-base filter adds geometric maxima elsewhere, hence the band).
         let front_peaks = peaks(&freqs, &response.front);
-        for mode in [natural[1], natural[2], natural[3]] {
+        use railopt_simulator::modes::Motion;
+        for mode in [
+            natural_of(Motion::BodyBounce),
+            natural_of(Motion::BodyPitch),
+            natural_of(Motion::BogieBounceInPhase),
+        ] {
             let nearest = front_peaks
                 .iter()
                 .copied()

@@ -15,7 +15,9 @@ use railopt_simulator::fft::fft_friendly_length;
 use railopt_simulator::ride::{self, Direction};
 use railopt_simulator::solver::{Discretised, hold_matrices};
 use railopt_simulator::track::Harmonics;
-use railopt_simulator::vehicle::{self, BODY_ROLL, RAIL_INPUTS, measuring_points};
+use railopt_simulator::vehicle::{
+    self, BODY_ROLL, FRONT_BOGIE, RAIL_INPUTS, REAR_BOGIE, measuring_points,
+};
 use railopt_simulator::*;
 
 /// The dense one-step recursion.
@@ -134,7 +136,7 @@ impl<'a> Reference<'a> {
             .filter(|&i| {
                 (0..RAIL_INPUTS).any(|j| {
                     model.rail_stiffness[(i, j)] != 0.0 || model.rail_damping[(i, j)] != 0.0
-                }) || (roll_moment && i == BODY_ROLL)
+                }) || (roll_moment && [BODY_ROLL, FRONT_BOGIE + 2, REAR_BOGIE + 2].contains(&i))
             })
             .collect();
         Self {
@@ -181,15 +183,28 @@ impl<'a> Reference<'a> {
                         model.rail_stiffness[(dof, j)] * u[j] + model.rail_damping[(dof, j)] * du[j]
                     })
                     .sum();
-                if let Some(c) = self
-                    .checked
-                    .curve()
-                    .filter(|c| c.roll_moment && dof == BODY_ROLL)
-                {
-                    let a_u =
-                        c.unbalanced_acceleration(v * t - vehicle.l_c - vehicle.l_t, v, vehicle.b);
-                    sum -=
-                        vehicle.body_mass_kg * a_u * (vehicle.cg_height - vehicle.secondary_height);
+                // The roll moments of curving, written out from the
+                // curve module's doc: the car body's centrifugal moment at
+                // its centre, half its lateral force in the track plane on
+                // each bogie frame between the air springs and the axles.
+                if let Some(c) = self.checked.curve().filter(|c| c.roll_moment) {
+                    let (lc, lt) = (vehicle.l_c, vehicle.l_t);
+                    let m = vehicle.body_mass_kg;
+                    let bogie_arm = vehicle.secondary_height - vehicle.wheel_radius;
+                    let on_bogie =
+                        |s: f64| 0.5 * m * c.unbalanced_acceleration(s, v, vehicle.b) * bogie_arm;
+                    if dof == BODY_ROLL {
+                        let s = v * t - lc - lt;
+                        sum -= m
+                            * v
+                            * v
+                            * c.curvature(s)
+                            * (vehicle.cg_height - vehicle.secondary_height);
+                    } else if dof == FRONT_BOGIE + 2 {
+                        sum -= on_bogie(v * t - lt);
+                    } else if dof == REAR_BOGIE + 2 {
+                        sum -= on_bogie(v * t - 2.0 * lc - lt);
+                    }
                 }
                 sum
             })
@@ -449,10 +464,11 @@ fn deviation(checked: &CheckedCase, reference: &Reference) -> (f64, f64) {
 // Hermite, error ∝ (h Ω)⁴, about 1e-3 of the amplitude at the 1 m
 // wavelength on the 8-point grid) and the run takes exactly. That
 // interpolation error reaches the floor only above the suspension's
-// resonances: measured up to 9e-5 of the RMS pointwise and 6e-8 in W on
-// these cases, so the bounds below leave a factor of about 2.
+// resonances: measured up to 8.2e-5 of the RMS pointwise and 2.7e-7 in W
+// on these cases (the 1–200 m band), so the bounds below leave a factor of
+// about 2.
 const SIGNAL_DEVIATION: f64 = 2e-4;
-const W_DEVIATION: f64 = 2e-7;
+const W_DEVIATION: f64 = 5e-7;
 
 #[test]
 fn runs_equal_the_reference_scheme_within_its_interpolation_error() {

@@ -18,9 +18,20 @@ fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
 #[test]
 fn realised_track_variance_matches_the_spectrum_integral() {
     let b = 0.75;
-    for spectrum in [Spectrum::GermanHigh, Spectrum::GermanLow] {
+    for (spectrum, max_wavelength_m) in [
+        (Spectrum::GermanHigh, 80.0),
+        (
+            Spectrum::GermanHigh,
+            TrackSettings::default().max_wavelength_m,
+        ),
+        (
+            Spectrum::GermanLow,
+            TrackSettings::default().max_wavelength_m,
+        ),
+    ] {
         let settings = TrackSettings {
             spectrum,
+            max_wavelength_m,
             section_length_m: 4000.0,
             ..TrackSettings::default()
         };
@@ -30,18 +41,41 @@ fn realised_track_variance_matches_the_spectrum_integral() {
             |x: &dyn Fn(usize) -> f64| (0..t.left_m.len()).map(|i| x(i).powi(2)).sum::<f64>() / n;
         let profile = var(&|i| 0.5 * (t.left_m[i] + t.right_m[i]));
         let cross = var(&|i| (t.left_m[i] - t.right_m[i]) / (2.0 * b));
-        let (lo, hi) = (std::f64::consts::TAU / 80.0, std::f64::consts::TAU / 1.0);
-        let expected_profile = simpson(|w| vertical_psd(spectrum, w), lo, hi, 200_000);
-        let expected_cross = simpson(|w| cross_level_psd(spectrum, w, b), lo, hi, 200_000);
+        // On a whole period, sampled above Nyquist, the sample variance is
+        // Σ S(Ω_k) ΔΩ over the band's harmonics exactly (Parseval).
+        let d_omega = std::f64::consts::TAU / settings.section_length_m;
+        let first = (settings.section_length_m / max_wavelength_m).round() as usize;
+        let last = (settings.section_length_m / settings.min_wavelength_m).round() as usize;
+        let omegas = || (first..=last).map(|k| k as f64 * d_omega);
+        let sum_profile: f64 = omegas().map(|w| vertical_psd(spectrum, w) * d_omega).sum();
+        let sum_cross: f64 = omegas()
+            .map(|w| cross_level_psd(spectrum, w, b) * d_omega)
+            .sum();
         assert!(
-            (profile / expected_profile - 1.0).abs() < 0.02,
-            "{profile} vs {expected_profile}"
+            (profile / sum_profile - 1.0).abs() < 1e-9,
+            "{profile} vs {sum_profile}"
         );
         assert!(
-            (cross / expected_cross - 1.0).abs() < 0.02,
-            "{cross} vs {expected_cross}"
+            (cross / sum_cross - 1.0).abs() < 1e-9,
+            "{cross} vs {sum_cross}"
         );
-        if spectrum == Spectrum::GermanHigh {
+        // That sum is the band's integral but for its two edge harmonics,
+        // which it counts whole where the integral takes half of each.
+        let (lo, hi) = (first as f64 * d_omega, last as f64 * d_omega);
+        let edges = |psd: &dyn Fn(f64) -> f64| 0.5 * (psd(lo) + psd(hi)) * d_omega;
+        let integral_profile = simpson(|w| vertical_psd(spectrum, w), lo, hi, 200_000);
+        let integral_cross = simpson(|w| cross_level_psd(spectrum, w, b), lo, hi, 200_000);
+        let trapezoid_profile = sum_profile - edges(&|w| vertical_psd(spectrum, w));
+        let trapezoid_cross = sum_cross - edges(&|w| cross_level_psd(spectrum, w, b));
+        assert!(
+            (trapezoid_profile / integral_profile - 1.0).abs() < 1e-3,
+            "{trapezoid_profile} vs {integral_profile}"
+        );
+        assert!(
+            (trapezoid_cross / integral_cross - 1.0).abs() < 1e-3,
+            "{trapezoid_cross} vs {integral_cross}"
+        );
+        if spectrum == Spectrum::GermanHigh && max_wavelength_m == 80.0 {
             // Reference: σ_v ≈ 3.4 mm for the 1–80 m band.
             assert!(
                 (profile.sqrt() - 3.4e-3).abs() < 0.2e-3,
@@ -224,10 +258,13 @@ fn the_time_solver_converges_on_the_frequency_solver_at_fourth_order() {
     // harmonic (1.3e-5 rigid, 2.3e-5 flexible in W at 1 ms); the run
     // scales the harmonics up by its inverse, which leaves an O(h⁴) error:
     // measured 1.3e-9 (rigid) and 1.9e-9 (flexible) at 1 ms, 16 times less
-    // at 0.5 ms.
+    // at 0.5 ms. The warm-up is long enough for the least damped mode, the
+    // car body's roll (ζ ≈ 0.09 at 1 Hz with the anti-roll bar), to leave
+    // less than the scheme's error.
     for model in [ModelKind::Rigid, ModelKind::Flexible] {
         let mut case = SimulationCase::default();
         case.settings.model = model;
+        case.settings.warmup_s = 40.0;
         case.settings.solver = SolverKind::Freq;
         let exact = run(&case).figures.w;
         case.settings.solver = SolverKind::Time;

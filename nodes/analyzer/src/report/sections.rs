@@ -282,6 +282,23 @@ fn lead(point: impl Into<String>, rest: impl Into<String>) -> Vec<Span> {
     vec![Span::strong(point), Span::text(rest)]
 }
 
+/// Where the track band's long end comes from, and up to which speed it
+/// excites the whole ride band.
+fn track_band_source(settings: &railopt_simulator::SimSettings) -> String {
+    let covered_kmh = settings.ride.min_frequency_hz * settings.track.max_wavelength_m * 3.6;
+    let reach = format!(
+        "{} Hz reached up to {covered_kmh:.0} km/h",
+        settings.ride.min_frequency_hz
+    );
+    if settings.track.max_wavelength_m == railopt_simulator::DEFAULT_MAX_WAVELENGTH_M {
+        format!(
+            "the default band: the ride band's {reach}, EN 13848-1's band D3 for high-speed lines included"
+        )
+    } else {
+        format!("set by the study; the ride band's {reach}")
+    }
+}
+
 /// Section 1: the settings and designs of the study.
 pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     let Inputs { plan, results, .. } = inputs;
@@ -309,12 +326,21 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
             vec![
                 "track".into(),
                 format!(
-                    "{:?}, wavelengths {}–{} m, section {} m, seed {}",
+                    "{:?}, wavelengths {}–{} m ({}), section {} m, seed {}",
                     settings.track.spectrum,
                     settings.track.min_wavelength_m,
                     settings.track.max_wavelength_m,
+                    track_band_source(settings),
                     settings.track.section_length_m,
                     settings.track.seed
+                ),
+            ],
+            vec![
+                "roll and curves".into(),
+                format!(
+                    "anti-roll bar {} kN·m/rad per bogie beside the air springs, the car body's weight above them destabilising (m·g·(h_cg − h_s)); curves: {}",
+                    plan.config.vehicle.anti_roll_bar_knm_per_rad,
+                    railopt_simulator::curve::RAMP_NOTE
                 ),
             ],
             vec![
@@ -650,46 +676,51 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
     );
     let mut header = strings(&["mode", "load"]);
     for (name, _) in &suspensions {
-        header.push(format!("{name} f (Hz)"));
+        header.push(format!("{name} f_n (Hz)"));
+        header.push(format!("{name} f_d (Hz)"));
         header.push(format!("{name} ζ"));
     }
-    let reported = [
-        Motion::BodyBounce,
-        Motion::BodyPitch,
-        Motion::BodyRoll,
-        Motion::BogieBounce,
-        Motion::BogiePitch,
-    ];
     let mut rows = Vec::new();
     for load in [Load::No, Load::Full] {
         let per_suspension = suspensions
             .iter()
             .map(|(_, s)| vehicle_modes(&config.vehicle, s, load, config.settings.model))
             .collect::<Result<Vec<_>, _>>()?;
-        for motion in reported {
+        for motion in Motion::ALL {
+            if per_suspension
+                .iter()
+                .all(|modes| modes.iter().all(|m| m.motion != motion))
+            {
+                continue;
+            }
             let mut row = vec![motion.label().to_owned(), load.name().to_owned()];
             for modes in &per_suspension {
                 match modes.iter().find(|m| m.motion == motion) {
                     Some(m) => {
-                        row.push(format!("{:.2}", m.frequency_hz));
+                        row.push(format!("{:.2}", m.natural_frequency_hz));
+                        row.push(match m.damped_frequency_hz {
+                            Some(f) => format!("{f:.2}"),
+                            None => "overdamped".to_owned(),
+                        });
                         row.push(format!("{:.3}", m.damping_ratio));
                     }
-                    None => row.extend(["–".to_owned(), "–".to_owned()]),
+                    None => row.extend(["–".to_owned(), "–".to_owned(), "–".to_owned()]),
                 }
             }
             rows.push(row);
         }
     }
     md.paragraph(format!(
-        "Undamped natural frequency f = |λ|/2π and damping ratio ζ = −Re λ/|λ| of each mode's eigenvalue λ of the state matrix, {} car body, air springs {}.",
+        "Per mode: the undamped natural frequency f_n (an eigenvalue of K φ = ω² M φ, the figure of a data sheet), the damped frequency f_d = Im λ/2π at which it oscillates and the damping ratio ζ = −Re λ/|λ|, λ its eigenvalue of the state matrix; a mode with ζ ≥ 1 is overdamped and does not oscillate. The bogies' bounce is given as both its modes, in phase (with the car body's bounce) and anti-phase (with its pitch). {} car body, air springs {}, anti-roll bar {} kN·m/rad per bogie.",
         match config.settings.model {
-            railopt_simulator::ModelKind::Rigid => "rigid",
-            railopt_simulator::ModelKind::Flexible => "flexible",
+            railopt_simulator::ModelKind::Rigid => "Rigid",
+            railopt_simulator::ModelKind::Flexible => "Flexible",
         },
         match config.vehicle.air_spring {
             AirSpring::ConstantStiffness => "of constant stiffness",
             AirSpring::ConstantFrequency => "levelled (stiffness scaled with the body mass)",
-        }
+        },
+        config.vehicle.anti_roll_bar_knm_per_rad
     ));
     md.table_and_csv("modes.csv", &header, &rows)?;
     Ok(md)
