@@ -56,6 +56,7 @@ class StudyStatus(ctypes.Structure):
         ("replayed", ctypes.c_uint64),
         ("requeued", ctypes.c_uint64),
         ("duplicates", ctypes.c_uint64),
+        ("not_leased", ctypes.c_uint64),
         ("phase", ctypes.c_uint32),
         ("state", ctypes.c_uint32),
         ("stage", ctypes.c_uint32),
@@ -66,7 +67,7 @@ class StudyStatus(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         # Must equal the Rust `#[type_name]`, or the service does not open.
-        return "railopt/StudyStatus/v3"
+        return "railopt/StudyStatus/v4"
 
 
 # `railopt_messages::study_stage::NAMES`, indexed by code.

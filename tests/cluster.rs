@@ -336,6 +336,91 @@ fn remote_hosts_give_the_local_results_bit_for_bit_however_many_and_whatever_die
     assert!(said.contains("nothing to do"), "{said}");
 }
 
+/// A client written against Zenoh alone that holds the study's token and
+/// claims results (W = 99) for jobs 0–3, which nobody leased to it, pull
+/// after pull until `stop`. Returns how many pulls the study answered
+/// without an error: that many times the forged results reached it.
+fn forge_results(endpoint: &str, token: &str, stop: &std::sync::atomic::AtomicBool) -> usize {
+    use railopt_messages::cluster::{self as wire, Answer, Pull, RemoteResult};
+    use std::sync::atomic::Ordering;
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    for (key, value) in [
+        ("mode", "\"client\"".to_owned()),
+        ("scouting/multicast/enabled", "false".to_owned()),
+        (
+            "connect/endpoints",
+            serde_json::to_string(&[endpoint]).expect("endpoint list"),
+        ),
+    ] {
+        config
+            .insert_json5(key, &value)
+            .unwrap_or_else(|e| panic!("forger config {key}: {e}"));
+    }
+    let session = zenoh::open(config).wait().expect("the forger connects");
+    let pull = Pull {
+        schema: wire::CLUSTER_SCHEMA,
+        token: token.to_owned(),
+        host: format!("{:032x}", 0x0bad_cafe_u128),
+        want: 0,
+        hello: false,
+        results: (0..4)
+            .map(|job_id| RemoteResult {
+                job_id,
+                elapsed_ns: 1,
+                status: railopt_messages::status::OK,
+                w_bits: 99.0_f64.to_bits(),
+                extra: Vec::new(),
+                message: String::new(),
+            })
+            .collect(),
+    };
+    let bytes = wire::encode(&pull).expect("encodes");
+    let mut answered = 0;
+    while !stop.load(Ordering::Relaxed) {
+        if let Ok(replies) = session
+            .get(wire::WORK_KEY)
+            .payload(bytes.clone())
+            .timeout(Duration::from_secs(1))
+            .wait()
+            && let Ok(reply) = replies.recv()
+            && let Ok(sample) = reply.result()
+            && wire::decode::<Answer>(&sample.payload().to_bytes()).is_ok()
+        {
+            answered += 1;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    answered
+}
+
+#[test]
+fn results_for_jobs_a_host_does_not_hold_change_nothing() {
+    // A foreign client with the right token claims results for jobs it was
+    // never leased, all through a study that a real host runs: the study's
+    // outputs are the local run's bit for bit.
+    require_mount_namespaces();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let reference = dir.path().join("reference");
+    run_local_reference(&reference);
+    let out = dir.path().join("forged");
+    let (study, id, endpoint, token_file) = listening_study(&out);
+    let token = std::fs::read_to_string(&token_file).expect("token");
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let (answered, (status, said)) = std::thread::scope(|scope| {
+        let forger = scope.spawn(|| forge_results(&endpoint, token.trim(), &stop));
+        // The forger's first results arrive before any job is leased.
+        std::thread::sleep(Duration::from_millis(300));
+        let host = Host::start(&endpoint, &token_file, 2, &[]).finish();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        (forger.join().expect("the forger ends"), host)
+    });
+    assert!(status.success(), "the host failed: {said}");
+    assert!(answered > 0, "the forged results never reached the study");
+    assert_study_succeeded(study, &id);
+    assert_same_outputs(&reference, &out, "a study sent forged results");
+}
+
 /// Runs `railopt ARGS` and expects a failure whose stderr names `reason`.
 fn refused(args: &[&str], file: Option<&Path>, reason: &str) {
     let mut command = railopt();

@@ -73,6 +73,8 @@ pub struct StudyOutcome {
     pub total: u64,
     /// Jobs re-queued after a worker died or its lease expired.
     pub requeued: u64,
+    /// Results dropped because their sender did not hold the job's lease.
+    pub not_leased: u64,
     /// Workers that died on the way.
     pub workers_lost: usize,
 }
@@ -270,6 +272,13 @@ impl Progress {
                 let mut message = stage_name(status).to_owned();
                 if status.requeued > 0 {
                     let _ = write!(message, ", {} re-queued", status.requeued);
+                }
+                if status.not_leased > 0 {
+                    let _ = write!(
+                        message,
+                        ", {} results without the lease dropped",
+                        status.not_leased
+                    );
                 }
                 bar.set_message(message);
                 None
@@ -527,6 +536,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         done: last.done,
         total: last.total,
         requeued: last.requeued,
+        not_leased: last.not_leased,
         workers_lost,
     })
 }

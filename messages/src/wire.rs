@@ -471,7 +471,7 @@ pub mod study_stage {
 /// The planner's progress broadcast (latest wins).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/StudyStatus/v3")]
+#[type_name("railopt/StudyStatus/v4")]
 pub struct StudyStatus {
     /// Jobs accepted so far (both phases, replayed ones included).
     pub done: u64,
@@ -485,6 +485,8 @@ pub struct StudyStatus {
     pub requeued: u64,
     /// Duplicate results dropped.
     pub duplicates: u64,
+    /// Results dropped because their sender did not hold the job's lease.
+    pub not_leased: u64,
     /// 1 or 2.
     pub phase: u32,
     /// One of [`study_state`].
@@ -505,6 +507,7 @@ impl Default for StudyStatus {
             replayed: 0,
             requeued: 0,
             duplicates: 0,
+            not_leased: 0,
             phase: 1,
             state: study_state::RUNNING,
             stage: study_stage::JOBS,

@@ -65,12 +65,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         listen: args.listen,
     })?;
     eprintln!(
-        "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost; output in `{}`",
+        "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost, {} results without the lease dropped; output in `{}`",
         outcome.study_id,
         outcome.done,
         outcome.total,
         outcome.requeued,
         outcome.workers_lost,
+        outcome.not_leased,
         out.display()
     );
     Ok(())

@@ -59,14 +59,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
     // The workers' own measure of each job: where a study's time goes.
     eprintln!(
-        "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped",
+        "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped, {} results without the lease dropped",
         summary.accepted + summary.replayed,
         summary.replayed,
         summary.simulation_ns as f64 * 1e-9,
         summary.workers,
         summary.requeued,
         summary.expired,
-        summary.duplicates
+        summary.duplicates,
+        summary.not_leased
     );
     Ok(())
 }

@@ -177,6 +177,8 @@ pub struct PlannerSummary {
     pub expired: u64,
     /// Duplicate results dropped.
     pub duplicates: u64,
+    /// Results dropped because their sender did not hold the job's lease.
+    pub not_leased: u64,
     /// Jobs replayed from the journal.
     pub replayed: u64,
     /// Distinct workers that took at least one job.
@@ -416,6 +418,10 @@ where
                 publish_accepted(&result, planner.has_ended())?;
             }
             Verdict::Failed => publish_status(&planner.status())?,
+            Verdict::NotLeased => eprintln!(
+                "railopt-planner: dropped a result for job {} from {:032x} (the sending worker or host), which does not hold its lease",
+                result.job_id, result.worker_node_id
+            ),
             Verdict::Duplicate | Verdict::Foreign => {}
         }
         link.on_verdict(&result, &verdict);

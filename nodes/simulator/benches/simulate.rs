@@ -1,10 +1,14 @@
-//! One run of the default section (2000 m, German high, 1–80 m, 200 Hz
+//! One run of the default section (2000 m, German high, 1–200 m, 200 Hz
 //! record) at 300 km/h with each solver and model on straight track, and
 //! the time-domain and hybrid runs in a curve of 7000 m radius (the default
 //! tangent, transition and cant rules, with the roll moment), as the
 //! study's curved conditions run; then the Monte Carlo stage's mixed runs
-//! with each of the two solvers a study can use.
-//! Targets: frequency domain ≤ 0.8 ms, time domain (rigid) ≤ 3 ms per run.
+//! with each of the two solvers a study can use, and the frequency-domain
+//! run of a Monte Carlo job served one after the other: a new track seed
+//! each time, the case checked and run with its limits (what `railopt
+//! simulate --job -` does per job, less the JSON).
+//! Targets: frequency domain ≤ 0.8 ms, time domain (rigid) ≤ 3 ms, the
+//! served frequency-domain job with a track of its own ≤ 1.5 ms per run.
 
 use std::hint::black_box;
 
@@ -76,9 +80,28 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+/// A served job: every run on a new track (its own seed), checked and run
+/// with its limits, straight track in the frequency domain.
+fn bench_new_track(c: &mut Criterion) {
+    let mut seed = 1000;
+    c.bench_function("freq_rigid_new_track", |b| {
+        b.iter(|| {
+            seed += 1;
+            let mut case = SimulationCase::default();
+            case.condition.speed_kmh = 300.0;
+            case.settings.solver = SolverKind::Freq;
+            case.settings.track.seed = seed;
+            let Ok(checked) = case.check() else {
+                panic!("the default case must be valid");
+            };
+            black_box(checked.run_with_limits())
+        })
+    });
+}
+
 /// Cases the Monte Carlo bench cycles through; more than a thread's FFT
 /// plan cache holds, as a study's continuously sampled speeds do.
 const MIXED_CASES: usize = 64;
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, bench_new_track);
 criterion_main!(benches);

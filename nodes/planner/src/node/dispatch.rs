@@ -107,6 +107,10 @@ pub(super) struct Book<'p> {
     /// Made jobs waiting for a worker (the fresh ones wait too).
     pending: BTreeSet<u64>,
     leases: HashMap<u64, Lease>,
+    /// Nodes whose lease of a job was voided (the node was thought gone,
+    /// or it sat past the stuck limit) while the job is not done: their
+    /// late result is still the job's, and is accepted once.
+    former_holders: HashMap<u64, Vec<u128>>,
     /// How many leases each worker node holds.
     held: HashMap<u128, usize>,
     /// Workers whose lease expired, and when: served again once they
@@ -164,6 +168,30 @@ impl<'p> Book<'p> {
     fn lease(&mut self, job: u64, node: u128, now: Instant) {
         self.leases.insert(job, Lease { node, since: now });
         *self.held.entry(node).or_default() += 1;
+    }
+
+    /// Whether `node` may deliver `job`'s result: it holds the job's
+    /// lease, or held it before the lease was voided.
+    fn holds(&self, job: u64, node: u128) -> bool {
+        self.leases
+            .get(&job)
+            .is_some_and(|lease| lease.node == node)
+            || self
+                .former_holders
+                .get(&job)
+                .is_some_and(|nodes| nodes.contains(&node))
+    }
+
+    /// Voids `job`'s lease, remembering its holder (see
+    /// [`Book::former_holders`]).
+    fn void(&mut self, job: u64) {
+        if let Some(lease) = self.leases.get(&job) {
+            let holders = self.former_holders.entry(job).or_default();
+            if !holders.contains(&lease.node) {
+                holders.push(lease.node);
+            }
+        }
+        self.release(job);
     }
 
     fn release(&mut self, job: u64) {
@@ -269,6 +297,7 @@ impl<'p> Book<'p> {
     /// it was is no longer needed.
     fn accept(&mut self, result: JobResult) {
         self.done.insert(result.job_id);
+        self.former_holders.remove(&result.job_id);
         self.open.remove(&result.job_id);
         self.pending.remove(&result.job_id);
         if let Some(results) = &mut self.results {
@@ -332,6 +361,10 @@ pub(super) enum Verdict {
     Duplicate,
     /// Not a job of this plan (a foreign or corrupt peer): dropped.
     Foreign,
+    /// A job of this plan that the sender does not hold: never leased to
+    /// it (a forged result, a stale process, another study's relay), so
+    /// dropped whatever it says.
+    NotLeased,
 }
 
 /// What a stopping planner must still send and write.
@@ -561,6 +594,7 @@ impl<'p, R> Planner<'p, R> {
             total: self.book.planned + predicted as u64,
             requeued: self.summary.requeued,
             duplicates: self.summary.duplicates,
+            not_leased: self.summary.not_leased,
             stage,
             ..self.status
         }
@@ -618,6 +652,10 @@ impl<'p, R> Planner<'p, R> {
         let Some(OpenJob { job, .. }) = self.book.open.get(&result.job_id) else {
             return Verdict::Foreign;
         };
+        if !self.book.holds(result.job_id, result.worker_node_id) {
+            self.summary.not_leased += 1;
+            return Verdict::NotLeased;
+        }
         // A run that failed stops the study; a job its worker rejected as
         // invalid input is journaled as such and left to the analysis.
         let failure = match decode_outputs(&result.outputs) {
@@ -719,7 +757,7 @@ impl<'p, R> Planner<'p, R> {
             }
         }
         for job in lost.into_iter().chain(expired) {
-            self.book.release(job);
+            self.book.void(job);
             if !self.book.done.contains(job) {
                 self.book.pending.insert(job);
                 self.summary.requeued += 1;
@@ -1056,6 +1094,21 @@ mod tests {
         next(planner, now)
     }
 
+    /// `node` delivers job `job_id`'s result, holding its lease: leased to
+    /// it first where nobody holds the job (the tests that are not about
+    /// leases hand out jobs by id, not through requests).
+    fn deliver(
+        planner: &mut Planner<'_, &'static str>,
+        job_id: u64,
+        node: u128,
+        now: Instant,
+    ) -> Verdict {
+        if !planner.book.leases.contains_key(&job_id) && planner.book.open.contains_key(&job_id) {
+            planner.book.lease(job_id, node, now);
+        }
+        planner.on_result(result(job_id, node), now)
+    }
+
     fn journaled(verdict: Verdict) -> Vec<u64> {
         match verdict {
             Verdict::Accepted { journal } => journal.iter().map(|r| r.job_id).collect(),
@@ -1083,7 +1136,7 @@ mod tests {
         let now = Instant::now();
         // Job 3 exists only once phase two is planned.
         for job in [3, 99] {
-            assert_eq!(p.on_result(result(job, 1), now), Verdict::Foreign);
+            assert_eq!(deliver(&mut p, job, 1, now), Verdict::Foreign);
         }
         assert_eq!(p.status().done, 0);
         assert_eq!(p.status().duplicates, 0);
@@ -1096,9 +1149,9 @@ mod tests {
         let plan = CountingPlan::new(0..3, 0..0);
         let mut p = planner(&plan, &PlannerOptions::default());
         let now = Instant::now();
-        assert_eq!(journaled(p.on_result(result(0, 1), now)), [0]);
-        assert_eq!(p.on_result(result(0, 2), now), Verdict::Duplicate);
-        assert_eq!(p.on_result(result(0, 1), now), Verdict::Duplicate);
+        assert_eq!(journaled(deliver(&mut p, 0, 1, now)), [0]);
+        assert_eq!(deliver(&mut p, 0, 2, now), Verdict::Duplicate);
+        assert_eq!(deliver(&mut p, 0, 1, now), Verdict::Duplicate);
         let status = p.status();
         assert_eq!((status.done, status.duplicates), (1, 2));
         let summary = p.into_summary();
@@ -1157,9 +1210,9 @@ mod tests {
         assert_eq!(next(&mut p, late), None, "a2 still waits");
         // Its late result is the first for job 0: accepted, and it is
         // served again.
-        assert_eq!(journaled(p.on_result(result(0, 10), late)), [0]);
+        assert_eq!(journaled(deliver(&mut p, 0, 10, late)), [0]);
         assert_eq!(next(&mut p, late), Some(("a2", JOB, 1)));
-        assert_eq!(p.on_result(result(0, 20), late), Verdict::Duplicate);
+        assert_eq!(deliver(&mut p, 0, 20, late), Verdict::Duplicate);
         let summary = p.into_summary();
         assert_eq!((summary.expired, summary.requeued), (1, 1));
     }
@@ -1213,7 +1266,7 @@ mod tests {
         let now = Instant::now();
         assert_eq!(p.status().total, 6, "the predicted total from the start");
         for job in 0..3 {
-            p.on_result(result(job, 10), now);
+            deliver(&mut p, job, 10, now);
         }
         assert_eq!((p.status().done, p.status().total), (3, 6));
         p.on_decision(&decision(), now).expect("plans");
@@ -1231,10 +1284,10 @@ mod tests {
         assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
         assert_eq!(ask(&mut p, "a2", 10, now), Some(("a2", JOB, 1)));
         assert_eq!(ask(&mut p, "b1", 20, now), Some(("b1", JOB, 2)));
-        p.on_result(result(1, 10), now);
-        p.on_result(result(2, 20), now);
+        deliver(&mut p, 1, 10, now);
+        deliver(&mut p, 2, 20, now);
         assert_eq!(stage(&mut p), None, "job 0 is still out: still training");
-        p.on_result(result(0, 10), now);
+        deliver(&mut p, 0, 10, now);
         assert_eq!(
             stage(&mut p),
             Some(study_stage::DECISION),
@@ -1243,9 +1296,9 @@ mod tests {
         p.on_decision(&decision(), now).expect("plans");
         assert_eq!(stage(&mut p), Some(study_stage::CANDIDATE_VALIDATION));
         assert_eq!(p.status().phase, 2);
-        p.on_result(result(3, 10), now);
+        deliver(&mut p, 3, 10, now);
         assert_eq!(stage(&mut p), None);
-        p.on_result(result(4, 10), now);
+        deliver(&mut p, 4, 10, now);
         assert_eq!(stage(&mut p), Some(study_stage::REPORT));
         // A scan's status counts as announced.
         let plan = CountingPlan::new(0..3, 0..0);
@@ -1253,8 +1306,8 @@ mod tests {
         let alive = HashSet::new();
         assert_eq!(p.on_scan(&alive, now).stage, study_stage::TRAINING);
         assert_eq!(stage(&mut p), None);
-        p.on_result(result(0, 10), now);
-        p.on_result(result(1, 10), now);
+        deliver(&mut p, 0, 10, now);
+        deliver(&mut p, 1, 10, now);
         assert_eq!(stage(&mut p), Some(study_stage::HOLDOUT));
     }
 
@@ -1333,18 +1386,81 @@ mod tests {
         assert_eq!(ask(&mut p, "w3", 10, now), None);
         // A result for a replayed job is a duplicate; the journal skips
         // the lines it holds already.
-        assert_eq!(p.on_result(result(2, 10), now), Verdict::Duplicate);
-        assert_eq!(
-            journaled(p.on_result(result(3, 10), now)),
-            Vec::<u64>::new()
-        );
-        assert_eq!(journaled(p.on_result(result(1, 10), now)), [1, 3]);
+        assert_eq!(deliver(&mut p, 2, 10, now), Verdict::Duplicate);
+        assert_eq!(journaled(deliver(&mut p, 3, 10, now)), Vec::<u64>::new());
+        assert_eq!(journaled(deliver(&mut p, 1, 10, now)), [1, 3]);
         // Phase two: job 4 is replayed, only job 5 runs.
         let replayed = replayed_at_decision(&mut p, now);
         assert_eq!(replayed, [4]);
         assert_eq!(next(&mut p, now), Some(("w3", JOB, 5)));
-        assert_eq!(journaled(p.on_result(result(5, 10), now)), [5]);
+        assert_eq!(journaled(deliver(&mut p, 5, 10, now)), [5]);
         assert_eq!(p.into_summary().replayed, 3);
+    }
+
+    #[test]
+    fn a_result_from_a_node_without_the_lease_is_dropped_and_counted() {
+        let plan = CountingPlan::new(0..3, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a", 1, now), Some(("a", JOB, 0)));
+        // Job 0 is node 1's; job 1 is pending, leased to nobody; job 2 is
+        // node 1's too once it asks again.
+        for (job, node) in [(0, 2), (1, 1), (1, 2)] {
+            assert_eq!(
+                p.on_result(result(job, node), now),
+                Verdict::NotLeased,
+                "job {job} from node {node}"
+            );
+        }
+        assert_eq!(p.status().done, 0);
+        assert_eq!(p.status().not_leased, 3);
+        // The holder's own result goes through; the job is then handed to
+        // nobody else.
+        assert_eq!(journaled(p.on_result(result(0, 1), now)), [0]);
+        assert_eq!(ask(&mut p, "b", 2, now), Some(("b", JOB, 1)));
+        assert_eq!(p.on_result(result(1, 1), now), Verdict::NotLeased);
+        assert_eq!(journaled(p.on_result(result(1, 2), now)), [1]);
+        let summary = p.into_summary();
+        assert_eq!(summary.not_leased, 4);
+        assert_eq!(summary.results[&0].worker_node_id, 1);
+        assert_eq!(summary.results[&1].worker_node_id, 2);
+    }
+
+    #[test]
+    fn the_late_result_of_a_node_thought_gone_is_accepted_once() {
+        let plan = CountingPlan::new(0..2, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a", 1, now), Some(("a", JOB, 0)));
+        // Node 1 is thought gone: its job goes to node 2.
+        let alive: HashSet<u128> = [2].into_iter().collect();
+        assert_eq!(p.on_scan(&alive, now).requeued, 1);
+        assert_eq!(ask(&mut p, "b", 2, now), Some(("b", JOB, 0)));
+        // Node 1 was only slow: its late result is the job's, once.
+        assert_eq!(journaled(p.on_result(result(0, 1), now)), [0]);
+        assert_eq!(p.on_result(result(0, 2), now), Verdict::Duplicate);
+        assert_eq!(p.on_result(result(0, 1), now), Verdict::Duplicate);
+        // A node that never held job 1 gets nothing in through it.
+        assert_eq!(p.on_result(result(1, 3), now), Verdict::NotLeased);
+        let summary = p.into_summary();
+        assert_eq!(summary.results[&0].worker_node_id, 1);
+        assert_eq!((summary.duplicates, summary.not_leased), (2, 1));
+        assert!(p_book_forgets_former_holders(&plan));
+    }
+
+    /// Once every job is done, no former holder is remembered.
+    fn p_book_forgets_former_holders(plan: &CountingPlan) -> bool {
+        let mut p = planner(plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a", 1, now), Some(("a", JOB, 0)));
+        let alive = HashSet::new();
+        p.on_scan(&alive, now);
+        let kept = p.book.former_holders.contains_key(&0);
+        assert!(matches!(
+            p.on_result(result(0, 1), now),
+            Verdict::Accepted { .. }
+        ));
+        kept && p.book.former_holders.is_empty()
     }
 
     #[test]
@@ -1372,16 +1488,16 @@ mod tests {
             handed = railopt_simulator::wire::decode_case(&reply.case).ok();
         }
         assert_eq!(handed, Some(jobs(5..6).remove(0).case));
-        for job in [0, 1, 2, 4, 3, 5] {
+        for (job, holder) in [(0, 10), (1, 10), (2, 10), (4, 12), (3, 11), (5, 13)] {
             assert!(matches!(
-                p.on_result(result(job, 10), now),
+                deliver(&mut p, job, holder, now),
                 Verdict::Accepted { .. }
             ));
         }
         assert_eq!(p.status().done, 6);
         assert_eq!(p.status().stage, study_stage::MONTE_CARLO);
-        assert_eq!(p.on_result(result(4, 10), now), Verdict::Duplicate);
-        assert_eq!(p.on_result(result(9, 10), now), Verdict::Foreign, "not out");
+        assert_eq!(deliver(&mut p, 4, 10, now), Verdict::Duplicate);
+        assert_eq!(deliver(&mut p, 9, 10, now), Verdict::Foreign, "not out");
         // What is kept is the jobs in flight: none now.
         assert!(p.book.open.is_empty() && p.book.done.above.is_empty());
         assert_eq!(p.book.done.below, 6);
@@ -1402,8 +1518,8 @@ mod tests {
         assert_eq!(plan.made.get(), 3, "job 0 was made once");
         // The journal waits for job 0, then takes everything below the
         // lowest unfinished job.
-        assert!(journaled(p.on_result(result(1, 11), now)).is_empty());
-        assert_eq!(journaled(p.on_result(result(0, 11), now)), [0, 1]);
+        assert!(journaled(deliver(&mut p, 1, 11, now)).is_empty());
+        assert_eq!(journaled(deliver(&mut p, 0, 11, now)), [0, 1]);
     }
 
     #[test]
@@ -1420,11 +1536,8 @@ mod tests {
         assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 1)));
         assert_eq!(ask(&mut p, "b", 10, now), Some(("b", JOB, 4)));
         assert_eq!(ask(&mut p, "c", 10, now), None);
-        assert_eq!(
-            journaled(p.on_result(result(4, 10), now)),
-            Vec::<u64>::new()
-        );
-        assert_eq!(journaled(p.on_result(result(1, 10), now)), [1, 4]);
+        assert_eq!(journaled(deliver(&mut p, 4, 10, now)), Vec::<u64>::new());
+        assert_eq!(journaled(deliver(&mut p, 1, 10, now)), [1, 4]);
 
         // A journal line that the plan would make otherwise is refused.
         let mut other = jobs(3..4).remove(0);
@@ -1485,7 +1598,7 @@ mod tests {
         let now = Instant::now();
         assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 0)));
         assert_eq!(ask(&mut p, "b", 20, now), Some(("b", JOB, 1)));
-        assert_eq!(journaled(p.on_result(result(0, 10), now)), [0]);
+        assert_eq!(journaled(deliver(&mut p, 0, 10, now)), [0]);
         let failed = JobResult {
             status: status::FAILED,
             message: wire_text("the model ended (exit status 3) before answering"),
@@ -1569,12 +1682,12 @@ mod tests {
         let now = Instant::now();
         let mut lines = Vec::new();
         for job in [3, 1, 0, 4, 2] {
-            lines.extend(journaled(p.on_result(result(job, 10), now)));
+            lines.extend(journaled(deliver(&mut p, job, 10, now)));
         }
         assert_eq!(lines, [0, 1, 2, 3, 4]);
         p.on_decision(&decision(), now).expect("plans");
-        assert!(journaled(p.on_result(result(6, 10), now)).is_empty());
-        assert_eq!(journaled(p.on_result(result(5, 10), now)), [5, 6]);
+        assert!(journaled(deliver(&mut p, 6, 10, now)).is_empty());
+        assert_eq!(journaled(deliver(&mut p, 5, 10, now)), [5, 6]);
     }
 
     #[test]
@@ -1585,7 +1698,7 @@ mod tests {
         assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
         for job in [3, 1, 4] {
             assert!(
-                journaled(p.on_result(result(job, 10), now)).is_empty(),
+                journaled(deliver(&mut p, job, 10, now)).is_empty(),
                 "job 0 runs"
             );
         }
@@ -1611,9 +1724,9 @@ mod tests {
         let now = Instant::now();
         assert_eq!(ask(&mut p, "a1", 10, now), Some(("a1", JOB, 0)));
         assert_eq!(ask(&mut p, "a2", 10, now), Some(("a2", JOB, 1)));
-        p.on_result(result(0, 10), now);
+        deliver(&mut p, 0, 10, now);
         assert!(!p.consumers_due(now), "job 1 is still out");
-        p.on_result(result(1, 10), now);
+        deliver(&mut p, 1, 10, now);
         assert!(p.consumers_due(now), "the set may be complete");
         assert!(!p.consumers_due(now), "woken once");
     }
@@ -1714,10 +1827,10 @@ mod tests {
         let alive: HashSet<u128> = [10, 88].into_iter().collect();
         assert_eq!(p.on_scan(&alive, now).requeued, 3);
         assert!(matches!(
-            p.on_result(result(2, 77), now),
+            deliver(&mut p, 2, 77, now),
             Verdict::Accepted { .. }
         ));
-        assert_eq!(p.on_result(result(2, 77), now), Verdict::Duplicate);
+        assert_eq!(deliver(&mut p, 2, 77, now), Verdict::Duplicate);
         let again: Vec<u64> = p
             .lease_batch(88, 10, now)
             .iter()
@@ -1756,7 +1869,7 @@ mod tests {
             "the case as the study sent it"
         );
         assert!(matches!(
-            p.on_result(result(7, 10), now),
+            deliver(&mut p, 7, 10, now),
             Verdict::Accepted { .. }
         ));
         assert_eq!(p.outstanding(), 1);
