@@ -103,9 +103,10 @@ pub fn run_host(spec: &HostSpec) -> anyhow::Result<HostOutcome> {
         joined.host as u64 & 0xffff_ffff_ffff,
         std::process::id()
     );
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt host: joined study {study} as host {:032x}; {} workers in the local domain {local}",
-        joined.host, spec.workers
+        joined.host,
+        spec.workers
     );
     let config = msg::domain_config(&local)?;
 

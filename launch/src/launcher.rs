@@ -289,7 +289,7 @@ impl Progress {
                 }
                 *stage = Some(status.stage);
                 let line = stage_line(started.elapsed(), status);
-                eprintln!("{line}");
+                railopt_messages::log_line!("{line}");
                 Some(line)
             }
         }
@@ -298,8 +298,8 @@ impl Progress {
     /// Prints `text` on stderr without tearing the bar.
     pub fn say(&self, text: &str) {
         match self {
-            Self::Bar { bar, .. } => bar.suspend(|| eprintln!("{text}")),
-            _ => eprintln!("{text}"),
+            Self::Bar { bar, .. } => bar.suspend(|| railopt_messages::log_line!("{text}")),
+            _ => railopt_messages::log_line!("{text}"),
         }
     }
 
@@ -352,7 +352,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     if spec.progress {
         // iceoryx2's tools read `config/iceoryx2.toml` under the working
         // directory, which the planner writes into the output folder.
-        eprintln!(
+        railopt_messages::log_line!(
             "railopt: watch it with iceoryx2's tools from its folder: cd {} && iox2 service list",
             spec.out.display()
         );

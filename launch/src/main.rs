@@ -24,14 +24,14 @@ fn main() -> std::process::ExitCode {
                 .find(|line| !line.trim().is_empty())
                 .unwrap_or("invalid arguments")
                 .trim_start_matches("error: ");
-            eprintln!("railopt: error: {first} (see `railopt --help`)");
+            railopt_messages::log_line!("railopt: error: {first} (see `railopt --help`)");
             return std::process::ExitCode::from(2);
         }
     };
     match railopt::cmd::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("railopt: error: {error:#}");
+            railopt_messages::log_line!("railopt: error: {error:#}");
             std::process::ExitCode::FAILURE
         }
     }

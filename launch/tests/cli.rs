@@ -1647,3 +1647,54 @@ mod taguchi {
         );
     }
 }
+
+mod print_config {
+    use super::*;
+    use railopt_planner::study::StudyConfig;
+
+    #[test]
+    fn the_default_config_prints_the_limits_in_force_and_runs_with_them() {
+        let printed = stdout_ok(&railopt(&["study", "--print-config"]));
+        assert!(printed.starts_with(StudyConfig::default_toml()));
+        assert!(printed.contains("\n[constraints.limits]\n"), "{printed}");
+        // The printed config is one a study runs with the same limits as
+        // the default, and printing it again adds nothing.
+        let default = StudyConfig::from_toml(StudyConfig::default_toml())
+            .and_then(|config| config.check())
+            .expect("the default checks");
+        let again = StudyConfig::from_toml(&printed)
+            .and_then(|config| config.check())
+            .expect("the printed config checks");
+        assert_eq!(
+            again.constraints().limits.len(),
+            railopt_planner::constraints::BUILTIN_LIMITS.len()
+        );
+        for (a, b) in again
+            .constraints()
+            .limits
+            .iter()
+            .zip(&default.constraints().limits)
+        {
+            assert_eq!((&a.output, a.max), (&b.output, b.max));
+        }
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("printed.toml");
+        std::fs::write(&file, &printed).expect("write");
+        let file = file.to_str().expect("path");
+        let reprinted = stdout_ok(&railopt(&["study", "--print-config", "--config", file]));
+        assert_eq!(reprinted, printed);
+    }
+
+    #[test]
+    fn an_external_model_prints_that_no_limit_holds() {
+        let config =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python-model/study.toml");
+        let config = config.to_str().expect("path");
+        let printed = stdout_ok(&railopt(&["study", "--print-config", "--config", config]));
+        assert!(
+            printed.contains("# The limits in force for this config: none."),
+            "{printed}"
+        );
+        assert!(!printed.contains("\n[constraints.limits]\n"));
+    }
+}

@@ -16,6 +16,6 @@ pub struct Args {
 /// Runs `railopt clean`: refuses while any node of the study runs.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let removed = railopt_messages::sweep_ended_study::<ipc::Service>(&args.study)?;
-    eprintln!("railopt: removed {removed} files of study {}", args.study);
+    railopt_messages::log_line!("railopt: removed {removed} files of study {}", args.study);
     Ok(())
 }

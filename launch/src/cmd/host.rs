@@ -48,7 +48,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ok: true,
             results,
         } => {
-            eprintln!("railopt host: study {study} completed; this host ran {results} jobs");
+            railopt_messages::log_line!(
+                "railopt host: study {study} completed; this host ran {results} jobs"
+            );
             Ok(())
         }
         HostOutcome::Done {
@@ -57,14 +59,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             anyhow::bail!("study {study} failed (its output folder says why)")
         }
         HostOutcome::AlreadyFinished { study } => {
-            eprintln!("railopt host: study {study} has finished already; nothing to do");
+            railopt_messages::log_line!(
+                "railopt host: study {study} has finished already; nothing to do"
+            );
             Ok(())
         }
         HostOutcome::NoStudy => {
-            eprintln!(
+            railopt_messages::log_line!(
                 "railopt host: no study answered at {} within {} s (finished, not started, or \
                  another address); nothing to do",
-                args.connect, args.wait_s
+                args.connect,
+                args.wait_s
             );
             Ok(())
         }

@@ -80,7 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     writer.flush()?;
     if outside > 0 {
-        eprintln!(
+        railopt_messages::log_line!(
             "railopt: warning: {outside} of {rows} points lie outside the training box (extrapolated)"
         );
     }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use railopt_planner::config_file::read_config;
-use railopt_planner::study::StudyConfig;
+use railopt_planner::constraints::limits_in_force_toml;
 
 use crate::launcher::{StudySpec, run_study};
 
@@ -22,7 +22,9 @@ pub struct Args {
     /// Continue the interrupted study in DIR without repeating finished runs.
     #[arg(long, value_name = "DIR", conflicts_with = "out")]
     pub resume: Option<PathBuf>,
-    /// Print the embedded default config as TOML and exit.
+    /// Print the config as TOML and exit: the embedded default, or the
+    /// `--config` file's, with the limits in force written out where the
+    /// config leaves them to their defaults.
     #[arg(long)]
     pub print_config: bool,
     /// Also accept worker hosts (`railopt host`) on this Zenoh endpoint,
@@ -35,7 +37,14 @@ pub struct Args {
 /// Runs `railopt study`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.print_config {
-        print!("{}", StudyConfig::default_toml());
+        let file = read_config(args.config.as_deref())?;
+        let plan = file.config.clone().check()?;
+        let builtin = matches!(plan.simulator, railopt_simulator::Simulator::Builtin);
+        print!(
+            "{}{}",
+            file.text,
+            limits_in_force_toml(&file.config.constraints, plan.constraints(), builtin)
+        );
         return Ok(());
     }
     let (out, resume) = match args.resume {
@@ -64,7 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         progress: true,
         listen: args.listen,
     })?;
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost, {} results without the lease dropped; output in `{}`",
         outcome.study_id,
         outcome.done,

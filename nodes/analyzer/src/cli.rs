@@ -40,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robust: None,
     };
     let results = run_analyzer::<ipc::Service>(&config, &mut analysis)?;
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt-analyzer: {} results analysed, output in `{}`",
         results.len(),
         args.out.display()

@@ -7,7 +7,7 @@ fn main() -> std::process::ExitCode {
     match railopt_analyzer::cli::run(railopt_analyzer::cli::Args::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("railopt-analyzer: error: {error:#}");
+            railopt_messages::log_line!("railopt-analyzer: error: {error:#}");
             std::process::ExitCode::FAILURE
         }
     }

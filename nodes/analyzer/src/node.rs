@@ -86,7 +86,7 @@ impl StudyAnalysis for StudyReport<'_> {
         let started = std::time::Instant::now();
         let robust =
             crate::study::decide(self.plan, surrogates, results).map_err(|e| e.to_string())?;
-        eprintln!(
+        railopt_messages::log_line!(
             "railopt-analyzer: decided in {:.3} s",
             started.elapsed().as_secs_f64()
         );
@@ -111,7 +111,7 @@ impl StudyAnalysis for StudyReport<'_> {
         let files = crate::study::report_files(self.plan, surrogates, robust, results)
             .map_err(|e| format!("building the report: {e}"))?;
         crate::output::write_report(&self.out_dir, &files)?;
-        eprintln!(
+        railopt_messages::log_line!(
             "railopt-analyzer: report built and written in {:.3} s",
             started.elapsed().as_secs_f64()
         );

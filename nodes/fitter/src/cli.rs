@@ -31,15 +31,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let config = railopt_messages::domain_config(&args.study)?;
     let task = receive_fit_task::<ipc::Service>(&config)?;
     let surrogates = run_fitter::<ipc::Service>(&config, &task)?;
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt-fitter: W: {} centres, LOO RMSE {:.4}",
         surrogates.w.centres.len(),
         surrogates.w.metrics.loo_rmse
     );
     for surrogate in &surrogates.outputs {
-        eprintln!(
+        railopt_messages::log_line!(
             "railopt-fitter: {}: LOO RMSE {:.4}",
-            surrogate.output, surrogate.model.metrics.loo_rmse
+            surrogate.output,
+            surrogate.model.metrics.loo_rmse
         );
     }
     Ok(())

@@ -6,7 +6,7 @@ fn main() -> std::process::ExitCode {
     match railopt_fitter::cli::run(railopt_fitter::cli::Args::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("railopt-fitter: error: {error:#}");
+            railopt_messages::log_line!("railopt-fitter: error: {error:#}");
             std::process::ExitCode::FAILURE
         }
     }

@@ -96,7 +96,7 @@ where
                         })
                     })
                     .map_err(|e| e.to_string());
-                eprintln!(
+                railopt_messages::log_line!(
                     "railopt-fitter: fitted in {:.3} s",
                     started.elapsed().as_secs_f64()
                 );

@@ -58,7 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
     // The workers' own measure of each job: where a study's time goes.
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped, {} results without the lease dropped",
         summary.accepted + summary.replayed,
         summary.replayed,
@@ -101,7 +101,7 @@ fn listen_for_hosts(
     writeln!(file, "{token}").with_context(|| format!("writing `{}`", partial.display()))?;
     drop(file);
     std::fs::rename(&partial, &path).with_context(|| format!("writing `{}`", path.display()))?;
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt-planner: hosts join with: railopt host --connect {endpoint} --token-file {} \
          (copy the file to each host; it stays readable by its owner only)",
         path.display()

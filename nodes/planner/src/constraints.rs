@@ -109,6 +109,42 @@ impl Constraints {
     }
 }
 
+/// What a printed config adds so that it says which limits hold: nothing
+/// where `config` sets `[constraints.limits]` itself (they are in its
+/// text), else the limits `checked` from it as that table, so that the
+/// printed config runs with the same limits, or a comment saying that none
+/// hold and why.
+pub fn limits_in_force_toml(
+    config: &ConstraintsConfig,
+    checked: &Constraints,
+    builtin: bool,
+) -> String {
+    if config.enabled && config.limits.is_some() {
+        return String::new();
+    }
+    let mut text = String::from("\n# The limits in force for this config");
+    if !config.enabled {
+        text.push_str(": none ([constraints] enabled = false).\n");
+        return text;
+    }
+    if checked.limits.is_empty() {
+        text.push_str(if builtin {
+            ": none.\n"
+        } else {
+            ": none. An external model's outputs are its own: name them in\n# [constraints.limits], e.g. secondary_travel_max_mm = 45.0\n"
+        });
+        return text;
+    }
+    text.push_str(", the built-in model's defaults, written out:\n[constraints.limits]\n");
+    for limit in &checked.limits {
+        text.push_str(&format!(
+            "{} = {:?}   # {}\n",
+            limit.output, limit.max, limit.source
+        ));
+    }
+    text
+}
+
 impl ConstraintsConfig {
     /// Validates the section; `builtin` tells whether railopt's own model
     /// runs the jobs (its outputs are known, and it has default limits).

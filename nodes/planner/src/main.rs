@@ -6,7 +6,7 @@ fn main() -> std::process::ExitCode {
     match railopt_planner::cli::run(railopt_planner::cli::Args::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("railopt-planner: error: {error:#}");
+            railopt_messages::log_line!("railopt-planner: error: {error:#}");
             std::process::ExitCode::FAILURE
         }
     }

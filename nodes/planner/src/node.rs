@@ -418,9 +418,10 @@ where
                 publish_accepted(&result, planner.has_ended())?;
             }
             Verdict::Failed => publish_status(&planner.status())?,
-            Verdict::NotLeased => eprintln!(
+            Verdict::NotLeased => railopt_messages::log_line!(
                 "railopt-planner: dropped a result for job {} from {:032x} (the sending worker or host), which does not hold its lease",
-                result.job_id, result.worker_node_id
+                result.job_id,
+                result.worker_node_id
             ),
             Verdict::Duplicate | Verdict::Foreign => {}
         }
@@ -471,7 +472,7 @@ where
                 if planner.accepts_results() {
                     accept(&mut planner, link, result)?;
                 } else {
-                    eprintln!(
+                    railopt_messages::log_line!(
                         "railopt-planner: dropped job {}'s result from the network: no job is out yet",
                         result.job_id
                     );

@@ -39,7 +39,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let options = WorkerOptions::default();
     let summary = match receive_simulator::<ipc::Service>(&config)? {
         None => {
-            eprintln!("railopt worker: study {} ended before it began", args.study);
+            railopt_messages::log_line!(
+                "railopt worker: study {} ended before it began",
+                args.study
+            );
             return Ok(());
         }
         Some(Simulator::Builtin) => run_worker::<ipc::Service>(&config, &options, simulate)?,
@@ -50,9 +53,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     };
     if summary.stop == WorkerStop::Signal {
-        eprintln!("railopt worker: stopped by a signal");
+        railopt_messages::log_line!("railopt worker: stopped by a signal");
     }
-    eprintln!(
+    railopt_messages::log_line!(
         "railopt worker: finished {} jobs of study {}, stopped: {:?}",
         summary.jobs.len(),
         args.study,

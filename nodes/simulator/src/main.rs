@@ -6,7 +6,7 @@ fn main() -> std::process::ExitCode {
     match railopt_simulator::cli::run(railopt_simulator::cli::Args::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("railopt-simulator: error: {error:#}");
+            railopt_messages::log_line!("railopt-simulator: error: {error:#}");
             std::process::ExitCode::FAILURE
         }
     }

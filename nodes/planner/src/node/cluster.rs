@@ -199,7 +199,9 @@ fn answer_bytes(study: &str, reply: Reply) -> Option<Vec<u8>> {
     match wire::encode(&answer) {
         Ok(bytes) => Some(bytes),
         Err(error) => {
-            eprintln!("railopt-planner: an answer to a host could not be encoded: {error}");
+            railopt_messages::log_line!(
+                "railopt-planner: an answer to a host could not be encoded: {error}"
+            );
             None
         }
     }
@@ -209,7 +211,7 @@ fn answer(query: &Query, study: &str, reply: Reply) {
     if let Some(bytes) = answer_bytes(study, reply)
         && let Err(error) = query.reply(query.key_expr().clone(), bytes).wait()
     {
-        eprintln!("railopt-planner: answering a host failed: {error}");
+        railopt_messages::log_line!("railopt-planner: answering a host failed: {error}");
     }
 }
 
@@ -288,7 +290,9 @@ impl Gateway {
                         }
                     }
                     Err(reason) => {
-                        eprintln!("railopt-planner: refused a pull from a host: {reason}");
+                        railopt_messages::log_line!(
+                            "railopt-planner: refused a pull from a host: {reason}"
+                        );
                         answer(&query, &name, Reply::Refused { reason });
                     }
                 }
@@ -303,7 +307,7 @@ impl Gateway {
             .history(true)
             .callback(move |sample| {
                 let Some(host) = wire::host_of_key(sample.key_expr().as_str()) else {
-                    eprintln!(
+                    railopt_messages::log_line!(
                         "railopt-planner: ignored a foreign liveliness token `{}`",
                         sample.key_expr()
                     );
@@ -351,19 +355,19 @@ impl Link for Gateway {
                 }
                 Event::HostDown(host) => {
                     if self.alive.remove(&host) && self.authorised.contains(&host) {
-                        eprintln!(
+                        railopt_messages::log_line!(
                             "railopt-planner: host {host:032x} is gone; its jobs are re-queued"
                         );
                     }
                 }
                 Event::Pull { query, pull, host } => {
                     if self.authorised.insert(host) {
-                        eprintln!("railopt-planner: host {host:032x} joined");
+                        railopt_messages::log_line!("railopt-planner: host {host:032x} joined");
                     }
                     for remote in &pull.results {
                         match remote.to_wire(host) {
                             Ok(result) => results.push(result),
-                            Err(error) => eprintln!(
+                            Err(error) => railopt_messages::log_line!(
                                 "railopt-planner: dropped a result of host {host:032x}: {error}"
                             ),
                         }
@@ -761,7 +765,7 @@ impl Upstream {
                 Err(reason) => {
                     // A garbled answer is dropped; the results go again
                     // with the next pull (the study drops duplicates).
-                    eprintln!("railopt host: {reason}");
+                    railopt_messages::log_line!("railopt host: {reason}");
                     if last_answer.elapsed() > STUDY_SILENCE {
                         self.send(Down::Lost(reason));
                         return;
