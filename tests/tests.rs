@@ -7,6 +7,7 @@
 mod browser;
 mod cluster;
 mod common;
+mod decoders;
 mod dispatch;
 mod external;
 mod montecarlo;
