@@ -150,7 +150,7 @@ fn valid_journal() -> String {
         .map(|job| {
             let planned = PlannedJob {
                 id: job.id,
-                stage: serde_json::to_value(&job.stage).expect("stage"),
+                stage: serde_json::to_value(job.stage).expect("stage"),
                 case: job.case.clone(),
             };
             let result = railopt_messages::JobResult {
