@@ -102,11 +102,24 @@ fn mutations() -> impl Strategy<Value = Vec<Mutation>> {
     proptest::collection::vec(mutation(), 1..4)
 }
 
+/// 2000 cases from a fixed seed, so that CI runs the same inputs every
+/// time; `PROPTEST_CASES` and `PROPTEST_RNG_SEED` explore further.
 fn config() -> ProptestConfig {
+    let from_env = ProptestConfig::default();
+    let set = |name: &str| std::env::var_os(name).is_some();
     ProptestConfig {
-        cases: 2000,
+        cases: if set("PROPTEST_CASES") {
+            from_env.cases
+        } else {
+            2000
+        },
+        rng_seed: if set("PROPTEST_RNG_SEED") {
+            from_env.rng_seed
+        } else {
+            proptest::test_runner::RngSeed::Fixed(2831)
+        },
         failure_persistence: None,
-        ..ProptestConfig::default()
+        ..from_env
     }
 }
 

@@ -148,8 +148,9 @@ pub fn windows_in(settings: &RideSettings, record_s: f64) -> usize {
         return 0;
     }
     // The tolerance keeps a record of exactly k hops from losing a window
-    // to rounding.
-    1 + ((record_s - settings.window_s) / hop_s + 1e-9).floor() as usize
+    // to rounding; a count past usize (absurd settings, refused later)
+    // saturates instead of overflowing.
+    (((record_s - settings.window_s) / hop_s + 1e-9).floor() as usize).saturating_add(1)
 }
 
 /// Checks the signal-dependent limits: Nyquist and the window length.

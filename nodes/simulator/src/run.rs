@@ -234,14 +234,19 @@ impl SimulationCase {
             ));
         }
         let (window, hop) = ride::window_layout(&s.ride, rate)?;
-        let record = window + (windows - 1) * hop;
-        if record > samples {
+        // A record of absurdly many windows overflows: it is longer than
+        // any period too.
+        let record = (windows - 1)
+            .checked_mul(hop)
+            .and_then(|span| span.checked_add(window))
+            .filter(|&record| record <= samples);
+        let Some(record) = record else {
             return Err(SimError::invalid(
                 "settings.track.section_length_m",
                 length,
                 "is run through faster than settings.record_s at this speed",
             ));
-        }
+        };
         let record_span_s = record as f64 / rate;
         let steps = match s.solver {
             SolverKind::Time => (record_span_s + warmup) / dt,

@@ -636,3 +636,19 @@ fn a_realisation_is_the_same_whatever_the_thread_drew_before() {
     assert_ne!(in_turn[0], in_turn[2], "another rail spacing");
     assert_eq!(in_turn[0], in_turn[5]);
 }
+
+#[test]
+fn a_record_of_absurdly_many_windows_is_refused_not_overflowed() {
+    // Found by the decoders' fuzz test: the window count and the record's
+    // length in samples overflowed before the check that refuses them.
+    for (record_s, window_s) in [(1e300, 5.0), (1e30, 1e-12), (f64::MAX, 0.01)] {
+        let mut case = SimulationCase::default();
+        case.settings.record_s = record_s;
+        case.settings.ride.window_s = window_s;
+        assert!(
+            case.check().is_err(),
+            "record {record_s} s of {window_s} s windows"
+        );
+        assert!(railopt_simulator::ride::windows_in(&case.settings.ride, record_s) > 0);
+    }
+}

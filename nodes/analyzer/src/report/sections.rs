@@ -674,12 +674,17 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
             .iter()
             .map(|c| (c.name.clone(), c.suspension)),
     );
+    // The CSV keeps a column per figure; the report's table puts a set's
+    // three figures in one cell, so that four sets fit a printed page.
+    let mut csv_header = strings(&["mode", "load"]);
     let mut header = strings(&["mode", "load"]);
     for (name, _) in &suspensions {
-        header.push(format!("{name} f_n (Hz)"));
-        header.push(format!("{name} f_d (Hz)"));
-        header.push(format!("{name} ζ"));
+        csv_header.push(format!("{name} f_n (Hz)"));
+        csv_header.push(format!("{name} f_d (Hz)"));
+        csv_header.push(format!("{name} ζ"));
+        header.push(format!("{name}: f_n / f_d (Hz) / ζ"));
     }
+    let mut csv_rows = Vec::new();
     let mut rows = Vec::new();
     for load in [Load::No, Load::Full] {
         let per_suspension = suspensions
@@ -693,21 +698,25 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
             {
                 continue;
             }
-            let mut row = vec![motion.label().to_owned(), load.name().to_owned()];
+            let mut csv_row = vec![motion.label().to_owned(), load.name().to_owned()];
+            let mut row = csv_row.clone();
             for modes in &per_suspension {
-                match modes.iter().find(|m| m.motion == motion) {
-                    Some(m) => {
-                        row.push(format!("{:.2}", m.natural_frequency_hz));
-                        row.push(match m.damped_frequency_hz {
+                let figures = match modes.iter().find(|m| m.motion == motion) {
+                    Some(m) => [
+                        format!("{:.2}", m.natural_frequency_hz),
+                        match m.damped_frequency_hz {
                             Some(f) => format!("{f:.2}"),
                             None => "overdamped".to_owned(),
-                        });
-                        row.push(format!("{:.3}", m.damping_ratio));
-                    }
-                    None => row.extend(["–".to_owned(), "–".to_owned(), "–".to_owned()]),
-                }
+                        },
+                        format!("{:.3}", m.damping_ratio),
+                    ],
+                    None => ["–".to_owned(), "–".to_owned(), "–".to_owned()],
+                };
+                row.push(figures.join(" / "));
+                csv_row.extend(figures);
             }
             rows.push(row);
+            csv_rows.push(csv_row);
         }
     }
     md.paragraph(format!(
@@ -722,7 +731,8 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         },
         config.vehicle.anti_roll_bar_knm_per_rad
     ));
-    md.table_and_csv("modes.csv", &header, &rows)?;
+    md.table(&header, &rows);
+    md.csv("modes.csv", &csv_header, &csv_rows)?;
     Ok(md)
 }
 
