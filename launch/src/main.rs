@@ -30,9 +30,21 @@ fn main() -> std::process::ExitCode {
     };
     match railopt::cmd::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // The reader of our output has all it wanted (`railopt track |
+        // head`): end quietly, as other Unix tools do.
+        Err(error) if closed_output(&error) => std::process::ExitCode::SUCCESS,
         Err(error) => {
             railopt_messages::log_line!("railopt: error: {error:#}");
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// Whether `error` is a write to an output whose reader has gone.
+fn closed_output(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -808,6 +808,34 @@ mod track {
     }
 
     #[test]
+    fn a_closed_output_ends_the_track_quietly() {
+        // `railopt track | head -1`: the reader goes after one line.
+        use std::io::Read;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_railopt"))
+            .args(["track", "--length", "20000", "--step", "0.01"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("railopt track starts");
+        let mut stdout = child.stdout.take().expect("stdout");
+        let mut first = [0_u8; 64];
+        stdout.read_exact(&mut first).expect("the header arrives");
+        drop(stdout);
+        let output = child.wait_with_output().expect("railopt track ends");
+        assert!(
+            output.status.success(),
+            "{:?}: {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            output.stderr.is_empty(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+
+    #[test]
     fn the_seed_decides_the_track() {
         let args = |seed: &'static str| ["--length", "200", "--step", "0.5", "--seed", seed];
         let (a, _) = track(&args("11"));
