@@ -110,7 +110,7 @@ pub fn default_bin_dir() -> anyhow::Result<PathBuf> {
 
 /// The `railopt` executable in `dir`, which runs every node as
 /// `railopt node <role>`.
-fn railopt_executable(dir: &Path) -> anyhow::Result<PathBuf> {
+pub fn railopt_executable(dir: &Path) -> anyhow::Result<PathBuf> {
     let path = dir.join("railopt");
     if !path.is_file() {
         bail!(

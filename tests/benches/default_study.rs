@@ -7,7 +7,7 @@
 //! with the parts the nodes report on stderr, and the median. Target (the
 //! README): at most 3 s.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
@@ -66,15 +66,9 @@ fn seconds(value: Option<f64>) -> String {
 }
 
 fn main() {
-    let Ok(dir) = railopt::launcher::default_bin_dir() else {
-        panic!("cannot locate the binary directory");
-    };
-    let binary: PathBuf = dir.join("railopt");
-    assert!(
-        binary.exists(),
-        "{} is missing: build it first (cargo build --release -p railopt)",
-        binary.display()
-    );
+    let binary = railopt::launcher::default_bin_dir()
+        .and_then(|dir| railopt::launcher::railopt_executable(&dir))
+        .unwrap_or_else(|error| panic!("{error:#}"));
     let Ok(scratch) = tempfile::tempdir() else {
         panic!("cannot make a scratch directory");
     };

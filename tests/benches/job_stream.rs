@@ -9,7 +9,7 @@
 //! README): at most 1.5 ms a job.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
@@ -63,15 +63,9 @@ fn round(binary: &Path, input: &str) -> f64 {
 }
 
 fn main() {
-    let Ok(dir) = railopt::launcher::default_bin_dir() else {
-        panic!("cannot locate the binary directory");
-    };
-    let binary: PathBuf = dir.join("railopt");
-    assert!(
-        binary.exists(),
-        "{} is missing: build it first (cargo build --release -p railopt)",
-        binary.display()
-    );
+    let binary = railopt::launcher::default_bin_dir()
+        .and_then(|dir| railopt::launcher::railopt_executable(&dir))
+        .unwrap_or_else(|error| panic!("{error:#}"));
     let input = jobs();
     let _warm_up = round(&binary, &input);
     let mut per_job_ms: Vec<f64> = (0..ROUNDS)

@@ -86,7 +86,8 @@ impl Motion {
     }
 }
 
-/// The groups of DOFs whose kinetic energy names a mode.
+/// The groups of DOFs whose kinetic energy names a mode, in the order of
+/// [`GROUPS`].
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Group {
     BodyBounce,
@@ -98,9 +99,17 @@ enum Group {
     Bending,
 }
 
-impl Group {
-    const COUNT: usize = 7;
+const GROUPS: [Group; 7] = [
+    Group::BodyBounce,
+    Group::BodyPitch,
+    Group::BodyRoll,
+    Group::BogieBounce,
+    Group::BogiePitch,
+    Group::BogieRoll,
+    Group::Bending,
+];
 
+impl Group {
     fn of_dof(dof: usize) -> Group {
         match dof {
             BODY_BOUNCE => Group::BodyBounce,
@@ -179,9 +188,10 @@ fn undamped_modes(model: &Model) -> Vec<UndampedMode> {
     out
 }
 
-/// The motion holding most of the kinetic energy of `shape`.
+/// The motion holding most of the kinetic energy of `shape`; the bogies'
+/// bounce is in phase when both move the same way.
 fn motion_of(model: &Model, shape: &DVector<f64>) -> Motion {
-    let mut energy = [0.0; Group::COUNT];
+    let mut energy = [0.0; GROUPS.len()];
     for dof in 0..model.dofs() {
         energy[Group::of_dof(dof) as usize] += shape[dof] * shape[dof] * model.mass[(dof, dof)];
     }
@@ -189,16 +199,18 @@ fn motion_of(model: &Model, shape: &DVector<f64>) -> Motion {
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(k, _)| k);
+        .map_or(Group::BodyBounce, |(k, _)| GROUPS[k]);
     match best {
-        b if b == Group::BodyBounce as usize => Motion::BodyBounce,
-        b if b == Group::BodyPitch as usize => Motion::BodyPitch,
-        b if b == Group::BodyRoll as usize => Motion::BodyRoll,
-        b if b == Group::BogiePitch as usize => Motion::BogiePitch,
-        b if b == Group::BogieRoll as usize => Motion::BogieRoll,
-        b if b == Group::Bending as usize => Motion::Bending,
-        _ if shape[FRONT_BOGIE] * shape[REAR_BOGIE] >= 0.0 => Motion::BogieBounceInPhase,
-        _ => Motion::BogieBounceAntiPhase,
+        Group::BodyBounce => Motion::BodyBounce,
+        Group::BodyPitch => Motion::BodyPitch,
+        Group::BodyRoll => Motion::BodyRoll,
+        Group::BogiePitch => Motion::BogiePitch,
+        Group::BogieRoll => Motion::BogieRoll,
+        Group::Bending => Motion::Bending,
+        Group::BogieBounce if shape[FRONT_BOGIE] * shape[REAR_BOGIE] >= 0.0 => {
+            Motion::BogieBounceInPhase
+        }
+        Group::BogieBounce => Motion::BogieBounceAntiPhase,
     }
 }
 

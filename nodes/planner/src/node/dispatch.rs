@@ -1403,8 +1403,7 @@ mod tests {
         let mut p = planner(&plan, &PlannerOptions::default());
         let now = Instant::now();
         assert_eq!(ask(&mut p, "a", 1, now), Some(("a", JOB, 0)));
-        // Job 0 is node 1's; job 1 is pending, leased to nobody; job 2 is
-        // node 1's too once it asks again.
+        // Job 0 is node 1's; job 1 is pending, leased to nobody.
         for (job, node) in [(0, 2), (1, 1), (1, 2)] {
             assert_eq!(
                 p.on_result(result(job, node), now),
@@ -1445,22 +1444,21 @@ mod tests {
         let summary = p.into_summary();
         assert_eq!(summary.results[&0].worker_node_id, 1);
         assert_eq!((summary.duplicates, summary.not_leased), (2, 1));
-        assert!(p_book_forgets_former_holders(&plan));
     }
 
-    /// Once every job is done, no former holder is remembered.
-    fn p_book_forgets_former_holders(plan: &CountingPlan) -> bool {
-        let mut p = planner(plan, &PlannerOptions::default());
+    #[test]
+    fn a_former_holder_is_forgotten_once_its_job_is_done() {
+        let plan = CountingPlan::new(0..1, 0..0);
+        let mut p = planner(&plan, &PlannerOptions::default());
         let now = Instant::now();
         assert_eq!(ask(&mut p, "a", 1, now), Some(("a", JOB, 0)));
-        let alive = HashSet::new();
-        p.on_scan(&alive, now);
-        let kept = p.book.former_holders.contains_key(&0);
+        p.on_scan(&HashSet::new(), now);
+        assert_eq!(p.book.former_holders.get(&0), Some(&vec![1]));
         assert!(matches!(
             p.on_result(result(0, 1), now),
             Verdict::Accepted { .. }
         ));
-        kept && p.book.former_holders.is_empty()
+        assert!(p.book.former_holders.is_empty());
     }
 
     #[test]
