@@ -396,7 +396,7 @@ pub struct RideSettings {
 }
 
 /// The statistic over a record's windows that gives a run's W at one
-/// measuring point (the README's "Choices" section says why `max` is the
+/// measuring point (`docs/modelling.md`, "Statistic `max`", says why `max` is the
 /// default).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
