@@ -1,15 +1,18 @@
 //! Hosts of a cluster on one machine, as real as it gets: each "remote"
-//! host is a `railopt host` process in a mount namespace of its own with a
-//! fresh tmpfs on `/dev/shm` (`unshare -m`, as root), so no shared memory
-//! crosses between it and the study; only Zenoh over TCP does. A study
-//! with `--workers 0` gives the local run's `runs.jsonl`, `results.json`
-//! and `report.md` byte for byte with one remote host, with two, and with
-//! one killed by SIGKILL mid-study (its workers end with it) and another
-//! joining, and with a host that reaches the study only through a Zenoh
-//! router (what `zenohd` runs, here in the test's process); a host with the
-//! wrong token is refused and leaves the study alone; a host that comes
-//! after the study finished exits cleanly.
-//! Without namespaces the test says so and fails rather than test less.
+//! host is a `railopt host` process in a user and mount namespace of its
+//! own with a fresh tmpfs on `/dev/shm` (`unshare --user --map-root-user
+//! --mount`, which any user may run where the kernel allows unprivileged
+//! user namespaces), so no shared memory crosses between it and the study;
+//! only Zenoh over TCP or TLS does. A study with `--workers 0` gives the
+//! local run's `runs.jsonl`, `results.json` and `report.md` byte for byte
+//! with one remote host, with two, and with one killed by SIGKILL
+//! mid-study (its workers end with it) and another joining, with a host
+//! that reaches the study only through a Zenoh router (what `zenohd` runs,
+//! here in the test's process), and with two hosts over mutual TLS; a host
+//! with the wrong token or another CA's certificate is refused and leaves
+//! the study alone; a host that comes after the study finished exits
+//! cleanly. Without namespaces the test says so and fails rather than test
+//! less.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -19,17 +22,30 @@ use std::time::{Duration, Instant};
 
 use crate::process::{bin_dir, journal_lines, railopt, start_study_with, wait_for_lines};
 
+/// How a host gets a namespace of its own: a user namespace (root in it,
+/// whoever runs the test) with a private mount namespace.
+const UNSHARE: [&str; 5] = [
+    "--user",
+    "--map-root-user",
+    "--mount",
+    "--propagation",
+    "private",
+];
+
 /// Fails (never skips) where a host cannot get a `/dev/shm` of its own.
 fn require_mount_namespaces() {
     let probe = Command::new("unshare")
-        .args(["-m", "--propagation", "private", "sh", "-c"])
+        .args(UNSHARE)
+        .args(["sh", "-c"])
         .arg("mount -t tmpfs tmpfs /dev/shm && touch /dev/shm/railopt-probe")
         .output();
     let ok = probe.as_ref().is_ok_and(|o| o.status.success());
     assert!(
         ok,
-        "the cluster tests need mount namespaces (root and `unshare -m`) to give each host a \
-         /dev/shm of its own; here they are not available: {probe:?}"
+        "the cluster tests give each host a /dev/shm of its own in a user and mount namespace \
+         (`unshare --user --map-root-user --mount`); this machine refuses them (unprivileged \
+         user namespaces disabled, e.g. kernel.unprivileged_userns_clone=0 or \
+         user.max_user_namespaces=0, or no `unshare`): {probe:?}"
     );
     assert!(
         !Path::new("/dev/shm/railopt-probe").exists(),
@@ -37,11 +53,15 @@ fn require_mount_namespaces() {
     );
 }
 
+/// A free local port.
+fn free_port() -> u16 {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    listener.local_addr().expect("address").port()
+}
+
 /// A TCP endpoint on a free local port.
 fn free_endpoint() -> String {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
-    let port = listener.local_addr().expect("address").port();
-    format!("tcp/127.0.0.1:{port}")
+    format!("tcp/127.0.0.1:{}", free_port())
 }
 
 /// A Zenoh router, as `zenohd -e STUDY -l ENDPOINT` runs one (the recipe
@@ -77,7 +97,8 @@ struct Host {
 impl Host {
     fn start(endpoint: &str, token_file: &Path, workers: usize, extra: &[&str]) -> Self {
         let mut child = Command::new("unshare")
-            .args(["-m", "--propagation", "private", "sh", "-c"])
+            .args(UNSHARE)
+            .args(["sh", "-c"])
             .arg(r#"mount -t tmpfs tmpfs /dev/shm && exec "$@""#)
             .arg("sh")
             .arg(bin_dir().join("railopt"))
@@ -336,6 +357,99 @@ fn remote_hosts_give_the_local_results_bit_for_bit_however_many_and_whatever_die
     assert!(said.contains("nothing to do"), "{said}");
 }
 
+/// Runs `railopt tls-init DIR ARGS`, expecting success.
+fn tls_init(dir: &Path, args: &[&str]) {
+    let out = railopt()
+        .arg("tls-init")
+        .arg(dir)
+        .args(args)
+        .output()
+        .expect("railopt tls-init runs");
+    assert!(
+        out.status.success(),
+        "tls-init failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A host's TLS directory: copies of `ca` from `ca_dir` and of the host's
+/// certificate and key from `host_dir`, as an operator hands them out.
+fn host_tls_dir(at: &Path, ca_dir: &Path, host_dir: &Path) -> PathBuf {
+    use railopt_messages::cluster::tls_files;
+    std::fs::create_dir_all(at).expect("host TLS dir");
+    std::fs::copy(ca_dir.join(tls_files::CA), at.join(tls_files::CA)).expect("ca");
+    for name in [tls_files::HOST_CERT, tls_files::HOST_KEY] {
+        std::fs::copy(host_dir.join(name), at.join(name)).expect("host file");
+    }
+    at.to_owned()
+}
+
+#[test]
+fn a_tls_study_takes_only_hosts_of_its_own_ca_and_gives_the_local_results() {
+    use std::os::unix::fs::PermissionsExt as _;
+    require_mount_namespaces();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let reference = dir.path().join("reference");
+    run_local_reference(&reference);
+
+    let tls = dir.path().join("tls");
+    tls_init(&tls, &["--study-host", "127.0.0.1,localhost"]);
+    let mode = |name: &str| {
+        std::fs::metadata(tls.join(name))
+            .expect("written")
+            .permissions()
+            .mode()
+            & 0o777
+    };
+    assert_eq!((mode("study.key"), mode("host.key")), (0o600, 0o600));
+    assert_eq!(mode("ca.pem"), 0o644);
+    let again = railopt().arg("tls-init").arg(&tls).output().expect("runs");
+    assert!(
+        !again.status.success() && String::from_utf8_lossy(&again.stderr).contains("exists"),
+        "a second tls-init must not replace the CA"
+    );
+    let other = dir.path().join("other-ca");
+    tls_init(&other, &[]);
+    let good = host_tls_dir(&dir.path().join("host-good"), &tls, &tls);
+    let foreign = host_tls_dir(&dir.path().join("host-foreign"), &tls, &other);
+
+    let out = dir.path().join("tls-study");
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let tls_arg = tls.display().to_string();
+    let (study, id) = start_study_with(&out, 0, &["--listen", &endpoint, "--tls-dir", &tls_arg]);
+    let token = out.join(railopt_messages::cluster::TOKEN_FILE);
+    wait_for_file(&token);
+
+    // A host whose certificate another CA signed: the study's TLS refuses
+    // it, the host says so and fails, the study goes on.
+    let foreign_arg = foreign.display().to_string();
+    let (status, said) = Host::start(&endpoint, &token, 1, &["--tls-dir", &foreign_arg]).finish();
+    assert!(!status.success(), "a host of another CA must fail");
+    assert!(
+        said.contains("TLS handshake"),
+        "the refusal names the handshake: {said}"
+    );
+
+    let good_arg = good.display().to_string();
+    let a = Host::start(&endpoint, &token, 1, &["--tls-dir", &good_arg]);
+    let b = Host::start(
+        &endpoint,
+        &token,
+        1,
+        &["--tls-dir", &good_arg, "--batch", "2"],
+    );
+    let (a, b) = (a.finish(), b.finish());
+    assert!(a.0.success() && b.0.success(), "{}\n{}", a.1, b.1);
+    assert!(
+        jobs_ran(&a.1) > 0 && jobs_ran(&b.1) > 0,
+        "both hosts took jobs:\n{}\n{}",
+        a.1,
+        b.1
+    );
+    assert_study_succeeded(study, &id);
+    assert_same_outputs(&reference, &out, "a TLS study with two hosts");
+}
+
 /// A client written against Zenoh alone that holds the study's token and
 /// claims results (W = 99) for jobs 0–3, which nobody leased to it, pull
 /// after pull until `stop`. Returns how many pulls the study answered
@@ -455,6 +569,25 @@ fn bad_host_and_listen_arguments_are_refused_with_the_reason() {
     refused(
         &["host", "--connect", "udp/127.0.0.1:1", "--token-file"],
         Some(&token),
-        "not a TCP endpoint",
+        "neither a TCP nor a TLS endpoint",
     );
+    refused(
+        &["host", "--connect", "tls/127.0.0.1:1", "--token-file"],
+        Some(&token),
+        "needs --tls-dir",
+    );
+    let out_arg = out.display().to_string();
+    refused(
+        &[
+            "study",
+            "--out",
+            &out_arg,
+            "--listen",
+            "tcp/127.0.0.1:1",
+            "--tls-dir",
+        ],
+        Some(dir.path()),
+        "use tls/",
+    );
+    assert!(!out.exists(), "a refused endpoint writes nothing");
 }

@@ -20,8 +20,10 @@ use crate::launcher::{FINISH_GRACE, STOP_GRACE, SUPERVISE_INTERVAL, default_bin_
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct HostSpec {
-    /// The study's Zenoh endpoint, `tcp/ADDRESS:PORT`.
+    /// The study's Zenoh endpoint, `tcp/ADDRESS:PORT` or `tls/ADDRESS:PORT`.
     pub connect: String,
+    /// The TLS directory of a `tls/…` endpoint.
+    pub tls_dir: Option<PathBuf>,
     /// The study's `host-token` file.
     pub token_file: PathBuf,
     /// Local simulator workers.
@@ -90,8 +92,9 @@ pub fn run_host(spec: &HostSpec) -> anyhow::Result<HostOutcome> {
     {
         bail!("--batch must be between 1 and {}", msg::cluster::MAX_BATCH);
     }
+    let endpoint = cluster::Endpoint::parse(&spec.connect, spec.tls_dir.as_deref())?;
     let token = read_token(&spec.token_file)?;
-    let joined = match cluster::join(&spec.connect, &token, spec.wait)? {
+    let joined = match cluster::join(&endpoint, &token, spec.wait)? {
         Join::Joined(joined) => joined,
         Join::Finished { study } => return Ok(HostOutcome::AlreadyFinished { study }),
         Join::NoStudy => return Ok(HostOutcome::NoStudy),

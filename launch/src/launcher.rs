@@ -58,8 +58,11 @@ pub struct StudySpec {
     pub bin_dir: Option<PathBuf>,
     /// Show progress on stderr: a bar on a terminal, plain lines otherwise.
     pub progress: bool,
-    /// Zenoh endpoint where worker hosts join (`tcp/ADDRESS:PORT`).
+    /// Zenoh endpoint where worker hosts join (`tcp/ADDRESS:PORT` or
+    /// `tls/ADDRESS:PORT`).
     pub listen: Option<String>,
+    /// The `railopt tls-init` directory of a `tls/…` endpoint.
+    pub tls_dir: Option<PathBuf>,
 }
 
 /// How a study ended.
@@ -383,6 +386,9 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     }
     if let Some(endpoint) = &spec.listen {
         planner.args(["--listen", endpoint]);
+    }
+    if let Some(dir) = &spec.tls_dir {
+        planner.arg("--tls-dir").arg(dir);
     }
     commands.push((Role::Planner, "planner".into(), planner));
     commands.push((Role::Fitter, "fitter".into(), node("fitter")));

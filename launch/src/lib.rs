@@ -6,3 +6,4 @@
 pub mod cmd;
 pub mod host;
 pub mod launcher;
+pub mod tls;

@@ -26,8 +26,10 @@ pub struct NodeCensus {
     pub alive: Vec<u128>,
 }
 
-/// Creates this process's node `name` in a study's domain, then cleans up
-/// what crashed processes left there, before any service is opened.
+/// Creates this process's node `name` in a study's domain, closes the
+/// domain's one world-writable segment to other users
+/// ([`crate::root::restrict_global_segments`]), then cleans up what crashed
+/// processes left there, before any service is opened.
 pub fn join_study<S: Service>(config: &Config, name: &str) -> Result<Node<S>, MessageError> {
     let node_name = NodeName::new(name).map_err(|e| ipc_error("node", "naming", e))?;
     let node = NodeBuilder::new()
@@ -35,6 +37,7 @@ pub fn join_study<S: Service>(config: &Config, name: &str) -> Result<Node<S>, Me
         .config(config)
         .create::<S>()
         .map_err(|e| ipc_error("node", "creating", e))?;
+    crate::root::restrict_global_segments(&config.global.prefix.to_string())?;
     cleanup_dead_nodes::<S>(config)?;
     Ok(node)
 }

@@ -50,6 +50,22 @@ pub const HOSTS_KEY: &str = "railopt/cluster/host/*";
 pub const TOKEN_HEX_LEN: usize = 32;
 /// Name of the token file in the study's output folder.
 pub const TOKEN_FILE: &str = "host-token";
+
+/// The files of a TLS directory (`railopt tls-init DIR`): the CA both sides
+/// trust, and each side's certificate and key. The CA's own key is not
+/// kept, so nobody can sign another certificate under it.
+pub mod tls_files {
+    /// The certificate authority both sides check the other against.
+    pub const CA: &str = "ca.pem";
+    /// The study's certificate (server and client).
+    pub const STUDY_CERT: &str = "study.pem";
+    /// The study's private key (`0600`).
+    pub const STUDY_KEY: &str = "study.key";
+    /// The hosts' certificate.
+    pub const HOST_CERT: &str = "host.pem";
+    /// The hosts' private key (`0600`).
+    pub const HOST_KEY: &str = "host.key";
+}
 /// Zenoh's link lease: a host whose connection is cut (no FIN, no
 /// keep-alive) is declared gone after this long, its liveliness token with
 /// it. A killed process's socket closes at once and is noticed sooner.

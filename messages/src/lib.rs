@@ -36,6 +36,7 @@ pub mod cluster;
 pub mod log;
 pub mod node_loop;
 pub mod qos;
+pub mod root;
 pub mod services;
 pub mod wire;
 
@@ -127,8 +128,16 @@ pub enum MessageError {
         /// Ours.
         ours: u32,
     },
-    /// A file-system failure while sweeping leftovers.
-    #[error("sweeping `{path}`: {source}")]
+    /// This user's iceoryx2 root cannot be used safely.
+    #[error("the iceoryx2 root `{path}` cannot be used: {reason}")]
+    PrivateRoot {
+        /// The directory.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A file-system failure on a file of the domain.
+    #[error("`{path}`: {source}")]
     Io {
         /// The file or directory.
         path: String,
@@ -171,10 +180,24 @@ pub fn domain_prefix(study_id: &str) -> Result<String, MessageError> {
 
 /// The iceoryx2 config of a study's domain: the default config with
 /// `global.prefix` set to [`domain_prefix`], so every service, node and
-/// shared-memory file of the study is separate from every other study.
+/// shared-memory file of the study is separate from every other study, and
+/// the root directory set to this user's private one
+/// ([`root::ensure_private_root`], created here if it is missing), so that
+/// no other user's files stand in the way or can be read.
 pub fn domain_config(study_id: &str) -> Result<Config, MessageError> {
     let prefix = domain_prefix(study_id)?;
     let mut config = Config::default();
+    let root = root::ensure_private_root()?;
+    // iceoryx2 joins names to the root as text: keep the trailing slash its
+    // own default has.
+    let root_text = format!("{}/", root.display());
+    let root_path = iceoryx2::prelude::Path::new(root_text.as_bytes()).map_err(|e| {
+        MessageError::PrivateRoot {
+            path: root_text.clone(),
+            reason: format!("iceoryx2 does not take it as a path: {e:?}"),
+        }
+    })?;
+    config.global.set_root_path(&root_path);
     config.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(|e| MessageError::InvalidStudyId {
             id: study_id.to_owned(),

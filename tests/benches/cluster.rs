@@ -243,7 +243,8 @@ fn run(
         .and_then(|l| l.local_addr())
         .expect("a free port")
         .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint =
+        cluster::Endpoint::parse(&format!("tcp/127.0.0.1:{port}"), None).expect("a TCP endpoint");
     let token = cluster::new_token();
     if let Ok(mut work) = HOST_WORK.lock() {
         work.clear();

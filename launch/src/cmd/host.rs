@@ -10,9 +10,14 @@ use crate::host::{HostOutcome, HostSpec, run_host};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The study's endpoint, as given to `railopt study --listen`
-    /// (`tcp/ADDRESS:PORT`, with an address this host can reach).
+    /// (`tcp/ADDRESS:PORT` or `tls/ADDRESS:PORT`, with an address this host
+    /// can reach).
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: String,
+    /// With a `tls/…` endpoint: a directory holding the study's `ca.pem`,
+    /// `host.pem` and `host.key` (from `railopt tls-init`).
+    #[arg(long, value_name = "DIR")]
+    pub tls_dir: Option<PathBuf>,
     /// A copy of the study's `OUT/host-token`.
     #[arg(long, value_name = "FILE")]
     pub token_file: PathBuf,
@@ -36,6 +41,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     });
     let outcome = run_host(&HostSpec {
         connect: args.connect.clone(),
+        tls_dir: args.tls_dir,
         token_file: args.token_file,
         workers,
         batch: args.batch,

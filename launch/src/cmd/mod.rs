@@ -14,6 +14,7 @@ pub mod simulate;
 pub mod sperling;
 pub mod study;
 pub mod taguchi;
+pub mod tls_init;
 pub mod track;
 pub mod worker;
 
@@ -57,6 +58,9 @@ pub enum Command {
     Node(node::Args),
     /// Remove the shared-memory files an ended study left behind.
     Clean(clean::Args),
+    /// Write a new CA and the certificates for mutual TLS between a study
+    /// and its hosts.
+    TlsInit(tls_init::Args),
 }
 
 /// Runs the parsed command line.
@@ -75,5 +79,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Taguchi(args) => taguchi::run(args),
         Command::Node(args) => node::run(args),
         Command::Clean(args) => clean::run(args),
+        Command::TlsInit(args) => tls_init::run(args),
     }
 }

@@ -32,6 +32,10 @@ pub struct Args {
     /// `--workers 0` then runs every job on them.
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Option<String>,
+    /// With `--listen tls/ADDRESS:PORT`: the directory `railopt tls-init`
+    /// wrote; the study then speaks only mutually authenticated TLS.
+    #[arg(long, value_name = "DIR", requires = "listen")]
+    pub tls_dir: Option<PathBuf>,
 }
 
 /// Runs `railopt study`.
@@ -46,6 +50,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             limits_in_force_toml(&file.config.constraints, plan.constraints(), builtin)
         );
         return Ok(());
+    }
+    // Refused before any file is written or any node started.
+    if let Some(listen) = &args.listen {
+        railopt_planner::node::cluster::Endpoint::parse(listen, args.tls_dir.as_deref())?;
     }
     let (out, resume) = match args.resume {
         Some(dir) => (dir, true),
@@ -72,6 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bin_dir: None,
         progress: true,
         listen: args.listen,
+        tls_dir: args.tls_dir,
     })?;
     railopt_messages::log_line!(
         "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost, {} results without the lease dropped; output in `{}`",

@@ -32,6 +32,11 @@ pub struct Args {
     #[cfg(feature = "cluster")]
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Option<String>,
+    /// With a `tls/…` endpoint: the directory `railopt tls-init` wrote
+    /// (`ca.pem`, `study.pem`, `study.key`).
+    #[cfg(feature = "cluster")]
+    #[arg(long, value_name = "DIR", requires = "listen")]
+    pub tls_dir: Option<PathBuf>,
 }
 
 /// Runs the node until its study ends.
@@ -51,7 +56,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         keep_results: false,
         #[cfg(feature = "cluster")]
         listen: match &args.listen {
-            Some(endpoint) => Some(listen_for_hosts(endpoint, &args.study, &args.out)?),
+            Some(endpoint) => {
+                let endpoint =
+                    crate::node::cluster::Endpoint::parse(endpoint, args.tls_dir.as_deref())?;
+                Some(listen_for_hosts(endpoint, &args.study, &args.out)?)
+            }
             None => None,
         },
         ..PlannerOptions::default()
@@ -76,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// owner only; says on stderr how a host joins.
 #[cfg(feature = "cluster")]
 fn listen_for_hosts(
-    endpoint: &str,
+    endpoint: crate::node::cluster::Endpoint,
     study: &str,
     out: &std::path::Path,
 ) -> anyhow::Result<crate::node::cluster::Listen> {
@@ -101,13 +110,23 @@ fn listen_for_hosts(
     writeln!(file, "{token}").with_context(|| format!("writing `{}`", partial.display()))?;
     drop(file);
     std::fs::rename(&partial, &path).with_context(|| format!("writing `{}`", path.display()))?;
+    let tls = match endpoint.tls_dir() {
+        Some(dir) => format!(
+            " --tls-dir DIR (DIR holding {}, {} and {} from {})",
+            railopt_messages::cluster::tls_files::CA,
+            railopt_messages::cluster::tls_files::HOST_CERT,
+            railopt_messages::cluster::tls_files::HOST_KEY,
+            dir.display()
+        ),
+        None => String::new(),
+    };
     railopt_messages::log_line!(
-        "railopt-planner: hosts join with: railopt host --connect {endpoint} --token-file {} \
-         (copy the file to each host; it stays readable by its owner only)",
+        "railopt-planner: hosts join with: railopt host --connect {endpoint} --token-file {}{tls} \
+         (copy the files to each host; keys and token stay readable by their owner only)",
         path.display()
     );
     Ok(crate::node::cluster::Listen {
-        endpoint: endpoint.to_owned(),
+        endpoint,
         token,
         study: study.to_owned(),
     })

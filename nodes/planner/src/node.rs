@@ -120,6 +120,44 @@ pub trait JobPlan {
     fn stage_code(&self, _job: &PlannedJob) -> u32 {
         msg::study_stage::JOBS
     }
+    /// What a result must carry to count, and how often a job may come
+    /// back without it; `None` takes results as they come (a host's relay
+    /// forwards them, and its study judges).
+    fn result_rule(&self) -> Option<ResultRule> {
+        None
+    }
+}
+
+/// What makes a result complete: a finite W and every output in
+/// `outputs`, finite. A result from the lease holder that lacks one is a
+/// failed attempt of its job: the job runs again, up to `attempts` times in
+/// all, and then the study stops with the missing output named.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ResultRule {
+    /// Outputs beside W that every result must report (the limits' outputs).
+    pub outputs: Vec<String>,
+    /// Attempts a job gets (at least 1).
+    pub attempts: u32,
+}
+
+impl ResultRule {
+    /// What `outputs` lacks, in words; `None` when it is complete.
+    pub fn lacking(&self, outputs: &railopt_simulator::ModelOutputs) -> Option<String> {
+        if !outputs.w.is_finite() {
+            return Some(format!("its W is {}", outputs.w));
+        }
+        self.outputs
+            .iter()
+            .find_map(|name| match outputs.get(name) {
+                None => Some(format!(
+                    "it lacks the output `{name}`, which the study's [constraints] limit"
+                )),
+                Some(value) if !value.is_finite() => {
+                    Some(format!("its output `{name}` is {value}"))
+                }
+                Some(_) => None,
+            })
+    }
 }
 
 /// Planner settings.
@@ -179,6 +217,9 @@ pub struct PlannerSummary {
     pub duplicates: u64,
     /// Results dropped because their sender did not hold the job's lease.
     pub not_leased: u64,
+    /// Results of the lease holder that lacked an output the study needs,
+    /// each a failed attempt whose job ran again.
+    pub incomplete: u64,
     /// Jobs replayed from the journal.
     pub replayed: u64,
     /// Distinct workers that took at least one job.
@@ -423,6 +464,11 @@ where
                 result.job_id,
                 result.worker_node_id
             ),
+            Verdict::Incomplete { reason } => railopt_messages::log_line!(
+                "railopt-planner: the result for job {} from {:032x} counts as a failed attempt ({reason}); the job runs again",
+                result.job_id,
+                result.worker_node_id
+            ),
             Verdict::Duplicate | Verdict::Foreign => {}
         }
         link.on_verdict(&result, &verdict);
@@ -639,6 +685,12 @@ impl JobPlan for crate::study::StudyPlan {
     }
     fn planned_phase_two_jobs(&self) -> usize {
         crate::study::StudyPlan::planned_phase_two_jobs(self)
+    }
+    fn result_rule(&self) -> Option<ResultRule> {
+        Some(ResultRule {
+            outputs: self.constraints().outputs(),
+            attempts: self.config.simulator.retries.saturating_add(1),
+        })
     }
     fn stage_code(&self, job: &PlannedJob) -> u32 {
         // The stage was serialised from a `Stage` by `planned`.

@@ -81,44 +81,153 @@ enum Role {
     Host,
 }
 
-/// A Zenoh config for `role`: TCP only, no multicast or gossip scouting
-/// (sessions meet at the endpoints they are given), a short link lease so
-/// a cut connection is noticed within seconds.
+/// A Zenoh endpoint of a study: plain TCP, or TCP with mutual TLS.
+///
+/// `tcp/ADDRESS:PORT` carries the token in clear and proves nothing about
+/// either side: fit for a trusted network only. `tls/ADDRESS:PORT` with a
+/// directory from `railopt tls-init` speaks only mutually authenticated TLS:
+/// each side presents a certificate of the directory's CA and checks the
+/// other's, and the host checks that the study's certificate names the
+/// address it connects to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Endpoint {
+    text: String,
+    tls: Option<std::path::PathBuf>,
+}
+
+impl Endpoint {
+    /// Checks `text` (`tcp/…` or `tls/…`) and, for TLS, that `tls_dir` is
+    /// given; `tls_dir` with a TCP endpoint is refused too, since the
+    /// user meant TLS.
+    pub fn parse(text: &str, tls_dir: Option<&std::path::Path>) -> Result<Self, PlannerError> {
+        let refuse = |detail: String| Err(cluster_error("reading the endpoint", detail));
+        let address = text
+            .strip_prefix("tcp/")
+            .or_else(|| text.strip_prefix("tls/"));
+        if address.is_none_or(|a| a.is_empty()) {
+            return refuse(format!(
+                "`{text}` is neither a TCP nor a TLS endpoint (tcp/ADDRESS:PORT or tls/ADDRESS:PORT)"
+            ));
+        }
+        match (text.starts_with("tls/"), tls_dir) {
+            (true, None) => refuse(format!(
+                "`{text}` is a TLS endpoint and needs --tls-dir DIR (made by `railopt tls-init DIR`)"
+            )),
+            (false, Some(dir)) => refuse(format!(
+                "--tls-dir {} is given with the TCP endpoint `{text}`; use tls/… for TLS",
+                dir.display()
+            )),
+            (_, dir) => Ok(Self {
+                text: text.to_owned(),
+                tls: dir.map(std::path::Path::to_path_buf),
+            }),
+        }
+    }
+
+    /// The endpoint as given.
+    pub fn as_str(&self) -> &str {
+        &self.text
+    }
+
+    /// The TLS directory, for a TLS endpoint.
+    pub fn tls_dir(&self) -> Option<&std::path::Path> {
+        self.tls.as_deref()
+    }
+
+    /// `host:port` of the endpoint, for a plain TCP probe.
+    fn address(&self) -> &str {
+        &self.text[4..]
+    }
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
+}
+
+/// The TLS settings of `role` from `dir`: the CA, this side's certificate
+/// and key (each checked to exist first, so a missing file is named), and
+/// client authentication on.
+fn tls_settings(role: Role, dir: &std::path::Path) -> Result<Vec<(String, String)>, PlannerError> {
+    use msg::cluster::tls_files;
+    let file = |name: &str| -> Result<String, PlannerError> {
+        let path = dir.join(name);
+        if !path.is_file() {
+            return Err(cluster_error(
+                "reading the TLS directory",
+                format!(
+                    "`{}` is missing; `railopt tls-init {}` writes it",
+                    path.display(),
+                    dir.display()
+                ),
+            ));
+        }
+        serde_json::to_string(&path.display().to_string())
+            .map_err(|error| cluster_error("writing the Zenoh config", error))
+    };
+    let (side, cert, key) = match role {
+        Role::Study => ("listen", tls_files::STUDY_CERT, tls_files::STUDY_KEY),
+        Role::Host => ("connect", tls_files::HOST_CERT, tls_files::HOST_KEY),
+    };
+    Ok(vec![
+        (
+            "transport/link/tls/root_ca_certificate".to_owned(),
+            file(tls_files::CA)?,
+        ),
+        (
+            format!("transport/link/tls/{side}_certificate"),
+            file(cert)?,
+        ),
+        (format!("transport/link/tls/{side}_private_key"), file(key)?),
+        (
+            "transport/link/tls/enable_mtls".to_owned(),
+            "true".to_owned(),
+        ),
+        (
+            "transport/link/tls/verify_name_on_connect".to_owned(),
+            "true".to_owned(),
+        ),
+    ])
+}
+
+/// A Zenoh config for `role`: TCP or mutual TLS, no multicast or gossip
+/// scouting (sessions meet at the endpoints they are given), a short link
+/// lease so a cut connection is noticed within seconds.
 fn zenoh_config(
     role: Role,
-    listen: Option<&str>,
-    connect: Option<&str>,
+    listen: Option<&Endpoint>,
+    connect: Option<&Endpoint>,
 ) -> Result<zenoh::Config, PlannerError> {
-    let endpoints = |endpoint: Option<&str>| -> Result<String, PlannerError> {
+    let endpoints = |endpoint: Option<&Endpoint>| -> Result<String, PlannerError> {
         match endpoint {
             None => Ok("[]".to_owned()),
-            Some(e) if e.starts_with("tcp/") => serde_json::to_string(&[e])
+            Some(e) => serde_json::to_string(&[e.as_str()])
                 .map_err(|error| cluster_error("writing the Zenoh config", error)),
-            Some(e) => Err(cluster_error(
-                "reading the endpoint",
-                format!("`{e}` is not a TCP endpoint (tcp/ADDRESS:PORT)"),
-            )),
         }
     };
     let lease_ms = wire::LINK_LEASE.as_millis().to_string();
-    let settings = [
+    let mut settings = vec![
         (
-            "mode",
+            "mode".to_owned(),
             match role {
                 Role::Study => "\"peer\"",
                 Role::Host => "\"client\"",
             }
             .to_owned(),
         ),
-        ("scouting/multicast/enabled", "false".to_owned()),
-        ("scouting/gossip/enabled", "false".to_owned()),
-        ("listen/endpoints", endpoints(listen)?),
-        ("connect/endpoints", endpoints(connect)?),
-        ("transport/link/tx/lease", lease_ms),
+        ("scouting/multicast/enabled".to_owned(), "false".to_owned()),
+        ("scouting/gossip/enabled".to_owned(), "false".to_owned()),
+        ("listen/endpoints".to_owned(), endpoints(listen)?),
+        ("connect/endpoints".to_owned(), endpoints(connect)?),
+        ("transport/link/tx/lease".to_owned(), lease_ms),
     ];
+    if let Some(dir) = listen.or(connect).and_then(Endpoint::tls_dir) {
+        settings.extend(tls_settings(role, dir)?);
+    }
     let mut config = zenoh::Config::default();
     for (key, value) in settings {
-        config.insert_json5(key, &value).map_err(|error| {
+        config.insert_json5(&key, &value).map_err(|error| {
             cluster_error("setting the Zenoh config", format!("{key}: {error}"))
         })?;
     }
@@ -258,13 +367,16 @@ impl Gateway {
         config: &Config,
     ) -> Result<Self, PlannerError> {
         let (endpoint, token, study) = (
-            listen.endpoint.as_str(),
+            &listen.endpoint,
             listen.token.as_str(),
             listen.study.as_str(),
         );
         let simulator_wire =
             encode_simulator(simulator).map_err(|e| PlannerError::StudyFailed(e.to_string()))?;
-        let session = open_session(zenoh_config(Role::Study, Some(endpoint), None)?, endpoint)?;
+        let session = open_session(
+            zenoh_config(Role::Study, Some(endpoint), None)?,
+            endpoint.as_str(),
+        )?;
         let waker = spawn_waker::<S>(config)?;
         let (events_tx, events) = crossbeam_channel::unbounded();
 
@@ -569,20 +681,47 @@ fn new_host_id() -> u128 {
     rand::rng().random()
 }
 
+/// TLS sessions that fail while the study's port accepts TCP before the
+/// host gives up on the TLS handshake (a study under load may drop one).
+const TLS_HANDSHAKE_TRIES: u32 = 3;
+
 /// Joins the study at `endpoint` (the study's own, or a router's that
 /// connects to it) with `token`: connects, declares this host's liveliness
 /// and says hello, trying again until `wait` has passed while nothing
-/// answers. A refusal (wrong token, another schema) is an error.
-pub fn join(endpoint: &str, token: &str, wait: Duration) -> Result<Join, PlannerError> {
+/// answers. A refusal (wrong token, another schema, a TLS handshake that
+/// fails while the study's port is open) is an error.
+pub fn join(endpoint: &Endpoint, token: &str, wait: Duration) -> Result<Join, PlannerError> {
     let deadline = Instant::now() + wait;
+    let mut tls_failures = 0;
     // A client's session opens only once its endpoint answers: a host may
     // start before its study, or come after it ended.
     let session = loop {
         let config = zenoh_config(Role::Host, None, Some(endpoint))?;
-        match open_session(config, endpoint) {
+        match open_session(config, endpoint.as_str()) {
             Ok(session) => break session,
-            Err(_) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(200)),
-            Err(_) => return Ok(Join::NoStudy),
+            Err(error) => {
+                // Zenoh says only that it could not connect. Where the port
+                // takes a plain TCP connection, the study is there and it
+                // was the TLS handshake that failed: one side's
+                // certificate is not of the other's CA, or the study's
+                // does not name the address.
+                if endpoint.tls_dir().is_some() && port_open(endpoint.address()) {
+                    tls_failures += 1;
+                    if tls_failures >= TLS_HANDSHAKE_TRIES {
+                        return Err(PlannerError::Refused(format!(
+                            "{endpoint}: the TLS handshake with the study failed {tls_failures} \
+                             times while its port accepts connections: the study and this host \
+                             must hold certificates of the same `railopt tls-init` directory, and \
+                             the study's certificate must name the address connected to \
+                             (`--study-host`). Zenoh said: {error}"
+                        )));
+                    }
+                }
+                if Instant::now() >= deadline {
+                    return Ok(Join::NoStudy);
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
         }
     };
     let host = new_host_id();
@@ -626,6 +765,14 @@ pub fn join(endpoint: &str, token: &str, wait: Duration) -> Result<Join, Planner
             None => std::thread::sleep(Duration::from_millis(200)),
         }
     }
+}
+
+/// Whether `address` (`host:port`) takes a TCP connection within a second.
+fn port_open(address: &str) -> bool {
+    use std::net::ToSocketAddrs;
+    address.to_socket_addrs().is_ok_and(|mut addresses| {
+        addresses.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(1)).is_ok())
+    })
 }
 
 /// What the relay's loop shares with its upstream thread.
@@ -977,8 +1124,8 @@ pub fn run_relay(
 /// Where a study listens for hosts, and the token they must present.
 #[derive(Debug, Clone)]
 pub struct Listen {
-    /// Zenoh endpoint, `tcp/ADDRESS:PORT`.
-    pub endpoint: String,
+    /// Zenoh endpoint, TCP or TLS.
+    pub endpoint: Endpoint,
     /// The access token.
     pub token: String,
     /// The study's id, for the hosts' logs.
@@ -1061,9 +1208,22 @@ mod tests {
     }
 
     #[test]
-    fn only_tcp_endpoints_make_a_config() {
-        let config = zenoh_config(Role::Study, Some("tcp/127.0.0.1:7447"), None);
+    fn only_tcp_and_tls_endpoints_are_taken_and_tls_needs_its_directory() {
+        let tcp = Endpoint::parse("tcp/127.0.0.1:7447", None).expect("a TCP endpoint");
+        let config = zenoh_config(Role::Study, Some(&tcp), None);
         assert!(config.is_ok(), "{:?}", config.err());
-        assert!(zenoh_config(Role::Host, None, Some("udp/127.0.0.1:7447")).is_err());
+        assert_eq!(tcp.address(), "127.0.0.1:7447");
+        assert!(Endpoint::parse("udp/127.0.0.1:7447", None).is_err());
+        assert!(Endpoint::parse("tcp/", None).is_err());
+        let no_dir = Endpoint::parse("tls/127.0.0.1:7447", None).expect_err("needs --tls-dir");
+        assert!(no_dir.to_string().contains("--tls-dir"), "{no_dir}");
+        let dir = std::path::Path::new("/nonexistent-railopt-tls");
+        assert!(Endpoint::parse("tcp/127.0.0.1:7447", Some(dir)).is_err());
+        let tls = Endpoint::parse("tls/127.0.0.1:7447", Some(dir)).expect("a TLS endpoint");
+        let missing = zenoh_config(Role::Host, None, Some(&tls)).expect_err("no files there");
+        assert!(
+            missing.to_string().contains("ca.pem") && missing.to_string().contains("tls-init"),
+            "{missing}"
+        );
     }
 }

@@ -23,6 +23,7 @@ use railopt_simulator::wire::{decode_outputs, encode_case};
 use super::journal::{JournalOrder, JournalRecord};
 use super::{
     GeneratedJobs, JobPlan, PhaseJobs, PlannedJob, PlannerError, PlannerOptions, PlannerSummary,
+    ResultRule,
 };
 
 /// A job handed out: to which worker node, since when.
@@ -88,6 +89,18 @@ impl DoneIds {
     fn len(&self) -> u64 {
         self.count
     }
+
+    /// Marks `id` as not done (its study handed it out again).
+    #[cfg(feature = "cluster")]
+    fn forget(&mut self, id: u64) {
+        if self.above.remove(&id) {
+            self.count -= 1;
+        } else if id < self.below {
+            self.above.extend(id + 1..self.below);
+            self.below = id;
+            self.count -= 1;
+        }
+    }
 }
 
 /// Which jobs exist, which are pending, leased, done.
@@ -119,6 +132,8 @@ pub(super) struct Book<'p> {
     /// run again).
     stuck: HashMap<u128, Instant>,
     done: DoneIds,
+    /// Incomplete results each job has given so far (failed attempts).
+    incomplete: HashMap<u64, u32>,
     /// Every accepted result, when the planner's caller asked to keep them
     /// ([`PlannerOptions::keep_results`]).
     results: Option<BTreeMap<u64, JobResult>>,
@@ -297,6 +312,7 @@ impl<'p> Book<'p> {
     /// it was is no longer needed.
     fn accept(&mut self, result: JobResult) {
         self.done.insert(result.job_id);
+        self.incomplete.remove(&result.job_id);
         self.former_holders.remove(&result.job_id);
         self.open.remove(&result.job_id);
         self.pending.remove(&result.job_id);
@@ -365,6 +381,12 @@ pub(super) enum Verdict {
     /// it (a forged result, a stale process, another study's relay), so
     /// dropped whatever it says.
     NotLeased,
+    /// The lease holder's result lacks an output the study needs
+    /// ([`ResultRule`]): a failed attempt, the job is pending again.
+    Incomplete {
+        /// What it lacks.
+        reason: String,
+    },
 }
 
 /// What a stopping planner must still send and write.
@@ -391,6 +413,8 @@ pub(super) struct Planner<'p, R> {
     journal_path: Option<PathBuf>,
     consumers: usize,
     lease_timeout: Duration,
+    /// What a result must carry to count (`None`: anything readable).
+    result_rule: Option<ResultRule>,
     /// The external model's command (empty for the built-in model), kept
     /// on every journal line.
     command: Vec<String>,
@@ -469,6 +493,7 @@ impl<'p, R> Planner<'p, R> {
             journal_path: options.journal.clone(),
             consumers: options.consumers,
             lease_timeout,
+            result_rule: plan.result_rule(),
             command,
             journal: JournalOrder::default(),
             replay,
@@ -658,13 +683,41 @@ impl<'p, R> Planner<'p, R> {
         }
         // A run that failed stops the study; a job its worker rejected as
         // invalid input is journaled as such and left to the analysis.
-        let failure = match decode_outputs(&result.outputs) {
+        let mut failure = match decode_outputs(&result.outputs) {
             _ if result.status == status::FAILED => Some(text_of(&result.message)),
             Err(error) if result.status == status::OK => {
                 Some(format!("its outputs are unreadable: {error}"))
             }
+            Ok(outputs) if result.status == status::OK => self
+                .result_rule
+                .as_ref()
+                .and_then(|rule| rule.lacking(&outputs)),
             _ => None,
         };
+        if result.status == status::OK
+            && let Some(reason) = failure.take()
+        {
+            // Unreadable or incomplete: a failed attempt of the lease holder.
+            let attempts = self.book.incomplete.entry(result.job_id).or_insert(0);
+            *attempts += 1;
+            let allowed = self.result_rule.as_ref().map_or(1, |rule| rule.attempts);
+            if *attempts >= allowed {
+                let attempts = *attempts;
+                failure = Some(format!(
+                    "{reason} ({attempts} attempt{}); the model must report it",
+                    if attempts == 1 { "" } else { "s" }
+                ));
+            } else {
+                self.summary.incomplete += 1;
+                self.book.release(result.job_id);
+                if let Some(holders) = self.book.former_holders.get_mut(&result.job_id) {
+                    holders.retain(|&node| node != result.worker_node_id);
+                }
+                self.book.stuck.remove(&result.worker_node_id);
+                self.book.pending.insert(result.job_id);
+                return Verdict::Incomplete { reason };
+            }
+        }
         if let Some(reason) = failure {
             // Not journaled: a resumed study runs it again.
             let message = format!(
@@ -845,13 +898,16 @@ impl<'p, R> Planner<'p, R> {
 
     #[cfg(feature = "cluster")]
     /// A relay received `jobs` from its study: they are pending here, with
-    /// their cases as the study encoded them. A job known already (leased
-    /// to this host again) is left as it is.
+    /// their cases as the study encoded them. A job in flight here (leased
+    /// to this host again) is left as it is; a job done here runs again,
+    /// since its study has not taken the result (it counted it as a failed
+    /// attempt, or it was lost on the way).
     pub(super) fn add_remote_jobs(&mut self, jobs: Vec<(u64, CaseWire)>) {
         for (id, wire) in jobs {
-            if self.book.open.contains_key(&id) || self.book.done.contains(id) {
+            if self.book.open.contains_key(&id) {
                 continue;
             }
+            self.book.done.forget(id);
             // The case is decoded only for error messages; a worker rejects
             // a case it cannot read as invalid input.
             let case = railopt_simulator::wire::decode_case(&wire).unwrap_or_default();
