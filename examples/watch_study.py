@@ -57,6 +57,7 @@ class StudyStatus(ctypes.Structure):
         ("requeued", ctypes.c_uint64),
         ("duplicates", ctypes.c_uint64),
         ("not_leased", ctypes.c_uint64),
+        ("incomplete", ctypes.c_uint64),
         ("phase", ctypes.c_uint32),
         ("state", ctypes.c_uint32),
         ("stage", ctypes.c_uint32),
@@ -67,7 +68,7 @@ class StudyStatus(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         # Must equal the Rust `#[type_name]`, or the service does not open.
-        return "railopt/StudyStatus/v4"
+        return "railopt/StudyStatus/v5"
 
 
 # `railopt_messages::study_stage::NAMES`, indexed by code.

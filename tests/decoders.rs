@@ -10,7 +10,7 @@
 
 use proptest::prelude::*;
 use railopt_messages::cluster::{self as wire, Answer, Pull, RemoteResult};
-use railopt_planner::node::{JournalRecord, PlannedJob, read_journal};
+use railopt_planner::node::{JournalRecord, JournalReplay, PlannedJob, read_journal};
 use railopt_planner::study::StudyConfig;
 use railopt_simulator::SimulationCase;
 use railopt_simulator::protocol::{job_line, parse_job, parse_result};
@@ -194,6 +194,12 @@ fn the_valid_seeds_decode() {
     let path = dir.path().join("runs.jsonl");
     std::fs::write(&path, valid_journal()).expect("write");
     assert_eq!(read_journal(&path).expect("the journal reads").len(), 3);
+    assert_eq!(
+        JournalReplay::open(&path)
+            .expect("the journal indexes")
+            .len(),
+        3
+    );
     assert!(StudyConfig::from_toml(StudyConfig::default_toml()).is_ok());
 }
 
@@ -237,7 +243,14 @@ proptest! {
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("runs.jsonl");
         std::fs::write(&path, apply(valid_journal().as_bytes(), &m)).expect("write");
-        let _ = read_journal(&path);
+        let held = read_journal(&path);
+        // The resume index agrees with the reader: the same verdict, and
+        // as many finished jobs.
+        let indexed = JournalReplay::open(&path);
+        prop_assert_eq!(held.is_ok(), indexed.is_ok());
+        if let (Ok(held), Ok(indexed)) = (held, indexed) {
+            prop_assert_eq!(held.values().filter(|r| r.finished()).count(), indexed.len());
+        }
     }
 }
 

@@ -315,6 +315,77 @@ fn every_kind_of_model_failure_stops_the_study_with_the_job_and_the_models_words
 }
 
 #[test]
+fn a_result_without_a_limits_output_is_a_failed_attempt_retried_then_fatal() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let with_limit = |name: &str, extra: &[&str], marker: &Path| {
+        let mut command = vec![
+            "python3".to_owned(),
+            faulty_model().display().to_string(),
+            "--bare-on".into(),
+            "3".into(),
+            "--while-exists".into(),
+            marker.display().to_string(),
+        ];
+        command.extend(extra.iter().map(|s| (*s).to_owned()));
+        let path = external_config(dir.path(), name, &command, "persistent", 30.0);
+        let mut config: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&path).expect("read")).expect("TOML");
+        // Far above any body acceleration: the limit never binds.
+        let limits: toml::Table = toml::from_str("rms_body_m_s2 = 100.0").expect("TOML");
+        let mut constraints = toml::Table::new();
+        constraints.insert("limits".into(), toml::Value::Table(limits));
+        config.insert("constraints".into(), toml::Value::Table(constraints));
+        std::fs::write(&path, toml::to_string(&config).expect("serialises")).expect("write");
+        path
+    };
+
+    // Job 3 never reports the limit's output: after retries + 1 = 2
+    // attempts the study stops, naming the job and the output.
+    let always = dir.path().join("always");
+    std::fs::write(&always, "").expect("marker");
+    let failing = with_limit("always", &[], &always);
+    let out = dir.path().join("failing");
+    let failed = run_study(Some(&failing), &out);
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(!failed.status.success(), "{stderr}");
+    let verdict = stderr
+        .split("railopt: error: study ")
+        .last()
+        .unwrap_or_default();
+    assert!(verdict.contains("job 3 (training, run 3;"), "{verdict}");
+    assert!(
+        verdict.contains("it lacks the output `rms_body_m_s2`")
+            && verdict.contains("(2 attempts); the model must report it"),
+        "{verdict}"
+    );
+    assert_eq!(
+        stderr.matches("counts as a failed attempt").count(),
+        1,
+        "one retry before the last attempt: {stderr}"
+    );
+    assert!(!journal(&out).contains_key(&3), "not journaled");
+
+    // Once only: the retry completes the study, whose runs equal those of
+    // a model that never lacked it.
+    let reference_marker = dir.path().join("never");
+    let steady = with_limit("steady", &[], &reference_marker);
+    let reference = dir.path().join("steady");
+    assert_success(&run_study(Some(&steady), &reference));
+    let once = dir.path().join("once");
+    std::fs::write(&once, "").expect("marker");
+    let passing = with_limit("once", &["--once"], &once);
+    let out = dir.path().join("passing");
+    let passed = run_study(Some(&passing), &out);
+    assert_success(&passed);
+    let stderr = String::from_utf8_lossy(&passed.stderr);
+    assert!(
+        stderr.contains("1 incomplete results retried"),
+        "the last line counts it: {stderr}"
+    );
+    assert_eq!(journal_values(&out), journal_values(&reference));
+}
+
+#[test]
 fn a_persistent_model_that_dies_mid_stream_is_restarted_and_the_study_is_unchanged() {
     let dir = tempfile::tempdir().expect("temp dir");
     let model = |extra: &[&str]| {

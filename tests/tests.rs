@@ -1,6 +1,6 @@
 //! Cross-crate tests of the node set: the whole pipeline in one process
 //! (nodes as threads, each test in its own iceoryx2 domain), the real
-//! binaries as separate processes, hosts of a cluster in mount namespaces
+//! binaries as separate processes, hosts of a cluster in user and mount namespaces
 //! of their own, a running study seen from outside and the HTML report in
 //! a browser.
 

@@ -78,6 +78,8 @@ pub struct StudyOutcome {
     pub requeued: u64,
     /// Results dropped because their sender did not hold the job's lease.
     pub not_leased: u64,
+    /// Results that lacked an output the study needs (their jobs retried).
+    pub incomplete: u64,
     /// Workers that died on the way.
     pub workers_lost: usize,
 }
@@ -282,6 +284,9 @@ impl Progress {
                         ", {} results without the lease dropped",
                         status.not_leased
                     );
+                }
+                if status.incomplete > 0 {
+                    let _ = write!(message, ", {} incomplete retried", status.incomplete);
                 }
                 bar.set_message(message);
                 None
@@ -543,6 +548,7 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
         total: last.total,
         requeued: last.requeued,
         not_leased: last.not_leased,
+        incomplete: last.incomplete,
         workers_lost,
     })
 }

@@ -471,7 +471,7 @@ pub mod study_stage {
 /// The planner's progress broadcast (latest wins).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/StudyStatus/v4")]
+#[type_name("railopt/StudyStatus/v5")]
 pub struct StudyStatus {
     /// Jobs accepted so far (both phases, replayed ones included).
     pub done: u64,
@@ -487,6 +487,9 @@ pub struct StudyStatus {
     pub duplicates: u64,
     /// Results dropped because their sender did not hold the job's lease.
     pub not_leased: u64,
+    /// Results from the lease holder that lacked an output the study
+    /// needs: failed attempts, their jobs queued again.
+    pub incomplete: u64,
     /// 1 or 2.
     pub phase: u32,
     /// One of [`study_state`].
@@ -508,6 +511,7 @@ impl Default for StudyStatus {
             requeued: 0,
             duplicates: 0,
             not_leased: 0,
+            incomplete: 0,
             phase: 1,
             state: study_state::RUNNING,
             stage: study_stage::JOBS,

@@ -8,10 +8,12 @@ and misbehaves on request, one way per option:
   --nan-on ID       answer job ID with w = NaN
   --wrong-id-on ID  answer job ID with the id of another job
   --silent-on ID    exit 0 on job ID without answering
+  --bare-on ID      answer job ID with w alone, without rms_body_m_s2
   --die-after N     exit (status 0, mid-stream) instead of answering the job
                     after N answered by this process
   --while-exists F  misbehave only while file F exists (the "fix" is to
                     remove it)
+  --once            remove F after misbehaving once (a fault that passes)
   --started-dir D   write D/<job id>.<pid> when a job starts (tests see
                     which processes run)
 """
@@ -26,9 +28,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import model  # noqa: E402
 
 parser = argparse.ArgumentParser()
-for name in ["fail-on", "hang-on", "garbage-on", "nan-on", "wrong-id-on", "silent-on", "die-after"]:
+for name in ["fail-on", "hang-on", "garbage-on", "nan-on", "wrong-id-on", "silent-on", "bare-on",
+             "die-after"]:
     parser.add_argument("--" + name, type=int)
 parser.add_argument("--while-exists")
+parser.add_argument("--once", action="store_true")
 parser.add_argument("--started-dir")
 args = parser.parse_args()
 
@@ -63,6 +67,12 @@ for line in sys.stdin:
             continue
         if job_id == args.silent_on:
             sys.exit(0)
+        if job_id == args.bare_on:
+            w, _ = model.ride_index(job)
+            print(json.dumps({"job_id": job_id, "w": w}), flush=True)
+            if args.once and args.while_exists:
+                os.remove(args.while_exists)
+            continue
         if args.die_after is not None and answered == args.die_after:
             sys.exit(0)
     w, rms = model.ride_index(job)

@@ -83,13 +83,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tls_dir: args.tls_dir,
     })?;
     railopt_messages::log_line!(
-        "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost, {} results without the lease dropped; output in `{}`",
+        "railopt: study {} finished: {}/{} jobs, {} re-queued, {} workers lost, {} results without the lease dropped, {} incomplete results retried; output in `{}`",
         outcome.study_id,
         outcome.done,
         outcome.total,
         outcome.requeued,
         outcome.workers_lost,
         outcome.not_leased,
+        outcome.incomplete,
         out.display()
     );
     Ok(())

@@ -68,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let summary = run_planner::<ipc::Service>(&config, &plan, &options)?;
     // The workers' own measure of each job: where a study's time goes.
     railopt_messages::log_line!(
-        "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped, {} results without the lease dropped",
+        "railopt-planner: {} results ({} replayed, {:.2} s of simulation on the workers), {} workers, {} re-queued ({} stuck), {} duplicates dropped, {} results without the lease dropped, {} incomplete results retried",
         summary.accepted + summary.replayed,
         summary.replayed,
         summary.simulation_ns as f64 * 1e-9,
@@ -76,7 +76,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         summary.requeued,
         summary.expired,
         summary.duplicates,
-        summary.not_leased
+        summary.not_leased,
+        summary.incomplete
     );
     Ok(())
 }

@@ -53,7 +53,7 @@ mod journal;
 
 use dispatch::{Planner, Verdict};
 use journal::Journal;
-pub use journal::{JournalRecord, read_journal};
+pub use journal::{JournalRecord, JournalReplay, read_journal};
 
 /// One job as the dispatcher sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -399,8 +399,8 @@ where
 
     // Journal and resume.
     let replay = match (&options.journal, options.resume) {
-        (Some(path), true) => read_journal(path)?,
-        _ => BTreeMap::new(),
+        (Some(path), true) => JournalReplay::open(path)?,
+        _ => JournalReplay::default(),
     };
     let mut journal = match &options.journal {
         Some(path) => Some(Journal::open(path, options.resume)?),
@@ -493,7 +493,8 @@ where
                 .update_connections()
                 .map_err(fail(msg::SIMULATOR, "connecting"))?;
             let subscribers = accepted.dynamic_config().number_of_subscribers();
-            for result in planner.on_consumers(subscribers, Instant::now()) {
+            for id in planner.on_consumers(subscribers, Instant::now()) {
+                let result = planner.replayed_result(id)?;
                 publish_accepted(&result, planner.has_ended())?;
             }
 
@@ -530,7 +531,8 @@ where
                 .receive()
                 .map_err(fail(msg::DECISION, "receiving"))?
             {
-                for result in planner.on_decision(&sample, Instant::now())? {
+                for id in planner.on_decision(&sample, Instant::now())? {
+                    let result = planner.replayed_result(id)?;
                     publish_accepted(&result, planner.has_ended())?;
                 }
             }

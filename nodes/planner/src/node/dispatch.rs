@@ -20,7 +20,7 @@ use railopt_simulator::Simulator;
 use railopt_simulator::protocol::describe_inputs;
 use railopt_simulator::wire::{decode_outputs, encode_case};
 
-use super::journal::{JournalOrder, JournalRecord};
+use super::journal::{JournalOrder, JournalRecord, JournalReplay};
 use super::{
     GeneratedJobs, JobPlan, PhaseJobs, PlannedJob, PlannerError, PlannerOptions, PlannerSummary,
     ResultRule,
@@ -418,8 +418,8 @@ pub(super) struct Planner<'p, R> {
     /// The external model's command (empty for the built-in model), kept
     /// on every journal line.
     command: Vec<String>,
-    /// Journal records of an earlier run, by job id.
-    replay: BTreeMap<u64, JournalRecord>,
+    /// The finished jobs of an earlier run's journal.
+    replay: JournalReplay,
     book: Book<'p>,
     summary: PlannerSummary,
     status: StudyStatus,
@@ -430,8 +430,9 @@ pub(super) struct Planner<'p, R> {
     finished: Option<Finished>,
     consumers_ready: bool,
     wake_batch: WakeBatch,
-    /// Replayed results wait until the consumers are connected.
-    to_replay: Vec<JobResult>,
+    /// Replayed jobs wait until the consumers are connected; their results
+    /// are read from the journal as they are published.
+    to_replay: Vec<u64>,
     journal: JournalOrder,
     waiting: VecDeque<Waiting<R>>,
 }
@@ -473,10 +474,9 @@ impl<'p, R> Planner<'p, R> {
     pub(super) fn new(
         plan: &'p dyn JobPlan,
         options: &PlannerOptions,
-        mut replay: BTreeMap<u64, JournalRecord>,
+        replay: impl Into<JournalReplay>,
     ) -> Result<Self, PlannerError> {
-        // A job that failed before runs again (the model may be fixed).
-        replay.retain(|_, record| record.finished());
+        let replay = replay.into();
         let (command, lease_timeout) = match plan.simulator() {
             Simulator::Builtin => (Vec::new(), options.lease_timeout),
             // A slow model's job is not presumed stuck while its worker
@@ -536,50 +536,18 @@ impl<'p, R> Planner<'p, R> {
     /// are made now, to check them against their lines.
     fn queue(&mut self, jobs: PhaseJobs<'p>) -> Result<(), PlannerError> {
         let PhaseJobs { listed, generated } = jobs;
-        let replayed_generated: Vec<PlannedJob> = generated
-            .as_ref()
-            .map(|generated| {
-                self.replay
-                    .range(generated.ids.clone())
-                    .filter_map(|(&id, _)| (generated.make)(id))
-                    .collect()
-            })
-            .unwrap_or_default();
         let mut replayed = 0;
-        for job in listed.iter().chain(&replayed_generated) {
-            // Its result takes its place: the record is not needed again.
-            let Some(record) = self.replay.remove(&job.id) else {
-                continue;
-            };
-            if record.command != self.command {
-                let name = |command: &[String]| {
-                    if command.is_empty() {
-                        "the built-in model".to_owned()
-                    } else {
-                        format!("the external model `{}`", command.join(" "))
-                    }
-                };
-                return Err(self.journal_error(format!(
-                    "job {} in the journal was run by {}, but this config runs {}; \
-                         resume only with the simulator that started the study",
-                    job.id,
-                    name(&record.command),
-                    name(&self.command)
-                )));
+        for job in &listed {
+            replayed += u64::from(self.replay_if_journaled(job)?);
+        }
+        if let Some(generated) = &generated {
+            // One at a time: a resumed Monte Carlo stage is tens of
+            // thousands of jobs, each made only to be checked.
+            for id in self.replay.ids_in(generated.ids.clone()) {
+                if let Some(job) = (generated.make)(id) {
+                    replayed += u64::from(self.replay_if_journaled(&job)?);
+                }
             }
-            if record.inputs != job.case {
-                return Err(self.journal_error(format!(
-                    "job {} in the journal has other inputs than the study config plans; \
-                         resume only with the config that started the study",
-                    job.id
-                )));
-            }
-            let result = record
-                .to_result()
-                .map_err(|reason| self.journal_error(format!("job {}: {reason}", job.id)))?;
-            self.book.accept(result);
-            self.to_replay.push(result);
-            replayed += 1;
         }
         self.book.planned += listed.len() as u64;
         for job in listed {
@@ -597,6 +565,47 @@ impl<'p, R> Planner<'p, R> {
         self.summary.replayed += replayed;
         self.status.replayed = self.summary.replayed;
         Ok(())
+    }
+
+    /// Takes `job` as done when the journal finished it (after checking
+    /// that the same simulator ran the same inputs), to be replayed once
+    /// the consumers listen. Whether it was journaled.
+    fn replay_if_journaled(&mut self, job: &PlannedJob) -> Result<bool, PlannerError> {
+        // Read now to check it, again when it is published.
+        let Some(record) = self.replay.record(job.id) else {
+            return Ok(false);
+        };
+        let record =
+            record.map_err(|reason| self.journal_error(format!("job {}: {reason}", job.id)))?;
+        if record.command != self.command {
+            let name = |command: &[String]| {
+                if command.is_empty() {
+                    "the built-in model".to_owned()
+                } else {
+                    format!("the external model `{}`", command.join(" "))
+                }
+            };
+            return Err(self.journal_error(format!(
+                "job {} in the journal was run by {}, but this config runs {}; \
+                     resume only with the simulator that started the study",
+                job.id,
+                name(&record.command),
+                name(&self.command)
+            )));
+        }
+        if record.inputs != job.case {
+            return Err(self.journal_error(format!(
+                "job {} in the journal has other inputs than the study config plans; \
+                     resume only with the config that started the study",
+                job.id
+            )));
+        }
+        let result = record
+            .to_result()
+            .map_err(|reason| self.journal_error(format!("job {}: {reason}", job.id)))?;
+        self.book.accept(result);
+        self.to_replay.push(job.id);
+        Ok(true)
     }
 
     /// The progress to broadcast. Its total counts phase two as the plan
@@ -620,6 +629,7 @@ impl<'p, R> Planner<'p, R> {
             requeued: self.summary.requeued,
             duplicates: self.summary.duplicates,
             not_leased: self.summary.not_leased,
+            incomplete: self.summary.incomplete,
             stage,
             ..self.status
         }
@@ -644,15 +654,16 @@ impl<'p, R> Planner<'p, R> {
     }
 
     /// `connected` subscribers listen on `accepted`. Returns the replayed
-    /// results to publish now (none until every consumer is there).
-    pub(super) fn on_consumers(&mut self, connected: usize, now: Instant) -> Vec<JobResult> {
+    /// jobs whose results to publish now (none until every consumer is
+    /// there), each read by [`Self::replayed_result`].
+    pub(super) fn on_consumers(&mut self, connected: usize, now: Instant) -> Vec<u64> {
         if connected >= self.consumers {
             self.consumers_ready = true;
         }
         self.take_replay(now)
     }
 
-    fn take_replay(&mut self, now: Instant) -> Vec<JobResult> {
+    fn take_replay(&mut self, now: Instant) -> Vec<u64> {
         if !self.consumers_ready {
             return Vec::new();
         }
@@ -661,6 +672,18 @@ impl<'p, R> Planner<'p, R> {
             self.wake_batch.note(now);
         }
         replay
+    }
+
+    /// The journaled result of replayed job `id`, read from the journal
+    /// once more and then forgotten.
+    pub(super) fn replayed_result(&mut self, id: u64) -> Result<JobResult, PlannerError> {
+        let record = self
+            .replay
+            .take(id)
+            .unwrap_or_else(|| Err("it is no longer in the journal index".to_owned()));
+        record
+            .and_then(|record| record.to_result())
+            .map_err(|reason| self.journal_error(format!("job {id}: {reason}")))
     }
 
     /// A worker asks for work; `handle` is where the answer goes.
@@ -755,12 +778,12 @@ impl<'p, R> Planner<'p, R> {
     }
 
     /// The analyzer decided: phase two is planned (on the first decision
-    /// only). Returns the replayed results of phase two to publish now.
+    /// only). Returns the replayed jobs of phase two to publish now.
     pub(super) fn on_decision(
         &mut self,
         decision: &DecisionWire,
         now: Instant,
-    ) -> Result<Vec<JobResult>, PlannerError> {
+    ) -> Result<Vec<u64>, PlannerError> {
         if self.phase_two_planned {
             return Ok(Vec::new());
         }
@@ -1024,6 +1047,8 @@ mod tests {
         phase_two_calls: Cell<usize>,
         /// What the plan predicts of phase two before the decision.
         predicted_two: usize,
+        /// What a complete result holds.
+        rule: Option<ResultRule>,
     }
 
     impl CountingPlan {
@@ -1036,6 +1061,7 @@ mod tests {
                 made: Cell::new(0),
                 phase_two_calls: Cell::new(0),
                 predicted_two: 0,
+                rule: None,
             }
         }
 
@@ -1068,6 +1094,9 @@ mod tests {
         }
         fn planned_phase_two_jobs(&self) -> usize {
             self.predicted_two
+        }
+        fn result_rule(&self) -> Option<ResultRule> {
+            self.rule.clone()
         }
         fn stage_code(&self, job: &PlannedJob) -> u32 {
             match job.id {
@@ -1174,12 +1203,7 @@ mod tests {
 
     /// The decision arrives: the ids of the replayed results to publish.
     fn replayed_at_decision(planner: &mut Planner<'_, &'static str>, now: Instant) -> Vec<u64> {
-        planner
-            .on_decision(&decision(), now)
-            .expect("plans")
-            .iter()
-            .map(|r| r.job_id)
-            .collect()
+        planner.on_decision(&decision(), now).expect("plans")
     }
 
     const JOB: u32 = reply_kind::JOB;
@@ -1416,11 +1440,32 @@ mod tests {
     #[test]
     fn replayed_journal_records_are_published_once_the_consumers_listen_and_never_dispatched() {
         let plan = CountingPlan::new(0..4, 4..6);
-        let record = |id: u64| {
-            let job = &jobs(id..id + 1)[0];
-            (id, JournalRecord::new(job, &result(id, 7)))
+        let record = |id: u64| JournalRecord::new(&jobs(id..id + 1)[0], &result(id, 7));
+        // From a journal file, as a resumed study reads it: job 2's first
+        // line did not finish, its second did; job 1's last line failed.
+        let dir = std::env::temp_dir().join(format!("railopt-replay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("runs.jsonl");
+        let failed = |id: u64| {
+            let mut line = record(id);
+            line.status = "failed".into();
+            line.outputs = None;
+            line
         };
-        let replay: BTreeMap<u64, JournalRecord> = [record(0), record(2), record(4)].into();
+        let mut journal = super::super::journal::Journal::open(&path, false).expect("opens");
+        journal
+            .append(&[
+                record(0),
+                record(1),
+                failed(2),
+                record(2),
+                failed(1),
+                record(4),
+            ])
+            .expect("writes");
+        drop(journal);
+        let replay = JournalReplay::open(&path).expect("indexes");
+        assert_eq!(replay.len(), 3);
         let options = PlannerOptions {
             consumers: 2,
             ..PlannerOptions::default()
@@ -1433,8 +1478,20 @@ mod tests {
         assert!(p.on_consumers(1, now).is_empty());
         assert!(!p.accepts_results());
         assert_eq!(ask(&mut p, "w1", 10, now), None);
-        let replayed: Vec<u64> = p.on_consumers(2, now).iter().map(|r| r.job_id).collect();
+        let replayed = p.on_consumers(2, now);
         assert_eq!(replayed, [0, 2]);
+        for id in replayed {
+            let published = p.replayed_result(id).expect("reads its line again");
+            let expected = record(id).to_result().expect("fits");
+            assert_eq!(
+                (published.job_id, published.outputs.w.to_bits()),
+                (id, expected.outputs.w.to_bits())
+            );
+        }
+        assert!(
+            p.replayed_result(0).is_err(),
+            "published once, then forgotten"
+        );
         assert!(p.on_consumers(2, now).is_empty(), "replayed once");
         assert!(p.accepts_results());
         assert_eq!(next(&mut p, now), Some(("w1", JOB, 1)));
@@ -1448,9 +1505,11 @@ mod tests {
         // Phase two: job 4 is replayed, only job 5 runs.
         let replayed = replayed_at_decision(&mut p, now);
         assert_eq!(replayed, [4]);
+        assert_eq!(p.replayed_result(4).expect("reads").outputs.w, 6.0);
         assert_eq!(next(&mut p, now), Some(("w3", JOB, 5)));
         assert_eq!(journaled(deliver(&mut p, 5, 10, now)), [5]);
         assert_eq!(p.into_summary().replayed, 3);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
@@ -1690,6 +1749,83 @@ mod tests {
         let mut resumed = Planner::new(&plan, &PlannerOptions::default(), replay).expect("resumes");
         assert_eq!(ask(&mut resumed, "d", 10, now), Some(("d", JOB, 1)));
         assert_eq!(resumed.into_summary().replayed, 1);
+    }
+
+    #[test]
+    fn a_result_lacking_a_needed_output_is_a_failed_attempt_retried_then_fatal() {
+        let mut plan = CountingPlan::new(0..2, 0..0);
+        plan.rule = Some(ResultRule {
+            outputs: vec!["travel_mm".into()],
+            attempts: 2,
+        });
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        let with_travel = |job_id, node, travel_mm: f64| {
+            let outputs = railopt_simulator::ModelOutputs {
+                w: 2.0,
+                extra: [("travel_mm".to_string(), travel_mm)].into(),
+            };
+            JobResult {
+                outputs: railopt_simulator::wire::encode_outputs(&outputs).expect("fits"),
+                ..result(job_id, node)
+            }
+        };
+        let complete = |job_id, node| with_travel(job_id, node, 12.0);
+        assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 0)));
+        assert_eq!(ask(&mut p, "b", 20, now), Some(("b", JOB, 1)));
+        assert!(matches!(
+            p.on_result(complete(0, 10), now),
+            Verdict::Accepted { .. }
+        ));
+
+        // Job 1 comes back without `travel_mm`: released and queued again.
+        let Verdict::Incomplete { reason } = p.on_result(result(1, 20), now) else {
+            panic!("an incomplete result was taken");
+        };
+        assert!(reason.contains("`travel_mm`"), "{reason}");
+        assert_eq!(p.status().done, 1, "not counted as done");
+        assert_eq!(ask(&mut p, "b", 20, now), Some(("b", JOB, 1)), "retried");
+
+        // A non-finite output is incomplete too; the second attempt is the
+        // last, so the study stops naming the output and the attempts.
+        assert_eq!(
+            p.on_result(with_travel(1, 20, f64::NAN), now),
+            Verdict::Failed
+        );
+        let message = text_of(&p.status().message);
+        assert!(
+            message.contains("`travel_mm` is NaN (2 attempts)"),
+            "{message}"
+        );
+        assert_eq!(p.status().incomplete, 1);
+        assert_eq!(p.status().state, study_state::FAILED);
+        let summary = p.into_summary();
+        assert_eq!(summary.incomplete, 1);
+        assert_eq!(summary.accepted, 1);
+    }
+
+    #[test]
+    fn a_complete_retry_is_accepted_and_clears_the_failed_attempts() {
+        let mut plan = CountingPlan::new(0..1, 0..0);
+        plan.rule = Some(ResultRule {
+            outputs: Vec::new(),
+            attempts: 2,
+        });
+        let mut p = planner(&plan, &PlannerOptions::default());
+        let now = Instant::now();
+        assert_eq!(ask(&mut p, "a", 10, now), Some(("a", JOB, 0)));
+        let mut infinite = result(0, 10);
+        infinite.outputs.w = f64::INFINITY;
+        assert!(matches!(
+            p.on_result(infinite, now),
+            Verdict::Incomplete { reason } if reason.contains("W is inf")
+        ));
+        // Another worker takes the retry; the first one's late copy of the
+        // same job is no longer its lease.
+        assert_eq!(ask(&mut p, "b", 20, now), Some(("b", JOB, 0)));
+        assert_eq!(p.on_result(result(0, 10), now), Verdict::NotLeased);
+        assert_eq!(journaled(p.on_result(result(0, 20), now)), [0]);
+        assert!(p.book.incomplete.is_empty());
     }
 
     #[test]

@@ -107,26 +107,60 @@ impl JournalRecord {
 }
 
 /// Reads a journal; a torn last line (the planner died mid-write) is
-/// ignored, any other bad line is an error.
+/// ignored, any other bad line is an error. Holds every record: for
+/// readers of a finished study's journal; a resuming planner takes a
+/// [`JournalReplay`] instead.
 pub fn read_journal(path: &Path) -> Result<BTreeMap<u64, JournalRecord>, PlannerError> {
+    let mut records = BTreeMap::new();
+    scan_journal(path, |record, _| {
+        records.insert(record.job_id, record);
+    })?;
+    Ok(records)
+}
+
+/// Where one line sits in the journal file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct LineSpan {
+    offset: u64,
+    len: u64,
+}
+
+/// Calls `each` with every record of the journal at `path` and where its
+/// line sits, in file order; a missing file has none. A torn last line is
+/// ignored, any other bad line is an error.
+fn scan_journal(
+    path: &Path,
+    mut each: impl FnMut(JournalRecord, LineSpan),
+) -> Result<(), PlannerError> {
     let journal_err = |reason: String| PlannerError::Journal {
         path: path.display().to_string(),
         reason,
     };
     let file = match std::fs::File::open(path) {
         Ok(file) => file,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => return Err(journal_err(e.to_string())),
     };
-    // Line by line: a long study's journal is hundreds of megabytes, and
-    // only its records are kept. A bad line is an error once another line
-    // follows it.
-    // Lines as bytes: a line torn inside a multi-byte character is only a
-    // bad last line.
-    let mut records = BTreeMap::new();
+    // Line by line: a long study's journal is hundreds of megabytes. A bad
+    // line is an error once another line follows it. Lines as bytes: a line
+    // torn inside a multi-byte character is only a bad last line.
     let mut bad: Option<String> = None;
-    for (index, line) in std::io::BufReader::new(file).split(b'\n').enumerate() {
-        let line = line.map_err(|e| journal_err(e.to_string()))?;
+    let mut offset = 0u64;
+    let mut line = Vec::new();
+    let mut reader = std::io::BufReader::new(file);
+    for index in 0.. {
+        line.clear();
+        let read = reader
+            .read_until(b'\n', &mut line)
+            .map_err(|e| journal_err(e.to_string()))?;
+        if read == 0 {
+            break;
+        }
+        let span = LineSpan {
+            offset,
+            len: read as u64,
+        };
+        offset += read as u64;
         if let Some(reason) = bad.take() {
             return Err(journal_err(reason));
         }
@@ -134,13 +168,140 @@ pub fn read_journal(path: &Path) -> Result<BTreeMap<u64, JournalRecord>, Planner
             continue;
         }
         match serde_json::from_slice::<JournalRecord>(&line) {
-            Ok(record) => {
-                records.insert(record.job_id, record);
-            }
+            Ok(record) => each(record, span),
             Err(e) => bad = Some(format!("line {}: {e}", index + 1)),
         }
     }
-    Ok(records)
+    Ok(())
+}
+
+/// The finished jobs of an earlier run's journal, for a resumed study:
+/// where each job's last line sits, read again when the planner needs it,
+/// so that resuming holds an index of the journal and not its records (a
+/// record with its inputs is several kilobytes; 20,000 of them were 150 MB).
+///
+/// Built from a file by [`JournalReplay::open`], or from records held in
+/// memory (`From<BTreeMap<…>>`, for tests of the planner).
+#[derive(Debug, Default)]
+pub struct JournalReplay {
+    source: ReplaySource,
+}
+
+#[derive(Debug, Default)]
+enum ReplaySource {
+    #[default]
+    Empty,
+    Held(BTreeMap<u64, JournalRecord>),
+    File {
+        file: std::fs::File,
+        lines: BTreeMap<u64, LineSpan>,
+    },
+}
+
+impl From<BTreeMap<u64, JournalRecord>> for JournalReplay {
+    fn from(mut records: BTreeMap<u64, JournalRecord>) -> Self {
+        // A job that failed before runs again (the model may be fixed).
+        records.retain(|_, record| record.finished());
+        Self {
+            source: ReplaySource::Held(records),
+        }
+    }
+}
+
+impl JournalReplay {
+    /// Indexes the journal at `path` (none: nothing to replay). Every line
+    /// is parsed once here, so a bad line stops the resume before anything
+    /// runs; a job's last line counts, and a job whose last line did not
+    /// finish runs again.
+    pub fn open(path: &Path) -> Result<Self, PlannerError> {
+        let mut lines = BTreeMap::new();
+        scan_journal(path, |record, span| {
+            if record.finished() {
+                lines.insert(record.job_id, span);
+            } else {
+                lines.remove(&record.job_id);
+            }
+        })?;
+        if lines.is_empty() {
+            return Ok(Self::default());
+        }
+        let file = std::fs::File::open(path).map_err(|e| PlannerError::Journal {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Ok(Self {
+            source: ReplaySource::File { file, lines },
+        })
+    }
+
+    /// Finished jobs not yet taken.
+    pub fn len(&self) -> usize {
+        match &self.source {
+            ReplaySource::Empty => 0,
+            ReplaySource::Held(records) => records.len(),
+            ReplaySource::File { lines, .. } => lines.len(),
+        }
+    }
+
+    /// Whether no finished job is left.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The finished jobs with ids in `ids`, ascending.
+    pub(super) fn ids_in(&self, ids: std::ops::Range<u64>) -> Vec<u64> {
+        match &self.source {
+            ReplaySource::Empty => Vec::new(),
+            ReplaySource::Held(records) => records.range(ids).map(|(&id, _)| id).collect(),
+            ReplaySource::File { lines, .. } => lines.range(ids).map(|(&id, _)| id).collect(),
+        }
+    }
+
+    /// Job `id`'s record (`None`: the journal did not finish it). An
+    /// error when its line no longer reads as it did (the file changed).
+    pub(super) fn record(&self, id: u64) -> Option<Result<JournalRecord, String>> {
+        match &self.source {
+            ReplaySource::Empty => None,
+            ReplaySource::Held(records) => records.get(&id).cloned().map(Ok),
+            ReplaySource::File { file, lines } => {
+                let span = *lines.get(&id)?;
+                Some(read_line(file, span).and_then(|record| {
+                    if record.job_id == id && record.finished() {
+                        Ok(record)
+                    } else {
+                        Err(format!(
+                            "the line of job {id} changed while the study resumed"
+                        ))
+                    }
+                }))
+            }
+        }
+    }
+
+    /// Job `id`'s record, which is then forgotten.
+    pub(super) fn take(&mut self, id: u64) -> Option<Result<JournalRecord, String>> {
+        let record = self.record(id);
+        match &mut self.source {
+            ReplaySource::Empty => {}
+            ReplaySource::Held(records) => {
+                records.remove(&id);
+            }
+            ReplaySource::File { lines, .. } => {
+                lines.remove(&id);
+            }
+        }
+        record
+    }
+}
+
+/// The record on the line at `span`.
+fn read_line(file: &std::fs::File, span: LineSpan) -> Result<JournalRecord, String> {
+    use std::os::unix::fs::FileExt;
+    let len = usize::try_from(span.len).map_err(|e| e.to_string())?;
+    let mut line = vec![0u8; len];
+    file.read_exact_at(&mut line, span.offset)
+        .map_err(|e| e.to_string())?;
+    serde_json::from_slice(&line).map_err(|e| e.to_string())
 }
 
 /// The length of `file` up to and with its last newline (0 without one),
