@@ -69,10 +69,12 @@ fn consumer(
         .create()
         .map_err(fail(msg::ACCEPTED, "sub"))?;
     let event = msg::open_event(&node, msg::ACCEPTED)?;
+    let steady_umask = msg::umask::hold();
     let listener = event
         .listener_builder()
         .create()
         .map_err(fail(msg::ACCEPTED, "listener"))?;
+    drop(steady_umask);
     msg::announce_consumer(&node)?;
     let decision = msg::open_pubsub::<ipc::Service, DecisionWire>(&node, &msg::DECISION_SPEC)?;
     let decision_pub = msg::blocking_publisher(&decision, msg::DECISION)?;
@@ -519,4 +521,46 @@ fn a_planner_stopped_by_a_failed_study_journals_every_result_it_accepted() {
         assert_eq!(result.outputs.w.to_bits(), expected.w.to_bits());
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn listeners_created_by_many_threads_at_once_leave_the_umask_as_it_was() {
+    use rustix::fs::Mode;
+    // iceoryx2 sets the process's umask around each listener's bind; two
+    // binds at once, unserialised, can leave its temporary 0177 in force.
+    let id = domain();
+    let config = msg::domain_config(&id).expect("domain");
+    let before = {
+        let _steady = msg::umask::hold();
+        let before = rustix::process::umask(Mode::from_raw_mode(0o022));
+        rustix::process::umask(Mode::from_raw_mode(0o022));
+        before
+    };
+    let threads = 8;
+    let start = std::sync::Barrier::new(threads);
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            let (config, start) = (&config, &start);
+            scope.spawn(move || {
+                let node = NodeBuilder::new()
+                    .config(config)
+                    .create::<ipc::Service>()
+                    .expect("node");
+                let event = msg::open_event(&node, msg::ACCEPTED).expect("event");
+                start.wait();
+                for _ in 0..200 {
+                    let listener = msg::listener(&node, msg::ACCEPTED).expect("listener");
+                    drop(listener);
+                }
+                drop(event);
+            });
+        }
+    });
+    let after = {
+        let _steady = msg::umask::hold();
+        let after = rustix::process::umask(before);
+        after.as_raw_mode()
+    };
+    msg::sweep_study_files(&id).expect("sweep");
+    assert_eq!(after, 0o022, "the umask is {after:o} after the listeners");
 }

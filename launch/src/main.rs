@@ -5,6 +5,9 @@ use clap::Parser;
 use clap::error::ErrorKind;
 
 fn main() -> std::process::ExitCode {
+    // A mask inherited from a moment when iceoryx2 had changed it must not
+    // lock this process out of its own folders.
+    railopt_messages::umask::keep_owner_access();
     let cli = match railopt::cmd::Cli::try_parse() {
         Ok(cli) => cli,
         Err(error) => {

@@ -38,6 +38,7 @@ pub mod node_loop;
 pub mod qos;
 pub mod root;
 pub mod services;
+pub mod umask;
 pub mod wire;
 
 pub use cleanup::{cleanup_dead_nodes, join_study, sweep_ended_study, sweep_study_files};
@@ -241,6 +242,7 @@ pub fn write_domain_config(study_id: &str, out: &Path) -> Result<PathBuf, Messag
         move |source| MessageError::Io { path, source }
     };
     if let Some(dir) = path.parent() {
+        let _steady = umask::hold();
         std::fs::create_dir_all(dir).map_err(io(dir))?;
     }
     let partial = path.with_extension("toml.partial");

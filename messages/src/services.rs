@@ -271,7 +271,10 @@ pub fn listener<S: Service>(
     node: &Node<S>,
     name: &'static str,
 ) -> Result<Listener<S>, MessageError> {
-    open_event(node, name)?
+    let event = open_event(node, name)?;
+    // Binding its socket changes the process's umask for a moment.
+    let _steady = crate::umask::hold();
+    event
         .listener_builder()
         .create()
         .map_err(|e| ipc_error(name, "creating a listener", e))

@@ -40,7 +40,11 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> std::io::Result<()> {
 
 /// Writes every report file into `dir` (created if missing), each atomically.
 pub fn write_report(dir: &Path, files: &[ReportFile]) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("creating `{}`: {e}", dir.display()))?;
+    {
+        // Other nodes of this process may be creating listeners (tests).
+        let _steady = railopt_messages::umask::hold();
+        std::fs::create_dir_all(dir).map_err(|e| format!("creating `{}`: {e}", dir.display()))?;
+    }
     for file in files {
         let path = dir.join(&file.name);
         write_atomically(&path, &file.contents)

@@ -3,6 +3,9 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
+    // A mask inherited from a moment when iceoryx2 had changed it must not
+    // lock this process out of its own folders.
+    railopt_messages::umask::keep_owner_access();
     match railopt_fitter::cli::run(railopt_fitter::cli::Args::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {

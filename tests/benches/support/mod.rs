@@ -35,11 +35,10 @@ pub fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::t
         .subscriber_builder()
         .create()
         .expect("subscriber");
-    let listener = msg::open_event(&node, msg::ACCEPTED)
-        .expect("event")
-        .listener_builder()
-        .create()
-        .expect("listener");
+    let event = msg::open_event(&node, msg::ACCEPTED).expect("event");
+    let steady_umask = msg::umask::hold();
+    let listener = event.listener_builder().create().expect("listener");
+    drop(steady_umask);
     msg::announce_consumer(&node).expect("announce");
     let complete = msg::blocking_publisher(
         &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)
