@@ -17,9 +17,8 @@ pub fn domain() -> String {
 /// truth check, few hold-out, validation and Monte Carlo runs, no
 /// continuous search.
 pub fn reduced_config() -> String {
-    let mut config: toml::Table =
-        toml::from_str(railopt_planner::study::StudyConfig::default_toml())
-            .expect("the default config is TOML");
+    let mut config: toml::Table = toml::from_str(railopt_study::study::StudyConfig::default_toml())
+        .expect("the default config is TOML");
     let set = |config: &mut toml::Table, path: &[&str], value: toml::Value| {
         let mut table = config;
         for key in &path[..path.len() - 1] {

@@ -10,10 +10,10 @@
 
 use proptest::prelude::*;
 use railopt_messages::cluster::{self as wire, Answer, Pull, RemoteResult};
-use railopt_planner::node::{JournalRecord, JournalReplay, PlannedJob, read_journal};
-use railopt_planner::study::StudyConfig;
+use railopt_planner::{JournalRecord, JournalReplay, PlannedJob, read_journal};
 use railopt_simulator::SimulationCase;
 use railopt_simulator::protocol::{job_line, parse_job, parse_result};
+use railopt_study::study::StudyConfig;
 
 /// One way of damaging an input.
 #[derive(Clone, Debug)]

@@ -1,13 +1,13 @@
 //! The dispatcher with real workers, in one process: planner and workers
 //! as threads on `ipc::Service`, a stand-in consumer, each test in its own
 //! iceoryx2 domain. The dispatcher's logic alone is tested without IPC in
-//! `nodes/planner/src/node/dispatch.rs`.
+//! `nodes/planner/src/dispatch.rs`.
 
 use std::path::PathBuf;
 
 use iceoryx2::config::Config;
 use railopt_messages::{self as msg, Completion, DecisionWire, JobResult, MessageError, fail};
-use railopt_planner::node::{
+use railopt_planner::{
     FixedPlan, JournalRecord, PlannedJob, PlannerError, PlannerOptions, PlannerSummary, run_planner,
 };
 use std::collections::BTreeSet;
@@ -16,9 +16,9 @@ use std::time::Duration;
 
 use iceoryx2::node::NodeBuilder;
 use iceoryx2::prelude::ipc;
+use railopt_messages::convert::case::{decode_case, encode_case};
 use railopt_messages::{CaseWire, RunOutputs, status, text_of, wire_text};
-use railopt_simulator::node::{JobOutcome, WorkerError, WorkerOptions, WorkerStop, run_worker};
-use railopt_simulator::wire::{decode_case, encode_case};
+use railopt_worker::{JobOutcome, WorkerError, WorkerOptions, WorkerStop, run_worker};
 
 static DOMAIN: AtomicUsize = AtomicUsize::new(0);
 
@@ -149,7 +149,7 @@ fn consumer(
 struct Run {
     planner: PlannerSummary,
     consumer: Vec<JobResult>,
-    workers: Vec<railopt_simulator::node::WorkerSummary>,
+    workers: Vec<railopt_worker::WorkerSummary>,
 }
 
 fn run_study(plan: FixedPlan, workers: Vec<WorkerOptions>) -> Run {

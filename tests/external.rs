@@ -52,7 +52,7 @@ fn external_config(
 fn with_builtin_limits(path: &Path) {
     let text = std::fs::read_to_string(path).expect("read config");
     let mut config: toml::Table = toml::from_str(&text).expect("TOML");
-    let limits: toml::Table = railopt_planner::constraints::BUILTIN_LIMITS
+    let limits: toml::Table = railopt_study::constraints::BUILTIN_LIMITS
         .iter()
         .map(|(output, max, _)| ((*output).to_owned(), toml::Value::Float(*max)))
         .collect();

@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use railopt_analyzer::montecarlo::{MonteCarloResults, set_statistics};
-use railopt_planner::study::StudyConfig;
+use railopt_analysis::montecarlo::{MonteCarloResults, set_statistics};
+use railopt_study::study::StudyConfig;
 
 use crate::common::reduced_config;
 use crate::process::study_to;

@@ -4,13 +4,13 @@
 use std::collections::BTreeMap;
 
 use iceoryx2::prelude::ipc;
-use railopt_analyzer::node::{StudyReport, outcome, run_analyzer};
-use railopt_analyzer::study::JobOutcome;
-use railopt_fitter::node::run_fitter;
+use railopt_analysis::study::JobOutcome;
+use railopt_analyzer::{StudyReport, outcome, run_analyzer};
+use railopt_fitter::run_fitter;
 use railopt_messages::{self as msg, JobResult, status};
-use railopt_planner::node::{PlannerOptions, run_planner};
-use railopt_planner::study::{StudyConfig, StudyPlan};
-use railopt_simulator::node::{WorkerOptions, WorkerStop, run_worker, simulate};
+use railopt_planner::{PlannerOptions, run_planner};
+use railopt_study::study::{StudyConfig, StudyPlan};
+use railopt_worker::{WorkerOptions, WorkerStop, run_worker, simulate};
 
 use crate::common::{domain, reduced_config};
 

@@ -4,6 +4,7 @@
 //! of their own, a running study seen from outside and the HTML report in
 //! a browser.
 
+mod architecture;
 mod browser;
 mod cluster;
 mod common;

@@ -186,7 +186,7 @@ fn a_running_study_is_seen_by_iox2_and_followed_by_the_python_example() {
     let dir = tempfile::tempdir().expect("temp dir");
     let config = dir.path().join("study.toml");
     std::fs::write(&config, reduced_config()).expect("write config");
-    let plan = railopt_planner::study::StudyConfig::from_toml(&reduced_config())
+    let plan = railopt_study::study::StudyConfig::from_toml(&reduced_config())
         .and_then(|config| config.check())
         .expect("the reduced study is valid");
     let predicted = (plan.phase_one().len() + plan.planned_phase_two_jobs()) as u64;

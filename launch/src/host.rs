@@ -2,7 +2,7 @@
 //!
 //! The host keeps its own iceoryx2 pool: N unchanged simulator workers in
 //! a domain of its own, served by a relay (the planner loop of
-//! `railopt_planner::node::cluster`) that pulls batches of jobs from the
+//! `railopt_planner::cluster`) that pulls batches of jobs from the
 //! study over Zenoh and hands the results back. The launcher here starts
 //! the workers, reaps them (a zombie would look alive to the relay's
 //! scan), and ends when the study does.
@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use railopt_messages as msg;
-use railopt_planner::node::cluster::{self, Join};
+use railopt_planner::cluster::{self, Join};
 
 use crate::launcher::{FINISH_GRACE, STOP_GRACE, SUPERVISE_INTERVAL, default_bin_dir, terminate};
 

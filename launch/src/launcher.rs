@@ -33,7 +33,7 @@ use iceoryx2::prelude::{CallbackProgression, NodeName, WaitSetBuilder, ipc};
 use iceoryx2::waitset::WaitSetRunResult;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 use railopt_messages::{self as msg, StudyStatus, fail, study_stage, study_state, text_of};
-use railopt_planner::study::StudyConfig;
+use railopt_study::study::StudyConfig;
 
 /// How often the launcher reaps children and redraws progress.
 pub const SUPERVISE_INTERVAL: Duration = Duration::from_millis(100);

@@ -4,7 +4,7 @@
 //!
 //! Expected figures come from closed forms, independent computations in this
 //! file, the reference facts of the project and the paper's printed tables
-//! (the committed copy, `nodes/analyzer/tests/data/paper-tables.json`),
+//! (the committed copy, `nodes/analysis/tests/data/paper-tables.json`),
 //! never from the implementation's own output.
 
 use std::path::{Path, PathBuf};
@@ -132,7 +132,7 @@ fn path_str(p: &Path) -> &str {
 /// The committed copy of the paper's tables.
 fn paper_tables() -> Value {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../nodes/analyzer/tests/data/paper-tables.json");
+        .join("../nodes/analysis/tests/data/paper-tables.json");
     let text = std::fs::read_to_string(&path).expect("paper tables");
     serde_json::from_str(&text).expect("paper tables are JSON")
 }
@@ -1678,7 +1678,7 @@ mod taguchi {
 
 mod print_config {
     use super::*;
-    use railopt_planner::study::StudyConfig;
+    use railopt_study::study::StudyConfig;
 
     #[test]
     fn the_default_config_prints_the_limits_in_force_and_runs_with_them() {
@@ -1695,7 +1695,7 @@ mod print_config {
             .expect("the printed config checks");
         assert_eq!(
             again.constraints().limits.len(),
-            railopt_planner::constraints::BUILTIN_LIMITS.len()
+            railopt_study::constraints::BUILTIN_LIMITS.len()
         );
         for (a, b) in again
             .constraints()

@@ -33,6 +33,7 @@
 
 pub mod cleanup;
 pub mod cluster;
+pub mod convert;
 pub mod log;
 pub mod node_loop;
 pub mod qos;

@@ -13,7 +13,7 @@ pub const MESSAGE_CAPACITY: usize = 1024;
 /// Capacity of a candidate name on the wire.
 pub const NAME_CAPACITY: usize = 32;
 /// Room for candidates in a [`DecisionWire`]: at least the study's own
-/// limit (`railopt_planner::study::MAX_CANDIDATES`, checked at compile time
+/// limit (`railopt_study::study::MAX_CANDIDATES`, checked at compile time
 /// where the two meet).
 pub const DECISION_CAPACITY: usize = 4;
 /// Capacity of an encoded surrogate model: room for 512 centres in

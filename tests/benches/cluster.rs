@@ -29,9 +29,9 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
 use railopt_messages::{self as msg, CaseWire, RunOutputs};
-use railopt_planner::node::cluster::{self, Join, Listen, RelaySummary};
-use railopt_planner::node::{FixedPlan, PlannerOptions, run_planner};
-use railopt_simulator::node::{JobOutcome, WorkerOptions, run_worker};
+use railopt_planner::cluster::{self, Join, Listen, RelaySummary};
+use railopt_planner::{FixedPlan, PlannerOptions, run_planner};
+use railopt_worker::{JobOutcome, WorkerOptions, run_worker};
 
 const ROUNDS: usize = 3;
 const JOB: Duration = Duration::from_millis(5);

@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ipc;
 use railopt_messages::{self as msg, CaseWire};
-use railopt_planner::node::{FixedPlan, PlannedJob, PlannerOptions, run_planner};
-use railopt_planner::study::StudyConfig;
-use railopt_simulator::node::{JobOutcome, WorkerOptions, run_worker, simulate};
+use railopt_planner::{FixedPlan, PlannedJob, PlannerOptions, run_planner};
+use railopt_study::study::StudyConfig;
+use railopt_worker::{JobOutcome, WorkerOptions, run_worker, simulate};
 
 const ROUNDS: usize = 3;
 

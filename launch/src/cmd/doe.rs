@@ -7,9 +7,9 @@
 
 use anyhow::Context;
 use clap::ArgGroup;
-use railopt_planner::catalogue;
-use railopt_planner::design::Design;
-use railopt_planner::select::{self, Assignment};
+use railopt_doe::catalogue;
+use railopt_doe::design::Design;
+use railopt_doe::select::{self, Assignment};
 use serde_json::{Value, json};
 
 /// Arguments of `railopt doe`.

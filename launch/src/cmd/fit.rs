@@ -1,7 +1,7 @@
 //! `railopt fit`: fit an RBF surrogate to samples and report honest errors.
 
 use anyhow::{Context, bail};
-use railopt_fitter::{FitError, FitOptions, Kernel, RbfModel, Shape, fit};
+use railopt_surrogate::{FitError, FitOptions, Kernel, RbfModel, Shape, fit};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `railopt fit`.

@@ -10,7 +10,7 @@ pub enum Args {
     /// The conductor and work dispatcher.
     Planner(railopt_planner::cli::Args),
     /// A simulator worker.
-    Worker(railopt_simulator::cli::Args),
+    Worker(railopt_worker::cli::Args),
     /// The surrogate fitter.
     Fitter(railopt_fitter::cli::Args),
     /// The Taguchi analyzer and report writer.
@@ -21,7 +21,7 @@ pub enum Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args {
         Args::Planner(args) => railopt_planner::cli::run(args),
-        Args::Worker(args) => railopt_simulator::cli::run(args),
+        Args::Worker(args) => railopt_worker::cli::run(args),
         Args::Fitter(args) => railopt_fitter::cli::run(args),
         Args::Analyzer(args) => railopt_analyzer::cli::run(args),
     }

@@ -1,7 +1,7 @@
 //! `railopt predict`: evaluate a fitted surrogate at points from a CSV file.
 
 use anyhow::{Context, bail};
-use railopt_fitter::RbfModel;
+use railopt_surrogate::RbfModel;
 use std::path::PathBuf;
 
 /// Arguments of `railopt predict`.

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use railopt_planner::config_file::read_config;
-use railopt_planner::constraints::limits_in_force_toml;
+use railopt_study::constraints::limits_in_force_toml;
 
 use crate::launcher::{StudySpec, run_study};
 
@@ -53,7 +53,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     // Refused before any file is written or any node started.
     if let Some(listen) = &args.listen {
-        railopt_planner::node::cluster::Endpoint::parse(listen, args.tls_dir.as_deref())?;
+        railopt_planner::cluster::Endpoint::parse(listen, args.tls_dir.as_deref())?;
     }
     let (out, resume) = match args.resume {
         Some(dir) => (dir, true),

@@ -1,7 +1,7 @@
 //! `railopt taguchi`: Taguchi analysis of a crossed design read from CSV.
 
 use anyhow::{Context, bail};
-use railopt_analyzer::{Goal, InnerArray, Optimum, ResponseTable, TaguchiAnalysis, analyze};
+use railopt_analysis::{Goal, InnerArray, Optimum, ResponseTable, TaguchiAnalysis, analyze};
 use serde_json::{Value, json};
 use std::path::PathBuf;
 

@@ -10,7 +10,7 @@ pub struct Args {
 
 /// Runs `railopt worker`: serves jobs until the study ends.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    railopt_simulator::cli::run(railopt_simulator::cli::Args {
+    railopt_worker::cli::run(railopt_worker::cli::Args {
         study: args.study,
         config: None,
         out: None,

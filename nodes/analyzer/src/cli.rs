@@ -5,10 +5,10 @@
 
 use std::path::PathBuf;
 
-use crate::node::{StudyReport, run_analyzer};
+use crate::{StudyReport, run_analyzer};
 use anyhow::Context;
 use iceoryx2::prelude::ipc;
-use railopt_planner::study::StudyConfig;
+use railopt_study::study::StudyConfig;
 
 /// The analyzer node of a study.
 #[derive(Debug, clap::Parser)]

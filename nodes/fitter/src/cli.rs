@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use crate::node::{receive_fit_task, run_fitter};
+use crate::{receive_fit_task, run_fitter};
 use iceoryx2::prelude::ipc;
 
 /// The fitter node of a study.

@@ -1,42 +1,188 @@
-//! railopt-fitter: a radial-basis-function surrogate of the ride index with
-//! honest error estimates.
+//! The fitter node: collects the training and hold-out results from the
+//! planner's `accepted` stream, fits the surrogate once the training set is
+//! complete, and publishes the model (history 1, so a late analyzer still
+//! gets it).
 //!
-//! It follows the surrogate of the study being reproduced (eq. 8:
-//! W(x) = Σᵢ wᵢ φ(‖x − xᵢ‖), inverse multiquadric with c = 1) but fixes its weak
-//! points: inputs are scaled to the unit box of the training design (in raw
-//! units the distances are hundreds, Φ ≈ I and the weights merely copy the
-//! samples); the shape parameter is chosen by Rippa's leave-one-out; quality
-//! is reported as leave-one-out and hold-out errors, never as R² on training
-//! points; predictions flag extrapolation outside the training box.
-//!
-//! ```
-//! use railopt_fitter::{fit, FitOptions};
-//! let points: Vec<Vec<f64>> = (0..6).map(|i| vec![i as f64, (i * i % 5) as f64]).collect();
-//! let values: Vec<f64> = points.iter().map(|p| p[0] + 0.5 * p[1]).collect();
-//! let model = fit(&points, &values, None, &FitOptions::default()).unwrap();
-//! let p = model.predict(&points[2]).unwrap();
-//! assert!((p.value - values[2]).abs() < 1e-6 && !p.extrapolated);
-//! ```
+//! The node knows nothing about study plans (it depends on the surrogate
+//! library and the wire contract alone): it is given a [`FitTask`], the list
+//! of job ids with their surrogate inputs, the training box and the fit
+//! options.
 
-#[cfg(feature = "node")]
 pub mod cli;
-pub mod error;
-pub mod kernel;
-pub mod metrics;
-pub mod model;
-#[cfg(feature = "node")]
-pub mod node;
-pub mod options;
-pub mod task;
-#[cfg(feature = "wire")]
-pub mod wire;
 
-pub use error::FitError;
-pub use kernel::{Kernel, Shape};
-pub use metrics::{FitMetrics, FitWarning, HoldoutMetrics, ShapeTrial};
-pub use model::{Prediction, RbfModel, fit};
-pub use options::FitOptions;
-pub use task::{FitTask, OutputSurrogate, Surrogates, W_OUTPUT};
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
 
-#[cfg(test)]
-mod tests;
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
+use iceoryx2::service::Service;
+use railopt_messages::{
+    self as msg, FitTaskWire, JobResult, MessageError, ModelWire, StudyStatus, event_id, fail,
+    status, study_state, text_of,
+};
+
+use railopt_messages::convert::fit::{decode_task, encode_failure, encode_surrogates};
+use railopt_surrogate::{FitTask, Surrogates, W_OUTPUT};
+
+/// Fitter failures.
+#[derive(Debug, thiserror::Error)]
+pub enum FitterError {
+    /// Messaging failed.
+    #[error(transparent)]
+    Message(#[from] MessageError),
+    /// A training or hold-out job failed, or the fit failed.
+    #[error("{0}")]
+    Fit(String),
+    /// The study failed elsewhere.
+    #[error("the study failed: {0}")]
+    StudyFailed(String),
+    /// SIGINT/SIGTERM.
+    #[error("interrupted by a signal")]
+    Interrupted,
+}
+
+/// Runs the fitter in the domain of `config` until the study ends.
+/// Returns the surrogates it published.
+pub fn run_fitter<S: Service>(config: &Config, task: &FitTask) -> Result<Surrogates, FitterError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let node = msg::join_study::<S>(config, "railopt-fitter")?;
+    let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
+    let accepted_sub = accepted
+        .subscriber_builder()
+        .buffer_size(msg::ACCEPTED_BUFFER)
+        .create()
+        .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
+    let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
+    msg::announce_consumer(&node)?;
+    let model_service = msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?;
+    let model_pub = msg::blocking_publisher(&model_service, msg::MODEL)?;
+    let model_notifier = msg::notifier(&node, msg::MODEL)?;
+    let status_sub = msg::subscriber(
+        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+        msg::STATUS,
+    )?;
+    let status_listener = msg::listener(&node, msg::STATUS)?;
+
+    let wanted: std::collections::BTreeSet<u64> = task.job_ids().collect();
+    let mut results = BTreeMap::new();
+    let mut model: Option<Surrogates> = None;
+    msg::run_node_loop(
+        &[&accepted_listener, &status_listener],
+        msg::IDLE_CHECK_INTERVAL,
+        || -> Result<ControlFlow<()>, FitterError> {
+            while let Some(sample) = accepted_sub
+                .receive()
+                .map_err(fail(msg::ACCEPTED, "receiving"))?
+            {
+                if wanted.contains(&sample.job_id) {
+                    results.entry(sample.job_id).or_insert(*sample);
+                }
+            }
+            if model.is_none() && results.len() == wanted.len() {
+                let started = std::time::Instant::now();
+                let fitted = task
+                    .run(|id, output| {
+                        results.get(&id).map(|r: &JobResult| {
+                            if r.status == status::OK {
+                                Ok(if output == W_OUTPUT {
+                                    Some(r.outputs.w)
+                                } else {
+                                    r.outputs.value(output)
+                                })
+                            } else {
+                                Err(text_of(&r.message))
+                            }
+                        })
+                    })
+                    .map_err(|e| e.to_string());
+                railopt_messages::log_line!(
+                    "railopt-fitter: fitted in {:.3} s",
+                    started.elapsed().as_secs_f64()
+                );
+                let wire = match &fitted {
+                    Ok(m) => encode_surrogates(m)?,
+                    Err(message) => encode_failure(message),
+                };
+                let sample = model_pub
+                    .loan_uninit()
+                    .map_err(fail(msg::MODEL, "loaning"))?;
+                let sample = sample.write_payload(*wire);
+                sample.send().map_err(fail(msg::MODEL, "publishing"))?;
+                model_notifier
+                    .notify_with_custom_event_id(EventId::new(event_id::SENT))
+                    .map_err(fail(msg::MODEL, "notifying"))?;
+                model = Some(fitted.map_err(FitterError::Fit)?);
+            }
+            while let Some(sample) = status_sub
+                .receive()
+                .map_err(fail(msg::STATUS, "receiving"))?
+            {
+                match sample.state {
+                    study_state::FINISHED => return Ok(ControlFlow::Break(())),
+                    study_state::FAILED => {
+                        return Err(FitterError::StudyFailed(text_of(&sample.message)));
+                    }
+                    _ => {}
+                }
+            }
+            Ok(ControlFlow::Continue(()))
+        },
+    )?
+    .done_or(FitterError::Interrupted)?;
+    model.ok_or(FitterError::Fit(
+        "the study finished before the surrogate was fitted".into(),
+    ))
+}
+
+/// Waits for the study's fit task, which the planner publishes once from
+/// the study plan (history 1, so a fitter started before or after the
+/// planner receives it the same way). Returns early when the study fails
+/// or a signal arrives.
+pub fn receive_fit_task<S: Service>(config: &Config) -> Result<FitTask, FitterError>
+where
+    Listener<S>: SynchronousMultiplexing,
+{
+    let node = msg::join_study::<S>(config, "railopt-fitter-task")?;
+    let task_sub = msg::subscriber(
+        &msg::open_pubsub::<S, FitTaskWire>(&node, &msg::FIT_TASK_SPEC)?,
+        msg::FIT_TASK,
+    )?;
+    let task_listener = msg::listener(&node, msg::FIT_TASK)?;
+    let status_sub = msg::subscriber(
+        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
+        msg::STATUS,
+    )?;
+    let status_listener = msg::listener(&node, msg::STATUS)?;
+    let mut check = || -> Result<ControlFlow<FitTask>, FitterError> {
+        if let Some(sample) = task_sub
+            .receive()
+            .map_err(fail(msg::FIT_TASK, "receiving"))?
+        {
+            return decode_task(&sample)
+                .map(ControlFlow::Break)
+                .map_err(FitterError::Fit);
+        }
+        while let Some(sample) = status_sub
+            .receive()
+            .map_err(fail(msg::STATUS, "receiving"))?
+        {
+            if sample.state == study_state::FAILED {
+                return Err(FitterError::StudyFailed(text_of(&sample.message)));
+            }
+        }
+        Ok(ControlFlow::Continue(()))
+    };
+    // The task may be in the service's history already: no wake-up for it.
+    if let ControlFlow::Break(task) = check()? {
+        return Ok(task);
+    }
+    msg::run_node_loop(
+        &[&task_listener, &status_listener],
+        msg::IDLE_CHECK_INTERVAL,
+        &mut check,
+    )?
+    .done_or(FitterError::Interrupted)
+}

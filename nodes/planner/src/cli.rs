@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use crate::config_file::read_config;
-use crate::node::{PlannerOptions, run_planner};
+use crate::{PlannerOptions, run_planner};
 use anyhow::Context;
 use iceoryx2::prelude::ipc;
 
@@ -57,8 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         #[cfg(feature = "cluster")]
         listen: match &args.listen {
             Some(endpoint) => {
-                let endpoint =
-                    crate::node::cluster::Endpoint::parse(endpoint, args.tls_dir.as_deref())?;
+                let endpoint = crate::cluster::Endpoint::parse(endpoint, args.tls_dir.as_deref())?;
                 Some(listen_for_hosts(endpoint, &args.study, &args.out)?)
             }
             None => None,
@@ -86,14 +85,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// owner only; says on stderr how a host joins.
 #[cfg(feature = "cluster")]
 fn listen_for_hosts(
-    endpoint: crate::node::cluster::Endpoint,
+    endpoint: crate::cluster::Endpoint,
     study: &str,
     out: &std::path::Path,
-) -> anyhow::Result<crate::node::cluster::Listen> {
+) -> anyhow::Result<crate::cluster::Listen> {
     use std::io::Write as _;
     use std::os::unix::fs::OpenOptionsExt as _;
 
-    let token = crate::node::cluster::new_token();
+    let token = crate::cluster::new_token();
     let path = out.join(railopt_messages::cluster::TOKEN_FILE);
     // Written beside and renamed, so a host never reads half a token, and
     // created with the owner's permissions only, never wider for a moment.
@@ -126,7 +125,7 @@ fn listen_for_hosts(
          (copy the files to each host; keys and token stay readable by their owner only)",
         path.display()
     );
-    Ok(crate::node::cluster::Listen {
+    Ok(crate::cluster::Listen {
         endpoint,
         token,
         study: study.to_owned(),

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::study::{StudyConfig, StudyError};
+use railopt_study::study::{StudyConfig, StudyError};
 
 /// A config as read: its text, and the parsed config with the model's
 /// paths anchored at the file's folder (made absolute).

@@ -21,14 +21,10 @@
 //! * [`protocol`]: the job protocol `railopt-job/1` through which a study
 //!   drives an external vehicle model, and the `[simulator]` section.
 //!
-//! The science modules are pure: no files, no printing, no IPC. Two
-//! features add the rest: `wire` (the one conversion between a
-//! [`SimulationCase`] or [`RunFigures`] and its wire form, used by every
-//! node adapter that sends or reads one) and `node` (the worker node, on by
-//! default). `--no-default-features` builds the pure library.
+//! The modules are pure: no files, no printing, no IPC. The worker node
+//! that runs them for a study is the crate `railopt-worker`; the wire forms
+//! of a case and of a run's outputs are converted in `railopt-messages`.
 
-#[cfg(feature = "node")]
-pub mod cli;
 pub mod curve;
 pub mod error;
 pub mod fft;
@@ -36,8 +32,6 @@ mod kept;
 mod lanes;
 pub mod limits;
 pub mod modes;
-#[cfg(feature = "node")]
-pub mod node;
 pub mod params;
 pub mod protocol;
 pub mod ride;
@@ -45,8 +39,6 @@ pub mod run;
 pub mod solver;
 pub mod track;
 pub mod vehicle;
-#[cfg(feature = "wire")]
-pub mod wire;
 
 pub use error::SimError;
 pub use lanes::with_portable_code;

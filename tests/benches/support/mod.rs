@@ -3,7 +3,7 @@
 
 use iceoryx2::prelude::ipc;
 use railopt_messages::{self as msg, JobResult};
-use railopt_planner::node::{FixedPlan, PlannedJob};
+use railopt_planner::{FixedPlan, PlannedJob};
 
 /// `n` jobs of the default case, for runs whose workers do not simulate.
 pub fn default_cases(n: u64) -> FixedPlan {

@@ -1,0 +1,1253 @@
+//! The study's analysis: from a fitted surrogate to the robust-design
+//! decision, and from every simulation result to the figures of the report.
+//!
+//! Stage 3 ([`decide`]) evaluates the crossed design of the plan on the
+//! surrogate (the paper's Table 5), runs the Taguchi analysis, and proposes
+//! up to three candidates: the best inner run (the paper's choice), the
+//! main-effects optimum (which may be no run of the array), and a
+//! continuous optimum that maximises S/N over the whole robust-design box
+//! (stage 8). Stages 4–7 ([`assemble`]) compare the surrogate with the
+//! simulator on the same crossed design, validate the candidates against
+//! the initial suspension, and collect the sweeps. Everything is computed in
+//! job-id order, so the numbers are independent of which worker ran what.
+
+use std::collections::BTreeMap;
+
+use railopt_doe::design::Design;
+use railopt_simulator::{ModelOutputs, RunCondition, Suspension};
+use railopt_study::study::{
+    Candidate, Decision, MAX_CANDIDATES, ParamSet, PhaseTwo, SURROGATE_FACTORS, Stage, StudyPlan,
+    SweepVariable,
+};
+use railopt_surrogate::{OutputSurrogate, RbfModel, Surrogates};
+use serde::{Deserialize, Serialize};
+
+use crate::feasibility::{
+    Binding, DesignLimit, FactorPosition, LimitConfirmation, LimitsOutcome, RefusedChoice,
+    box_position, design_limits, excess, is_active, surrogate_feasible, surrogate_of,
+};
+use crate::montecarlo::MonteCarloResults;
+use crate::optimize::{SearchSettings, maximize, maximize_constrained};
+use crate::outcomes::Outcomes;
+use crate::{
+    AnalysisError, Anova, Comparison, Goal, InnerArray, Optimum, TaguchiAnalysis, analyze, compare,
+    noise_anova, predict_at, rank::kendall_tau, sn_ratio,
+};
+
+/// What became of one job: its figures, or the worker's error message.
+pub type JobOutcome = Result<ModelOutputs, String>;
+
+/// The analysis' view of a design: 0-based level codes per run and factor,
+/// with the repeated level of each dummy-level factor.
+pub fn inner_array(design: &Design) -> InnerArray {
+    let factors = design.factors();
+    InnerArray {
+        factor_names: factors.iter().map(|factor| factor.name.clone()).collect(),
+        levels: factors.iter().map(|factor| factor.levels.len()).collect(),
+        codes: design.runs().to_vec(),
+        dummy: (0..factors.len())
+            .map(|k| {
+                design.dummy(k).and_then(|dummy| {
+                    // The level that more than one column code maps to.
+                    (0..dummy.factor_levels)
+                        .find(|level| dummy.map.iter().filter(|&&m| m == *level).count() > 1)
+                })
+            })
+            .collect(),
+    }
+}
+
+/// Where a candidate came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CandidateInfo {
+    /// Short name (also in the [`Decision`]).
+    pub name: String,
+    /// How it was chosen.
+    pub origin: String,
+    /// The suspension.
+    pub suspension: Suspension,
+    /// S/N predicted for it: by the additive main-effects model for array
+    /// levels, by the surrogate over the outer array for the continuous one.
+    pub predicted_sn: f64,
+    /// Mean W predicted likewise.
+    pub predicted_mean: f64,
+    /// 0-based levels of the control factors, when it sits on the array's levels.
+    pub levels: Option<Vec<usize>>,
+    /// Other names this candidate also answers to (a coinciding optimum).
+    pub same_as: Vec<String>,
+}
+
+/// The continuous robust optimum on the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContinuousOptimum {
+    /// Best suspension found.
+    pub suspension: Suspension,
+    /// S/N over the outer array, on the surrogate.
+    pub sn: f64,
+    /// Mean W over the outer array, on the surrogate.
+    pub mean: f64,
+    /// Surrogate evaluations of the search.
+    pub evaluations: usize,
+}
+
+/// Stage 3 (and 8): the robust design on the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustOutcome {
+    /// Surrogate W per inner run (rows) and outer run (columns).
+    pub surrogate_w: Vec<Vec<f64>>,
+    /// Crossed-design points outside the surrogate's training box.
+    pub extrapolated_points: usize,
+    /// Names of the surrogate inputs some crossed point lies outside of.
+    pub extrapolated_factors: Vec<String>,
+    /// Taguchi analysis of `surrogate_w`.
+    pub analysis: TaguchiAnalysis,
+    /// Mean surrogate W per outer run (over the inner runs).
+    pub outer_means: Vec<f64>,
+    /// ANOVA of `outer_means` over the outer array: which running condition
+    /// drives W.
+    pub noise_anova: Anova,
+    /// The continuous optimum, if searched (under the limits, when there
+    /// are any).
+    pub continuous: Option<ContinuousOptimum>,
+    /// The limits beside W on the surrogate: worst cases, feasibility, the
+    /// choices they refused and what binds; `None` without limits.
+    #[serde(default)]
+    pub limits: Option<LimitsOutcome>,
+    /// Where each candidate came from, in decision order.
+    pub candidates: Vec<CandidateInfo>,
+    /// The decision sent to the planner.
+    pub decision: Decision,
+    /// The phase-two jobs the decision implies, planned once here; the
+    /// planner plans the same jobs from the same decision.
+    #[serde(skip)]
+    pub phase_two: PhaseTwo,
+}
+
+fn surrogate_w(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    suspension: Suspension,
+    conditions: &[RunCondition],
+) -> Result<Vec<(f64, Vec<usize>)>, AnalysisError> {
+    conditions
+        .iter()
+        .map(|condition| {
+            let point = plan.surrogate_point(&plan.case(suspension, *condition));
+            let prediction = model.predict(&point)?;
+            Ok((prediction.value, prediction.outside_dims))
+        })
+        .collect()
+}
+
+fn same_suspension(a: &Suspension, b: &Suspension) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
+    close(a.kpz_kn_per_m, b.kpz_kn_per_m)
+        && close(a.cpz_kns_per_m, b.cpz_kns_per_m)
+        && close(a.ksz_kn_per_m, b.ksz_kn_per_m)
+        && close(a.csz_kns_per_m, b.csz_kns_per_m)
+}
+
+fn push_candidate(candidates: &mut Vec<CandidateInfo>, info: CandidateInfo) {
+    if let Some(existing) = candidates
+        .iter_mut()
+        .find(|existing| same_suspension(&existing.suspension, &info.suspension))
+    {
+        existing.same_as.push(info.name);
+    } else if candidates.len() < MAX_CANDIDATES {
+        candidates.push(info);
+    }
+}
+
+/// Worst case of each limit's surrogate over `conditions`.
+fn worst_cases(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    limits: &[DesignLimit],
+    suspension: Suspension,
+    conditions: &[RunCondition],
+) -> Result<Vec<f64>, AnalysisError> {
+    limits
+        .iter()
+        .map(|limit| {
+            let model = surrogate_of(surrogates, &limit.output)?;
+            Ok(surrogate_w(plan, model, suspension, conditions)?
+                .into_iter()
+                .map(|(value, _)| value)
+                .fold(f64::NEG_INFINITY, f64::max))
+        })
+        .collect()
+}
+
+/// Names of the limits whose surrogate bound `worst` breaks.
+fn broken_limits(limits: &[DesignLimit], worst: &[f64]) -> Vec<String> {
+    limits
+        .iter()
+        .zip(worst)
+        .filter(|(limit, value)| **value > limit.surrogate_bound())
+        .map(|(limit, _)| limit.output.clone())
+        .collect()
+}
+
+/// Every combination of levels, `levels[k]` levels for factor k, in
+/// lexicographic order.
+fn level_combinations(levels: &[usize]) -> Vec<Vec<usize>> {
+    let mut all = vec![Vec::new()];
+    for &count in levels {
+        all = all
+            .into_iter()
+            .flat_map(|prefix: Vec<usize>| {
+                (0..count).map(move |level| {
+                    let mut next = prefix.clone();
+                    next.push(level);
+                    next
+                })
+            })
+            .collect();
+    }
+    all
+}
+
+/// The additive model's best level combination whose suspension keeps
+/// every limit on the surrogate: the combinations in order of predicted
+/// S/N, the first feasible one. `None` when none is.
+fn feasible_main_effects(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    limits: &[DesignLimit],
+    inner: &InnerArray,
+    analysis: &TaguchiAnalysis,
+    outer: &[RunCondition],
+) -> Result<Option<(Optimum, Suspension)>, AnalysisError> {
+    let mut ranked: Vec<Optimum> = level_combinations(&inner.levels)
+        .iter()
+        .map(|levels| predict_at(inner, &analysis.sn_table, &analysis.mean_table, levels))
+        .collect::<Result<_, _>>()?;
+    // Stable: equal predictions keep the lexicographic order.
+    ranked.sort_by(|a, b| b.predicted_sn.total_cmp(&a.predicted_sn));
+    for optimum in ranked {
+        let suspension = plan
+            .suspension_at_levels(&optimum.levels)
+            .map_err(|error| AnalysisError::Study {
+                reason: error.to_string(),
+            })?;
+        let worst = worst_cases(plan, surrogates, limits, suspension, outer)?;
+        if surrogate_feasible(limits, &worst) {
+            return Ok(Some((optimum, suspension)));
+        }
+    }
+    Ok(None)
+}
+
+/// Jobs whose results [`decide`] needs: the simulated crossed design, which
+/// calibrates the margins of the limits, when the study has both.
+pub fn decision_inputs(plan: &StudyPlan) -> Vec<u64> {
+    if plan.constraints().limits.is_empty() {
+        return Vec::new();
+    }
+    plan.phase_one()
+        .iter()
+        .filter(|job| matches!(job.stage, Stage::Truth { .. }))
+        .map(|job| job.id)
+        .collect()
+}
+
+/// How far the surrogate of `output` fell short of the simulator on the
+/// simulated crossed design, in the figure feasibility is judged on: the
+/// largest amount by which an inner run's worst case over the outer array
+/// on the surrogate lies below its simulated worst case (0 when the
+/// surrogate never falls short). `None` without a simulated crossed design;
+/// failed runs are left out.
+fn crossed_shortfall(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    results: &Outcomes,
+    output: &str,
+) -> Result<Option<f64>, AnalysisError> {
+    let model = surrogate_of(surrogates, output)?;
+    // Per inner run: (surrogate worst, simulated worst).
+    let mut worst: BTreeMap<usize, (f64, f64)> = BTreeMap::new();
+    for id in decision_inputs(plan) {
+        let job = plan
+            .job(id)
+            .ok_or(AnalysisError::MissingResult { job: id })?;
+        let Stage::Truth { inner, .. } = job.stage else {
+            continue;
+        };
+        let simulated = match results.get(id) {
+            Some(Ok(outputs)) => outputs.get(output),
+            Some(Err(_)) => None,
+            None => return Err(AnalysisError::MissingResult { job: id }),
+        };
+        if let Some(simulated) = simulated {
+            let predicted = model.predict(&plan.surrogate_point(&job.case))?.value;
+            let entry = worst
+                .entry(inner)
+                .or_insert((f64::NEG_INFINITY, f64::NEG_INFINITY));
+            *entry = (entry.0.max(predicted), entry.1.max(simulated));
+        }
+    }
+    Ok(worst
+        .values()
+        .map(|(surrogate, simulated)| (simulated - surrogate).max(0.0))
+        .reduce(f64::max))
+}
+
+/// Stage 3: evaluates the crossed design on the surrogate, analyses it and
+/// chooses the candidates to validate, each among the designs that keep the
+/// study's limits on the surrogate. `results` holds at least the jobs of
+/// [`decision_inputs`].
+pub fn decide(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    results: &Outcomes,
+) -> Result<RobustOutcome, AnalysisError> {
+    let model = &surrogates.w;
+    let crossed = plan.crossed_design();
+    let outer = plan.outer_conditions();
+    let goal = plan.config.robust.goal;
+    let mut surrogate = Vec::new();
+    let mut outside = vec![false; SURROGATE_FACTORS.len()];
+    let mut extrapolated_points = 0;
+    for run in 0..crossed.inner.runs().len() {
+        let row = surrogate_w(plan, model, plan.inner_suspension(run), &outer)?;
+        for (_, dims) in &row {
+            if !dims.is_empty() {
+                extrapolated_points += 1;
+            }
+            for &dim in dims {
+                if let Some(flag) = outside.get_mut(dim) {
+                    *flag = true;
+                }
+            }
+        }
+        surrogate.push(row.into_iter().map(|(w, _)| w).collect::<Vec<f64>>());
+    }
+    let inner = inner_array(&crossed.inner);
+    let analysis = analyze(
+        &inner,
+        &surrogate,
+        goal,
+        plan.config.robust.pool_below_percent,
+    )?;
+    let outer_means: Vec<f64> = (0..outer.len())
+        .map(|j| surrogate.iter().map(|row| row[j]).sum::<f64>() / surrogate.len() as f64)
+        .collect();
+    let noise_anova = noise_anova(&inner_array(&crossed.outer), &outer_means)?;
+
+    let mut shortfalls = BTreeMap::new();
+    for limit in &plan.constraints().limits {
+        shortfalls.insert(
+            limit.output.clone(),
+            crossed_shortfall(plan, surrogates, results, &limit.output)?,
+        );
+    }
+    let limits = design_limits(plan.constraints(), surrogates, |output| {
+        shortfalls.get(output).copied().flatten()
+    })?;
+    let inner_worst: Vec<Vec<f64>> = (0..crossed.inner.runs().len())
+        .map(|run| {
+            worst_cases(
+                plan,
+                surrogates,
+                &limits,
+                plan.inner_suspension(run),
+                &outer,
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    let inner_feasible: Vec<bool> = inner_worst
+        .iter()
+        .map(|worst| surrogate_feasible(&limits, worst))
+        .collect();
+    let feasible_runs = inner_feasible.iter().filter(|&&f| f).count();
+    let mut refused = Vec::new();
+
+    let mut candidates = Vec::new();
+    let unconstrained_best = analysis.best_run;
+    // The largest S/N among the feasible runs; with none feasible, the run
+    // that breaks its limits least, flagged in its origin.
+    let best = if feasible_runs > 0 {
+        (0..inner_feasible.len())
+            .filter(|&run| inner_feasible[run])
+            .fold(None::<usize>, |best, run| match best {
+                Some(b) if analysis.runs[b].sn >= analysis.runs[run].sn => Some(b),
+                _ => Some(run),
+            })
+            .unwrap_or(unconstrained_best)
+    } else {
+        (0..inner_worst.len())
+            .fold(None::<(usize, f64)>, |best, run| {
+                let e = excess(&limits, &inner_worst[run], DesignLimit::surrogate_bound);
+                match best {
+                    Some((_, b)) if b <= e => best,
+                    _ => Some((run, e)),
+                }
+            })
+            .map_or(unconstrained_best, |(run, _)| run)
+    };
+    let runs = inner_feasible.len();
+    let best_origin = if limits.is_empty() || best == unconstrained_best && feasible_runs == runs {
+        format!(
+            "inner run T{} of the crossed design, the largest S/N (the paper's rule)",
+            best + 1
+        )
+    } else if feasible_runs == 0 {
+        format!(
+            "inner run T{}: no inner run keeps every limit on the surrogate; this one exceeds them least",
+            best + 1
+        )
+    } else {
+        format!(
+            "inner run T{}, the largest S/N among the {feasible_runs} of {runs} inner runs that keep every limit on the surrogate",
+            best + 1
+        )
+    };
+    if best != unconstrained_best {
+        refused.push(RefusedChoice {
+            candidate: "best-run".to_owned(),
+            suspension: plan.inner_suspension(unconstrained_best),
+            sn: analysis.runs[unconstrained_best].sn,
+            breaks: broken_limits(&limits, &inner_worst[unconstrained_best]),
+        });
+    }
+    push_candidate(
+        &mut candidates,
+        CandidateInfo {
+            name: "best-run".to_owned(),
+            origin: best_origin,
+            suspension: plan.inner_suspension(best),
+            predicted_sn: analysis.runs[best].sn,
+            predicted_mean: analysis.runs[best].mean,
+            levels: crossed.inner.runs().get(best).cloned(),
+            same_as: Vec::new(),
+        },
+    );
+
+    let optimum = &analysis.main_effects_optimum;
+    let main_effects = plan
+        .suspension_at_levels(&optimum.levels)
+        .map_err(|error| AnalysisError::Study {
+            reason: error.to_string(),
+        })?;
+    let main_effects_worst = worst_cases(plan, surrogates, &limits, main_effects, &outer)?;
+    let (optimum, main_effects, origin) = if surrogate_feasible(&limits, &main_effects_worst) {
+        (
+            optimum.clone(),
+            main_effects,
+            "per factor, the level of largest mean S/N (additive model)".to_owned(),
+        )
+    } else {
+        refused.push(RefusedChoice {
+            candidate: "main-effects".to_owned(),
+            suspension: main_effects,
+            sn: optimum.predicted_sn,
+            breaks: broken_limits(&limits, &main_effects_worst),
+        });
+        match feasible_main_effects(plan, surrogates, &limits, &inner, &analysis, &outer)? {
+            Some((feasible, suspension)) => (
+                feasible,
+                suspension,
+                "the level combination of largest S/N by the additive model that keeps every limit on the surrogate".to_owned(),
+            ),
+            None => (
+                optimum.clone(),
+                main_effects,
+                "per factor, the level of largest mean S/N (additive model); no level combination keeps every limit on the surrogate".to_owned(),
+            ),
+        }
+    };
+    push_candidate(
+        &mut candidates,
+        CandidateInfo {
+            name: "main-effects".to_owned(),
+            origin,
+            suspension: main_effects,
+            predicted_sn: optimum.predicted_sn,
+            predicted_mean: optimum.predicted_mean,
+            levels: Some(optimum.levels.clone()),
+            same_as: Vec::new(),
+        },
+    );
+
+    let mut binding = None;
+    let continuous = if plan.config.continuous.enabled {
+        let free = continuous_optimum(plan, model, goal, &outer)?;
+        let found = match free {
+            Some(free) if !limits.is_empty() => {
+                let free_worst = worst_cases(plan, surrogates, &limits, free.suspension, &outer)?;
+                let (found, worst) = if surrogate_feasible(&limits, &free_worst) {
+                    (Some(free.clone()), free_worst)
+                } else {
+                    refused.push(RefusedChoice {
+                        candidate: "continuous".to_owned(),
+                        suspension: free.suspension,
+                        sn: free.sn,
+                        breaks: broken_limits(&limits, &free_worst),
+                    });
+                    let start = plan.inner_suspension(best);
+                    let limited = constrained_optimum(
+                        plan,
+                        surrogates,
+                        &limits,
+                        goal,
+                        &outer,
+                        (feasible_runs > 0).then_some(start),
+                    )?;
+                    let worst = match &limited {
+                        Some(found) => {
+                            worst_cases(plan, surrogates, &limits, found.suspension, &outer)?
+                        }
+                        None => Vec::new(),
+                    };
+                    (limited, worst)
+                };
+                if let Some(found) = &found {
+                    binding = Some(binding_of(plan, &limits, found, &free, &worst));
+                }
+                found
+            }
+            other => other,
+        };
+        if let Some(found) = &found {
+            let origin = match &binding {
+                Some(b) if !b.active_limits.is_empty() => format!(
+                    "S/N maximised on the surrogate over the whole robust-design box, subject to every limit with its margin (binding: {})",
+                    b.active_limits.join(", ")
+                ),
+                Some(_) => "S/N maximised on the surrogate over the whole robust-design box; no limit binds there".to_owned(),
+                None => "S/N maximised on the surrogate over the whole robust-design box".to_owned(),
+            };
+            push_candidate(
+                &mut candidates,
+                CandidateInfo {
+                    name: "continuous".to_owned(),
+                    origin,
+                    suspension: found.suspension,
+                    predicted_sn: found.sn,
+                    predicted_mean: found.mean,
+                    levels: None,
+                    same_as: Vec::new(),
+                },
+            );
+        }
+        found
+    } else {
+        None
+    };
+
+    let limits_outcome = if limits.is_empty() {
+        None
+    } else {
+        let candidate_worst = candidates
+            .iter()
+            .map(|info| worst_cases(plan, surrogates, &limits, info.suspension, &outer))
+            .collect::<Result<_, _>>()?;
+        Some(LimitsOutcome {
+            limits,
+            inner_worst,
+            inner_feasible,
+            candidate_worst,
+            refused,
+            binding,
+        })
+    };
+
+    let decision = Decision {
+        candidates: candidates
+            .iter()
+            .map(|info| Candidate {
+                name: info.name.clone(),
+                suspension: info.suspension,
+            })
+            .collect(),
+    };
+    Ok(RobustOutcome {
+        surrogate_w: surrogate,
+        extrapolated_points,
+        extrapolated_factors: SURROGATE_FACTORS
+            .iter()
+            .zip(&outside)
+            .filter(|(_, flag)| **flag)
+            .map(|(name, _)| (*name).to_owned())
+            .collect(),
+        analysis,
+        outer_means,
+        noise_anova,
+        continuous,
+        limits: limits_outcome,
+        candidates,
+        phase_two: plan
+            .phase_two(&decision)
+            .map_err(|error| AnalysisError::Study {
+                reason: error.to_string(),
+            })?,
+        decision,
+    })
+}
+
+/// Where the control factors of `found` sit, against the unconstrained
+/// optimum `free`, and which limits press on it.
+fn binding_of(
+    plan: &StudyPlan,
+    limits: &[DesignLimit],
+    found: &ContinuousOptimum,
+    free: &ContinuousOptimum,
+    worst: &[f64],
+) -> Binding {
+    let bounds = plan.robust_box();
+    let values = |s: &Suspension| {
+        [
+            s.kpz_kn_per_m,
+            s.cpz_kns_per_m,
+            s.ksz_kn_per_m,
+            s.csz_kns_per_m,
+        ]
+    };
+    let (at, unconstrained) = (values(&found.suspension), values(&free.suspension));
+    Binding {
+        active_limits: limits
+            .iter()
+            .zip(worst)
+            .filter(|(limit, value)| is_active(limit, **value))
+            .map(|(limit, _)| limit.output.clone())
+            .collect(),
+        factors: SURROGATE_FACTORS
+            .iter()
+            .zip(bounds)
+            .zip(at.iter().zip(unconstrained))
+            .map(|((name, range), (&value, free_value))| FactorPosition {
+                factor: (*name).to_owned(),
+                value,
+                position: box_position(value, range),
+                unconstrained: free_value,
+                unconstrained_position: box_position(free_value, range),
+            })
+            .collect(),
+        unconstrained_sn: free.sn,
+        sn: found.sn,
+    }
+}
+
+/// The S/N of `suspension` over the outer array on the surrogate; NaN when
+/// it cannot be computed (the search walks away from it).
+fn surrogate_sn(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    goal: Goal,
+    outer: &[RunCondition],
+    suspension: Suspension,
+) -> f64 {
+    surrogate_w(plan, model, suspension, outer)
+        .ok()
+        .and_then(|row| {
+            let w: Vec<f64> = row.into_iter().map(|(w, _)| w).collect();
+            sn_ratio(goal, &w).ok()
+        })
+        .unwrap_or(f64::NAN)
+}
+
+/// The continuous optimum's starting points in the unit box: the centre and
+/// a seeded maximin Latin hypercube.
+fn search_starts(plan: &StudyPlan) -> Result<Vec<Vec<f64>>, AnalysisError> {
+    let settings = &plan.config.continuous;
+    let mut starts = vec![vec![0.5; 4]];
+    if settings.starts > 1 {
+        starts.extend(
+            railopt_doe::lhs::maximin_lhs(settings.starts - 1, 4, settings.seed, 32).map_err(
+                |error| AnalysisError::Study {
+                    reason: error.to_string(),
+                },
+            )?,
+        );
+    }
+    Ok(starts)
+}
+
+fn optimum_at(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    goal: Goal,
+    outer: &[RunCondition],
+    x: &[f64],
+    evaluations: usize,
+) -> Result<ContinuousOptimum, AnalysisError> {
+    let suspension = Suspension::from_slice(x);
+    let w: Vec<f64> = surrogate_w(plan, model, suspension, outer)?
+        .into_iter()
+        .map(|(w, _)| w)
+        .collect();
+    Ok(ContinuousOptimum {
+        suspension,
+        sn: sn_ratio(goal, &w)?,
+        mean: w.iter().sum::<f64>() / w.len() as f64,
+        evaluations,
+    })
+}
+
+fn continuous_optimum(
+    plan: &StudyPlan,
+    model: &RbfModel,
+    goal: Goal,
+    outer: &[RunCondition],
+) -> Result<Option<ContinuousOptimum>, AnalysisError> {
+    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let search = SearchSettings {
+        starts: search_starts(plan)?,
+        iterations: 300,
+        tolerance: 1e-10,
+    };
+    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, Suspension::from_slice(x));
+    let Some(found) = maximize(&bounds, &search, objective) else {
+        return Ok(None);
+    };
+    optimum_at(plan, model, goal, outer, &found.x, found.evaluations).map(Some)
+}
+
+/// The continuous optimum under the limits: S/N maximised subject to each
+/// limit's surrogate staying below its bound at every outer condition (one
+/// constraint per limit and condition, each a share of its limit, so they
+/// weigh alike). `feasible_start`, a design known to keep the limits, is
+/// tried first.
+fn constrained_optimum(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    limits: &[DesignLimit],
+    goal: Goal,
+    outer: &[RunCondition],
+    feasible_start: Option<Suspension>,
+) -> Result<Option<ContinuousOptimum>, AnalysisError> {
+    let model = &surrogates.w;
+    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let mut starts = Vec::new();
+    if let Some(start) = feasible_start {
+        let x = [
+            start.kpz_kn_per_m,
+            start.cpz_kns_per_m,
+            start.ksz_kn_per_m,
+            start.csz_kns_per_m,
+        ];
+        starts.push(
+            x.iter()
+                .zip(&bounds)
+                .map(|(v, (lo, hi))| (v - lo) / (hi - lo))
+                .collect(),
+        );
+    }
+    starts.extend(search_starts(plan)?);
+    let models: Vec<&RbfModel> = limits
+        .iter()
+        .map(|limit| surrogate_of(surrogates, &limit.output))
+        .collect::<Result<_, _>>()?;
+    let search = SearchSettings {
+        starts,
+        iterations: 2000,
+        tolerance: 1e-10,
+    };
+    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, Suspension::from_slice(x));
+    let constraints = |x: &[f64]| -> Vec<f64> {
+        let suspension = Suspension::from_slice(x);
+        limits
+            .iter()
+            .zip(&models)
+            .flat_map(|(limit, model)| {
+                match surrogate_w(plan, model, suspension, outer) {
+                    Ok(row) => row
+                        .into_iter()
+                        .map(|(value, _)| (limit.surrogate_bound() - value) / limit.max)
+                        .collect(),
+                    // An unpredictable point is infeasible.
+                    Err(_) => vec![f64::NAN; outer.len()],
+                }
+            })
+            .collect()
+    };
+    let Some(found) = maximize_constrained(&bounds, &search, objective, constraints) else {
+        return Ok(None);
+    };
+    optimum_at(plan, model, goal, outer, &found.x, found.evaluations).map(Some)
+}
+
+/// One simulated sample with its surrogate inputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Job id.
+    pub job: u64,
+    /// Surrogate inputs (see [`SURROGATE_FACTORS`]).
+    pub inputs: Vec<f64>,
+    /// Outputs of the run: `w` and whatever further outputs the model gave.
+    pub ride: ModelOutputs,
+}
+
+/// Stage 4: the crossed design simulated, against the surrogate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthCheck {
+    /// Simulated W per inner run and outer run.
+    pub simulated_w: Vec<Vec<f64>>,
+    /// Taguchi analysis of `simulated_w`.
+    pub analysis: TaguchiAnalysis,
+    /// RMS of surrogate − simulator over every combination.
+    pub rmse: f64,
+    /// Largest |surrogate − simulator|.
+    pub max_abs: f64,
+    /// 1 − Σe²/Σ(y − ȳ)² with the simulator as truth.
+    pub r2: f64,
+    /// Kendall's τ-b between the surrogate's and the simulator's S/N per
+    /// inner run.
+    pub kendall_tau_sn: f64,
+    /// Whether the best inner run is the same on both.
+    pub best_run_agrees: bool,
+    /// Whether the main-effects optimum is the same on both.
+    pub main_effects_agrees: bool,
+}
+
+/// W of each parameter set at a list of running conditions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConditionSet {
+    /// The running conditions.
+    pub conditions: Vec<RunCondition>,
+    /// W of the initial suspension.
+    pub initial: Vec<f64>,
+    /// W of each candidate, in decision order.
+    pub candidates: Vec<Vec<f64>>,
+    /// Initial vs each candidate.
+    pub comparisons: Vec<Comparison>,
+}
+
+/// A one-at-a-time noise sweep.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    /// Swept variable.
+    pub variable: SweepVariable,
+    /// Swept values (km/h, load share, or m).
+    pub values: Vec<f64>,
+    /// W of the initial suspension.
+    pub initial: Vec<f64>,
+    /// W of each candidate, in decision order.
+    pub candidates: Vec<Vec<f64>>,
+}
+
+/// Extrapolation of the surrogate: training box against robust box.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Extrapolation {
+    /// Names of the surrogate inputs.
+    pub factors: Vec<String>,
+    /// Training box per input.
+    pub training_box: Vec<(f64, f64)>,
+    /// Robust-design box per input.
+    pub robust_box: Vec<(f64, f64)>,
+    /// Crossed-design points outside the training box.
+    pub points_outside: usize,
+    /// Crossed-design points in all.
+    pub points_total: usize,
+    /// Inputs in which some point lies outside.
+    pub factors_outside: Vec<String>,
+}
+
+/// A job that failed on the worker.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailedJob {
+    /// Job id.
+    pub job: u64,
+    /// What it was for.
+    pub stage: Stage,
+    /// The worker's message.
+    pub reason: String,
+}
+
+/// Everything the report says, machine-readable (`results.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StudyResults {
+    /// Study name.
+    pub name: String,
+    /// Simulations run in all.
+    pub simulations: usize,
+    /// Training samples, in design order.
+    pub training: Vec<Sample>,
+    /// Hold-out samples.
+    pub holdout: Vec<Sample>,
+    /// The fitted surrogate of W (kernel, shape, scaling, weights, metrics).
+    pub surrogate: RbfModel,
+    /// The surrogates of the constrained outputs, fitted like W's.
+    #[serde(default)]
+    pub limit_surrogates: Vec<OutputSurrogate>,
+    /// The limits confirmed on the simulator at the validation conditions
+    /// (initial suspension and every candidate); `None` without limits.
+    #[serde(default)]
+    pub limits_confirmed: Option<LimitConfirmation>,
+    /// Where the surrogate was used outside its training box.
+    pub extrapolation: Extrapolation,
+    /// Stage 3 on the surrogate.
+    pub robust: RobustOutcome,
+    /// Stage 4, when the config asks for it.
+    pub truth: Option<TruthCheck>,
+    /// Stage 6 at the outer-array conditions (the paper's Table 7).
+    pub validation: ConditionSet,
+    /// Stage 6 at the second set of conditions.
+    pub extra_validation: Option<ConditionSet>,
+    /// Stage 7.
+    pub sweeps: Vec<Sweep>,
+    /// The Monte Carlo stage, when the config runs it.
+    #[serde(default)]
+    pub montecarlo: Option<MonteCarloResults>,
+    /// Jobs that failed.
+    pub failures: Vec<FailedJob>,
+    /// Every finished run's outputs by job id: `w` and the further outputs
+    /// its model gave (for an external model, whatever it reported). The
+    /// Monte Carlo stage's runs are left out: their W is summed up in
+    /// `montecarlo`, their full lines are in `runs.jsonl`, and a stage of
+    /// 100,000 runs would otherwise be kept whole for this file.
+    #[serde(default)]
+    pub runs: BTreeMap<u64, ModelOutputs>,
+}
+
+struct Lookup<'a> {
+    results: &'a Outcomes,
+    failures: Vec<FailedJob>,
+}
+
+impl Lookup<'_> {
+    fn w(&mut self, job: u64, stage: Stage) -> Result<f64, AnalysisError> {
+        match self.results.w(job) {
+            Some(Ok(w)) => Ok(w),
+            Some(Err(reason)) => {
+                self.failures.push(FailedJob {
+                    job,
+                    stage,
+                    reason: reason.to_owned(),
+                });
+                Ok(f64::NAN)
+            }
+            None => Err(AnalysisError::MissingResult { job }),
+        }
+    }
+}
+
+/// The study's surrogates fitted from job outcomes, as the fitter node fits
+/// them from the accepted results: the plan's fit task run on `results`.
+pub fn fit_surrogates(
+    plan: &StudyPlan,
+    results: &Outcomes,
+) -> Result<Surrogates, railopt_surrogate::FitError> {
+    plan.fit_task().run(|id, output| {
+        results.get(id).map(|outcome| match outcome {
+            Ok(outputs) if output == railopt_surrogate::W_OUTPUT => Ok(Some(outputs.w)),
+            Ok(outputs) => Ok(outputs.get(output)),
+            Err(message) => Err(message.clone()),
+        })
+    })
+}
+
+/// Surrogate samples of a list of job ids.
+pub fn samples(
+    plan: &StudyPlan,
+    ids: &[u64],
+    results: &Outcomes,
+) -> Result<Vec<Sample>, AnalysisError> {
+    ids.iter()
+        .map(|&id| {
+            let job = plan
+                .job(id)
+                .ok_or(AnalysisError::MissingResult { job: id })?;
+            match results.get(id) {
+                Some(Ok(ride)) => Ok(Sample {
+                    job: id,
+                    inputs: plan.surrogate_point(&job.case),
+                    ride: ride.clone(),
+                }),
+                Some(Err(reason)) => Err(AnalysisError::FailedJob {
+                    job: id,
+                    reason: reason.clone(),
+                }),
+                None => Err(AnalysisError::MissingResult { job: id }),
+            }
+        })
+        .collect()
+}
+
+/// Stages 4–7: assembles the results of every job (both phases) with the
+/// surrogates and the decision into the report's figures.
+pub fn assemble(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    robust: &RobustOutcome,
+    results: &Outcomes,
+) -> Result<StudyResults, AnalysisError> {
+    let model = &surrogates.w;
+    let phase_two = &robust.phase_two;
+    let mut lookup = Lookup {
+        results,
+        failures: Vec::new(),
+    };
+    let training = samples(plan, &plan.fit_job_ids(), results)?;
+    let holdout = samples(plan, &plan.holdout_job_ids(), results)?;
+
+    let crossed = plan.crossed_design();
+    let (inner_runs, outer_runs) = (crossed.inner.runs().len(), crossed.outer.runs().len());
+    let mut simulated = vec![vec![f64::NAN; outer_runs]; inner_runs];
+    let candidates = robust.decision.candidates.len();
+    let blank = |n: usize| ConditionSet {
+        conditions: Vec::new(),
+        initial: vec![f64::NAN; n],
+        candidates: vec![vec![f64::NAN; n]; candidates],
+        comparisons: Vec::new(),
+    };
+    let mut validation = blank(outer_runs);
+    validation.conditions = plan.outer_conditions();
+    let extra_n = plan.extra_conditions().len();
+    let mut extra = blank(extra_n);
+    extra.conditions = plan.extra_conditions().to_vec();
+    let mut sweeps: Vec<Sweep> = SweepVariable::ALL
+        .iter()
+        .map(|&variable| {
+            let conditions = plan.sweep_conditions(variable);
+            let values = conditions
+                .iter()
+                .map(|c| match variable {
+                    SweepVariable::Speed => c.speed_kmh,
+                    SweepVariable::Radius => c.radius_m.unwrap_or(f64::INFINITY),
+                    SweepVariable::Load => c.load.fraction(),
+                })
+                .collect::<Vec<f64>>();
+            let n = values.len();
+            Sweep {
+                variable,
+                values,
+                initial: vec![f64::NAN; n],
+                candidates: vec![vec![f64::NAN; n]; candidates],
+            }
+        })
+        .collect();
+
+    let mut montecarlo_w = vec![vec![f64::NAN; plan.montecarlo_samples().len()]; candidates + 1];
+    let mut truth_seen = false;
+    let phase_one = plan.phase_one();
+    let stages = phase_one
+        .iter()
+        .map(|job| (job.id, job.stage))
+        .chain(phase_two.stages());
+    for (id, stage) in stages {
+        let slot: Option<&mut f64> = match stage {
+            Stage::Training { .. } | Stage::Holdout { .. } => None,
+            Stage::Truth { inner, outer } => {
+                truth_seen = true;
+                simulated.get_mut(inner).and_then(|row| row.get_mut(outer))
+            }
+            Stage::MonteCarlo { set, sample } => {
+                let row = match set {
+                    ParamSet::Initial => 0,
+                    ParamSet::Candidate(k) => k + 1,
+                };
+                montecarlo_w.get_mut(row).and_then(|w| w.get_mut(sample))
+            }
+            Stage::Validation { set, condition } => set_slot(&mut validation, set, condition),
+            Stage::Extra { set, condition } => set_slot(&mut extra, set, condition),
+            Stage::Sweep {
+                set,
+                variable,
+                index,
+            } => sweeps
+                .iter_mut()
+                .find(|sweep| sweep.variable == variable)
+                .and_then(|sweep| match set {
+                    ParamSet::Initial => sweep.initial.get_mut(index),
+                    ParamSet::Candidate(k) => sweep
+                        .candidates
+                        .get_mut(k)
+                        .and_then(|row| row.get_mut(index)),
+                }),
+        };
+        if let Some(slot) = slot {
+            *slot = lookup.w(id, stage)?;
+        }
+    }
+
+    let truth = if truth_seen {
+        Some(truth_check(plan, robust, simulated)?)
+    } else {
+        None
+    };
+    fill_comparisons(&mut validation)?;
+    let extra_validation = if extra_n > 0 {
+        fill_comparisons(&mut extra)?;
+        Some(extra)
+    } else {
+        None
+    };
+    let montecarlo = montecarlo(plan, robust, montecarlo_w)?;
+    let limits_confirmed = robust
+        .limits
+        .as_ref()
+        .map(|limits| confirm_limits(plan, &limits.limits, robust, results, outer_runs));
+    let points_total = inner_runs * outer_runs;
+    Ok(StudyResults {
+        name: plan.config.study.name.clone(),
+        simulations: plan.phase_one().len() + phase_two.len(),
+        training,
+        holdout,
+        surrogate: model.clone(),
+        limit_surrogates: surrogates.outputs.clone(),
+        limits_confirmed,
+        extrapolation: Extrapolation {
+            factors: SURROGATE_FACTORS.iter().map(|&s| s.to_owned()).collect(),
+            training_box: plan.training_box(),
+            robust_box: plan.robust_box(),
+            points_outside: robust.extrapolated_points,
+            points_total,
+            factors_outside: robust.extrapolated_factors.clone(),
+        },
+        robust: robust.clone(),
+        truth,
+        validation,
+        extra_validation,
+        sweeps,
+        montecarlo,
+        failures: lookup.failures,
+        runs: results
+            .iter()
+            .filter(|(id, _)| !phase_two.montecarlo.ids().contains(id))
+            .filter_map(|(id, outcome)| Some((*id, outcome.as_ref().ok()?.clone())))
+            .collect(),
+    })
+}
+
+/// The simulated worst case of every limit for each parameter set over the
+/// validation conditions (the outer array), from the runs' own outputs.
+fn confirm_limits(
+    plan: &StudyPlan,
+    limits: &[DesignLimit],
+    robust: &RobustOutcome,
+    results: &Outcomes,
+    conditions: usize,
+) -> LimitConfirmation {
+    let sets = 1 + robust.decision.candidates.len();
+    let mut values = vec![vec![vec![f64::NAN; limits.len()]; conditions]; sets];
+    // The initial suspension's validation runs need no decision: they are
+    // in phase one.
+    // The Monte Carlo stage's jobs are not validation runs.
+    for job in plan.phase_one().iter().chain(&robust.phase_two.validation) {
+        let Stage::Validation { set, condition } = job.stage else {
+            continue;
+        };
+        let row = match set {
+            ParamSet::Initial => 0,
+            ParamSet::Candidate(k) => k + 1,
+        };
+        if let (Some(slot), Some(Ok(outputs))) = (
+            values.get_mut(row).and_then(|set| set.get_mut(condition)),
+            results.get(job.id),
+        ) {
+            for (value, limit) in slot.iter_mut().zip(limits) {
+                *value = outputs.get(&limit.output).unwrap_or(f64::NAN);
+            }
+        }
+    }
+    let mut names = vec!["initial".to_owned()];
+    names.extend(robust.decision.candidates.iter().map(|c| c.name.clone()));
+    LimitConfirmation::new(limits, names, &values)
+}
+
+/// The Monte Carlo statistics of every set; `w[0]` holds the initial
+/// suspension's samples, `w[k + 1]` candidate k's. A sample whose run
+/// failed in some set is left out of every set, so the comparison stays
+/// paired.
+fn montecarlo(
+    plan: &StudyPlan,
+    robust: &RobustOutcome,
+    w: Vec<Vec<f64>>,
+) -> Result<Option<MonteCarloResults>, AnalysisError> {
+    if plan.montecarlo_samples().is_empty() {
+        return Ok(None);
+    }
+    let samples = plan.montecarlo_samples().len();
+    let complete: Vec<usize> = (0..samples)
+        .filter(|&i| w.iter().all(|set| set[i].is_finite()))
+        .collect();
+    let pick = |set: &[f64]| complete.iter().map(|&i| set[i]).collect::<Vec<f64>>();
+    let candidates: Vec<(String, f64, Vec<f64>)> = robust
+        .candidates
+        .iter()
+        .zip(&w[1..])
+        .map(|(info, set)| (info.name.clone(), info.predicted_sn, pick(set)))
+        .collect();
+    let config = &plan.config.montecarlo;
+    let mut results = crate::montecarlo::analyse(
+        &pick(&w[0]),
+        &candidates,
+        config.limit_w,
+        config.bootstrap_resamples,
+        config.seed,
+    )?;
+    results.samples_dropped = samples - complete.len();
+    Ok(Some(results))
+}
+
+fn set_slot(set: &mut ConditionSet, which: ParamSet, condition: usize) -> Option<&mut f64> {
+    match which {
+        ParamSet::Initial => set.initial.get_mut(condition),
+        ParamSet::Candidate(k) => set
+            .candidates
+            .get_mut(k)
+            .and_then(|row| row.get_mut(condition)),
+    }
+}
+
+fn fill_comparisons(set: &mut ConditionSet) -> Result<(), AnalysisError> {
+    set.comparisons = set
+        .candidates
+        .iter()
+        .map(|after| compare(&set.initial, after))
+        .collect::<Result<_, _>>()?;
+    Ok(())
+}
+
+fn truth_check(
+    plan: &StudyPlan,
+    robust: &RobustOutcome,
+    simulated: Vec<Vec<f64>>,
+) -> Result<TruthCheck, AnalysisError> {
+    let inner = inner_array(&plan.crossed_design().inner);
+    let analysis = analyze(
+        &inner,
+        &simulated,
+        plan.config.robust.goal,
+        plan.config.robust.pool_below_percent,
+    )?;
+    let pairs: Vec<(f64, f64)> = robust
+        .surrogate_w
+        .iter()
+        .flatten()
+        .copied()
+        .zip(simulated.iter().flatten().copied())
+        .collect();
+    let n = pairs.len() as f64;
+    let mean_truth = pairs.iter().map(|(_, t)| t).sum::<f64>() / n;
+    let sse: f64 = pairs.iter().map(|(s, t)| (s - t).powi(2)).sum();
+    let sst: f64 = pairs.iter().map(|(_, t)| (t - mean_truth).powi(2)).sum();
+    let sn_surrogate: Vec<f64> = robust.analysis.runs.iter().map(|run| run.sn).collect();
+    let sn_simulated: Vec<f64> = analysis.runs.iter().map(|run| run.sn).collect();
+    Ok(TruthCheck {
+        rmse: (sse / n).sqrt(),
+        max_abs: pairs.iter().map(|(s, t)| (s - t).abs()).fold(0.0, f64::max),
+        r2: 1.0 - sse / sst,
+        kendall_tau_sn: kendall_tau(&sn_surrogate, &sn_simulated)?,
+        best_run_agrees: analysis.best_run == robust.analysis.best_run,
+        main_effects_agrees: analysis.main_effects_optimum.levels
+            == robust.analysis.main_effects_optimum.levels,
+        simulated_w: simulated,
+        analysis,
+    })
+}
+
+/// Stages 4–8 in one call, for the analyzer node: assembles the results,
+/// simulates the Fig. 8 histories and renders every report file
+/// (`report.md`, `results.json`, CSVs, SVGs). The caller writes them.
+pub fn report_files(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    robust: &RobustOutcome,
+    results: &Outcomes,
+) -> Result<Vec<crate::report::ReportFile>, AnalysisError> {
+    let assembled = assemble(plan, surrogates, robust, results)?;
+    let histories = crate::report::histories(plan, &assembled)?;
+    crate::report::render(plan, &assembled, &histories)
+}
