@@ -57,6 +57,28 @@ pub fn inner_array(design: &Design) -> InnerArray {
     }
 }
 
+/// Where a predicted S/N comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SnSource {
+    /// The surrogate at that point, over the outer array.
+    Surrogate,
+    /// The additive main-effects model of the surrogate's crossed design:
+    /// the sum of the chosen levels' effects (no run of the array need sit
+    /// there, and it may differ from the surrogate at the point).
+    MainEffects,
+}
+
+impl SnSource {
+    /// How the report names it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Surrogate => "surrogate at the point",
+            Self::MainEffects => "main-effects additive model",
+        }
+    }
+}
+
 /// Where a candidate came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CandidateInfo {
@@ -66,9 +88,15 @@ pub struct CandidateInfo {
     pub origin: String,
     /// The suspension.
     pub suspension: Suspension,
-    /// S/N predicted for it: by the additive main-effects model for array
-    /// levels, by the surrogate over the outer array for the continuous one.
+    /// S/N predicted for it, by the model `predicted_by` names: the
+    /// additive main-effects model for the main-effects optimum, the
+    /// surrogate over the outer array for the others.
     pub predicted_sn: f64,
+    /// Where `predicted_sn` comes from.
+    pub predicted_by: SnSource,
+    /// S/N of the surrogate at this point over the outer array, for every
+    /// candidate alike: the one to compare candidates by.
+    pub surrogate_sn: f64,
     /// Mean W predicted likewise.
     pub predicted_mean: f64,
     /// 0-based levels of the control factors, when it sits on the array's levels.
@@ -417,6 +445,8 @@ pub fn decide(
             origin: best_origin,
             suspension: plan.inner_suspension(best),
             predicted_sn: analysis.runs[best].sn,
+            predicted_by: SnSource::Surrogate,
+            surrogate_sn: surrogate_sn(plan, model, goal, &outer, plan.inner_suspension(best)),
             predicted_mean: analysis.runs[best].mean,
             levels: crossed.inner.runs().get(best).cloned(),
             same_as: Vec::new(),
@@ -463,6 +493,8 @@ pub fn decide(
             origin,
             suspension: main_effects,
             predicted_sn: optimum.predicted_sn,
+            predicted_by: SnSource::MainEffects,
+            surrogate_sn: surrogate_sn(plan, model, goal, &outer, main_effects),
             predicted_mean: optimum.predicted_mean,
             levels: Some(optimum.levels.clone()),
             same_as: Vec::new(),
@@ -524,6 +556,8 @@ pub fn decide(
                     origin,
                     suspension: found.suspension,
                     predicted_sn: found.sn,
+                    predicted_by: SnSource::Surrogate,
+                    surrogate_sn: found.sn,
                     predicted_mean: found.mean,
                     levels: None,
                     same_as: Vec::new(),

@@ -7,7 +7,7 @@
 
 use railopt_analysis::outcomes::Outcomes;
 use railopt_analysis::report::{histories, render};
-use railopt_analysis::study::{assemble, decide, fit_surrogates};
+use railopt_analysis::study::{SnSource, assemble, decide, fit_surrogates};
 use railopt_simulator::Suspension;
 use railopt_study::study::{Job, ParamSet, Stage, StudyConfig};
 
@@ -68,6 +68,36 @@ fn reduced_study_end_to_end() {
         .max_by(|&a, &b| sn[a].total_cmp(&sn[b]).then(b.cmp(&a)))
         .unwrap();
     assert_eq!(robust.candidates[0].suspension, plan.inner_suspension(best));
+    // Every candidate says where its predicted S/N comes from, and carries
+    // the surrogate's S/N at its point, computed here independently from
+    // the W model over the outer conditions.
+    let surrogate_sn_at = |suspension: Suspension| {
+        let w: Vec<f64> = plan
+            .outer_conditions()
+            .iter()
+            .map(|condition| {
+                let x = plan.surrogate_point(&plan.case(suspension, *condition));
+                model.predict(&x).unwrap().value
+            })
+            .collect();
+        railopt_analysis::sn_ratio(plan.config.robust.goal, &w).unwrap()
+    };
+    for c in &robust.candidates {
+        let expected = surrogate_sn_at(c.suspension);
+        assert!(
+            (c.surrogate_sn - expected).abs() < 1e-9,
+            "{}: {} against {expected}",
+            c.name,
+            c.surrogate_sn
+        );
+        match c.name.as_str() {
+            "main-effects" => assert_eq!(c.predicted_by, SnSource::MainEffects),
+            _ => {
+                assert_eq!(c.predicted_by, SnSource::Surrogate);
+                assert!((c.predicted_sn - c.surrogate_sn).abs() < 1e-9, "{}", c.name);
+            }
+        }
+    }
     // The continuous optimum is at least as good as any feasible array run,
     // on the surrogate it maximised.
     let continuous = robust.continuous.as_ref().unwrap();

@@ -249,6 +249,16 @@ pub enum ModelKind {
     Flexible,
 }
 
+impl ModelKind {
+    /// The name a reader knows, as the report prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Rigid => "rigid",
+            Self::Flexible => "flexible (first bending mode)",
+        }
+    }
+}
+
 /// Which solver computes the response.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -263,6 +273,17 @@ pub enum SolverKind {
     Hybrid,
 }
 
+impl SolverKind {
+    /// The name a reader knows, as the report prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Time => "time-stepping",
+            Self::Freq => "frequency-domain",
+            Self::Hybrid => "hybrid",
+        }
+    }
+}
+
 /// Track irregularity spectrum.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -271,6 +292,16 @@ pub enum Spectrum {
     GermanHigh,
     /// German low-interference spectrum (A_v = 4.032e-7 m·rad).
     GermanLow,
+}
+
+impl Spectrum {
+    /// The name a reader knows, as the report prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::GermanHigh => "German high-interference",
+            Self::GermanLow => "German low-interference",
+        }
+    }
 }
 
 /// Ride-index method.
@@ -283,6 +314,16 @@ pub enum RideMethod {
     Filter,
 }
 
+impl RideMethod {
+    /// The name a reader knows, as the report prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Gb5599 => "GB 5599 spectral",
+            Self::Filter => "B-weighting filter",
+        }
+    }
+}
+
 /// Spectral window of the GB 5599 method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -291,6 +332,16 @@ pub enum Window {
     Hann,
     /// Rectangular window.
     Rect,
+}
+
+impl Window {
+    /// The name a reader knows, as the report prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Hann => "Hann",
+            Self::Rect => "rectangular",
+        }
+    }
 }
 
 /// Random track: spectrum, wavelength band, length and seed.

@@ -100,6 +100,16 @@ pub enum ModelMode {
     Persistent,
 }
 
+impl ModelMode {
+    /// The name the config uses and the report prints.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::PerJob => "per-job",
+            Self::Persistent => "persistent",
+        }
+    }
+}
+
 /// The `[simulator]` section of a study config, as written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

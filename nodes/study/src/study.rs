@@ -491,6 +491,54 @@ impl SweepVariable {
     pub const ALL: [SweepVariable; 3] = [Self::Speed, Self::Radius, Self::Load];
 }
 
+impl std::fmt::Display for ParamSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Initial => f.write_str("the initial suspension"),
+            Self::Candidate(k) => write!(f, "candidate {}", k + 1),
+        }
+    }
+}
+
+/// A job's stage as the report names it, counting from 1 as its tables do.
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::Training { run } => write!(f, "training run {}", run + 1),
+            Self::Holdout { run } => write!(f, "hold-out point {}", run + 1),
+            Self::Truth { inner, outer } => write!(
+                f,
+                "crossed design, inner run {} at outer run {}",
+                inner + 1,
+                outer + 1
+            ),
+            Self::Validation { set, condition } => {
+                write!(f, "validation of {set} at condition {}", condition + 1)
+            }
+            Self::Extra { set, condition } => write!(
+                f,
+                "second validation set, {set} at condition {}",
+                condition + 1
+            ),
+            Self::MonteCarlo { set, sample } => {
+                write!(f, "Monte Carlo sample {} of {set}", sample + 1)
+            }
+            Self::Sweep {
+                set,
+                variable,
+                index,
+            } => {
+                let name = match variable {
+                    SweepVariable::Speed => "speed",
+                    SweepVariable::Radius => "radius",
+                    SweepVariable::Load => "load",
+                };
+                write!(f, "{name} sweep, point {} of {set}", index + 1)
+            }
+        }
+    }
+}
+
 /// What a job is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "stage")]

@@ -40,6 +40,19 @@ pub enum Kernel {
 }
 
 impl Kernel {
+    /// The name a reader knows, as the report prints it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Gaussian => "Gaussian",
+            Self::Multiquadric => "multiquadric",
+            Self::InverseMultiquadric => "inverse multiquadric",
+            Self::Cubic => "cubic",
+            Self::ThinPlate => "thin-plate spline",
+        }
+    }
+}
+
+impl Kernel {
     /// All kernels, in a fixed order.
     pub const ALL: [Kernel; 5] = [
         Kernel::Gaussian,

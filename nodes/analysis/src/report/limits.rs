@@ -236,7 +236,8 @@ fn trade_off_figure(
             .candidates
             .iter()
             .zip(&outcome.candidate_worst)
-            .map(|(c, w)| Series::new(c.name.clone(), vec![w[closest]], vec![c.predicted_sn])),
+            // Every point at the surrogate's own S/N, so that they compare.
+            .map(|(c, w)| Series::new(c.name.clone(), vec![w[closest]], vec![c.surrogate_sn])),
     );
     let markers = [
         Marker {

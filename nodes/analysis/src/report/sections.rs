@@ -8,7 +8,7 @@ use railopt_study::study::{SURROGATE_FACTORS, SweepVariable};
 
 use super::format::{
     anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
-    fmt_suspension, response_rows, set_names, strings,
+    fmt_suspension, output_label, response_rows, set_names, strings,
 };
 use super::history::base_condition;
 use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
@@ -238,7 +238,7 @@ fn limits_conclusion(results: &StudyResults, limits: &LimitsOutcome) -> Vec<Span
     let names: Vec<String> = limits
         .limits
         .iter()
-        .map(|l| format!("{} ≤ {}", l.output, f3(l.max)))
+        .map(|l| format!("{} ≤ {}", output_label(&l.output), f3(l.max)))
         .collect();
     let mut text = format!(
         " ({}): {feasible} of {} inner runs keep them on the surrogate with a margin",
@@ -313,12 +313,13 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
                 "vehicle model".into(),
                 match &plan.simulator {
                     Simulator::Builtin => format!(
-                        "built-in, {:?} car body, {:?} solver",
-                        settings.model, settings.solver
+                        "built-in, {} car body, {} solver",
+                        settings.model.label(),
+                        settings.solver.label()
                     ),
                     Simulator::External(spec) => format!(
-                        "external (railopt-job/1, {:?}): `{}`",
-                        spec.mode,
+                        "external (railopt-job/1, {}): `{}`",
+                        spec.mode.label(),
                         spec.command.join(" ")
                     ),
                 },
@@ -326,8 +327,8 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
             vec![
                 "track".into(),
                 format!(
-                    "{:?}, wavelengths {}–{} m ({}), section {} m, seed {}",
-                    settings.track.spectrum,
+                    "{}, wavelengths {}–{} m ({}), section {} m, seed {}",
+                    settings.track.spectrum.label(),
                     settings.track.min_wavelength_m,
                     settings.track.max_wavelength_m,
                     track_band_source(settings),
@@ -346,9 +347,9 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError>
             vec![
                 "ride index".into(),
                 format!(
-                    "{:?}, {:?} window {} s, overlap {}, {}–{} Hz; per point the {} of the {} windows of a {} s record (the same at every speed); W = max(front, rear), 1 m off the centreline",
-                    settings.ride.method,
-                    settings.ride.window,
+                    "{}, {} window {} s, overlap {}, {}–{} Hz; per point the {} of the {} windows of a {} s record (the same at every speed); W = max(front, rear), 1 m off the centreline",
+                    settings.ride.method.label(),
+                    settings.ride.window.label(),
                     settings.ride.window_s,
                     settings.ride.overlap,
                     settings.ride.min_frequency_hz,
@@ -445,8 +446,9 @@ pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         vec![
             "kernel, shape c".into(),
             format!(
-                "{:?}, c = {:.4} (unit-box coordinates)",
-                results.surrogate.kernel, results.surrogate.shape
+                "{}, c = {:.4} (unit-box coordinates)",
+                results.surrogate.kernel.label(),
+                results.surrogate.shape
             ),
         ],
         vec![
@@ -749,6 +751,8 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
                 c.name.clone(),
                 fmt_suspension(&c.suspension),
                 f3(c.predicted_sn),
+                c.predicted_by.label().to_owned(),
+                f3(c.surrogate_sn),
                 f3(c.predicted_mean),
                 c.origin.clone(),
                 c.same_as.join(", "),
@@ -760,6 +764,8 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
             "candidate",
             "parameters",
             "predicted S/N",
+            "predicted by",
+            "surrogate S/N at the point",
             "predicted mean W",
             "origin",
             "same as",
@@ -776,7 +782,7 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
             robust
                 .candidates
                 .first()
-                .map_or(analysis.runs[analysis.best_run].sn, |best| best.predicted_sn)
+                .map_or(analysis.runs[analysis.best_run].sn, |best| best.surrogate_sn)
         ));
     }
     Ok(md)
@@ -791,7 +797,13 @@ pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
         return Ok(md);
     };
     let analysis = &results.robust.analysis;
-    let levels = |levels: &[usize]| levels.iter().map(|l| l + 1).collect::<Vec<_>>();
+    let levels = |levels: &[usize]| {
+        levels
+            .iter()
+            .map(|l| (l + 1).to_string())
+            .collect::<Vec<_>>()
+            .join("-")
+    };
     md.heading(2, "5. Truth check: the crossed design on the simulator");
     md.table(
         &strings(&["measure", "value"]),
@@ -817,7 +829,7 @@ pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
             vec![
                 "main-effects levels (surrogate / simulator)".into(),
                 format!(
-                    "{:?} / {:?}",
+                    "{} / {}",
                     levels(&analysis.main_effects_optimum.levels),
                     levels(&truth.analysis.main_effects_optimum.levels)
                 ),
@@ -1009,13 +1021,7 @@ pub(super) fn failures(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
         let rows: Vec<Vec<String>> = results
             .failures
             .iter()
-            .map(|f| {
-                vec![
-                    f.job.to_string(),
-                    format!("{:?}", f.stage),
-                    f.reason.clone(),
-                ]
-            })
+            .map(|f| vec![f.job.to_string(), f.stage.to_string(), f.reason.clone()])
             .collect();
         md.table(&strings(&["job", "stage", "reason"]), &rows);
     }

@@ -519,6 +519,53 @@ fn what_was_run_counts_the_simulations_and_designs() {
 }
 
 #[test]
+fn the_report_names_settings_as_a_reader_knows_them_never_by_their_code_names() {
+    let f = fixture();
+    let settings = &f.plan.config.settings;
+    let run = only_table(&section(what_was_run, &f.results));
+    let model = &run.row("vehicle model")[1];
+    assert!(
+        model.contains(&format!(
+            "{} car body, {} solver",
+            settings.model.label(),
+            settings.solver.label()
+        )),
+        "{model}"
+    );
+    assert!(run.row("track")[1].starts_with(settings.track.spectrum.label()));
+    let ride = &run.row("ride index")[1];
+    assert!(ride.starts_with(&format!(
+        "{}, {} window",
+        settings.ride.method.label(),
+        settings.ride.window.label()
+    )));
+    let surrogate = only_table(&section(surrogate, &f.results));
+    assert!(
+        surrogate.row("kernel, shape c")[1].starts_with(f.results.surrogate.kernel.label()),
+        "{:?}",
+        surrogate.row("kernel, shape c")
+    );
+    // The Debug forms of every setting, wherever they would show.
+    let debug_names: Vec<String> = [
+        format!("{:?}", settings.model),
+        format!("{:?}", settings.solver),
+        format!("{:?}", settings.track.spectrum),
+        format!("{:?}", settings.ride.method),
+        format!("{:?}", f.results.surrogate.kernel),
+    ]
+    .into_iter()
+    .filter(|name| name.chars().any(|c| c.is_ascii_uppercase()))
+    .collect();
+    for table in [&run, &surrogate] {
+        for row in &table.rows {
+            for name in &debug_names {
+                assert!(!row[1].contains(name.as_str()), "{name} in {row:?}");
+            }
+        }
+    }
+}
+
+#[test]
 fn training_tables_list_every_sample() {
     let results = &fixture().results;
     let s = section(training_samples, results);
@@ -1200,7 +1247,7 @@ fn failures_are_listed_with_their_stage_and_reason() {
     assert_eq!(table.rows.len(), 2);
     for (row, failure) in table.rows.iter().zip(&failed.failures) {
         assert_eq!(num(&row[0]) as u64, failure.job);
-        assert_eq!(row[1], format!("{:?}", failure.stage));
+        assert_eq!(row[1], failure.stage.to_string());
         assert_eq!(row[2], failure.reason);
     }
     let md = section(conclusions, &failed).markdown();
