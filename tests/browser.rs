@@ -292,15 +292,10 @@ fn f(value: &Value) -> f64 {
 }
 
 #[test]
+#[ignore = "needs Chromium on PATH (.ci/run installs it and runs the ignored tests)"]
 fn the_html_report_loads_offline_in_chromium_with_every_figure_and_prints() {
-    let Some(executable) = chromium() else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "chromium is missing under CI (.ci/run installs it)"
-        );
-        println!("skipped: no chromium on PATH (apt-get install chromium)");
-        return;
-    };
+    let executable = chromium()
+        .expect("no chromium on PATH: install it (apt-get install chromium) to run this test");
     let dir = tempfile::tempdir().expect("scratch dir");
     let out = dir.path().join("out");
     let config = dir.path().join("study.toml");

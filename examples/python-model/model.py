@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """A small external vehicle model for railopt, in plain Python.
 
-It speaks railopt's job protocol, railopt-job/1 (see ../job-protocol.md):
+It speaks railopt's job protocol, railopt-job/1 (see ../../docs/job-protocol.md):
 every line on stdin is one job, every line on stdout is its result. Run as
 `python3 model.py` it serves jobs until stdin ends, so the same script works
 in both of railopt's modes ("persistent": one process for many jobs;

@@ -2,7 +2,7 @@
 # Template: a commercial multibody code (SIMPACK, VAMPIRE, GENSYS, Universal
 # Mechanism, ...) as railopt's external model, one process per job
 # (`mode = "per-job"`). railopt writes one job (railopt-job/1, see
-# ../job-protocol.md) to stdin and reads one result from stdout.
+# ../../docs/job-protocol.md) to stdin and reads one result from stdout.
 #
 # The three steps below are what to adapt: write the code's input file from
 # the job, run the code in batch mode, parse its output. As shipped, the

@@ -6,7 +6,7 @@
 //! study config writes them (track seed included). A result is one JSON
 //! object: the job id, `w` (required, finite) and any further finite
 //! numeric outputs. The full rules, with the failure handling around them,
-//! are in `examples/job-protocol.md`.
+//! are in `docs/job-protocol.md`.
 //!
 //! This module is text in, values out: building and reading the messages,
 //! checking the `[simulator]` section. Running a model's processes is the
