@@ -63,7 +63,7 @@ fn consumer(
         .config(config)
         .create::<ipc::Service>()
         .map_err(fail("node", "creating"))?;
-    let accepted = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
+    let accepted = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?;
     let sub = accepted
         .subscriber_builder()
         .create()
@@ -76,13 +76,13 @@ fn consumer(
         .map_err(fail(msg::ACCEPTED, "listener"))?;
     drop(steady_umask);
     msg::announce_consumer(&node)?;
-    let decision = msg::open_pubsub::<ipc::Service, DecisionWire>(&node, &msg::DECISION_SPEC)?;
+    let decision = msg::open_pubsub(&node, &msg::DECISION_TOPIC)?;
     let decision_pub = msg::blocking_publisher(&decision, msg::DECISION)?;
     let decision_notifier = msg::open_event(&node, msg::DECISION)?
         .notifier_builder()
         .create()
         .map_err(fail(msg::DECISION, "n"))?;
-    let complete = msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)?;
+    let complete = msg::open_pubsub(&node, &msg::COMPLETE_TOPIC)?;
     let complete_pub = msg::blocking_publisher(&complete, msg::COMPLETE)?;
     let complete_notifier = msg::open_event(&node, msg::COMPLETE)?
         .notifier_builder()
@@ -365,9 +365,8 @@ fn a_peer_with_another_schema_version_fails_to_connect_and_says_so() {
             .config(&config)
             .create::<ipc::Service>()
             .expect("node");
-        let _v1 = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::RESULTS_SPEC)
-            .expect("v1 opens");
-        let v2 = msg::open_pubsub::<ipc::Service, JobResultV2>(&node, &msg::RESULTS_SPEC);
+        let _v1 = msg::open_pubsub(&node, &msg::RESULTS_TOPIC).expect("v1 opens");
+        let v2 = msg::open_pubsub(&node, &msg::RESULTS_TOPIC.with_payload::<JobResultV2>());
         let Err(error) = v2 else {
             panic!("a v2 peer must not connect to a v1 service");
         };

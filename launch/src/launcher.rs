@@ -412,10 +412,8 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
             .config(&config)
             .create::<ipc::Service>()
             .map_err(fail("node", "creating the launcher node"))?;
-        let status_sub = msg::subscriber(
-            &msg::open_pubsub::<ipc::Service, StudyStatus>(&node, &msg::STATUS_SPEC)?,
-            msg::STATUS,
-        )?;
+        let status_sub =
+            msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
         let status_listener = msg::listener(&node, msg::STATUS)?;
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()

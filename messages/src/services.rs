@@ -68,78 +68,104 @@ pub struct PubSubSpec {
     pub safe_overflow: bool,
 }
 
+/// One publish-subscribe service: its limits and the one payload type it
+/// carries, so that a node opens it by name alone and cannot pair it with
+/// another type by mistake.
+#[derive(Debug)]
+pub struct Topic<T> {
+    /// The service's name and limits.
+    pub spec: PubSubSpec,
+    payload: core::marker::PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    /// The service of `spec`, carrying `T`.
+    pub const fn new(spec: PubSubSpec) -> Self {
+        Self {
+            spec,
+            payload: core::marker::PhantomData,
+        }
+    }
+
+    /// The same service declared with another payload: what a peer of
+    /// another schema version does, for tests of the schema check.
+    pub const fn with_payload<U>(&self) -> Topic<U> {
+        Topic::new(self.spec)
+    }
+}
+
 /// [`RESULTS`]: workers → planner; never drops.
-pub const RESULTS_SPEC: PubSubSpec = PubSubSpec {
+pub const RESULTS_TOPIC: Topic<JobResult> = Topic::new(PubSubSpec {
     name: RESULTS,
     max_publishers: RESULTS_MAX_PUBLISHERS,
     max_subscribers: RESULTS_MAX_SUBSCRIBERS,
     buffer: RESULT_BUFFER,
     history: 0,
     safe_overflow: false,
-};
+});
 /// [`ACCEPTED`]: planner → fitter, analyzer; never drops.
-pub const ACCEPTED_SPEC: PubSubSpec = PubSubSpec {
+pub const ACCEPTED_TOPIC: Topic<JobResult> = Topic::new(PubSubSpec {
     name: ACCEPTED,
     max_publishers: ACCEPTED_MAX_PUBLISHERS,
     max_subscribers: ACCEPTED_MAX_SUBSCRIBERS,
     buffer: ACCEPTED_BUFFER,
     history: 0,
     safe_overflow: false,
-};
+});
 /// [`FIT_TASK`]: planner → fitter, history 1 for a late fitter.
-pub const FIT_TASK_SPEC: PubSubSpec = PubSubSpec {
+pub const FIT_TASK_TOPIC: Topic<FitTaskWire> = Topic::new(PubSubSpec {
     name: FIT_TASK,
     max_publishers: FIT_TASK_MAX_PUBLISHERS,
     max_subscribers: FIT_TASK_MAX_SUBSCRIBERS,
     buffer: FIT_TASK_BUFFER,
     history: FIT_TASK_HISTORY,
     safe_overflow: false,
-};
+});
 /// [`SIMULATOR`]: planner → workers, history 1 for workers that join late.
-pub const SIMULATOR_SPEC: PubSubSpec = PubSubSpec {
+pub const SIMULATOR_TOPIC: Topic<SimulatorWire> = Topic::new(PubSubSpec {
     name: SIMULATOR,
     max_publishers: SIMULATOR_MAX_PUBLISHERS,
     max_subscribers: SIMULATOR_MAX_SUBSCRIBERS,
     buffer: SIMULATOR_BUFFER,
     history: SIMULATOR_HISTORY,
     safe_overflow: false,
-};
+});
 /// [`MODEL`]: fitter → analyzer, history 1 for late subscribers.
-pub const MODEL_SPEC: PubSubSpec = PubSubSpec {
+pub const MODEL_TOPIC: Topic<ModelWire> = Topic::new(PubSubSpec {
     name: MODEL,
     max_publishers: MODEL_MAX_PUBLISHERS,
     max_subscribers: MODEL_MAX_SUBSCRIBERS,
     buffer: MODEL_BUFFER,
     history: MODEL_HISTORY,
     safe_overflow: false,
-};
+});
 /// [`DECISION`]: analyzer → planner.
-pub const DECISION_SPEC: PubSubSpec = PubSubSpec {
+pub const DECISION_TOPIC: Topic<DecisionWire> = Topic::new(PubSubSpec {
     name: DECISION,
     max_publishers: DECISION_MAX_PUBLISHERS,
     max_subscribers: DECISION_MAX_SUBSCRIBERS,
     buffer: DECISION_BUFFER,
     history: DECISION_HISTORY,
     safe_overflow: false,
-};
+});
 /// [`COMPLETE`]: analyzer → planner.
-pub const COMPLETE_SPEC: PubSubSpec = PubSubSpec {
+pub const COMPLETE_TOPIC: Topic<Completion> = Topic::new(PubSubSpec {
     name: COMPLETE,
     max_publishers: COMPLETE_MAX_PUBLISHERS,
     max_subscribers: COMPLETE_MAX_SUBSCRIBERS,
     buffer: COMPLETE_BUFFER,
     history: COMPLETE_BUFFER,
     safe_overflow: false,
-};
+});
 /// [`STATUS`]: planner → everyone; latest wins (safe overflow on).
-pub const STATUS_SPEC: PubSubSpec = PubSubSpec {
+pub const STATUS_TOPIC: Topic<StudyStatus> = Topic::new(PubSubSpec {
     name: STATUS,
     max_publishers: STATUS_MAX_PUBLISHERS,
     max_subscribers: STATUS_MAX_SUBSCRIBERS,
     buffer: STATUS_BUFFER,
     history: STATUS_HISTORY,
     safe_overflow: true,
-};
+});
 
 /// Event ids used on the companion event services.
 pub mod event_id {
@@ -157,11 +183,13 @@ fn service_name(name: &'static str) -> Result<ServiceName, MessageError> {
     ServiceName::new(name).map_err(|e| ipc_error(name, "naming the service", e))
 }
 
-/// Opens (or creates) a publish-subscribe service with the limits of `spec`.
+/// Opens (or creates) the publish-subscribe service of `topic`, with its
+/// limits and payload.
 pub fn open_pubsub<S: Service, T: Debug + ZeroCopySend>(
     node: &Node<S>,
-    spec: &PubSubSpec,
+    topic: &Topic<T>,
 ) -> Result<publish_subscribe::PortFactory<S, T, ()>, MessageError> {
+    let spec = &topic.spec;
     node.service_builder(&service_name(spec.name)?)
         .publish_subscribe::<T>()
         .max_publishers(spec.max_publishers)

@@ -25,8 +25,8 @@ use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
 use railopt_messages::convert::fit::decode_surrogates;
 use railopt_messages::{
-    self as msg, Completion, DecisionWire, JobResult, MessageError, ModelWire, StudyStatus,
-    event_id, fail, study_state, text_of, wire_text,
+    self as msg, Completion, DecisionWire, JobResult, MessageError, event_id, fail, study_state,
+    text_of, wire_text,
 };
 use railopt_study::study::StudyPlan;
 use railopt_surrogate::Surrogates;
@@ -158,30 +158,24 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let node = msg::join_study::<S>(config, "railopt-analyzer")?;
-    let accepted_sub = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?
+    let accepted_sub = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?
         .subscriber_builder()
         .buffer_size(msg::ACCEPTED_BUFFER)
         .create()
         .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
     let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
     msg::announce_consumer(&node)?;
-    let model_sub = msg::subscriber(
-        &msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?,
-        msg::MODEL,
-    )?;
+    let model_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::MODEL_TOPIC)?, msg::MODEL)?;
     let model_listener = msg::listener(&node, msg::MODEL)?;
-    let status_sub = msg::subscriber(
-        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
-        msg::STATUS,
-    )?;
+    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
     let status_listener = msg::listener(&node, msg::STATUS)?;
     let decision_pub = msg::blocking_publisher(
-        &msg::open_pubsub::<S, DecisionWire>(&node, &msg::DECISION_SPEC)?,
+        &msg::open_pubsub(&node, &msg::DECISION_TOPIC)?,
         msg::DECISION,
     )?;
     let decision_notifier = msg::notifier(&node, msg::DECISION)?;
     let complete_pub = msg::blocking_publisher(
-        &msg::open_pubsub::<S, Completion>(&node, &msg::COMPLETE_SPEC)?,
+        &msg::open_pubsub(&node, &msg::COMPLETE_TOPIC)?,
         msg::COMPLETE,
     )?;
     let complete_notifier = msg::notifier(&node, msg::COMPLETE)?;

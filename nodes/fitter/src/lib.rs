@@ -18,8 +18,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
 use railopt_messages::{
-    self as msg, FitTaskWire, JobResult, MessageError, ModelWire, StudyStatus, event_id, fail,
-    status, study_state, text_of,
+    self as msg, JobResult, MessageError, event_id, fail, status, study_state, text_of,
 };
 
 use railopt_messages::convert::fit::{decode_task, encode_failure, encode_surrogates};
@@ -49,7 +48,7 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let node = msg::join_study::<S>(config, "railopt-fitter")?;
-    let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
+    let accepted = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?;
     let accepted_sub = accepted
         .subscriber_builder()
         .buffer_size(msg::ACCEPTED_BUFFER)
@@ -57,13 +56,10 @@ where
         .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
     let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
     msg::announce_consumer(&node)?;
-    let model_service = msg::open_pubsub::<S, ModelWire>(&node, &msg::MODEL_SPEC)?;
+    let model_service = msg::open_pubsub(&node, &msg::MODEL_TOPIC)?;
     let model_pub = msg::blocking_publisher(&model_service, msg::MODEL)?;
     let model_notifier = msg::notifier(&node, msg::MODEL)?;
-    let status_sub = msg::subscriber(
-        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
-        msg::STATUS,
-    )?;
+    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
     let status_listener = msg::listener(&node, msg::STATUS)?;
 
     let wanted: std::collections::BTreeSet<u64> = task.job_ids().collect();
@@ -147,14 +143,11 @@ where
 {
     let node = msg::join_study::<S>(config, "railopt-fitter-task")?;
     let task_sub = msg::subscriber(
-        &msg::open_pubsub::<S, FitTaskWire>(&node, &msg::FIT_TASK_SPEC)?,
+        &msg::open_pubsub(&node, &msg::FIT_TASK_TOPIC)?,
         msg::FIT_TASK,
     )?;
     let task_listener = msg::listener(&node, msg::FIT_TASK)?;
-    let status_sub = msg::subscriber(
-        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
-        msg::STATUS,
-    )?;
+    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
     let status_listener = msg::listener(&node, msg::STATUS)?;
     let mut check = || -> Result<ControlFlow<FitTask>, FitterError> {
         if let Some(sample) = task_sub

@@ -41,8 +41,7 @@ use iceoryx2::service::port_factory::server::ServerCreateError;
 use railopt_messages::convert::case::encode_simulator;
 use railopt_messages::convert::fit::encode_task;
 use railopt_messages::{
-    self as msg, Completion, DecisionWire, FitTaskWire, JobResult, MessageError, SimulatorWire,
-    StudyStatus, event_id, fail,
+    self as msg, Completion, DecisionWire, JobResult, MessageError, StudyStatus, event_id, fail,
 };
 use railopt_simulator::SimulationCase;
 
@@ -342,26 +341,26 @@ where
     let work_listener = msg::listener(&node, msg::WORK_EVENT)?;
     let reply_notifier = msg::notifier(&node, msg::WORK_REPLY_EVENT)?;
 
-    let results = msg::open_pubsub::<S, JobResult>(&node, &msg::RESULTS_SPEC)?;
+    let results = msg::open_pubsub(&node, &msg::RESULTS_TOPIC)?;
     let results_sub = results
         .subscriber_builder()
         .buffer_size(msg::RESULT_BUFFER)
         .create()
         .map_err(fail(msg::RESULTS, "creating a subscriber"))?;
 
-    let accepted = msg::open_pubsub::<S, JobResult>(&node, &msg::ACCEPTED_SPEC)?;
+    let accepted = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?;
     let accepted_pub = msg::blocking_publisher(&accepted, msg::ACCEPTED)?;
     let accepted_notifier = msg::notifier(&node, msg::ACCEPTED)?;
 
-    let decision = msg::open_pubsub::<S, DecisionWire>(&node, &msg::DECISION_SPEC)?;
+    let decision = msg::open_pubsub(&node, &msg::DECISION_TOPIC)?;
     let decision_sub = msg::subscriber(&decision, msg::DECISION)?;
     let decision_listener = msg::listener(&node, msg::DECISION)?;
 
-    let complete = msg::open_pubsub::<S, Completion>(&node, &msg::COMPLETE_SPEC)?;
+    let complete = msg::open_pubsub(&node, &msg::COMPLETE_TOPIC)?;
     let complete_sub = msg::subscriber(&complete, msg::COMPLETE)?;
     let complete_listener = msg::listener(&node, msg::COMPLETE)?;
 
-    let status_service = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?;
+    let status_service = msg::open_pubsub(&node, &msg::STATUS_TOPIC)?;
     let status_pub = status_service
         .publisher_builder()
         .create()
@@ -370,7 +369,7 @@ where
 
     // The fitter's task, once, with history: a fitter started before or
     // after this planner receives it from the service.
-    let fit_task_service = msg::open_pubsub::<S, FitTaskWire>(&node, &msg::FIT_TASK_SPEC)?;
+    let fit_task_service = msg::open_pubsub(&node, &msg::FIT_TASK_TOPIC)?;
     let fit_task_pub = msg::blocking_publisher(&fit_task_service, msg::FIT_TASK)?;
     if let Some(task) = plan.fit_task() {
         let wire = encode_task(&task)?;
@@ -388,7 +387,7 @@ where
 
     // The study's simulator, once, with history: a worker that joins at
     // any time learns from it which model runs the jobs.
-    let simulator_service = msg::open_pubsub::<S, SimulatorWire>(&node, &msg::SIMULATOR_SPEC)?;
+    let simulator_service = msg::open_pubsub(&node, &msg::SIMULATOR_TOPIC)?;
     let simulator_pub = msg::blocking_publisher(&simulator_service, msg::SIMULATOR)?;
     let simulator_wire = encode_simulator(&plan.simulator())
         .map_err(|e| PlannerError::StudyFailed(e.to_string()))?;

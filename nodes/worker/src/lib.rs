@@ -27,8 +27,8 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
 use iceoryx2::service::Service;
 use railopt_messages::{
-    self as msg, CaseWire, JobResult, MessageError, RunOutputs, SimulatorWire, StudyStatus, Wake,
-    WorkReply, WorkRequest, event_id, fail, reply_kind, status, study_state, wire_text,
+    self as msg, CaseWire, JobResult, MessageError, RunOutputs, Wake, WorkReply, WorkRequest,
+    event_id, fail, reply_kind, status, study_state, wire_text,
 };
 
 use railopt_messages::convert::case::{decode_case, decode_simulator, encode_outputs};
@@ -83,14 +83,11 @@ where
 {
     let node: Node<S> = msg::join_study::<S>(config, "railopt-worker-setup")?;
     let simulator_sub = msg::subscriber(
-        &msg::open_pubsub::<S, SimulatorWire>(&node, &msg::SIMULATOR_SPEC)?,
+        &msg::open_pubsub(&node, &msg::SIMULATOR_TOPIC)?,
         msg::SIMULATOR,
     )?;
     let simulator_listener = msg::listener(&node, msg::SIMULATOR)?;
-    let status_sub = msg::subscriber(
-        &msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?,
-        msg::STATUS,
-    )?;
+    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
     let status_listener = msg::listener(&node, msg::STATUS)?;
     let mut check = || -> Result<ControlFlow<Option<railopt_simulator::Simulator>>, WorkerError> {
         if let Some(sample) = simulator_sub
@@ -264,9 +261,9 @@ where
         .notifier_builder()
         .create()
         .map_err(fail(msg::WORK_EVENT, "creating a notifier"))?;
-    let results = msg::open_pubsub::<S, JobResult>(&node, &msg::RESULTS_SPEC)?;
+    let results = msg::open_pubsub(&node, &msg::RESULTS_TOPIC)?;
     let publisher = msg::blocking_publisher(&results, msg::RESULTS)?;
-    let status_service = msg::open_pubsub::<S, StudyStatus>(&node, &msg::STATUS_SPEC)?;
+    let status_service = msg::open_pubsub(&node, &msg::STATUS_TOPIC)?;
     let status_sub = status_service
         .subscriber_builder()
         .create()

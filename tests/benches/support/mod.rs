@@ -2,7 +2,7 @@
 //! study's consumers.
 
 use iceoryx2::prelude::ipc;
-use railopt_messages::{self as msg, JobResult};
+use railopt_messages::{self as msg};
 use railopt_planner::{FixedPlan, PlannedJob};
 
 /// `n` jobs of the default case, for runs whose workers do not simulate.
@@ -30,7 +30,7 @@ pub fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::t
         .config(config)
         .create::<ipc::Service>()
         .expect("node");
-    let sub = msg::open_pubsub::<ipc::Service, JobResult>(&node, &msg::ACCEPTED_SPEC)
+    let sub = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)
         .expect("accepted")
         .subscriber_builder()
         .create()
@@ -41,8 +41,7 @@ pub fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::t
     drop(steady_umask);
     msg::announce_consumer(&node).expect("announce");
     let complete = msg::blocking_publisher(
-        &msg::open_pubsub::<ipc::Service, Completion>(&node, &msg::COMPLETE_SPEC)
-            .expect("complete"),
+        &msg::open_pubsub(&node, &msg::COMPLETE_TOPIC).expect("complete"),
         msg::COMPLETE,
     )
     .expect("publisher");
