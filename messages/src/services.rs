@@ -222,6 +222,55 @@ pub fn blocking_publisher<S: Service, T: Debug + ZeroCopySend>(
         .map_err(|e| ipc_error(name, "creating a publisher", e))
 }
 
+/// What a node reads from a topic: its subscriber, and the listener of the
+/// companion event its WaitSet sleeps on.
+pub struct Inbox<S: Service, T: Debug + ZeroCopySend + 'static> {
+    /// Samples of the topic.
+    pub subscriber: Subscriber<S, T, ()>,
+    /// Woken when a peer announces a sample.
+    pub listener: Listener<S>,
+}
+
+/// What a node sends on a topic: a publisher that never drops, and the
+/// notifier that announces each sample.
+pub struct Outbox<S: Service, T: Debug + ZeroCopySend + 'static> {
+    /// Never drops: blocking backpressure.
+    pub publisher: Publisher<S, T, ()>,
+    /// Announces a sample to the topic's listeners.
+    pub notifier: Notifier<S>,
+}
+
+/// Opens `topic` for reading: its subscriber (with the topic's buffer) and
+/// its listener, in one call.
+pub fn inbox<S: Service, T: Debug + ZeroCopySend + 'static>(
+    node: &Node<S>,
+    topic: &Topic<T>,
+) -> Result<Inbox<S, T>, MessageError> {
+    let name = topic.spec.name;
+    let subscriber = open_pubsub(node, topic)?
+        .subscriber_builder()
+        .buffer_size(topic.spec.buffer)
+        .create()
+        .map_err(|e| ipc_error(name, "creating a subscriber", e))?;
+    Ok(Inbox {
+        subscriber,
+        listener: listener(node, name)?,
+    })
+}
+
+/// Opens `topic` for sending: a publisher that never drops and the
+/// notifier that announces each sample, in one call.
+pub fn outbox<S: Service, T: Debug + ZeroCopySend + 'static>(
+    node: &Node<S>,
+    topic: &Topic<T>,
+) -> Result<Outbox<S, T>, MessageError> {
+    let name = topic.spec.name;
+    Ok(Outbox {
+        publisher: blocking_publisher(&open_pubsub(node, topic)?, name)?,
+        notifier: notifier(node, name)?,
+    })
+}
+
 /// Request-response factory type of the work service.
 pub type WorkFactory<S> = request_response::PortFactory<S, WorkRequest, (), WorkReply, ()>;
 

@@ -158,27 +158,27 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let node = msg::join_study::<S>(config, "railopt-analyzer")?;
-    let accepted_sub = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?
-        .subscriber_builder()
-        .buffer_size(msg::ACCEPTED_BUFFER)
-        .create()
-        .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
-    let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
+    let msg::Inbox {
+        subscriber: accepted_sub,
+        listener: accepted_listener,
+    } = msg::inbox(&node, &msg::ACCEPTED_TOPIC)?;
     msg::announce_consumer(&node)?;
-    let model_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::MODEL_TOPIC)?, msg::MODEL)?;
-    let model_listener = msg::listener(&node, msg::MODEL)?;
-    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
-    let status_listener = msg::listener(&node, msg::STATUS)?;
-    let decision_pub = msg::blocking_publisher(
-        &msg::open_pubsub(&node, &msg::DECISION_TOPIC)?,
-        msg::DECISION,
-    )?;
-    let decision_notifier = msg::notifier(&node, msg::DECISION)?;
-    let complete_pub = msg::blocking_publisher(
-        &msg::open_pubsub(&node, &msg::COMPLETE_TOPIC)?,
-        msg::COMPLETE,
-    )?;
-    let complete_notifier = msg::notifier(&node, msg::COMPLETE)?;
+    let msg::Inbox {
+        subscriber: model_sub,
+        listener: model_listener,
+    } = msg::inbox(&node, &msg::MODEL_TOPIC)?;
+    let msg::Inbox {
+        subscriber: status_sub,
+        listener: status_listener,
+    } = msg::inbox(&node, &msg::STATUS_TOPIC)?;
+    let msg::Outbox {
+        publisher: decision_pub,
+        notifier: decision_notifier,
+    } = msg::outbox(&node, &msg::DECISION_TOPIC)?;
+    let msg::Outbox {
+        publisher: complete_pub,
+        notifier: complete_notifier,
+    } = msg::outbox(&node, &msg::COMPLETE_TOPIC)?;
 
     let complete = |ok: bool, message: &str| -> Result<(), AnalyzerError> {
         let receivers = complete_pub

@@ -48,19 +48,19 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let node = msg::join_study::<S>(config, "railopt-fitter")?;
-    let accepted = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?;
-    let accepted_sub = accepted
-        .subscriber_builder()
-        .buffer_size(msg::ACCEPTED_BUFFER)
-        .create()
-        .map_err(fail(msg::ACCEPTED, "creating a subscriber"))?;
-    let accepted_listener = msg::listener(&node, msg::ACCEPTED)?;
+    let msg::Inbox {
+        subscriber: accepted_sub,
+        listener: accepted_listener,
+    } = msg::inbox(&node, &msg::ACCEPTED_TOPIC)?;
     msg::announce_consumer(&node)?;
-    let model_service = msg::open_pubsub(&node, &msg::MODEL_TOPIC)?;
-    let model_pub = msg::blocking_publisher(&model_service, msg::MODEL)?;
-    let model_notifier = msg::notifier(&node, msg::MODEL)?;
-    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
-    let status_listener = msg::listener(&node, msg::STATUS)?;
+    let msg::Outbox {
+        publisher: model_pub,
+        notifier: model_notifier,
+    } = msg::outbox(&node, &msg::MODEL_TOPIC)?;
+    let msg::Inbox {
+        subscriber: status_sub,
+        listener: status_listener,
+    } = msg::inbox(&node, &msg::STATUS_TOPIC)?;
 
     let wanted: std::collections::BTreeSet<u64> = task.job_ids().collect();
     let mut results = BTreeMap::new();
@@ -142,13 +142,14 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let node = msg::join_study::<S>(config, "railopt-fitter-task")?;
-    let task_sub = msg::subscriber(
-        &msg::open_pubsub(&node, &msg::FIT_TASK_TOPIC)?,
-        msg::FIT_TASK,
-    )?;
-    let task_listener = msg::listener(&node, msg::FIT_TASK)?;
-    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
-    let status_listener = msg::listener(&node, msg::STATUS)?;
+    let msg::Inbox {
+        subscriber: task_sub,
+        listener: task_listener,
+    } = msg::inbox(&node, &msg::FIT_TASK_TOPIC)?;
+    let msg::Inbox {
+        subscriber: status_sub,
+        listener: status_listener,
+    } = msg::inbox(&node, &msg::STATUS_TOPIC)?;
     let mut check = || -> Result<ControlFlow<FitTask>, FitterError> {
         if let Some(sample) = task_sub
             .receive()

@@ -352,13 +352,14 @@ where
     let accepted_pub = msg::blocking_publisher(&accepted, msg::ACCEPTED)?;
     let accepted_notifier = msg::notifier(&node, msg::ACCEPTED)?;
 
-    let decision = msg::open_pubsub(&node, &msg::DECISION_TOPIC)?;
-    let decision_sub = msg::subscriber(&decision, msg::DECISION)?;
-    let decision_listener = msg::listener(&node, msg::DECISION)?;
-
-    let complete = msg::open_pubsub(&node, &msg::COMPLETE_TOPIC)?;
-    let complete_sub = msg::subscriber(&complete, msg::COMPLETE)?;
-    let complete_listener = msg::listener(&node, msg::COMPLETE)?;
+    let msg::Inbox {
+        subscriber: decision_sub,
+        listener: decision_listener,
+    } = msg::inbox(&node, &msg::DECISION_TOPIC)?;
+    let msg::Inbox {
+        subscriber: complete_sub,
+        listener: complete_listener,
+    } = msg::inbox(&node, &msg::COMPLETE_TOPIC)?;
 
     let status_service = msg::open_pubsub(&node, &msg::STATUS_TOPIC)?;
     let status_pub = status_service
