@@ -63,18 +63,10 @@ fn consumer(
         .config(config)
         .create::<ipc::Service>()
         .map_err(fail("node", "creating"))?;
-    let accepted = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)?;
-    let sub = accepted
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::ACCEPTED, "sub"))?;
-    let event = msg::open_event(&node, msg::ACCEPTED)?;
-    let steady_umask = msg::umask::hold();
-    let listener = event
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::ACCEPTED, "listener"))?;
-    drop(steady_umask);
+    let msg::Inbox {
+        subscriber: sub,
+        listener,
+    } = msg::inbox(&node, &msg::ACCEPTED_TOPIC)?;
     msg::announce_consumer(&node)?;
     let decision = msg::open_pubsub(&node, &msg::DECISION_TOPIC)?;
     let decision_pub = msg::blocking_publisher(&decision, msg::DECISION)?;

@@ -50,12 +50,19 @@ fn external_config(
 
 /// Writes the built-in model's default limits into the config at `path`.
 fn with_builtin_limits(path: &Path) {
+    with_limits(
+        path,
+        railopt_study::constraints::BUILTIN_LIMITS
+            .iter()
+            .map(|(output, max, _)| ((*output).to_owned(), toml::Value::Float(*max)))
+            .collect(),
+    );
+}
+
+/// Sets `[constraints.limits]` of the config at `path` to `limits`.
+fn with_limits(path: &Path, limits: toml::Table) {
     let text = std::fs::read_to_string(path).expect("read config");
     let mut config: toml::Table = toml::from_str(&text).expect("TOML");
-    let limits: toml::Table = railopt_study::constraints::BUILTIN_LIMITS
-        .iter()
-        .map(|(output, max, _)| ((*output).to_owned(), toml::Value::Float(*max)))
-        .collect();
     let constraints = config
         .entry("constraints")
         .or_insert_with(|| toml::Value::Table(toml::Table::new()))
@@ -328,14 +335,11 @@ fn a_result_without_a_limits_output_is_a_failed_attempt_retried_then_fatal() {
         ];
         command.extend(extra.iter().map(|s| (*s).to_owned()));
         let path = external_config(dir.path(), name, &command, "persistent", 30.0);
-        let mut config: toml::Table =
-            toml::from_str(&std::fs::read_to_string(&path).expect("read")).expect("TOML");
         // Far above any body acceleration: the limit never binds.
-        let limits: toml::Table = toml::from_str("rms_body_m_s2 = 100.0").expect("TOML");
-        let mut constraints = toml::Table::new();
-        constraints.insert("limits".into(), toml::Value::Table(limits));
-        config.insert("constraints".into(), toml::Value::Table(constraints));
-        std::fs::write(&path, toml::to_string(&config).expect("serialises")).expect("write");
+        with_limits(
+            &path,
+            toml::from_str("rms_body_m_s2 = 100.0").expect("TOML"),
+        );
         path
     };
 

@@ -249,13 +249,7 @@ where
         .client_builder()
         .create()
         .map_err(fail(msg::WORK, "creating a client"))?;
-    let reply_event = msg::open_event(&node, msg::WORK_REPLY_EVENT)?;
-    let steady_umask = msg::umask::hold();
-    let listener: Listener<S> = reply_event
-        .listener_builder()
-        .create()
-        .map_err(fail(msg::WORK_REPLY_EVENT, "creating a listener"))?;
-    drop(steady_umask);
+    let listener: Listener<S> = msg::listener(&node, msg::WORK_REPLY_EVENT)?;
     let work_event = msg::open_event(&node, msg::WORK_EVENT)?;
     let work_notifier = work_event
         .notifier_builder()

@@ -30,15 +30,10 @@ pub fn count_and_complete(config: &iceoryx2::config::Config, n: usize) -> std::t
         .config(config)
         .create::<ipc::Service>()
         .expect("node");
-    let sub = msg::open_pubsub(&node, &msg::ACCEPTED_TOPIC)
-        .expect("accepted")
-        .subscriber_builder()
-        .create()
-        .expect("subscriber");
-    let event = msg::open_event(&node, msg::ACCEPTED).expect("event");
-    let steady_umask = msg::umask::hold();
-    let listener = event.listener_builder().create().expect("listener");
-    drop(steady_umask);
+    let msg::Inbox {
+        subscriber: sub,
+        listener,
+    } = msg::inbox(&node, &msg::ACCEPTED_TOPIC).expect("accepted");
     msg::announce_consumer(&node).expect("announce");
     let complete = msg::blocking_publisher(
         &msg::open_pubsub(&node, &msg::COMPLETE_TOPIC).expect("complete"),
