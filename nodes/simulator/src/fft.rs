@@ -63,18 +63,22 @@ thread_local! {
     // holds plans builds a new one from them, and a plan built that way can
     // round differently in the last bit, which would make a run's result
     // depend on what ran before it on the thread.
-    static INVERSE: RefCell<Plans<dyn ComplexToReal<f64>>> = RefCell::default();
-    static FORWARD: RefCell<Plans<dyn RealToComplex<f64>>> = RefCell::default();
+    /// A thread's inverse real FFT plans, by length ([`inverse_plan`]).
+    static INVERSE_FFT_PLANS: RefCell<Plans<dyn ComplexToReal<f64>>> = RefCell::default();
+    /// A thread's forward real FFT plans, by length ([`forward_plan`]).
+    static FORWARD_FFT_PLANS: RefCell<Plans<dyn RealToComplex<f64>>> = RefCell::default();
 }
 
 /// The inverse real FFT of length n, planned once per thread.
 pub fn inverse_plan(n: usize) -> Arc<dyn ComplexToReal<f64>> {
-    INVERSE.with_borrow_mut(|plans| plans.get(n, || RealFftPlanner::new().plan_fft_inverse(n)))
+    INVERSE_FFT_PLANS
+        .with_borrow_mut(|plans| plans.get(n, || RealFftPlanner::new().plan_fft_inverse(n)))
 }
 
 /// The forward real FFT of length n, planned once per thread.
 pub fn forward_plan(n: usize) -> Arc<dyn RealToComplex<f64>> {
-    FORWARD.with_borrow_mut(|plans| plans.get(n, || RealFftPlanner::new().plan_fft_forward(n)))
+    FORWARD_FFT_PLANS
+        .with_borrow_mut(|plans| plans.get(n, || RealFftPlanner::new().plan_fft_forward(n)))
 }
 
 #[cfg(test)]
@@ -86,7 +90,8 @@ mod tests {
         for n in 100..100 + 3 * MAX_PLANNED_LENGTHS {
             assert_eq!(inverse_plan(n).len(), n);
             assert_eq!(forward_plan(n).len(), n);
-            let kept = INVERSE.with_borrow(Plans::len) + FORWARD.with_borrow(Plans::len);
+            let kept = INVERSE_FFT_PLANS.with_borrow(Plans::len)
+                + FORWARD_FFT_PLANS.with_borrow(Plans::len);
             assert!(kept <= 2 * MAX_PLANNED_LENGTHS, "{kept} lengths kept");
         }
     }
