@@ -4,8 +4,8 @@
 //! itself, screenshots at the size it measures, fits an A4 page in print
 //! and prints to a PDF of the whole report.
 //!
-//! Without Chromium the test fails under CI (`CI` set) and is skipped with
-//! a message elsewhere.
+//! `#[ignore]`d because it needs Chromium; run without it, it fails naming
+//! what to install. `.ci/run` installs it and runs the ignored tests.
 
 use std::collections::BTreeMap;
 use std::fs::File;

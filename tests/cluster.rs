@@ -471,7 +471,18 @@ fn forge_results(endpoint: &str, token: &str, stop: &std::sync::atomic::AtomicBo
             .insert_json5(key, &value)
             .unwrap_or_else(|e| panic!("forger config {key}: {e}"));
     }
-    let session = zenoh::open(config).wait().expect("the forger connects");
+    // The token file can appear a moment before the study's port accepts
+    // connections (a real host retries too).
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    let session = loop {
+        match zenoh::open(config.clone()).wait() {
+            Ok(session) => break session,
+            Err(error) if std::time::Instant::now() > deadline => {
+                panic!("the forger cannot connect: {error}")
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    };
     let pull = Pull {
         schema: wire::CLUSTER_SCHEMA,
         token: token.to_owned(),

@@ -10,6 +10,7 @@ mod cluster;
 mod common;
 mod decoders;
 mod dispatch;
+mod examples;
 mod external;
 mod montecarlo;
 mod pipeline;

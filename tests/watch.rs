@@ -1,10 +1,11 @@
 //! A running study seen with tools outside railopt: its domain config from
 //! the output folder, its services as `iox2 service list` lists them, and
 //! its progress through the official Python bindings
-//! (`examples/watch_study.py`). The `iox2` CLI and the bindings are used
-//! when present (`RAILOPT_IOX2`, `RAILOPT_PYTHON`, else `iox2` and
-//! `python3` from PATH); a part whose tool is missing is skipped with a
-//! message saying so.
+//! (`examples/watch-study/watch_study.py`). The parts that need the `iox2`
+//! CLI or the bindings (`RAILOPT_IOX2`, `RAILOPT_PYTHON`, else `iox2` and
+//! `python3` from PATH) are `#[ignore]`d with that reason and fail, naming
+//! the missing tool, when run without it; `.ci/run` installs both and runs
+//! them.
 
 use std::collections::BTreeSet;
 use std::io::{BufRead, BufReader};
@@ -151,7 +152,7 @@ fn expected_services() -> BTreeSet<(String, String)> {
     expected
 }
 
-/// One line of `examples/watch_study.py`: `done/total jobs, stage, phase
+/// One line of `examples/watch-study/watch_study.py`: `done/total jobs, stage, phase
 /// P, state`.
 #[derive(Debug, PartialEq)]
 struct Watched {
@@ -181,119 +182,162 @@ fn watched(line: &str) -> Watched {
     }
 }
 
+/// A reduced study whose planner, fitter and analyzer run without a
+/// worker: it waits, so every watcher is connected before the first job.
+struct WaitingStudy {
+    _dir: tempfile::TempDir,
+    config: PathBuf,
+    out: PathBuf,
+    study: String,
+    nodes: Vec<(&'static str, std::process::Child)>,
+    /// The study's jobs, from its plan.
+    predicted: u64,
+}
+
+impl WaitingStudy {
+    /// Starts it under a study id of its own (`tag` and the process id) and
+    /// waits until its domain config is in the output folder and every
+    /// service of the study exists.
+    fn start(tag: &str) -> Self {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let config = dir.path().join("study.toml");
+        std::fs::write(&config, reduced_config()).expect("write config");
+        let plan = railopt_study::study::StudyConfig::from_toml(&reduced_config())
+            .and_then(|config| config.check())
+            .expect("the reduced study is valid");
+        let predicted = (plan.phase_one().len() + plan.planned_phase_two_jobs()) as u64;
+        let out = dir.path().join("study");
+        let study = format!("{tag}{}", std::process::id());
+        let nodes = ["planner", "fitter", "analyzer"]
+            .into_iter()
+            .map(|role| (role, node(role, &study, &config, &out)))
+            .collect();
+        let waiting = Self {
+            _dir: dir,
+            config,
+            out,
+            study,
+            nodes,
+            predicted,
+        };
+        let domain = waiting.domain();
+        let status = ServiceName::new(msg::STATUS).expect("a service name");
+        wait_until("the status service", || {
+            ipc::Service::does_exist(&status, &domain, MessagingPattern::PublishSubscribe)
+                .unwrap_or(false)
+        });
+        let expected = expected_services();
+        wait_until("every service of the study", || {
+            services(&domain).is_superset(&expected)
+        });
+        waiting
+    }
+
+    /// The domain config the planner left in the output folder.
+    fn domain(&self) -> Config {
+        let file = self.out.join(msg::DOMAIN_CONFIG_FILE);
+        wait_until("the domain config", || file.is_file());
+        let path = FilePath::new(file.to_string_lossy().as_bytes()).expect("a path iceoryx2 takes");
+        Config::from_file(&path).expect("iceoryx2 reads the config")
+    }
+
+    /// Adds a worker and waits for the study to end; its simulations.
+    fn finish(self) -> u64 {
+        let worker = node("worker", &self.study, &self.config, &self.out);
+        wait_for_nodes(self.nodes.into_iter().chain([("worker", worker)]));
+        let simulations = simulations(&self.out);
+        clean_study(&self.study);
+        simulations
+    }
+}
+
 #[test]
-fn a_running_study_is_seen_by_iox2_and_followed_by_the_python_example() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("study.toml");
-    std::fs::write(&config, reduced_config()).expect("write config");
-    let plan = railopt_study::study::StudyConfig::from_toml(&reduced_config())
-        .and_then(|config| config.check())
-        .expect("the reduced study is valid");
-    let predicted = (plan.phase_one().len() + plan.planned_phase_two_jobs()) as u64;
-    let out = dir.path().join("study");
-    let study = format!("watch{}", std::process::id());
-    // No worker yet: the study waits, and every watcher is connected
-    // before the first job runs.
-    let nodes: Vec<_> = ["planner", "fitter", "analyzer"]
-        .into_iter()
-        .map(|role| (role, node(role, &study, &config, &out)))
-        .collect();
+fn a_running_study_leaves_its_domain_config_and_offers_every_service() {
+    let study = WaitingStudy::start("watch");
+    assert_eq!(
+        study.domain(),
+        msg::domain_config(&study.study).expect("valid id")
+    );
+    assert!(services(&study.domain()).is_superset(&expected_services()));
+    // The study still runs to its end once a worker joins.
+    let predicted = study.predicted;
+    let simulations = study.finish();
+    assert!(
+        simulations > 0 && predicted > 0,
+        "{simulations} of {predicted}"
+    );
+}
 
-    // The planner leaves the domain's config in the output folder.
-    let file = out.join(msg::DOMAIN_CONFIG_FILE);
-    wait_until("the domain config", || file.is_file());
-    let path = FilePath::new(file.to_string_lossy().as_bytes()).expect("a path iceoryx2 takes");
-    let domain = Config::from_file(&path).expect("iceoryx2 reads the config");
-    assert_eq!(domain, msg::domain_config(&study).expect("valid id"));
-
-    let status = ServiceName::new(msg::STATUS).expect("a service name");
-    wait_until("the status service", || {
-        ipc::Service::does_exist(&status, &domain, MessagingPattern::PublishSubscribe)
-            .unwrap_or(false)
-    });
-    let expected = expected_services();
-    wait_until("every service of the study", || {
-        services(&domain).is_superset(&expected)
-    });
-    match iox2() {
-        Ok(iox2) => {
-            let listed = run_iox2(&iox2, &out, &["service", "list"]);
-            for (pattern, name) in &expected {
-                let entry = format!("{pattern}(\"{name}\")");
-                assert!(listed.contains(&entry), "{entry} in: {listed}");
-            }
-            // The planner publishes its status every scan.
-            let hz = run_iox2(
-                &iox2,
-                &out,
-                &["service", "hz", msg::STATUS, "--timeout", "3"],
-            );
-            assert!(hz.contains("rate_hz"), "a rate: {hz}");
-        }
-        Err(why) => eprintln!("skipped the iox2 part: {why}"),
+#[test]
+#[ignore = "needs the iox2 CLI of railopt's iceoryx2 version (RAILOPT_IOX2, else iox2 on PATH; .ci/run installs it)"]
+fn iox2_lists_a_running_studys_services_and_hears_its_status() {
+    let iox2 = iox2().unwrap_or_else(|why| panic!("{why}"));
+    let study = WaitingStudy::start("iox2");
+    let listed = run_iox2(&iox2, &study.out, &["service", "list"]);
+    for (pattern, name) in &expected_services() {
+        let entry = format!("{pattern}(\"{name}\")");
+        assert!(listed.contains(&entry), "{entry} in: {listed}");
     }
+    // The planner publishes its status every scan.
+    let hz = run_iox2(
+        &iox2,
+        &study.out,
+        &["service", "hz", msg::STATUS, "--timeout", "3"],
+    );
+    assert!(hz.contains("rate_hz"), "a rate: {hz}");
+    study.finish();
+}
 
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch_study.py");
-    let watcher = match python_with_bindings() {
-        Ok(python) => {
-            let mut child = Command::new(python)
-                .arg(&script)
-                .arg(&out)
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .expect("the Python example starts");
-            let mut lines = BufReader::new(child.stdout.take().expect("stdout")).lines();
-            let first = lines.next().expect("a first line").expect("text");
-            assert_eq!(
-                watched(&first),
-                Watched {
-                    done: 0,
-                    total: predicted,
-                    stage: "training".to_owned(),
-                    phase: 1,
-                    state: "running".to_owned(),
-                },
-                "before any worker: nothing done, the whole study's total"
-            );
-            Some((child, lines))
-        }
-        Err(why) => {
-            eprintln!("skipped the Python part: {why}");
-            None
-        }
-    };
-
-    let worker = node("worker", &study, &config, &out);
-    wait_for_nodes(nodes.into_iter().chain([("worker", worker)]));
-    let simulations = simulations(&out);
-
-    if let Some((mut child, lines)) = watcher {
-        let seen: Vec<Watched> = lines.map(|line| watched(&line.expect("text"))).collect();
-        let status = child.wait().expect("the Python example ends");
-        assert!(status.success(), "it ends with the study: {status}");
-        let last = seen.last().expect("lines after the first");
-        assert_eq!(
-            (
-                last.done,
-                last.total,
-                last.stage.as_str(),
-                last.state.as_str()
-            ),
-            (simulations, simulations, "report", "finished")
+#[test]
+#[ignore = "needs the iceoryx2 Python bindings of railopt's iceoryx2 version (RAILOPT_PYTHON, else python3; .ci/run installs them)"]
+fn the_python_example_follows_a_running_study_to_its_end() {
+    let python = python_with_bindings().unwrap_or_else(|why| panic!("{why}"));
+    let study = WaitingStudy::start("pywatch");
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch-study/watch_study.py");
+    let mut child = Command::new(python)
+        .arg(&script)
+        .arg(&study.out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the Python example starts");
+    let mut lines = BufReader::new(child.stdout.take().expect("stdout")).lines();
+    let first = lines.next().expect("a first line").expect("text");
+    assert_eq!(
+        watched(&first),
+        Watched {
+            done: 0,
+            total: study.predicted,
+            stage: "training".to_owned(),
+            phase: 1,
+            state: "running".to_owned(),
+        },
+        "before any worker: nothing done, the whole study's total"
+    );
+    let simulations = study.finish();
+    let seen: Vec<Watched> = lines.map(|line| watched(&line.expect("text"))).collect();
+    let status = child.wait().expect("the Python example ends");
+    assert!(status.success(), "it ends with the study: {status}");
+    let last = seen.last().expect("lines after the first");
+    assert_eq!(
+        (
+            last.done,
+            last.total,
+            last.stage.as_str(),
+            last.state.as_str()
+        ),
+        (simulations, simulations, "report", "finished")
+    );
+    for pair in seen.windows(2) {
+        assert!(pair[0].done <= pair[1].done, "{pair:?}");
+    }
+    for line in &seen {
+        assert!(
+            study_stage::NAMES.contains(&line.stage.as_str()),
+            "{line:?}"
         );
-        for pair in seen.windows(2) {
-            assert!(pair[0].done <= pair[1].done, "{pair:?}");
-        }
-        for line in &seen {
-            assert!(
-                study_stage::NAMES.contains(&line.stage.as_str()),
-                "{line:?}"
-            );
-        }
     }
-
-    clean_study(&study);
 }
 
 /// What `railopt study` prints on stderr when it is not a terminal: the
@@ -354,16 +398,12 @@ pub fn the_plain_progress_has_one_line_per_stage(stderr: &str, out: &Path, simul
 }
 
 #[test]
+#[ignore = "needs the iceoryx2 Python bindings of railopt's iceoryx2 version (RAILOPT_PYTHON, else python3; .ci/run installs them)"]
 fn the_python_example_says_so_when_no_study_appears() {
-    let python = match python_with_bindings() {
-        Ok(python) => python,
-        Err(why) => {
-            eprintln!("skipped: {why}");
-            return;
-        }
-    };
+    let python = python_with_bindings().unwrap_or_else(|why| panic!("{why}"));
     let dir = tempfile::tempdir().expect("temp dir");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch_study.py");
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch-study/watch_study.py");
     let output = Command::new(python)
         .arg(&script)
         .arg(dir.path())

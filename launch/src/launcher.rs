@@ -323,7 +323,37 @@ impl Progress {
 pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     // Reject a bad config before anything runs.
     StudyConfig::from_toml(&spec.config_text)?.check()?;
-    // With hosts joining, every job may run on them.
+    check_workers(spec)?;
+    let (study_id, config_path) = prepare_folder(spec)?;
+    println!("study {study_id}");
+    if spec.progress {
+        // iceoryx2's tools read `config/iceoryx2.toml` under the working
+        // directory, which the planner writes into the output folder.
+        railopt_messages::log_line!(
+            "railopt: watch it with iceoryx2's tools from its folder: cd {} && iox2 service list",
+            spec.out.display()
+        );
+    }
+    let commands = node_commands(spec, &study_id, &config_path)?;
+    // The launcher's own node lives in `supervise`, so its ports are gone
+    // before the sweep.
+    let supervised = supervise(spec, &study_id, commands);
+    // Killed nodes leave files behind; nobody of this study runs any more.
+    msg::sweep_study_files(&study_id)?;
+    let Supervised { last, workers_lost } = supervised?;
+    Ok(StudyOutcome {
+        study_id,
+        done: last.done,
+        total: last.total,
+        requeued: last.requeued,
+        not_leased: last.not_leased,
+        incomplete: last.incomplete,
+        workers_lost,
+    })
+}
+
+/// With hosts joining, every job may run on them: 0 workers only then.
+fn check_workers(spec: &StudySpec) -> anyhow::Result<()> {
     let fewest = usize::from(spec.listen.is_none());
     if spec.workers < fewest || spec.workers > msg::MAX_WORKERS {
         bail!(
@@ -336,6 +366,12 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
             }
         );
     }
+    Ok(())
+}
+
+/// The output folder with the study's id and config in it: a new id, or
+/// the folder's own when resuming. Returns the id and the config's path.
+fn prepare_folder(spec: &StudySpec) -> anyhow::Result<(String, PathBuf)> {
     std::fs::create_dir_all(&spec.out)
         .with_context(|| format!("creating `{}`", spec.out.display()))?;
     let id_file = spec.out.join("study-id");
@@ -356,35 +392,30 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     let config_path = spec.out.join("study.toml");
     std::fs::write(&config_path, &spec.config_text)
         .with_context(|| format!("writing `{}`", config_path.display()))?;
-    println!("study {study_id}");
-    if spec.progress {
-        // iceoryx2's tools read `config/iceoryx2.toml` under the working
-        // directory, which the planner writes into the output folder.
-        railopt_messages::log_line!(
-            "railopt: watch it with iceoryx2's tools from its folder: cd {} && iox2 service list",
-            spec.out.display()
-        );
-    }
+    Ok((study_id, config_path))
+}
 
+/// The study's nodes as commands: planner, fitter, analyzer and the
+/// workers, each with its role and a name for messages.
+fn node_commands(
+    spec: &StudySpec,
+    study_id: &str,
+    config_path: &Path,
+) -> anyhow::Result<Vec<(Role, String, Command)>> {
     let exe = match &spec.bin_dir {
         Some(dir) => railopt_executable(dir)?,
         None => std::env::current_exe().context("locating the current executable")?,
-    };
-    let node = |role: &str| {
-        let mut command = Command::new(&exe);
-        command.args(["node", role]);
-        command
     };
     let out = spec.out.display().to_string();
     let cfg = config_path.display().to_string();
     // Every node gets the same arguments, exactly as launch/node-set.sh
     // starts them: the study id, the config and the output folder.
     let node = |role: &str| {
-        let mut command = node(role);
-        command.args(["--study", &study_id, "--config", &cfg, "--out", &out]);
+        let mut command = Command::new(&exe);
+        command.args(["node", role]);
+        command.args(["--study", study_id, "--config", &cfg, "--out", &out]);
         command
     };
-    let mut commands: Vec<(Role, String, Command)> = Vec::new();
     let mut planner = node("planner");
     if spec.resume {
         planner.arg("--resume");
@@ -395,160 +426,198 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     if let Some(dir) = &spec.tls_dir {
         planner.arg("--tls-dir").arg(dir);
     }
-    commands.push((Role::Planner, "planner".into(), planner));
-    commands.push((Role::Fitter, "fitter".into(), node("fitter")));
-    commands.push((Role::Analyzer, "analyzer".into(), node("analyzer")));
+    let mut commands = vec![
+        (Role::Planner, "planner".to_owned(), planner),
+        (Role::Fitter, "fitter".to_owned(), node("fitter")),
+        (Role::Analyzer, "analyzer".to_owned(), node("analyzer")),
+    ];
     for k in 0..spec.workers {
         commands.push((Role::Worker, format!("worker {k}"), node("worker")));
     }
+    Ok(commands)
+}
 
-    // The launcher's own node lives in this block, so its ports are gone
-    // before the sweep below.
-    let (result, last, workers_lost) = {
-        // The launcher's own node: status subscriber, for progress and the end.
-        let config = msg::domain_config(&study_id)?;
-        let node = NodeBuilder::new()
-            .name(&NodeName::new("railopt-launcher").map_err(fail("node", "naming"))?)
-            .config(&config)
-            .create::<ipc::Service>()
-            .map_err(fail("node", "creating the launcher node"))?;
-        let status_sub =
-            msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
-        let status_listener = msg::listener(&node, msg::STATUS)?;
-        let waitset = WaitSetBuilder::new()
-            .create::<ipc::Service>()
-            .map_err(fail("waitset", "creating"))?;
-        let _l = waitset
-            .attach_notification(&status_listener)
-            .map_err(fail("waitset", "attaching"))?;
-        let _t = waitset
-            .attach_interval(SUPERVISE_INTERVAL)
-            .map_err(fail("waitset", "attaching"))?;
+/// What supervision saw of a study that ended well.
+struct Supervised {
+    /// The planner's last status.
+    last: StudyStatus,
+    /// Workers that died on the way.
+    workers_lost: usize,
+}
 
-        let mut procs = Vec::new();
-        for (role, name, mut command) in commands {
-            let child = command
-                .stdin(Stdio::null())
-                .spawn()
-                .with_context(|| format!("starting the {name}"))?;
-            procs.push(Proc {
+/// Starts `commands` and follows them and the study's status until every
+/// node exited; on a failure or a signal the rest are stopped.
+fn supervise(
+    spec: &StudySpec,
+    study_id: &str,
+    commands: Vec<(Role, String, Command)>,
+) -> anyhow::Result<Supervised> {
+    // The launcher's own node: status subscriber, for progress and the end.
+    let config = msg::domain_config(study_id)?;
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("railopt-launcher").map_err(fail("node", "naming"))?)
+        .config(&config)
+        .create::<ipc::Service>()
+        .map_err(fail("node", "creating the launcher node"))?;
+    let msg::Inbox {
+        subscriber: status_sub,
+        listener: status_listener,
+    } = msg::inbox(&node, &msg::STATUS_TOPIC)?;
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(fail("waitset", "creating"))?;
+    let _status = waitset
+        .attach_notification(&status_listener)
+        .map_err(fail("waitset", "attaching"))?;
+    let _tick = waitset
+        .attach_interval(SUPERVISE_INTERVAL)
+        .map_err(fail("waitset", "attaching"))?;
+
+    let mut procs = Vec::new();
+    for (role, name, mut command) in commands {
+        match command.stdin(Stdio::null()).spawn() {
+            Ok(child) => procs.push(Proc {
                 role,
                 name,
                 child,
                 status: None,
-            });
+            }),
+            Err(error) => {
+                stop_all(&mut procs);
+                return Err(anyhow::Error::new(error).context(format!("starting the {name}")));
+            }
         }
+    }
+    let mut watch = Watch {
+        progress: Progress::new(spec.progress, std::io::stderr().is_terminal()),
+        last: StudyStatus::default(),
+        planner_done_at: None,
+        workers_lost: 0,
+        warned_no_workers: false,
+    };
+    let out = spec.out.display();
+    let result: anyhow::Result<()> = loop {
+        let run = waitset
+            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .map_err(fail("waitset", "waiting"));
+        match run {
+            Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+                break Err(anyhow::anyhow!(
+                    "interrupted; finished runs are journaled in `{out}` (continue with --resume {out})"
+                ));
+            }
+            Err(e) => break Err(e.into()),
+            Ok(_) => {}
+        }
+        let _ = status_listener.try_wait(|_| {});
+        watch.read_status(|| status_sub.receive().ok().flatten().map(|sample| *sample));
+        if let Some(reason) = watch.reap(&mut procs) {
+            break Err(anyhow::anyhow!("study {study_id} failed: {reason}"));
+        }
+        watch.warn_when_no_worker_is_left(&procs, spec.workers, study_id);
+        if procs.iter().all(|p| p.status.is_some()) {
+            break Ok(());
+        }
+        if let Some(at) = watch.planner_done_at
+            && at.elapsed() > FINISH_GRACE
+        {
+            break Err(anyhow::anyhow!(
+                "study {study_id}: nodes still running {} s after the planner finished",
+                FINISH_GRACE.as_secs()
+            ));
+        }
+    };
+    watch.progress.finish();
+    if result.is_err() {
+        stop_all(&mut procs);
+    }
+    result.map(|()| Supervised {
+        last: watch.last,
+        workers_lost: watch.workers_lost,
+    })
+}
 
-        let mut progress = Progress::new(spec.progress, std::io::stderr().is_terminal());
+/// What the launcher knows of a running study between two wake-ups.
+struct Watch {
+    progress: Progress,
+    /// The planner's last status.
+    last: StudyStatus,
+    /// When the planner exited well.
+    planner_done_at: Option<Instant>,
+    workers_lost: usize,
+    warned_no_workers: bool,
+}
 
-        let mut last = StudyStatus::default();
-        let mut planner_done_at: Option<Instant> = None;
-        let mut workers_lost = 0usize;
-        let mut warned_no_workers = false;
-        let result: anyhow::Result<()> = loop {
-            let run = waitset
-                .wait_and_process_once(|_| CallbackProgression::Continue)
-                .map_err(fail("waitset", "waiting"));
-            match run {
-                Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
-                    break Err(anyhow::anyhow!(
-                        "interrupted; finished runs are journaled in `{out}` (continue with --resume {out})"
+impl Watch {
+    /// Takes every status `next` has; the latest wins.
+    fn read_status(&mut self, mut next: impl FnMut() -> Option<StudyStatus>) {
+        let mut heard = false;
+        while let Some(status) = next() {
+            self.last = status;
+            heard = true;
+        }
+        // Nothing to show before the planner's first status.
+        if heard {
+            self.progress.update(&self.last);
+        }
+    }
+
+    /// Reaps the children that exited since the last call; the study's
+    /// failure, in words, when a node other than a worker failed.
+    fn reap(&mut self, procs: &mut [Proc]) -> Option<String> {
+        let before: Vec<bool> = procs.iter().map(|p| p.status.is_some()).collect();
+        reap(procs);
+        let mut failure = None;
+        for (p, was_done) in procs.iter().zip(before) {
+            let Some(status) = p.status else { continue };
+            if was_done {
+                continue;
+            }
+            match p.role {
+                Role::Worker if !status.success() => {
+                    self.workers_lost += 1;
+                    self.progress.say(&format!(
+                        "railopt: {} (pid {}) died ({status}); its jobs are re-queued",
+                        p.name,
+                        p.child.id()
                     ));
                 }
-                Err(e) => break Err(e.into()),
-                Ok(_) => {}
+                Role::Worker => {}
+                Role::Planner if status.success() => self.planner_done_at = Some(Instant::now()),
+                _ if status.success() => {}
+                _ => failure = Some(format!("the {} failed ({status})", p.name)),
             }
-            let _ = status_listener.try_wait(|_| {});
-            let mut heard = false;
-            while let Ok(Some(sample)) = status_sub.receive() {
-                last = *sample;
-                heard = true;
-            }
-            // Nothing to show before the planner's first status.
-            if heard {
-                progress.update(&last);
-            }
-
-            let before: Vec<bool> = procs.iter().map(|p| p.status.is_some()).collect();
-            reap(&mut procs);
-            let mut failure = None;
-            for (p, was_done) in procs.iter().zip(before) {
-                let Some(status) = p.status else { continue };
-                if was_done {
-                    continue;
-                }
-                match p.role {
-                    Role::Worker if !status.success() => {
-                        workers_lost += 1;
-                        progress.say(&format!(
-                            "railopt: {} (pid {}) died ({status}); its jobs are re-queued",
-                            p.name,
-                            p.child.id()
-                        ));
-                    }
-                    Role::Worker => {}
-                    Role::Planner if status.success() => planner_done_at = Some(Instant::now()),
-                    _ if status.success() => {}
-                    _ => {
-                        failure = Some(format!("the {} failed ({status})", p.name));
-                    }
-                }
-            }
-            if let Some(failure) = failure {
-                // A failed study names its cause in the status; the node
-                // that happened to exit first is not it.
-                let reason = if last.state == study_state::FAILED {
-                    text_of(&last.message)
-                } else {
-                    failure
-                };
-                break Err(anyhow::anyhow!("study {study_id} failed: {reason}"));
-            }
-            let workers_alive = procs
-                .iter()
-                .any(|p| p.role == Role::Worker && p.status.is_none());
-            if !workers_alive
-                && spec.workers > 0
-                && planner_done_at.is_none()
-                && last.state == study_state::RUNNING
-                && !warned_no_workers
-            {
-                warned_no_workers = true;
-                progress.say(&format!(
-                    "railopt: no launched worker is left; the study waits for workers \
-                     (add one with `railopt worker --study {study_id}`)"
-                ));
-            }
-            if procs.iter().all(|p| p.status.is_some()) {
-                break Ok(());
-            }
-            if let Some(at) = planner_done_at
-                && at.elapsed() > FINISH_GRACE
-            {
-                break Err(anyhow::anyhow!(
-                    "study {study_id}: nodes still running {} s after the planner finished",
-                    FINISH_GRACE.as_secs()
-                ));
-            }
-        };
-        progress.finish();
-        if result.is_err() {
-            stop_all(&mut procs);
         }
-        (result, last, workers_lost)
-    };
-    // Killed nodes leave files behind; nobody of this study runs any more.
-    msg::sweep_study_files(&study_id)?;
-    result?;
-    Ok(StudyOutcome {
-        study_id,
-        done: last.done,
-        total: last.total,
-        requeued: last.requeued,
-        not_leased: last.not_leased,
-        incomplete: last.incomplete,
-        workers_lost,
-    })
+        // A failed study names its cause in the status; the node that
+        // happened to exit first is not it.
+        failure.map(|failure| {
+            if self.last.state == study_state::FAILED {
+                text_of(&self.last.message)
+            } else {
+                failure
+            }
+        })
+    }
+
+    /// Says once that the launched workers are all gone while the study
+    /// still needs one.
+    fn warn_when_no_worker_is_left(&mut self, procs: &[Proc], launched: usize, study_id: &str) {
+        let workers_alive = procs
+            .iter()
+            .any(|p| p.role == Role::Worker && p.status.is_none());
+        if !workers_alive
+            && launched > 0
+            && self.planner_done_at.is_none()
+            && self.last.state == study_state::RUNNING
+            && !self.warned_no_workers
+        {
+            self.warned_no_workers = true;
+            self.progress.say(&format!(
+                "railopt: no launched worker is left; the study waits for workers \
+                 (add one with `railopt worker --study {study_id}`)"
+            ));
+        }
+    }
 }
 
 #[cfg(test)]

@@ -234,10 +234,49 @@ pub struct Inbox<S: Service, T: Debug + ZeroCopySend + 'static> {
 /// What a node sends on a topic: a publisher that never drops, and the
 /// notifier that announces each sample.
 pub struct Outbox<S: Service, T: Debug + ZeroCopySend + 'static> {
-    /// Never drops: blocking backpressure.
+    /// Blocking backpressure: never drops (a topic with safe overflow
+    /// still replaces its oldest sample, which is what "latest wins" means).
     pub publisher: Publisher<S, T, ()>,
     /// Announces a sample to the topic's listeners.
     pub notifier: Notifier<S>,
+    /// The topic's service name, for errors.
+    pub topic: &'static str,
+}
+
+impl<S: Service, T: Debug + ZeroCopySend + Copy + 'static> Outbox<S, T> {
+    /// Sends a copy of `value` and announces it; the number of subscribers
+    /// that received it.
+    pub fn post(&self, value: T) -> Result<usize, MessageError> {
+        let receivers = self
+            .publisher
+            .send_copy(value)
+            .map_err(|e| ipc_error(self.topic, "publishing", e))?;
+        self.announce()?;
+        Ok(receivers)
+    }
+
+    /// Sends a copy of `value`, written straight into the loaned sample
+    /// (a large payload, built on the heap, never crosses the stack), and
+    /// announces it; the number of subscribers that received it.
+    pub fn post_large(&self, value: &T) -> Result<usize, MessageError> {
+        let receivers = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| ipc_error(self.topic, "loaning", e))?
+            .write_payload(*value)
+            .send()
+            .map_err(|e| ipc_error(self.topic, "publishing", e))?;
+        self.announce()?;
+        Ok(receivers)
+    }
+
+    /// Wakes the topic's listeners.
+    pub fn announce(&self) -> Result<(), MessageError> {
+        self.notifier
+            .notify_with_custom_event_id(EventId::new(event_id::SENT))
+            .map(|_| ())
+            .map_err(|e| ipc_error(self.topic, "notifying", e))
+    }
 }
 
 /// Opens `topic` for reading: its subscriber (with the topic's buffer) and
@@ -246,16 +285,23 @@ pub fn inbox<S: Service, T: Debug + ZeroCopySend + 'static>(
     node: &Node<S>,
     topic: &Topic<T>,
 ) -> Result<Inbox<S, T>, MessageError> {
-    let name = topic.spec.name;
-    let subscriber = open_pubsub(node, topic)?
+    Ok(Inbox {
+        subscriber: reader(node, topic)?,
+        listener: listener(node, topic.spec.name)?,
+    })
+}
+
+/// A subscriber of `topic` with the topic's buffer, for a node that does
+/// not sleep on the topic's event (it polls, or another event wakes it).
+pub fn reader<S: Service, T: Debug + ZeroCopySend + 'static>(
+    node: &Node<S>,
+    topic: &Topic<T>,
+) -> Result<Subscriber<S, T, ()>, MessageError> {
+    open_pubsub(node, topic)?
         .subscriber_builder()
         .buffer_size(topic.spec.buffer)
         .create()
-        .map_err(|e| ipc_error(name, "creating a subscriber", e))?;
-    Ok(Inbox {
-        subscriber,
-        listener: listener(node, name)?,
-    })
+        .map_err(|e| ipc_error(topic.spec.name, "creating a subscriber", e))
 }
 
 /// Opens `topic` for sending: a publisher that never drops and the
@@ -268,6 +314,7 @@ pub fn outbox<S: Service, T: Debug + ZeroCopySend + 'static>(
     Ok(Outbox {
         publisher: blocking_publisher(&open_pubsub(node, topic)?, name)?,
         notifier: notifier(node, name)?,
+        topic: name,
     })
 }
 
@@ -329,17 +376,6 @@ pub fn type_name_of<T: ZeroCopySend>() -> &'static str {
     unsafe {
         <T as ZeroCopySend>::type_name()
     }
-}
-
-/// A subscriber of an opened publish-subscribe service.
-pub fn subscriber<S: Service, T: Debug + ZeroCopySend>(
-    factory: &publish_subscribe::PortFactory<S, T, ()>,
-    name: &'static str,
-) -> Result<Subscriber<S, T, ()>, MessageError> {
-    factory
-        .subscriber_builder()
-        .create()
-        .map_err(|e| ipc_error(name, "creating a subscriber", e))
 }
 
 /// A listener of the companion event service `name`: what a WaitSet sleeps on

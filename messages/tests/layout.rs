@@ -17,7 +17,7 @@
 //!    it does not compile otherwise);
 //! 3. run `cargo test -p railopt-messages --test layout`: it fails and
 //!    prints the new entry; put it in [`TABLE`] in place of the old one;
-//! 4. update the mirrors outside Rust (`examples/watch_study.py` for
+//! 4. update the mirrors outside Rust (`examples/watch-study/watch_study.py` for
 //!    `StudyStatus`, whose layout a test here compares).
 //!
 //! A layout that changed under an unchanged type name fails with "changed
@@ -506,19 +506,16 @@ fn every_declared_wire_type_is_in_the_contract() {
 
 /// The Python example's mirror of `StudyStatus` as it reports itself with
 /// `--layout`: one fact a line.
-fn python_layout() -> Option<Vec<String>> {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch_study.py");
-    let output = match Command::new("python3")
+fn python_layout() -> Vec<String> {
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/watch-study/watch_study.py");
+    // python3 is a prerequisite of the tests (docs/testing.md): the
+    // examples' models are Python.
+    let output = Command::new("python3")
         .arg(&script)
         .arg("--layout")
         .output()
-    {
-        Ok(output) => output,
-        Err(error) => {
-            eprintln!("skipped: python3 cannot be run ({error}); the Python mirror is not checked");
-            return None;
-        }
-    };
+        .unwrap_or_else(|error| panic!("python3 cannot be run ({error}); the tests need it"));
     assert!(
         output.status.success(),
         "{} --layout failed: {}",
@@ -526,14 +523,12 @@ fn python_layout() -> Option<Vec<String>> {
         String::from_utf8_lossy(&output.stderr)
     );
     let text = String::from_utf8_lossy(&output.stdout);
-    Some(text.lines().map(|line| line.trim().to_owned()).collect())
+    text.lines().map(|line| line.trim().to_owned()).collect()
 }
 
 #[test]
 fn the_python_example_mirrors_study_status_and_its_stages() {
-    let Some(python) = python_layout() else {
-        return;
-    };
+    let python = python_layout();
     let rust = wire_types()
         .into_iter()
         .find(|layout| layout.name == type_name_of::<StudyStatus>())

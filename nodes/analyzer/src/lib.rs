@@ -21,12 +21,12 @@ use std::ops::ControlFlow;
 
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
+use iceoryx2::prelude::SynchronousMultiplexing;
 use iceoryx2::service::Service;
 use railopt_messages::convert::fit::decode_surrogates;
 use railopt_messages::{
-    self as msg, Completion, DecisionWire, JobResult, MessageError, event_id, fail, study_state,
-    text_of, wire_text,
+    self as msg, Completion, DecisionWire, JobResult, MessageError, fail, study_state, text_of,
+    wire_text,
 };
 use railopt_study::study::StudyPlan;
 use railopt_surrogate::Surrogates;
@@ -171,31 +171,20 @@ where
         subscriber: status_sub,
         listener: status_listener,
     } = msg::inbox(&node, &msg::STATUS_TOPIC)?;
-    let msg::Outbox {
-        publisher: decision_pub,
-        notifier: decision_notifier,
-    } = msg::outbox(&node, &msg::DECISION_TOPIC)?;
-    let msg::Outbox {
-        publisher: complete_pub,
-        notifier: complete_notifier,
-    } = msg::outbox(&node, &msg::COMPLETE_TOPIC)?;
+    let decisions = msg::outbox(&node, &msg::DECISION_TOPIC)?;
+    let completions = msg::outbox(&node, &msg::COMPLETE_TOPIC)?;
 
     let complete = |ok: bool, message: &str| -> Result<(), AnalyzerError> {
-        let receivers = complete_pub
-            .send_copy(Completion {
-                ok: u32::from(ok),
-                reserved: 0,
-                message: wire_text(message),
-            })
-            .map_err(fail(msg::COMPLETE, "publishing"))?;
+        let receivers = completions.post(Completion {
+            ok: u32::from(ok),
+            reserved: 0,
+            message: wire_text(message),
+        })?;
         if receivers == 0 {
             return Err(AnalyzerError::StudyFailed(
                 "no planner received the completion".into(),
             ));
         }
-        complete_notifier
-            .notify_with_custom_event_id(EventId::new(event_id::SENT))
-            .map_err(fail(msg::COMPLETE, "notifying"))?;
         Ok(())
     };
 
@@ -254,12 +243,7 @@ where
                                 wanted_arrived += 1;
                             }
                         }
-                        decision_pub
-                            .send_copy(decision)
-                            .map_err(fail(msg::DECISION, "publishing"))?;
-                        decision_notifier
-                            .notify_with_custom_event_id(EventId::new(event_id::SENT))
-                            .map_err(fail(msg::DECISION, "notifying"))?;
+                        decisions.post(decision)?;
                     }
                     Err(message) => {
                         complete(false, &message)?;

@@ -15,11 +15,9 @@ use std::ops::ControlFlow;
 
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{EventId, SynchronousMultiplexing};
+use iceoryx2::prelude::SynchronousMultiplexing;
 use iceoryx2::service::Service;
-use railopt_messages::{
-    self as msg, JobResult, MessageError, event_id, fail, status, study_state, text_of,
-};
+use railopt_messages::{self as msg, JobResult, MessageError, fail, status, study_state, text_of};
 
 use railopt_messages::convert::fit::{decode_task, encode_failure, encode_surrogates};
 use railopt_surrogate::{FitTask, Surrogates, W_OUTPUT};
@@ -53,10 +51,7 @@ where
         listener: accepted_listener,
     } = msg::inbox(&node, &msg::ACCEPTED_TOPIC)?;
     msg::announce_consumer(&node)?;
-    let msg::Outbox {
-        publisher: model_pub,
-        notifier: model_notifier,
-    } = msg::outbox(&node, &msg::MODEL_TOPIC)?;
+    let models = msg::outbox(&node, &msg::MODEL_TOPIC)?;
     let msg::Inbox {
         subscriber: status_sub,
         listener: status_listener,
@@ -102,14 +97,7 @@ where
                     Ok(m) => encode_surrogates(m)?,
                     Err(message) => encode_failure(message),
                 };
-                let sample = model_pub
-                    .loan_uninit()
-                    .map_err(fail(msg::MODEL, "loaning"))?;
-                let sample = sample.write_payload(*wire);
-                sample.send().map_err(fail(msg::MODEL, "publishing"))?;
-                model_notifier
-                    .notify_with_custom_event_id(EventId::new(event_id::SENT))
-                    .map_err(fail(msg::MODEL, "notifying"))?;
+                models.post_large(&wire)?;
                 model = Some(fitted.map_err(FitterError::Fit)?);
             }
             while let Some(sample) = status_sub

@@ -48,9 +48,7 @@ use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
 use super::dispatch::{Planner, Verdict};
-use super::{
-    DecisionWire, JobPlan, Link, PhaseJobs, PlannedJob, PlannerError, PlannerOptions, run_linked,
-};
+use super::{DecisionWire, JobPlan, Link, PhaseJobs, PlannedJob, PlannerError, PlannerOptions};
 
 /// How often a host pulls even when it needs nothing, so it learns the
 /// end of the study and its results never wait long.
@@ -1097,8 +1095,12 @@ pub fn run_relay(
         sent: 0,
     };
     let plan = RelayPlan { simulator };
-    let outcome =
-        run_linked::<ipc::Service, _>(config, &plan, &PlannerOptions::default(), &mut link);
+    let outcome = crate::node::run_linked::<ipc::Service, _>(
+        config,
+        &plan,
+        &PlannerOptions::default(),
+        &mut link,
+    );
     // Every result reached the upstream thread before the loop ended; let
     // it deliver them before the session closes.
     let counts = link.close();

@@ -82,13 +82,14 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let node: Node<S> = msg::join_study::<S>(config, "railopt-worker-setup")?;
-    let simulator_sub = msg::subscriber(
-        &msg::open_pubsub(&node, &msg::SIMULATOR_TOPIC)?,
-        msg::SIMULATOR,
-    )?;
-    let simulator_listener = msg::listener(&node, msg::SIMULATOR)?;
-    let status_sub = msg::subscriber(&msg::open_pubsub(&node, &msg::STATUS_TOPIC)?, msg::STATUS)?;
-    let status_listener = msg::listener(&node, msg::STATUS)?;
+    let msg::Inbox {
+        subscriber: simulator_sub,
+        listener: simulator_listener,
+    } = msg::inbox(&node, &msg::SIMULATOR_TOPIC)?;
+    let msg::Inbox {
+        subscriber: status_sub,
+        listener: status_listener,
+    } = msg::inbox(&node, &msg::STATUS_TOPIC)?;
     let mut check = || -> Result<ControlFlow<Option<railopt_simulator::Simulator>>, WorkerError> {
         if let Some(sample) = simulator_sub
             .receive()
@@ -250,18 +251,12 @@ where
         .create()
         .map_err(fail(msg::WORK, "creating a client"))?;
     let listener: Listener<S> = msg::listener(&node, msg::WORK_REPLY_EVENT)?;
-    let work_event = msg::open_event(&node, msg::WORK_EVENT)?;
-    let work_notifier = work_event
-        .notifier_builder()
-        .create()
-        .map_err(fail(msg::WORK_EVENT, "creating a notifier"))?;
-    let results = msg::open_pubsub(&node, &msg::RESULTS_TOPIC)?;
-    let publisher = msg::blocking_publisher(&results, msg::RESULTS)?;
-    let status_service = msg::open_pubsub(&node, &msg::STATUS_TOPIC)?;
-    let status_sub = status_service
-        .subscriber_builder()
-        .create()
-        .map_err(fail(msg::STATUS, "creating a subscriber"))?;
+    // Results wake the planner through the work event, which its loop
+    // sleeps on anyway.
+    let work_notifier = msg::notifier(&node, msg::WORK_EVENT)?;
+    let publisher =
+        msg::blocking_publisher(&msg::open_pubsub(&node, &msg::RESULTS_TOPIC)?, msg::RESULTS)?;
+    let status_sub = msg::reader(&node, &msg::STATUS_TOPIC)?;
 
     // Not `run_node_loop`: a worker with a reply in hand must not sleep.
     let waitset = msg::NodeWaitSet::<S>::new()?;

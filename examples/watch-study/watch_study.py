@@ -11,8 +11,8 @@ and otherwise at most every --every seconds while jobs get done:
 It ends when the study does: 0 when it finished, 1 when it failed or its
 planner vanished, 2 when no study appeared within --timeout seconds.
 
-    python3 examples/watch_study.py study-out          # the output folder
-    python3 examples/watch_study.py study-out/config/iceoryx2.toml
+    python3 examples/watch-study/watch_study.py study-out          # the output folder
+    python3 examples/watch-study/watch_study.py study-out/config/iceoryx2.toml
 
 The payload is read through a ctypes mirror of the `#[repr(C)]` type
 `StudyStatus` of `messages/src/wire.rs`. iceoryx2 checks only its type
