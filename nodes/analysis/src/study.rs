@@ -84,8 +84,8 @@ impl SnSource {
 pub struct CandidateInfo {
     /// Short name (also in the [`Decision`]).
     pub name: String,
-    /// How it was chosen.
-    pub origin: String,
+    /// How it was chosen, and what the limits made of it.
+    pub origin: Origin,
     /// The suspension.
     pub suspension: Suspension,
     /// S/N predicted for it, by the model `predicted_by` names: the
@@ -103,6 +103,64 @@ pub struct CandidateInfo {
     pub levels: Option<Vec<usize>>,
     /// Other names this candidate also answers to (a coinciding optimum).
     pub same_as: Vec<String>,
+}
+
+/// How a candidate was chosen: its strategy, and what the study's limits
+/// made of the strategy's own choice. A record rather than words: the
+/// report words it (the origin column, the conclusions, `results.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Origin {
+    /// The inner run of largest S/N (the paper's rule).
+    BestRun {
+        /// The run chosen, 0-based.
+        run: usize,
+        /// The runs it is the largest S/N of.
+        among: RunPool,
+    },
+    /// Per factor, the level of largest mean S/N (the additive model).
+    MainEffects {
+        /// What the limits made of that level combination.
+        levels: LevelChoice,
+    },
+    /// S/N maximised on the surrogate over the whole robust-design box.
+    Continuous {
+        /// The limits binding at the optimum (perhaps none) when it was
+        /// held to limits; `None` for a study without limits.
+        binding: Option<Vec<String>>,
+    },
+}
+
+/// The inner runs the best-run candidate was chosen among.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunPool {
+    /// All of them: the study has no limits, or every run keeps them and
+    /// the limits changed nothing.
+    All,
+    /// The runs that keep every limit on the surrogate.
+    Feasible {
+        /// How many runs keep every limit.
+        feasible: usize,
+        /// Inner runs in all.
+        runs: usize,
+    },
+    /// None keeps every limit: the run chosen is the one that breaks them
+    /// least.
+    NoneFeasible,
+}
+
+/// What the limits made of the main-effects level combination.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LevelChoice {
+    /// It keeps every limit on the surrogate, or the study has none.
+    Kept,
+    /// It breaks a limit, so the additive model's best combination that
+    /// keeps them all replaces it.
+    Feasible,
+    /// It breaks a limit and so does every combination: it stays.
+    NoneFeasible,
 }
 
 /// The continuous robust optimum on the surrogate.
@@ -186,26 +244,6 @@ fn push_candidate(candidates: &mut Vec<CandidateInfo>, info: CandidateInfo) {
     }
 }
 
-/// Worst case of each limit's surrogate over `conditions`.
-fn worst_cases(
-    plan: &StudyPlan,
-    surrogates: &Surrogates,
-    limits: &[DesignLimit],
-    suspension: Suspension,
-    conditions: &[RunCondition],
-) -> Result<Vec<f64>, AnalysisError> {
-    limits
-        .iter()
-        .map(|limit| {
-            let model = surrogate_of(surrogates, &limit.output)?;
-            Ok(surrogate_w(plan, model, suspension, conditions)?
-                .into_iter()
-                .map(|(value, _)| value)
-                .fold(f64::NEG_INFINITY, f64::max))
-        })
-        .collect()
-}
-
 /// Names of the limits whose surrogate bound `worst` breaks.
 fn broken_limits(limits: &[DesignLimit], worst: &[f64]) -> Vec<String> {
     limits
@@ -239,12 +277,9 @@ fn level_combinations(levels: &[usize]) -> Vec<Vec<usize>> {
 /// every limit on the surrogate: the combinations in order of predicted
 /// S/N, the first feasible one. `None` when none is.
 fn feasible_main_effects(
-    plan: &StudyPlan,
-    surrogates: &Surrogates,
-    limits: &[DesignLimit],
+    search: &Search<'_>,
     inner: &InnerArray,
     analysis: &TaguchiAnalysis,
-    outer: &[RunCondition],
 ) -> Result<Option<(Optimum, Suspension)>, AnalysisError> {
     let mut ranked: Vec<Optimum> = level_combinations(&inner.levels)
         .iter()
@@ -253,13 +288,13 @@ fn feasible_main_effects(
     // Stable: equal predictions keep the lexicographic order.
     ranked.sort_by(|a, b| b.predicted_sn.total_cmp(&a.predicted_sn));
     for optimum in ranked {
-        let suspension = plan
+        let suspension = search
+            .plan
             .suspension_at_levels(&optimum.levels)
             .map_err(|error| AnalysisError::Study {
                 reason: error.to_string(),
             })?;
-        let worst = worst_cases(plan, surrogates, limits, suspension, outer)?;
-        if surrogate_feasible(limits, &worst) {
+        if search.feasible(&search.worst(suspension)?) {
             return Ok(Some((optimum, suspension)));
         }
     }
@@ -329,14 +364,97 @@ pub fn decide(
     surrogates: &Surrogates,
     results: &Outcomes,
 ) -> Result<RobustOutcome, AnalysisError> {
-    let model = &surrogates.w;
     let crossed = plan.crossed_design();
+    let on_surrogate = crossed_on_surrogate(plan, &surrogates.w)?;
+    let inner = inner_array(&crossed.inner);
+    let analysis = analyze(
+        &inner,
+        &on_surrogate.w,
+        plan.config.robust.goal,
+        plan.config.robust.pool_below_percent,
+    )?;
+    let noise_anova = noise_anova(&inner_array(&crossed.outer), &on_surrogate.outer_means)?;
+
+    let search = Search {
+        plan,
+        surrogates,
+        goal: plan.config.robust.goal,
+        outer: plan.outer_conditions(),
+        limits: limits_with_margins(plan, surrogates, results)?,
+    };
+    let screen = search.screen_inner_runs()?;
+    let best_run = best_run_candidate(&search, &analysis, &crossed.inner, &screen);
+    let main_effects = main_effects_candidate(&search, &inner, &analysis)?;
+    let continuous = match continuous_candidate(&search)? {
+        Some(free) if !search.limits.is_empty() => {
+            let start = screen
+                .any_feasible()
+                .then_some(best_run.candidate.suspension);
+            constrained_candidate(&search, free, start)?
+        }
+        free => ContinuousProposal::unlimited(free),
+    };
+
+    let mut candidates = Vec::new();
+    let mut refused = Vec::new();
+    for proposal in [best_run, main_effects] {
+        push_candidate(&mut candidates, proposal.candidate);
+        refused.extend(proposal.refused);
+    }
+    if let Some(info) = continuous.candidate() {
+        push_candidate(&mut candidates, info);
+    }
+    refused.extend(continuous.refused);
+    let limits = search.outcome(screen, &candidates, refused, continuous.binding)?;
+    let decision = Decision {
+        candidates: candidates
+            .iter()
+            .map(|info| Candidate {
+                name: info.name.clone(),
+                suspension: info.suspension,
+            })
+            .collect(),
+    };
+    Ok(RobustOutcome {
+        surrogate_w: on_surrogate.w,
+        extrapolated_points: on_surrogate.extrapolated_points,
+        extrapolated_factors: on_surrogate.extrapolated_factors,
+        analysis,
+        outer_means: on_surrogate.outer_means,
+        noise_anova,
+        continuous: continuous.optimum,
+        limits,
+        candidates,
+        phase_two: plan
+            .phase_two(&decision)
+            .map_err(|error| AnalysisError::Study {
+                reason: error.to_string(),
+            })?,
+        decision,
+    })
+}
+
+/// The crossed design on W's surrogate, and where it extrapolated.
+struct CrossedSurrogate {
+    /// W per inner run (rows) and outer run (columns).
+    w: Vec<Vec<f64>>,
+    /// Points outside the surrogate's training box.
+    extrapolated_points: usize,
+    /// Names of the surrogate inputs some point lies outside of.
+    extrapolated_factors: Vec<String>,
+    /// Mean W per outer run, over the inner runs.
+    outer_means: Vec<f64>,
+}
+
+fn crossed_on_surrogate(
+    plan: &StudyPlan,
+    model: &RbfModel,
+) -> Result<CrossedSurrogate, AnalysisError> {
     let outer = plan.outer_conditions();
-    let goal = plan.config.robust.goal;
-    let mut surrogate = Vec::new();
+    let mut w = Vec::new();
     let mut outside = vec![false; SURROGATE_FACTORS.len()];
     let mut extrapolated_points = 0;
-    for run in 0..crossed.inner.runs().len() {
+    for run in 0..plan.crossed_design().inner.runs().len() {
         let row = surrogate_w(plan, model, plan.inner_suspension(run), &outer)?;
         for (_, dims) in &row {
             if !dims.is_empty() {
@@ -348,255 +466,13 @@ pub fn decide(
                 }
             }
         }
-        surrogate.push(row.into_iter().map(|(w, _)| w).collect::<Vec<f64>>());
+        w.push(row.into_iter().map(|(w, _)| w).collect::<Vec<f64>>());
     }
-    let inner = inner_array(&crossed.inner);
-    let analysis = analyze(
-        &inner,
-        &surrogate,
-        goal,
-        plan.config.robust.pool_below_percent,
-    )?;
-    let outer_means: Vec<f64> = (0..outer.len())
-        .map(|j| surrogate.iter().map(|row| row[j]).sum::<f64>() / surrogate.len() as f64)
+    let outer_means = (0..outer.len())
+        .map(|j| w.iter().map(|row| row[j]).sum::<f64>() / w.len() as f64)
         .collect();
-    let noise_anova = noise_anova(&inner_array(&crossed.outer), &outer_means)?;
-
-    let mut shortfalls = BTreeMap::new();
-    for limit in &plan.constraints().limits {
-        shortfalls.insert(
-            limit.output.clone(),
-            crossed_shortfall(plan, surrogates, results, &limit.output)?,
-        );
-    }
-    let limits = design_limits(plan.constraints(), surrogates, |output| {
-        shortfalls.get(output).copied().flatten()
-    })?;
-    let inner_worst: Vec<Vec<f64>> = (0..crossed.inner.runs().len())
-        .map(|run| {
-            worst_cases(
-                plan,
-                surrogates,
-                &limits,
-                plan.inner_suspension(run),
-                &outer,
-            )
-        })
-        .collect::<Result<_, _>>()?;
-    let inner_feasible: Vec<bool> = inner_worst
-        .iter()
-        .map(|worst| surrogate_feasible(&limits, worst))
-        .collect();
-    let feasible_runs = inner_feasible.iter().filter(|&&f| f).count();
-    let mut refused = Vec::new();
-
-    let mut candidates = Vec::new();
-    let unconstrained_best = analysis.best_run;
-    // The largest S/N among the feasible runs; with none feasible, the run
-    // that breaks its limits least, flagged in its origin.
-    let best = if feasible_runs > 0 {
-        (0..inner_feasible.len())
-            .filter(|&run| inner_feasible[run])
-            .fold(None::<usize>, |best, run| match best {
-                Some(b) if analysis.runs[b].sn >= analysis.runs[run].sn => Some(b),
-                _ => Some(run),
-            })
-            .unwrap_or(unconstrained_best)
-    } else {
-        (0..inner_worst.len())
-            .fold(None::<(usize, f64)>, |best, run| {
-                let e = excess(&limits, &inner_worst[run], DesignLimit::surrogate_bound);
-                match best {
-                    Some((_, b)) if b <= e => best,
-                    _ => Some((run, e)),
-                }
-            })
-            .map_or(unconstrained_best, |(run, _)| run)
-    };
-    let runs = inner_feasible.len();
-    let best_origin = if limits.is_empty() || best == unconstrained_best && feasible_runs == runs {
-        format!(
-            "inner run T{} of the crossed design, the largest S/N (the paper's rule)",
-            best + 1
-        )
-    } else if feasible_runs == 0 {
-        format!(
-            "inner run T{}: no inner run keeps every limit on the surrogate; this one exceeds them least",
-            best + 1
-        )
-    } else {
-        format!(
-            "inner run T{}, the largest S/N among the {feasible_runs} of {runs} inner runs that keep every limit on the surrogate",
-            best + 1
-        )
-    };
-    if best != unconstrained_best {
-        refused.push(RefusedChoice {
-            candidate: "best-run".to_owned(),
-            suspension: plan.inner_suspension(unconstrained_best),
-            sn: analysis.runs[unconstrained_best].sn,
-            breaks: broken_limits(&limits, &inner_worst[unconstrained_best]),
-        });
-    }
-    push_candidate(
-        &mut candidates,
-        CandidateInfo {
-            name: "best-run".to_owned(),
-            origin: best_origin,
-            suspension: plan.inner_suspension(best),
-            predicted_sn: analysis.runs[best].sn,
-            predicted_by: SnSource::Surrogate,
-            surrogate_sn: surrogate_sn(plan, model, goal, &outer, plan.inner_suspension(best)),
-            predicted_mean: analysis.runs[best].mean,
-            levels: crossed.inner.runs().get(best).cloned(),
-            same_as: Vec::new(),
-        },
-    );
-
-    let optimum = &analysis.main_effects_optimum;
-    let main_effects = plan
-        .suspension_at_levels(&optimum.levels)
-        .map_err(|error| AnalysisError::Study {
-            reason: error.to_string(),
-        })?;
-    let main_effects_worst = worst_cases(plan, surrogates, &limits, main_effects, &outer)?;
-    let (optimum, main_effects, origin) = if surrogate_feasible(&limits, &main_effects_worst) {
-        (
-            optimum.clone(),
-            main_effects,
-            "per factor, the level of largest mean S/N (additive model)".to_owned(),
-        )
-    } else {
-        refused.push(RefusedChoice {
-            candidate: "main-effects".to_owned(),
-            suspension: main_effects,
-            sn: optimum.predicted_sn,
-            breaks: broken_limits(&limits, &main_effects_worst),
-        });
-        match feasible_main_effects(plan, surrogates, &limits, &inner, &analysis, &outer)? {
-            Some((feasible, suspension)) => (
-                feasible,
-                suspension,
-                "the level combination of largest S/N by the additive model that keeps every limit on the surrogate".to_owned(),
-            ),
-            None => (
-                optimum.clone(),
-                main_effects,
-                "per factor, the level of largest mean S/N (additive model); no level combination keeps every limit on the surrogate".to_owned(),
-            ),
-        }
-    };
-    push_candidate(
-        &mut candidates,
-        CandidateInfo {
-            name: "main-effects".to_owned(),
-            origin,
-            suspension: main_effects,
-            predicted_sn: optimum.predicted_sn,
-            predicted_by: SnSource::MainEffects,
-            surrogate_sn: surrogate_sn(plan, model, goal, &outer, main_effects),
-            predicted_mean: optimum.predicted_mean,
-            levels: Some(optimum.levels.clone()),
-            same_as: Vec::new(),
-        },
-    );
-
-    let mut binding = None;
-    let continuous = if plan.config.continuous.enabled {
-        let free = continuous_optimum(plan, model, goal, &outer)?;
-        let found = match free {
-            Some(free) if !limits.is_empty() => {
-                let free_worst = worst_cases(plan, surrogates, &limits, free.suspension, &outer)?;
-                let (found, worst) = if surrogate_feasible(&limits, &free_worst) {
-                    (Some(free.clone()), free_worst)
-                } else {
-                    refused.push(RefusedChoice {
-                        candidate: "continuous".to_owned(),
-                        suspension: free.suspension,
-                        sn: free.sn,
-                        breaks: broken_limits(&limits, &free_worst),
-                    });
-                    let start = plan.inner_suspension(best);
-                    let limited = constrained_optimum(
-                        plan,
-                        surrogates,
-                        &limits,
-                        goal,
-                        &outer,
-                        (feasible_runs > 0).then_some(start),
-                    )?;
-                    let worst = match &limited {
-                        Some(found) => {
-                            worst_cases(plan, surrogates, &limits, found.suspension, &outer)?
-                        }
-                        None => Vec::new(),
-                    };
-                    (limited, worst)
-                };
-                if let Some(found) = &found {
-                    binding = Some(binding_of(plan, &limits, found, &free, &worst));
-                }
-                found
-            }
-            other => other,
-        };
-        if let Some(found) = &found {
-            let origin = match &binding {
-                Some(b) if !b.active_limits.is_empty() => format!(
-                    "S/N maximised on the surrogate over the whole robust-design box, subject to every limit with its margin (binding: {})",
-                    b.active_limits.join(", ")
-                ),
-                Some(_) => "S/N maximised on the surrogate over the whole robust-design box; no limit binds there".to_owned(),
-                None => "S/N maximised on the surrogate over the whole robust-design box".to_owned(),
-            };
-            push_candidate(
-                &mut candidates,
-                CandidateInfo {
-                    name: "continuous".to_owned(),
-                    origin,
-                    suspension: found.suspension,
-                    predicted_sn: found.sn,
-                    predicted_by: SnSource::Surrogate,
-                    surrogate_sn: found.sn,
-                    predicted_mean: found.mean,
-                    levels: None,
-                    same_as: Vec::new(),
-                },
-            );
-        }
-        found
-    } else {
-        None
-    };
-
-    let limits_outcome = if limits.is_empty() {
-        None
-    } else {
-        let candidate_worst = candidates
-            .iter()
-            .map(|info| worst_cases(plan, surrogates, &limits, info.suspension, &outer))
-            .collect::<Result<_, _>>()?;
-        Some(LimitsOutcome {
-            limits,
-            inner_worst,
-            inner_feasible,
-            candidate_worst,
-            refused,
-            binding,
-        })
-    };
-
-    let decision = Decision {
-        candidates: candidates
-            .iter()
-            .map(|info| Candidate {
-                name: info.name.clone(),
-                suspension: info.suspension,
-            })
-            .collect(),
-    };
-    Ok(RobustOutcome {
-        surrogate_w: surrogate,
+    Ok(CrossedSurrogate {
+        w,
         extrapolated_points,
         extrapolated_factors: SURROGATE_FACTORS
             .iter()
@@ -604,18 +480,350 @@ pub fn decide(
             .filter(|(_, flag)| **flag)
             .map(|(name, _)| (*name).to_owned())
             .collect(),
-        analysis,
         outer_means,
-        noise_anova,
-        continuous,
-        limits: limits_outcome,
-        candidates,
-        phase_two: plan
-            .phase_two(&decision)
-            .map_err(|error| AnalysisError::Study {
-                reason: error.to_string(),
-            })?,
-        decision,
+    })
+}
+
+/// The study's limits with their margins, each calibrated on the simulated
+/// crossed design where there is one.
+fn limits_with_margins(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    results: &Outcomes,
+) -> Result<Vec<DesignLimit>, AnalysisError> {
+    let mut shortfalls = BTreeMap::new();
+    for limit in &plan.constraints().limits {
+        shortfalls.insert(
+            limit.output.clone(),
+            crossed_shortfall(plan, surrogates, results, &limit.output)?,
+        );
+    }
+    design_limits(plan.constraints(), surrogates, |output| {
+        shortfalls.get(output).copied().flatten()
+    })
+}
+
+/// What every candidate strategy reads: the plan, the surrogates, the
+/// outer array and the limits with their margins (none without limits).
+struct Search<'a> {
+    plan: &'a StudyPlan,
+    surrogates: &'a Surrogates,
+    goal: Goal,
+    outer: Vec<RunCondition>,
+    limits: Vec<DesignLimit>,
+}
+
+/// The inner runs against the limits on the surrogate.
+struct InnerScreen {
+    /// Worst case per inner run (rows) and limit (columns).
+    worst: Vec<Vec<f64>>,
+    /// Whether each inner run keeps every limit.
+    feasible: Vec<bool>,
+}
+
+impl InnerScreen {
+    fn feasible_runs(&self) -> usize {
+        self.feasible.iter().filter(|&&f| f).count()
+    }
+
+    fn any_feasible(&self) -> bool {
+        self.feasible_runs() > 0
+    }
+}
+
+/// A strategy's candidate, and the strategy's own choice when the limits
+/// refused it.
+struct Proposal {
+    candidate: CandidateInfo,
+    refused: Option<RefusedChoice>,
+}
+
+/// The continuous strategy's outcome.
+struct ContinuousProposal {
+    /// The optimum, under the limits when there are any; `None` when the
+    /// study does not search or the search found nothing.
+    optimum: Option<ContinuousOptimum>,
+    /// Where the optimum sits against the free one and what binds it;
+    /// only under limits.
+    binding: Option<Binding>,
+    /// The free optimum, when the limits refused it.
+    refused: Option<RefusedChoice>,
+}
+
+impl ContinuousProposal {
+    /// The free optimum, with no limits to hold it to.
+    fn unlimited(optimum: Option<ContinuousOptimum>) -> Self {
+        Self {
+            optimum,
+            binding: None,
+            refused: None,
+        }
+    }
+
+    fn candidate(&self) -> Option<CandidateInfo> {
+        let found = self.optimum.as_ref()?;
+        Some(CandidateInfo {
+            name: "continuous".to_owned(),
+            origin: Origin::Continuous {
+                binding: self
+                    .binding
+                    .as_ref()
+                    .map(|binding| binding.active_limits.clone()),
+            },
+            suspension: found.suspension,
+            predicted_sn: found.sn,
+            predicted_by: SnSource::Surrogate,
+            surrogate_sn: found.sn,
+            predicted_mean: found.mean,
+            levels: None,
+            same_as: Vec::new(),
+        })
+    }
+}
+
+impl Search<'_> {
+    /// Worst case of each limit's surrogate at `suspension` over the outer
+    /// array.
+    fn worst(&self, suspension: Suspension) -> Result<Vec<f64>, AnalysisError> {
+        self.limits
+            .iter()
+            .map(|limit| {
+                let model = surrogate_of(self.surrogates, &limit.output)?;
+                Ok(surrogate_w(self.plan, model, suspension, &self.outer)?
+                    .into_iter()
+                    .map(|(value, _)| value)
+                    .fold(f64::NEG_INFINITY, f64::max))
+            })
+            .collect()
+    }
+
+    fn feasible(&self, worst: &[f64]) -> bool {
+        surrogate_feasible(&self.limits, worst)
+    }
+
+    /// The S/N of `suspension` on W's surrogate over the outer array.
+    fn sn(&self, suspension: Suspension) -> f64 {
+        surrogate_sn(
+            self.plan,
+            &self.surrogates.w,
+            self.goal,
+            &self.outer,
+            suspension,
+        )
+    }
+
+    /// `candidate`'s own choice, refused for the limits `worst` breaks.
+    fn refusal(
+        &self,
+        candidate: &str,
+        suspension: Suspension,
+        sn: f64,
+        worst: &[f64],
+    ) -> RefusedChoice {
+        RefusedChoice {
+            candidate: candidate.to_owned(),
+            suspension,
+            sn,
+            breaks: broken_limits(&self.limits, worst),
+        }
+    }
+
+    fn screen_inner_runs(&self) -> Result<InnerScreen, AnalysisError> {
+        let worst: Vec<Vec<f64>> = (0..self.plan.crossed_design().inner.runs().len())
+            .map(|run| self.worst(self.plan.inner_suspension(run)))
+            .collect::<Result<_, _>>()?;
+        let feasible = worst.iter().map(|worst| self.feasible(worst)).collect();
+        Ok(InnerScreen { worst, feasible })
+    }
+
+    /// The limits' part of the outcome; `None` without limits.
+    fn outcome(
+        self,
+        screen: InnerScreen,
+        candidates: &[CandidateInfo],
+        refused: Vec<RefusedChoice>,
+        binding: Option<Binding>,
+    ) -> Result<Option<LimitsOutcome>, AnalysisError> {
+        if self.limits.is_empty() {
+            return Ok(None);
+        }
+        let candidate_worst = candidates
+            .iter()
+            .map(|info| self.worst(info.suspension))
+            .collect::<Result<_, _>>()?;
+        Ok(Some(LimitsOutcome {
+            limits: self.limits,
+            inner_worst: screen.worst,
+            inner_feasible: screen.feasible,
+            candidate_worst,
+            refused,
+            binding,
+        }))
+    }
+}
+
+/// The paper's candidate: the inner run of largest S/N among those that
+/// keep every limit; with none feasible, the run that breaks them least.
+fn best_run_candidate(
+    search: &Search<'_>,
+    analysis: &TaguchiAnalysis,
+    inner: &Design,
+    screen: &InnerScreen,
+) -> Proposal {
+    let unconstrained = analysis.best_run;
+    let runs = screen.feasible.len();
+    let feasible = screen.feasible_runs();
+    let best = if feasible > 0 {
+        (0..runs)
+            .filter(|&run| screen.feasible[run])
+            .fold(None::<usize>, |best, run| match best {
+                Some(b) if analysis.runs[b].sn >= analysis.runs[run].sn => Some(b),
+                _ => Some(run),
+            })
+            .unwrap_or(unconstrained)
+    } else {
+        (0..screen.worst.len())
+            .fold(None::<(usize, f64)>, |best, run| {
+                let e = excess(
+                    &search.limits,
+                    &screen.worst[run],
+                    DesignLimit::surrogate_bound,
+                );
+                match best {
+                    Some((_, b)) if b <= e => best,
+                    _ => Some((run, e)),
+                }
+            })
+            .map_or(unconstrained, |(run, _)| run)
+    };
+    let among = if search.limits.is_empty() || best == unconstrained && feasible == runs {
+        RunPool::All
+    } else if feasible == 0 {
+        RunPool::NoneFeasible
+    } else {
+        RunPool::Feasible { feasible, runs }
+    };
+    let suspension = search.plan.inner_suspension(best);
+    Proposal {
+        candidate: CandidateInfo {
+            name: "best-run".to_owned(),
+            origin: Origin::BestRun { run: best, among },
+            suspension,
+            predicted_sn: analysis.runs[best].sn,
+            predicted_by: SnSource::Surrogate,
+            surrogate_sn: search.sn(suspension),
+            predicted_mean: analysis.runs[best].mean,
+            levels: inner.runs().get(best).cloned(),
+            same_as: Vec::new(),
+        },
+        refused: (best != unconstrained).then(|| {
+            search.refusal(
+                "best-run",
+                search.plan.inner_suspension(unconstrained),
+                analysis.runs[unconstrained].sn,
+                &screen.worst[unconstrained],
+            )
+        }),
+    }
+}
+
+/// The Taguchi main-effects candidate: per factor the level of largest
+/// mean S/N; when that combination breaks a limit, the additive model's
+/// best combination that keeps them all.
+fn main_effects_candidate(
+    search: &Search<'_>,
+    inner: &InnerArray,
+    analysis: &TaguchiAnalysis,
+) -> Result<Proposal, AnalysisError> {
+    let plan = search.plan;
+    let optimum = &analysis.main_effects_optimum;
+    let unconstrained = plan
+        .suspension_at_levels(&optimum.levels)
+        .map_err(|error| AnalysisError::Study {
+            reason: error.to_string(),
+        })?;
+    let worst = search.worst(unconstrained)?;
+    let (optimum, suspension, levels, refused) = if search.feasible(&worst) {
+        (optimum.clone(), unconstrained, LevelChoice::Kept, None)
+    } else {
+        let refused = search.refusal("main-effects", unconstrained, optimum.predicted_sn, &worst);
+        match feasible_main_effects(search, inner, analysis)? {
+            Some((feasible, suspension)) => {
+                (feasible, suspension, LevelChoice::Feasible, Some(refused))
+            }
+            None => (
+                optimum.clone(),
+                unconstrained,
+                LevelChoice::NoneFeasible,
+                Some(refused),
+            ),
+        }
+    };
+    Ok(Proposal {
+        candidate: CandidateInfo {
+            name: "main-effects".to_owned(),
+            origin: Origin::MainEffects { levels },
+            suspension,
+            predicted_sn: optimum.predicted_sn,
+            predicted_by: SnSource::MainEffects,
+            surrogate_sn: search.sn(suspension),
+            predicted_mean: optimum.predicted_mean,
+            levels: Some(optimum.levels.clone()),
+            same_as: Vec::new(),
+        },
+        refused,
+    })
+}
+
+/// The continuous surrogate optimum: S/N maximised on W's surrogate over
+/// the whole robust-design box, the limits aside. `None` when the study
+/// does not search.
+fn continuous_candidate(search: &Search<'_>) -> Result<Option<ContinuousOptimum>, AnalysisError> {
+    if !search.plan.config.continuous.enabled {
+        return Ok(None);
+    }
+    continuous_optimum(
+        search.plan,
+        &search.surrogates.w,
+        search.goal,
+        &search.outer,
+    )
+}
+
+/// The constrained optimum: the free optimum when it keeps every limit,
+/// else S/N maximised subject to them (from `feasible_start` first, a
+/// design known to keep them); with where it sits against the free one.
+fn constrained_candidate(
+    search: &Search<'_>,
+    free: ContinuousOptimum,
+    feasible_start: Option<Suspension>,
+) -> Result<ContinuousProposal, AnalysisError> {
+    let free_worst = search.worst(free.suspension)?;
+    let (optimum, worst, refused) = if search.feasible(&free_worst) {
+        (Some(free.clone()), free_worst, None)
+    } else {
+        let refused = search.refusal("continuous", free.suspension, free.sn, &free_worst);
+        let limited = constrained_optimum(
+            search.plan,
+            search.surrogates,
+            &search.limits,
+            search.goal,
+            &search.outer,
+            feasible_start,
+        )?;
+        let worst = match &limited {
+            Some(found) => search.worst(found.suspension)?,
+            None => Vec::new(),
+        };
+        (limited, worst, Some(refused))
+    };
+    let binding = optimum
+        .as_ref()
+        .map(|found| binding_of(search.plan, &search.limits, found, &free, &worst));
+    Ok(ContinuousProposal {
+        optimum,
+        binding,
+        refused,
     })
 }
 
@@ -888,7 +1096,8 @@ pub struct FailedJob {
     pub reason: String,
 }
 
-/// Everything the report says, machine-readable (`results.json`).
+/// Everything the report says, machine-readable (`results.json`, which
+/// words each candidate's [`Origin`] as the report does).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StudyResults {
     /// Study name.

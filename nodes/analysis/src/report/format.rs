@@ -7,7 +7,7 @@
 use railopt_simulator::{RunCondition, Suspension};
 
 use crate::AnalysisError;
-use crate::study::{ConditionSet, StudyResults};
+use crate::study::{ConditionSet, LevelChoice, Origin, RunPool, StudyResults};
 use crate::taguchi::ResponseTable;
 
 /// The four suspension parameters with their units, as the conclusions and
@@ -28,6 +28,46 @@ pub(super) fn fmt_condition(c: &RunCondition) -> String {
         c.radius_m
             .map_or_else(|| "straight".to_owned(), |r| format!("{r:.0} m"))
     )
+}
+
+/// How a candidate was chosen, in words: its origin in the candidates
+/// table, the conclusions and `results.json`.
+pub(super) fn fmt_origin(origin: &Origin) -> String {
+    const BOX: &str = "S/N maximised on the surrogate over the whole robust-design box";
+    const PER_FACTOR: &str = "per factor, the level of largest mean S/N (additive model)";
+    match origin {
+        Origin::BestRun { run, among } => {
+            let run = run + 1;
+            match among {
+                RunPool::All => format!(
+                    "inner run T{run} of the crossed design, the largest S/N (the paper's rule)"
+                ),
+                RunPool::Feasible { feasible, runs } => format!(
+                    "inner run T{run}, the largest S/N among the {feasible} of {runs} inner runs that keep every limit on the surrogate"
+                ),
+                RunPool::NoneFeasible => format!(
+                    "inner run T{run}: no inner run keeps every limit on the surrogate; this one exceeds them least"
+                ),
+            }
+        }
+        Origin::MainEffects { levels } => match levels {
+            LevelChoice::Kept => PER_FACTOR.to_owned(),
+            LevelChoice::Feasible => "the level combination of largest S/N by the additive model that keeps every limit on the surrogate".to_owned(),
+            LevelChoice::NoneFeasible => {
+                format!("{PER_FACTOR}; no level combination keeps every limit on the surrogate")
+            }
+        },
+        Origin::Continuous { binding: None } => BOX.to_owned(),
+        Origin::Continuous {
+            binding: Some(active),
+        } if active.is_empty() => format!("{BOX}; no limit binds there"),
+        Origin::Continuous {
+            binding: Some(active),
+        } => format!(
+            "{BOX}, subject to every limit with its margin (binding: {})",
+            active.join(", ")
+        ),
+    }
 }
 
 /// Three decimals; a failed simulation (NaN) reads "failed".

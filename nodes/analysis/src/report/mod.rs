@@ -8,7 +8,7 @@
 //! together with the CSV files and figures it tabulates or shows, so one
 //! section can be built and checked on its own. [`render`] walks the blocks
 //! of every section in report order twice, once as markdown and once as
-//! HTML with the figures inline, and adds `results.json`.
+//! HTML with the figures inline, and adds `results.json` (module `json`).
 //!
 //! Rendering is pure: the node adapter writes the files (atomically). The
 //! only simulations are the two floor-acceleration histories of Fig. 8
@@ -24,6 +24,7 @@ mod document;
 mod format;
 mod history;
 mod html;
+mod json;
 mod limits;
 mod markdown;
 mod montecarlo;
@@ -218,7 +219,7 @@ pub fn render(
         name: "report.html".to_owned(),
         contents: page.into_bytes(),
     });
-    let json = serde_json::to_vec_pretty(results).map_err(|error| AnalysisError::Report {
+    let json = json::results_json(results).map_err(|error| AnalysisError::Report {
         reason: error.to_string(),
     })?;
     files.push(ReportFile {

@@ -7,7 +7,7 @@ use railopt_simulator::{AirSpring, Load, Simulator, SolverKind};
 use railopt_study::study::{SURROGATE_FACTORS, SweepVariable};
 
 use super::format::{
-    anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition,
+    anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition, fmt_origin,
     fmt_suspension, output_label, response_rows, set_names, strings,
 };
 use super::history::base_condition;
@@ -34,7 +34,7 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
             format!(
                 " {}. Origin: {}.",
                 fmt_suspension(&chosen.suspension),
-                chosen.origin
+                fmt_origin(&chosen.origin)
             ),
         ));
         md.item(lead(
@@ -754,7 +754,7 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
                 c.predicted_by.label().to_owned(),
                 f3(c.surrogate_sn),
                 f3(c.predicted_mean),
-                c.origin.clone(),
+                fmt_origin(&c.origin),
                 c.same_as.join(", "),
             ]
         })

@@ -6,18 +6,18 @@
 use std::collections::BTreeMap;
 use std::sync::LazyLock;
 
-use railopt_simulator::RunFigures;
 use railopt_simulator::{History, Window};
+use railopt_simulator::{ModelOutputs, RunFigures};
 use railopt_study::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, SweepVariable};
 
-use super::format::{fmt_suspension, output_label};
+use super::format::{fmt_origin, fmt_suspension, output_label};
 use super::history::{floor_acceleration, spectra};
 use super::limits::limits;
 use super::montecarlo::montecarlo;
 use super::sections::*;
 use super::{Inputs, NamedHistory, ReportFile, SECTIONS, Section, render};
 use crate::outcomes::Outcomes;
-use crate::study::{FailedJob, StudyResults, assemble, decide, fit_surrogates};
+use crate::study::{FailedJob, Sample, StudyResults, assemble, decide, fit_surrogates};
 
 mod html;
 
@@ -1341,16 +1341,30 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     ] {
         assert!(names.contains(&csv), "{csv} missing");
     }
-    // results.json reads back as the results.
+    // results.json is the results as their types serialize them, which
+    // read back as the results (the phase-two jobs are the plan's, not
+    // results, and left out), with each candidate's origin in words.
     let json = files
         .iter()
         .find(|f| f.name == "results.json")
         .expect("results.json");
-    let back: StudyResults = serde_json::from_slice(&json.contents).expect("results.json parses");
-    // The phase-two jobs are the plan's, not results: results.json leaves them out.
-    let mut expected = f.results.clone();
-    expected.robust.phase_two = Default::default();
-    assert_eq!(back, expected);
+    let json: serde_json::Value =
+        serde_json::from_slice(&json.contents).expect("results.json parses");
+    let mut expected = serde_json::to_value(&f.results).expect("the results serialize");
+    let back: StudyResults = serde_json::from_value(expected.clone()).expect("they read back");
+    let mut unplanned = f.results.clone();
+    unplanned.robust.phase_two = Default::default();
+    assert_eq!(back, unplanned);
+    let candidates = expected["robust"]["candidates"]
+        .as_array_mut()
+        .expect("candidates");
+    for (candidate, info) in candidates.iter_mut().zip(&f.results.robust.candidates) {
+        candidate["origin"] = fmt_origin(&info.origin).into();
+    }
+    assert_eq!(json, expected);
+    let back = |field: &str| json[field].clone();
+    let runs: BTreeMap<u64, ModelOutputs> = serde_json::from_value(back("runs")).expect("runs");
+    let training: Vec<Sample> = serde_json::from_value(back("training")).expect("training");
     // Every run of the study but the Monte Carlo stage's is there with all
     // its outputs.
     let two = &f.results.robust.phase_two;
@@ -1360,10 +1374,10 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
         "the fixture has a Monte Carlo stage"
     );
     let planned = f.plan.phase_one().len() + two.len() - two.montecarlo.len();
-    assert_eq!(back.runs.len(), planned);
-    assert!(back.runs.keys().all(|id| !montecarlo.contains(id)));
-    let first = back.training.first().expect("a training run");
-    assert_eq!(back.runs[&first.job], first.ride);
+    assert_eq!(runs.len(), planned);
+    assert!(runs.keys().all(|id| !montecarlo.contains(id)));
+    let first = training.first().expect("a training run");
+    assert_eq!(runs[&first.job], first.ride);
     assert_eq!(
         first.ride.extra.len(),
         11,
