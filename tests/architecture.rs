@@ -7,13 +7,14 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
 
 /// The pure libraries: physics, design of experiments, study model,
-/// surrogates, analysis.
-const SCIENCE: [&str; 5] = [
+/// surrogates, analysis, report.
+const SCIENCE: [&str; 6] = [
     "railopt-simulator",
     "railopt-doe",
     "railopt-study",
     "railopt-surrogate",
     "railopt-analysis",
+    "railopt-report",
 ];
 
 /// The node adapters: each speaks iceoryx2 (and the planner Zenoh).

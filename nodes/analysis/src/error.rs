@@ -69,12 +69,6 @@ pub enum AnalysisError {
         /// Why it is undefined.
         reason: &'static str,
     },
-    /// A report figure could not be drawn (see [`crate::plot::PlotError`]).
-    #[error("figure: {reason}")]
-    Plot {
-        /// The figure error's message.
-        reason: String,
-    },
     /// The surrogate could not predict.
     #[error("surrogate: {reason}")]
     Surrogate {
@@ -101,31 +95,11 @@ pub enum AnalysisError {
         /// The worker's message.
         reason: String,
     },
-    /// A simulation run by the report itself failed.
-    #[error("simulation: {reason}")]
-    Simulation {
-        /// The simulator's message.
-        reason: String,
-    },
-    /// A report file could not be rendered.
-    #[error("report: {reason}")]
-    Report {
-        /// What went wrong.
-        reason: String,
-    },
 }
 
 impl From<railopt_surrogate::FitError> for AnalysisError {
     fn from(error: railopt_surrogate::FitError) -> Self {
         Self::Surrogate {
-            reason: error.to_string(),
-        }
-    }
-}
-
-impl From<railopt_simulator::SimError> for AnalysisError {
-    fn from(error: railopt_simulator::SimError) -> Self {
-        Self::Simulation {
             reason: error.to_string(),
         }
     }

@@ -1,9 +1,9 @@
 //! railopt-analysis: Taguchi statistics of the crossed design, validation
-//! figures and rank agreement, the study's analysis and its report.
+//! figures and rank agreement, and the study's analysis, whose outcome the
+//! report (the crate `railopt-report`) renders.
 //!
 //! The science modules are pure: they take plain level codes and numbers, no
-//! files, no processes; the report is rendered as in-memory files, which the
-//! analyzer node (the crate `railopt-analyzer`) writes.
+//! files, no processes.
 //! They follow the study's S/N of eq. (4) and the Minitab conventions users
 //! expect (response tables, ANOVA with pooling), report both the best inner
 //! run (the study's choice, T9) and the main-effects optimum (which may be
@@ -16,9 +16,7 @@ pub mod feasibility;
 pub mod montecarlo;
 pub mod optimize;
 pub mod outcomes;
-pub mod plot;
 pub mod rank;
-pub mod report;
 pub mod sn;
 pub mod study;
 pub mod taguchi;

@@ -1480,17 +1480,3 @@ fn truth_check(
         analysis,
     })
 }
-
-/// Stages 4–8 in one call, for the analyzer node: assembles the results,
-/// simulates the Fig. 8 histories and renders every report file
-/// (`report.md`, `results.json`, CSVs, SVGs). The caller writes them.
-pub fn report_files(
-    plan: &StudyPlan,
-    surrogates: &Surrogates,
-    robust: &RobustOutcome,
-    results: &Outcomes,
-) -> Result<Vec<crate::report::ReportFile>, AnalysisError> {
-    let assembled = assemble(plan, surrogates, robust, results)?;
-    let histories = crate::report::histories(plan, &assembled)?;
-    crate::report::render(plan, &assembled, &histories)
-}

@@ -59,7 +59,7 @@ pub trait StudyAnalysis {
 }
 
 /// The study's analysis: the robust design on the surrogate decides
-/// ([`railopt_analysis::study::decide`]), and the report ([`railopt_analysis::study::report_files`])
+/// ([`railopt_analysis::study::decide`]), and the report ([`railopt_report::report_files`])
 /// is written into `out_dir`, each file atomically (temporary file, then
 /// rename).
 #[derive(Debug)]
@@ -111,7 +111,7 @@ impl StudyAnalysis for StudyReport<'_> {
             .as_ref()
             .ok_or("the report was asked for before the decision")?;
         let started = std::time::Instant::now();
-        let files = railopt_analysis::study::report_files(self.plan, surrogates, robust, results)
+        let files = railopt_report::report_files(self.plan, surrogates, robust, results)
             .map_err(|e| format!("building the report: {e}"))?;
         crate::output::write_report(&self.out_dir, &files)?;
         railopt_messages::log_line!(

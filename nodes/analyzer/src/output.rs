@@ -5,7 +5,7 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use railopt_analysis::report::ReportFile;
+use railopt_report::ReportFile;
 
 /// Writes `contents` to `path` through a temporary file in the same
 /// directory and a rename. On failure the temporary file is removed.

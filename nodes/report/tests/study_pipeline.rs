@@ -6,8 +6,8 @@
 #![allow(clippy::unwrap_used)]
 
 use railopt_analysis::outcomes::Outcomes;
-use railopt_analysis::report::{histories, render};
 use railopt_analysis::study::{SnSource, assemble, decide, fit_surrogates};
+use railopt_report::{histories, render};
 use railopt_simulator::Suspension;
 use railopt_study::study::{Job, ParamSet, Stage, StudyConfig};
 

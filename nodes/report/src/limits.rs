@@ -4,10 +4,11 @@
 //! candidate, and the trade-off between S/N and the limit nearest to
 //! binding.
 
+use railopt_analysis::feasibility::{Binding, BoxPosition, LimitsOutcome};
+
 use super::format::{f3, fmt_suspension, output_label, strings};
 use super::{Inputs, Section, Span};
-use crate::AnalysisError;
-use crate::feasibility::{Binding, BoxPosition, LimitsOutcome};
+use crate::ReportError;
 use crate::plot::{self, Chart, Marker, Series};
 
 fn yes_no(ok: bool) -> String {
@@ -19,7 +20,7 @@ fn yes_no(ok: bool) -> String {
 pub(super) fn binding_sentence(binding: &Binding) -> String {
     let moved = binding.moved_inside();
     let on_bounds = binding.on_bounds();
-    let bound_text = |factors: &[&crate::feasibility::FactorPosition]| {
+    let bound_text = |factors: &[&railopt_analysis::feasibility::FactorPosition]| {
         factors
             .iter()
             .map(|f| {
@@ -65,7 +66,7 @@ pub(super) fn binding_sentence(binding: &Binding) -> String {
 }
 
 /// Section 4c: the limits beside W. Empty when the study holds none.
-pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let mut md = Section::default();
     let Some(outcome) = &results.robust.limits else {
@@ -186,7 +187,8 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
                 .and_then(|k| outcome.candidate_worst.get(k));
             for (k, limit) in outcome.limits.iter().enumerate() {
                 let on_surrogate = surrogate.map(|w| {
-                    w[k] <= limit.surrogate_bound() + crate::feasibility::TOLERANCE * limit.max
+                    w[k] <= limit.surrogate_bound()
+                        + railopt_analysis::feasibility::TOLERANCE * limit.max
                 });
                 let on_simulator = c.worst[row][k] <= limit.max;
                 rows.push(vec![
@@ -221,10 +223,10 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 /// inner run and candidate, with the limit and the surrogate bound drawn in.
 fn trade_off_figure(
     md: &mut Section,
-    robust: &crate::study::RobustOutcome,
+    robust: &railopt_analysis::study::RobustOutcome,
     outcome: &LimitsOutcome,
     closest: usize,
-) -> Result<(), AnalysisError> {
+) -> Result<(), ReportError> {
     let limit = &outcome.limits[closest];
     let mut series = vec![Series::new(
         "inner runs (surrogate)",

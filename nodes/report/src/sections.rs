@@ -2,6 +2,9 @@
 //! function each. Every function reads only the plan and the results and
 //! returns its blocks together with the CSV files and figures it owns.
 
+use railopt_analysis::feasibility::LimitsOutcome;
+use railopt_analysis::study::{ConditionSet, Sample, StudyResults};
+use railopt_analysis::taguchi::ResponseTable;
 use railopt_simulator::modes::{Motion, vehicle_modes};
 use railopt_simulator::{AirSpring, Load, Simulator, SolverKind};
 use railopt_study::study::{SURROGATE_FACTORS, SweepVariable};
@@ -12,15 +15,12 @@ use super::format::{
 };
 use super::history::base_condition;
 use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
-use crate::AnalysisError;
-use crate::feasibility::LimitsOutcome;
+use crate::ReportError;
 use crate::plot::{self, Chart, Series};
-use crate::study::{ConditionSet, Sample, StudyResults};
-use crate::taguchi::ResponseTable;
 
 /// The title and the conclusions: what an engineer asks before anything
 /// else, each bullet pointing to the section that backs it.
-pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let robust = &results.robust;
     let analysis = &robust.analysis;
@@ -300,7 +300,7 @@ fn track_band_source(settings: &railopt_simulator::SimSettings) -> String {
 }
 
 /// Section 1: the settings and designs of the study.
-pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let settings = &plan.config.settings;
     let mut md = Section::default();
@@ -424,7 +424,7 @@ fn sample_rows(samples: &[Sample]) -> Vec<Vec<String>> {
 
 /// Section 2: the training samples (the paper's Table 3), and the hold-out
 /// samples as a CSV file only.
-pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let results = inputs.results;
     let mut md = Section::default();
     let header = sample_header();
@@ -437,7 +437,7 @@ pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, AnalysisEr
 
 /// Section 3: the fitted surrogate, its honest errors, and the scatter of
 /// its predictions against the simulator (hold-out and crossed design).
-pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let results = inputs.results;
     let metrics = &results.surrogate.metrics;
     let mut md = Section::default();
@@ -518,7 +518,7 @@ pub(super) fn surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 
 /// Section 4, first part: the crossed design on the surrogate (the paper's
 /// Table 5) and its mean and S/N per inner run (Fig. 6).
-pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let robust = &results.robust;
     let analysis = &robust.analysis;
@@ -569,7 +569,7 @@ fn response_section(
     table: &ResponseTable,
     key: &str,
     axis: &str,
-) -> Result<Section, AnalysisError> {
+) -> Result<Section, ReportError> {
     let inner = &inputs.plan.crossed_design().inner;
     let mut md = Section::default();
     let (header, rows) = response_rows(table);
@@ -598,19 +598,19 @@ fn response_section(
 }
 
 /// Section 4: the S/N response table and its main effects.
-pub(super) fn sn_response(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn sn_response(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let table = &inputs.results.robust.analysis.sn_table;
     response_section(inputs, "S/N response table (dB)", table, "sn", "S/N (dB)")
 }
 
 /// Section 4: the mean response table and its main effects.
-pub(super) fn mean_response(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn mean_response(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let table = &inputs.results.robust.analysis.mean_table;
     response_section(inputs, "Mean response table (W)", table, "mean", "mean W")
 }
 
 /// Section 4: the ANOVA of the inner runs' S/N.
-pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut md = Section::default();
     let (header, rows) = anova_rows(&inputs.results.robust.analysis.anova);
     md.heading(
@@ -626,7 +626,7 @@ pub(super) fn sn_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 
 /// Section 4: which running condition drives W, the curve radius first:
 /// a linear vertical model cannot make it act, so it is pooled.
-pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut md = Section::default();
     let anova = &inputs.results.robust.noise_anova;
     md.heading(3, "Noise factors: ANOVA of the mean W per outer condition");
@@ -657,7 +657,7 @@ pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
 /// Section 4: natural frequency and damping ratio of the rigid modes for
 /// the initial suspension and every candidate, empty and fully loaded,
 /// from the built-in model's state matrix.
-pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let mut md = Section::default();
     md.heading(3, "Modes of the initial and the chosen suspensions");
@@ -739,7 +739,7 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 }
 
 /// Section 4: the candidates and the continuous search.
-pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let robust = &inputs.results.robust;
     let mut md = Section::default();
     md.heading(3, "Candidates");
@@ -790,7 +790,7 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 
 /// Section 5: the crossed design on the simulator against the surrogate.
 /// Empty when the study skipped the truth check.
-pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let mut md = Section::default();
     let Some(truth) = &results.truth else {
@@ -856,7 +856,7 @@ pub(super) fn truth_check(inputs: Inputs<'_>) -> Result<Section, AnalysisError> 
 }
 
 /// Section 6: where the crossed design leaves the surrogate's training box.
-pub(super) fn extrapolation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn extrapolation(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let ex = &inputs.results.extrapolation;
     let mut md = Section::default();
     md.heading(2, "6. Extrapolation");
@@ -902,7 +902,7 @@ fn condition_set_tables(
     set: &ConditionSet,
     inputs: Inputs<'_>,
     csv: &str,
-) -> Result<(), AnalysisError> {
+) -> Result<(), ReportError> {
     let (header, rows) = condition_rows(set, &set_names(inputs.results));
     md.table_and_csv(csv, &header, &rows)?;
     md.table(&comparison_header(), &comparison_rows(set, inputs.results));
@@ -911,7 +911,7 @@ fn condition_set_tables(
 
 /// Section 7: the candidates against the initial suspension on the
 /// simulator at the outer-array conditions (the paper's Table 7, Fig. 7).
-pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let results = inputs.results;
     let set = &results.validation;
     let mut md = Section::default();
@@ -941,7 +941,7 @@ pub(super) fn validation(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 
 /// Section 7: the same comparison at conditions the design did not use.
 /// Empty when the study has no second set.
-pub(super) fn second_set(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn second_set(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut md = Section::default();
     if let Some(extra) = &inputs.results.extra_validation {
         md.heading(
@@ -958,7 +958,7 @@ pub(super) fn second_set(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 
 /// Section 8: one-at-a-time noise sweeps around the base condition (the
 /// paper's Fig. 9), one figure per swept variable and one table of all.
-pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let Inputs { plan, results, .. } = inputs;
     let names = set_names(results);
     let mut md = Section::default();
@@ -1013,7 +1013,7 @@ pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 }
 
 /// The jobs that failed on a worker. Empty when none did.
-pub(super) fn failures(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn failures(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let results = inputs.results;
     let mut md = Section::default();
     if !results.failures.is_empty() {
@@ -1029,7 +1029,7 @@ pub(super) fn failures(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
 }
 
 /// Where the numbers are, and which parameter set each name stands for.
-pub(super) fn footer(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn footer(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut md = Section::default();
     let sets: Vec<String> = set_names(inputs.results)
         .into_iter()

@@ -4,11 +4,11 @@
 //! A table appears in `report.md`, in `report.html` and as a CSV file, all
 //! from the same header and rows, so they can never disagree.
 
+use railopt_analysis::study::{ConditionSet, LevelChoice, Origin, RunPool, StudyResults};
+use railopt_analysis::taguchi::ResponseTable;
 use railopt_simulator::{RunCondition, Suspension};
 
-use crate::AnalysisError;
-use crate::study::{ConditionSet, LevelChoice, Origin, RunPool, StudyResults};
-use crate::taguchi::ResponseTable;
+use crate::ReportError;
 
 /// The four suspension parameters with their units, as the conclusions and
 /// the candidate table print them.
@@ -96,16 +96,16 @@ pub(super) fn strings(items: &[&str]) -> Vec<String> {
 }
 
 /// A CSV file of one table.
-pub(super) fn csv_bytes(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, AnalysisError> {
+pub(super) fn csv_bytes(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, ReportError> {
     let mut writer = csv::Writer::from_writer(Vec::new());
-    let fail = |error: csv::Error| AnalysisError::Report {
+    let fail = |error: csv::Error| ReportError::Csv {
         reason: error.to_string(),
     };
     writer.write_record(header).map_err(fail)?;
     for row in rows {
         writer.write_record(row).map_err(fail)?;
     }
-    writer.into_inner().map_err(|error| AnalysisError::Report {
+    writer.into_inner().map_err(|error| ReportError::Csv {
         reason: error.to_string(),
     })
 }
@@ -151,7 +151,7 @@ pub(super) fn response_rows(table: &ResponseTable) -> (Vec<String>, Vec<Vec<Stri
 }
 
 /// An ANOVA table with its error and total rows.
-pub(super) fn anova_rows(anova: &crate::Anova) -> (Vec<String>, Vec<Vec<String>>) {
+pub(super) fn anova_rows(anova: &railopt_analysis::Anova) -> (Vec<String>, Vec<Vec<String>>) {
     let header = strings(&["source", "DOF", "SS", "MS", "F", "contribution %", "pooled"]);
     let mut rows: Vec<Vec<String>> = anova
         .rows

@@ -103,14 +103,6 @@ pub enum PlotError {
     },
 }
 
-impl From<PlotError> for crate::error::AnalysisError {
-    fn from(e: PlotError) -> Self {
-        Self::Plot {
-            reason: e.to_string(),
-        }
-    }
-}
-
 /// One named sequence of points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -2064,18 +2056,23 @@ mod tests {
     }
 
     #[test]
-    fn plot_errors_convert_into_the_crate_error() {
+    fn a_figure_that_cannot_be_drawn_is_a_report_error_naming_its_file() {
         let e = PlotError::EmptySeries {
             name: "initial".into(),
         };
-        let a: crate::error::AnalysisError = e.clone().into();
+        let mut section = crate::Section::default();
+        let error = section
+            .figure("fig7_validation.svg", "W per condition", Err(e.clone()))
+            .expect_err("no figure without its SVG");
         assert_eq!(
-            a,
-            crate::error::AnalysisError::Plot {
-                reason: e.to_string()
+            error,
+            crate::ReportError::Figure {
+                file: "fig7_validation.svg".into(),
+                source: e
             }
         );
-        assert!(a.to_string().contains("series `initial` is empty"));
+        assert!(error.to_string().contains("series `initial` is empty"));
+        assert!(section.blocks.is_empty() && section.files.is_empty());
     }
 
     #[test]

@@ -1,26 +1,27 @@
-//! The study report: `report.md`, its self-contained twin `report.html`,
-//! `results.json`, one CSV per table and the SVG figures, rendered from
-//! [`StudyResults`] as in-memory files.
+//! railopt-report: the study report, `report.md`, its self-contained twin
+//! `report.html`, `results.json`, one CSV per table and the SVG figures,
+//! rendered from [`StudyResults`] as in-memory files.
 //!
 //! The report is a sequence of sections (module `sections`, and module
 //! `history` for the paper's Fig. 8), each of which produces its blocks
 //! (module `document`: headings, paragraphs, tables, figure references)
-//! together with the CSV files and figures it tabulates or shows, so one
-//! section can be built and checked on its own. [`render`] walks the blocks
-//! of every section in report order twice, once as markdown and once as
-//! HTML with the figures inline, and adds `results.json` (module `json`).
+//! together with the CSV files and figures ([`plot`]) it tabulates or
+//! shows, so one section can be built and checked on its own. [`render`]
+//! walks the blocks of every section in report order twice, once as
+//! markdown and once as HTML with the figures inline, and adds
+//! `results.json` (module `json`).
 //!
 //! Rendering is pure: the node adapter writes the files (atomically). The
 //! only simulations are the two floor-acceleration histories of Fig. 8
 //! ([`histories`]), which the caller runs before rendering.
 
+use railopt_analysis::outcomes::Outcomes;
+use railopt_analysis::study::{RobustOutcome, StudyResults, assemble};
 use railopt_study::study::StudyPlan;
-
-use crate::AnalysisError;
-use crate::plot;
-use crate::study::StudyResults;
+use railopt_surrogate::Surrogates;
 
 mod document;
+pub mod error;
 mod format;
 mod history;
 mod html;
@@ -28,11 +29,13 @@ mod json;
 mod limits;
 mod markdown;
 mod montecarlo;
+pub mod plot;
 mod sections;
 #[cfg(test)]
 mod tests;
 
 use document::{Block, Span};
+pub use error::ReportError;
 pub use history::{NamedHistory, histories};
 
 /// The paper's reported validation figures (its Table 7 and abstract).
@@ -113,7 +116,7 @@ impl Section {
         name: &str,
         header: &[String],
         rows: &[Vec<String>],
-    ) -> Result<(), AnalysisError> {
+    ) -> Result<(), ReportError> {
         self.table(header, rows);
         self.csv(name, header, rows)
     }
@@ -124,7 +127,7 @@ impl Section {
         name: &str,
         header: &[String],
         rows: &[Vec<String>],
-    ) -> Result<(), AnalysisError> {
+    ) -> Result<(), ReportError> {
         let contents = format::csv_bytes(header, rows)?;
         self.file(name, contents);
         Ok(())
@@ -137,9 +140,10 @@ impl Section {
         name: &str,
         alt: &str,
         svg: Result<String, plot::PlotError>,
-    ) -> Result<(), AnalysisError> {
-        let svg = svg.map_err(|error| AnalysisError::Report {
-            reason: error.to_string(),
+    ) -> Result<(), ReportError> {
+        let svg = svg.map_err(|source| ReportError::Figure {
+            file: name.to_owned(),
+            source,
         })?;
         self.file(name, svg.into_bytes());
         self.blocks.push(Block::Figure {
@@ -163,7 +167,7 @@ impl Section {
     }
 }
 
-type SectionFn = fn(Inputs<'_>) -> Result<Section, AnalysisError>;
+type SectionFn = fn(Inputs<'_>) -> Result<Section, ReportError>;
 
 /// The sections in the order of `report.md`: the headline figures first,
 /// then the stages of the study in the order they ran.
@@ -197,7 +201,7 @@ pub fn render(
     plan: &StudyPlan,
     results: &StudyResults,
     histories: &[NamedHistory],
-) -> Result<Vec<ReportFile>, AnalysisError> {
+) -> Result<Vec<ReportFile>, ReportError> {
     let inputs = Inputs {
         plan,
         results,
@@ -219,7 +223,7 @@ pub fn render(
         name: "report.html".to_owned(),
         contents: page.into_bytes(),
     });
-    let json = json::results_json(results).map_err(|error| AnalysisError::Report {
+    let json = json::results_json(results).map_err(|error| ReportError::Json {
         reason: error.to_string(),
     })?;
     files.push(ReportFile {
@@ -227,4 +231,18 @@ pub fn render(
         contents: json,
     });
     Ok(files)
+}
+
+/// Stages 4–8 in one call, for the analyzer node: assembles the results,
+/// simulates the Fig. 8 histories and renders every report file
+/// (`report.md`, `results.json`, CSVs, SVGs). The caller writes them.
+pub fn report_files(
+    plan: &StudyPlan,
+    surrogates: &Surrogates,
+    robust: &RobustOutcome,
+    results: &Outcomes,
+) -> Result<Vec<ReportFile>, ReportError> {
+    let assembled = assemble(plan, surrogates, robust, results)?;
+    let histories = histories(plan, &assembled)?;
+    render(plan, &assembled, &histories)
 }

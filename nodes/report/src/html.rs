@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 use super::ReportFile;
 use super::document::{Block, Span};
-use crate::AnalysisError;
+use crate::ReportError;
 
 /// Nothing may be loaded: no script, font, image or style from anywhere,
 /// only the inline style sheet.
@@ -56,7 +56,7 @@ hr { border: 0; border-top: 1px solid #d0d7de; margin: 2.5em 0 1em; }
 "#;
 
 /// The page of `blocks`; a figure's SVG is taken from `files`.
-pub(super) fn render(blocks: &[Block], files: &[ReportFile]) -> Result<String, AnalysisError> {
+pub(super) fn render(blocks: &[Block], files: &[ReportFile]) -> Result<String, ReportError> {
     let title = blocks
         .iter()
         .find_map(|b| match b {
@@ -81,7 +81,7 @@ pub(super) fn render(blocks: &[Block], files: &[ReportFile]) -> Result<String, A
     Ok(out)
 }
 
-fn push_block(out: &mut String, block: &Block, files: &[ReportFile]) -> Result<(), AnalysisError> {
+fn push_block(out: &mut String, block: &Block, files: &[ReportFile]) -> Result<(), ReportError> {
     match block {
         Block::Heading { level, text } => {
             let _ = writeln!(out, "<h{level}>{}</h{level}>", escape(text));
@@ -112,9 +112,10 @@ fn push_block(out: &mut String, block: &Block, files: &[ReportFile]) -> Result<(
 
 /// The SVG document of `file` after its opening `<svg`, ready to follow an
 /// opening `<svg` with attributes of the page's own.
-fn inline_svg(file: &str, files: &[ReportFile]) -> Result<String, AnalysisError> {
-    let fail = |reason: &str| AnalysisError::Report {
-        reason: format!("figure {file}: {reason}"),
+fn inline_svg(file: &str, files: &[ReportFile]) -> Result<String, ReportError> {
+    let fail = |reason: &'static str| ReportError::Inline {
+        file: file.to_owned(),
+        reason,
     };
     let contents = files
         .iter()

@@ -7,19 +7,19 @@
 
 use std::collections::BTreeMap;
 
+use railopt_analysis::feasibility::{LimitConfirmation, LimitsOutcome};
+use railopt_analysis::montecarlo::MonteCarloResults;
+use railopt_analysis::study::{
+    CandidateInfo, ConditionSet, ContinuousOptimum, Extrapolation, FailedJob, RobustOutcome,
+    Sample, SnSource, StudyResults, Sweep, TruthCheck,
+};
+use railopt_analysis::{Anova, TaguchiAnalysis};
 use railopt_simulator::{ModelOutputs, Suspension};
 use railopt_study::study::Decision;
 use railopt_surrogate::{OutputSurrogate, RbfModel};
 use serde::Serialize;
 
 use super::format::fmt_origin;
-use crate::feasibility::{LimitConfirmation, LimitsOutcome};
-use crate::montecarlo::MonteCarloResults;
-use crate::study::{
-    CandidateInfo, ConditionSet, ContinuousOptimum, Extrapolation, FailedJob, RobustOutcome,
-    Sample, SnSource, StudyResults, Sweep, TruthCheck,
-};
-use crate::{Anova, TaguchiAnalysis};
 
 /// [`StudyResults`] as `results.json` has it.
 #[derive(Serialize)]

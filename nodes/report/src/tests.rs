@@ -6,6 +6,8 @@
 use std::collections::BTreeMap;
 use std::sync::LazyLock;
 
+use railopt_analysis::outcomes::Outcomes;
+use railopt_analysis::study::{FailedJob, Sample, StudyResults, assemble, decide, fit_surrogates};
 use railopt_simulator::{History, Window};
 use railopt_simulator::{ModelOutputs, RunFigures};
 use railopt_study::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, SweepVariable};
@@ -16,8 +18,6 @@ use super::limits::limits;
 use super::montecarlo::montecarlo;
 use super::sections::*;
 use super::{Inputs, NamedHistory, ReportFile, SECTIONS, Section, render};
-use crate::outcomes::Outcomes;
-use crate::study::{FailedJob, Sample, StudyResults, assemble, decide, fit_surrogates};
 
 mod html;
 
@@ -804,7 +804,7 @@ fn response_tables_are_the_analysis_tables() {
 
 /// The ANOVA table of a section, checked for its own arithmetic and
 /// against `anova`.
-fn check_anova(s: &Section, csv: &str, anova: &crate::Anova) {
+fn check_anova(s: &Section, csv: &str, anova: &railopt_analysis::Anova) {
     let table = only_table(s);
     assert_eq!(table, csv_table(s, csv));
     assert_eq!(table.rows.len(), anova.rows.len() + 2);
@@ -1013,7 +1013,7 @@ fn extrapolation_marks_the_inputs_outside_the_training_box() {
 
 /// The two tables of a condition set: W per condition as in the set and
 /// the CSV file, and comparisons that follow from those W.
-fn check_condition_set(s: &Section, csv: &str, set: &crate::study::ConditionSet) {
+fn check_condition_set(s: &Section, csv: &str, set: &railopt_analysis::study::ConditionSet) {
     let results = &fixture().results;
     let all = tables(&s.markdown());
     assert_eq!(all.len(), 2);

@@ -3,12 +3,12 @@
 //! tracks, its statistics with their intervals, the paired comparison with
 //! the initial suspension, and whether Taguchi's ranking holds.
 
+use railopt_analysis::montecarlo::{ECDF_MAX_STEPS, Interval, MonteCarloResults, ecdf_steps};
 use railopt_study::montecarlo::{Distribution, TrackSamples};
 
 use super::format::{f3, strings};
 use super::{Inputs, Section};
-use crate::AnalysisError;
-use crate::montecarlo::{ECDF_MAX_STEPS, Interval, MonteCarloResults, ecdf_steps};
+use crate::ReportError;
 use crate::plot::{self, Chart, Series};
 
 fn interval(i: &Interval) -> String {
@@ -48,7 +48,7 @@ fn ranking_sentence(mc: &MonteCarloResults) -> String {
 }
 
 /// Section 9. Empty when the study ran no Monte Carlo stage.
-pub(super) fn montecarlo(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn montecarlo(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut md = Section::default();
     let Some(mc) = &inputs.results.montecarlo else {
         return Ok(md);

@@ -2,11 +2,12 @@
 //! headings, text, tables and figures, the figures inline, text escaped,
 //! and nothing the page would load from elsewhere.
 
+use railopt_analysis::study::{FailedJob, StudyResults};
+use railopt_study::study::Stage;
+
 use super::super::html::CONTENT_SECURITY_POLICY;
 use super::{Table, cosine_history, figure_links, fixture, tables};
-use crate::report::{ReportFile, render};
-use crate::study::{FailedJob, StudyResults};
-use railopt_study::study::Stage;
+use crate::{ReportFile, render};
 
 fn report(results: &StudyResults) -> (String, String, Vec<ReportFile>) {
     let histories = [

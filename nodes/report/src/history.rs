@@ -8,15 +8,15 @@
 //! two runs; they come from the same deterministic simulator as every other
 //! number of the report.
 
+use railopt_analysis::study::StudyResults;
 use railopt_simulator::ride::{self, Direction, b_weighting};
 use railopt_simulator::{History, RunCondition, Simulator};
 use railopt_study::study::StudyPlan;
 
 use super::format::{fmt_condition, strings};
 use super::{Inputs, Section};
-use crate::AnalysisError;
+use crate::ReportError;
 use crate::plot::{self, Chart, Series};
-use crate::study::StudyResults;
 
 /// The floor-acceleration history of one parameter set at the sweep base
 /// condition (the paper's S11).
@@ -43,7 +43,7 @@ pub(super) fn base_condition(plan: &StudyPlan) -> RunCondition {
 pub fn histories(
     plan: &StudyPlan,
     results: &StudyResults,
-) -> Result<Vec<NamedHistory>, AnalysisError> {
+) -> Result<Vec<NamedHistory>, ReportError> {
     if plan.simulator != Simulator::Builtin {
         // Histories come from the built-in model only; drawing its
         // histories beside an external model's W would compare two models.
@@ -66,7 +66,7 @@ pub fn histories(
 /// The front-floor amplitude spectrum of each history inside the ride
 /// index's band, windowed exactly as the study's ride index windows it
 /// (`settings.ride`), so the figure shows what W weighs.
-pub(super) fn spectra(inputs: Inputs<'_>) -> Result<Vec<Series>, AnalysisError> {
+pub(super) fn spectra(inputs: Inputs<'_>) -> Result<Vec<Series>, ReportError> {
     let settings = &inputs.plan.config.settings;
     let index = &settings.ride;
     inputs
@@ -94,7 +94,7 @@ pub(super) fn spectra(inputs: Inputs<'_>) -> Result<Vec<Series>, AnalysisError> 
 
 /// Fig. 8: the time histories, their spectra against the Sperling
 /// weighting, and RMS and peak of each. Empty without histories.
-pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, AnalysisError> {
+pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut section = Section::default();
     let histories = inputs.histories;
     if histories.is_empty() {
