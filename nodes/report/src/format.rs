@@ -4,11 +4,11 @@
 //! A table appears in `report.md`, in `report.html` and as a CSV file, all
 //! from the same header and rows, so they can never disagree.
 
+use railopt_analysis::study::{ConditionSet, LevelChoice, Origin, RunPool, StudyResults};
+use railopt_analysis::taguchi::ResponseTable;
 use railopt_simulator::{RunCondition, Suspension};
 
-use crate::AnalysisError;
-use crate::study::{ConditionSet, StudyResults};
-use crate::taguchi::ResponseTable;
+use crate::ReportError;
 
 /// The four suspension parameters with their units, as the conclusions and
 /// the candidate table print them.
@@ -28,6 +28,46 @@ pub(super) fn fmt_condition(c: &RunCondition) -> String {
         c.radius_m
             .map_or_else(|| "straight".to_owned(), |r| format!("{r:.0} m"))
     )
+}
+
+/// How a candidate was chosen, in words: its origin in the candidates
+/// table, the conclusions and `results.json`.
+pub(super) fn fmt_origin(origin: &Origin) -> String {
+    const BOX: &str = "S/N maximised on the surrogate over the whole robust-design box";
+    const PER_FACTOR: &str = "per factor, the level of largest mean S/N (additive model)";
+    match origin {
+        Origin::BestRun { run, among } => {
+            let run = run + 1;
+            match among {
+                RunPool::All => format!(
+                    "inner run T{run} of the crossed design, the largest S/N (the paper's rule)"
+                ),
+                RunPool::Feasible { feasible, runs } => format!(
+                    "inner run T{run}, the largest S/N among the {feasible} of {runs} inner runs that keep every limit on the surrogate"
+                ),
+                RunPool::NoneFeasible => format!(
+                    "inner run T{run}: no inner run keeps every limit on the surrogate; this one exceeds them least"
+                ),
+            }
+        }
+        Origin::MainEffects { levels } => match levels {
+            LevelChoice::Kept => PER_FACTOR.to_owned(),
+            LevelChoice::Feasible => "the level combination of largest S/N by the additive model that keeps every limit on the surrogate".to_owned(),
+            LevelChoice::NoneFeasible => {
+                format!("{PER_FACTOR}; no level combination keeps every limit on the surrogate")
+            }
+        },
+        Origin::Continuous { binding: None } => BOX.to_owned(),
+        Origin::Continuous {
+            binding: Some(active),
+        } if active.is_empty() => format!("{BOX}; no limit binds there"),
+        Origin::Continuous {
+            binding: Some(active),
+        } => format!(
+            "{BOX}, subject to every limit with its margin (binding: {})",
+            active.join(", ")
+        ),
+    }
 }
 
 /// Three decimals; a failed simulation (NaN) reads "failed".
@@ -56,16 +96,16 @@ pub(super) fn strings(items: &[&str]) -> Vec<String> {
 }
 
 /// A CSV file of one table.
-pub(super) fn csv_bytes(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, AnalysisError> {
+pub(super) fn csv_bytes(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, ReportError> {
     let mut writer = csv::Writer::from_writer(Vec::new());
-    let fail = |error: csv::Error| AnalysisError::Report {
+    let fail = |error: csv::Error| ReportError::Csv {
         reason: error.to_string(),
     };
     writer.write_record(header).map_err(fail)?;
     for row in rows {
         writer.write_record(row).map_err(fail)?;
     }
-    writer.into_inner().map_err(|error| AnalysisError::Report {
+    writer.into_inner().map_err(|error| ReportError::Csv {
         reason: error.to_string(),
     })
 }
@@ -111,7 +151,7 @@ pub(super) fn response_rows(table: &ResponseTable) -> (Vec<String>, Vec<Vec<Stri
 }
 
 /// An ANOVA table with its error and total rows.
-pub(super) fn anova_rows(anova: &crate::Anova) -> (Vec<String>, Vec<Vec<String>>) {
+pub(super) fn anova_rows(anova: &railopt_analysis::Anova) -> (Vec<String>, Vec<Vec<String>>) {
     let header = strings(&["source", "DOF", "SS", "MS", "F", "contribution %", "pooled"]);
     let mut rows: Vec<Vec<String>> = anova
         .rows
