@@ -91,6 +91,26 @@ pub(super) fn output_label(output: &str) -> String {
     }
 }
 
+/// [`output_label`] without its unit: what the output is, for a sentence
+/// or a title ("air-spring travel").
+pub(super) fn output_name(output: &str) -> String {
+    let label = output_label(output);
+    match label.rsplit_once(" (") {
+        Some((name, unit)) if unit.ends_with(')') => name.to_owned(),
+        _ => label,
+    }
+}
+
+/// The axis label of an output's worst case over the outer array, its unit
+/// last as an engineer writes it: "air-spring travel, worst case over the
+/// outer array (mm)".
+pub(super) fn worst_case_axis(output: &str) -> String {
+    let label = output_label(output);
+    let name = output_name(output);
+    let unit = label.strip_prefix(name.as_str()).unwrap_or_default();
+    format!("{name}, worst case over the outer array{unit}")
+}
+
 pub(super) fn strings(items: &[&str]) -> Vec<String> {
     items.iter().map(|&s| s.to_owned()).collect()
 }

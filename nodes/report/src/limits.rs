@@ -6,7 +6,7 @@
 
 use railopt_analysis::feasibility::{Binding, BoxPosition, LimitsOutcome};
 
-use super::format::{f3, fmt_suspension, output_label, strings};
+use super::format::{f3, fmt_suspension, output_label, output_name, strings, worst_case_axis};
 use super::{Inputs, Section, Span};
 use crate::ReportError;
 use crate::plot::{self, Chart, Marker, Series};
@@ -256,8 +256,8 @@ fn trade_off_figure(
         "S/N against the limit nearest to binding",
         plot::trade_off(
             &Chart::new(
-                format!("S/N against {}", limit.output),
-                format!("worst {} over the outer array", limit.output),
+                format!("S/N against the worst {}", output_name(&limit.output)),
+                worst_case_axis(&limit.output),
                 "S/N (dB)",
             ),
             &series,

@@ -12,7 +12,7 @@ use railopt_simulator::{History, Window};
 use railopt_simulator::{ModelOutputs, RunFigures};
 use railopt_study::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, SweepVariable};
 
-use super::format::{fmt_origin, fmt_suspension, output_label};
+use super::format::{fmt_origin, fmt_suspension, output_label, worst_case_axis};
 use super::history::{floor_acceleration, spectra};
 use super::limits::limits;
 use super::montecarlo::montecarlo;
@@ -561,6 +561,59 @@ fn the_report_names_settings_as_a_reader_knows_them_never_by_their_code_names() 
             for name in &debug_names {
                 assert!(!row[1].contains(name.as_str()), "{name} in {row:?}");
             }
+        }
+    }
+}
+
+/// The text an SVG shows: every `<text>` element's contents.
+fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|rest| rest.split_once('>'))
+        .filter_map(|(_, rest)| rest.split_once("</text>"))
+        .map(|(text, _)| unescape(text.trim()))
+        .collect()
+}
+
+#[test]
+fn figures_name_an_output_as_an_engineer_would_never_by_its_field_name() {
+    let f = fixture();
+    let s = section(limits, &f.results);
+    let figure = file(&s, "limits_trade_off.svg");
+    let texts = svg_texts(std::str::from_utf8(&figure.contents).expect("UTF-8 SVG"));
+    let limits = f
+        .results
+        .robust
+        .limits
+        .as_ref()
+        .expect("the fixture has limits");
+    let outputs: Vec<&str> = limits.limits.iter().map(|l| l.output.as_str()).collect();
+    assert!(!outputs.is_empty());
+    // Its x axis is one of the limits' worst cases, unit last.
+    assert!(
+        outputs
+            .iter()
+            .any(|output| texts.contains(&worst_case_axis(output))),
+        "{texts:?}"
+    );
+    assert_eq!(
+        worst_case_axis("secondary_travel_max_mm"),
+        "air-spring travel, worst case over the outer array (mm)"
+    );
+    assert_eq!(
+        worst_case_axis("wheel_unloading_max"),
+        "wheel unloading ΔQ/Q, worst case over the outer array"
+    );
+    // No field name shows anywhere in any figure of the report.
+    let all = render(&f.plan, &f.results, &[]).expect("the report renders");
+    for svg in all.iter().filter(|file| file.name.ends_with(".svg")) {
+        let texts = svg_texts(std::str::from_utf8(&svg.contents).expect("UTF-8 SVG"));
+        for output in &outputs {
+            assert!(
+                !texts.iter().any(|text| text.contains(output)),
+                "{output} in {}: {texts:?}",
+                svg.name
+            );
         }
     }
 }
