@@ -74,7 +74,7 @@ pub mod reply_kind {
 /// The planner's answer to one [`WorkRequest`]: one job or "shutdown".
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/WorkReply/v3")]
+#[type_name("railopt/WorkReply/v4")]
 pub struct WorkReply {
     /// One of [`reply_kind`].
     pub kind: u32,
@@ -136,7 +136,7 @@ pub mod codes {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
 )]
 #[repr(C)]
-#[type_name("railopt/CaseWire/v4")]
+#[type_name("railopt/CaseWire/v5")]
 #[allow(missing_docs)] // field names mirror `SimulationCase` one to one
 pub struct CaseWire {
     // vehicle
@@ -191,6 +191,8 @@ pub struct CaseWire {
     pub warmup_s: f64,
     pub record_s: f64,
     pub wheel_load_max_frequency_hz: f64,
+    /// settings.track.quality (after the other floats: v5 appended it).
+    pub track_quality: f64,
     // integers
     pub track_seed: u64,
     pub passenger_capacity: u32,

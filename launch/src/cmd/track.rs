@@ -33,6 +33,9 @@ pub struct Args {
     /// Seed of the random phases.
     #[arg(long, value_name = "N", default_value_t = TrackSettings::default().seed)]
     pub seed: u64,
+    /// A factor on the irregularity's amplitude (1: the spectrum as given).
+    #[arg(long, value_name = "Q", default_value_t = TrackSettings::default().quality)]
+    pub quality: f64,
     /// Shortest wavelength of the band (m); the study's default band.
     #[arg(
         long,
@@ -69,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_wavelength_m: args.max_wavelength,
         section_length_m: args.length,
         seed: args.seed,
+        quality: args.quality,
     };
     let b = VehicleParams::default().contact_semi_spacing_m;
     let t = track::generate(&settings, b, args.step)?;

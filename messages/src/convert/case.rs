@@ -62,6 +62,7 @@ pub fn encode_case(case: &SimulationCase) -> CaseWire {
         min_wavelength_m: t.min_wavelength_m,
         max_wavelength_m: t.max_wavelength_m,
         section_length_m: t.section_length_m,
+        track_quality: t.quality,
         design_speed_kmh: k.design_speed_kmh,
         max_cant_mm: k.max_cant_mm,
         max_cant_rate_mm_per_s: k.max_cant_rate_mm_per_s,
@@ -264,6 +265,7 @@ pub fn decode_case(w: &CaseWire) -> Result<SimulationCase, SimError> {
                 min_wavelength_m: w.min_wavelength_m,
                 max_wavelength_m: w.max_wavelength_m,
                 section_length_m: w.section_length_m,
+                quality: w.track_quality,
                 seed: w.track_seed,
             },
             curve: CurveSettings {
@@ -488,6 +490,7 @@ mod tests {
             max_wavelength_m: 70.0,
             section_length_m: 1234.0,
             seed: 987_654_321_012,
+            quality: 1.25,
         };
         s.curve = CurveSettings {
             design_speed_kmh: 310.0,

@@ -362,6 +362,18 @@ pub struct TrackSettings {
     /// Seed of the random phases. The same seed gives the same track at
     /// every design point (common random numbers).
     pub seed: u64,
+    /// A factor on the irregularity's amplitude: 1 is the spectrum as
+    /// given, 2 a track twice as rough (its PSD four times the spectrum's).
+    /// A linear model's accelerations scale with it, so Sperling's W scales
+    /// as quality^0.3 on straight track. Left out of what is written when 1,
+    /// so journals and jobs of studies that do not use it stay as they were.
+    #[serde(skip_serializing_if = "is_unit")]
+    pub quality: f64,
+}
+
+/// Whether a factor is exactly 1 (then it is not written).
+fn is_unit(x: &f64) -> bool {
+    *x == 1.0
 }
 
 /// Shortest wavelength of the default track band (m): 1 m, the short end of
@@ -389,6 +401,7 @@ impl Default for TrackSettings {
             max_wavelength_m: DEFAULT_MAX_WAVELENGTH_M,
             section_length_m: 2000.0,
             seed: 1,
+            quality: 1.0,
         }
     }
 }

@@ -81,6 +81,7 @@ pub fn validate(settings: &TrackSettings, prefix: &str) -> Result<(), SimError> 
     let min = positive(&f("min_wavelength_m"), settings.min_wavelength_m)?;
     let max = positive(&f("max_wavelength_m"), settings.max_wavelength_m)?;
     let length = positive(&f("section_length_m"), settings.section_length_m)?;
+    positive(&f("quality"), settings.quality)?;
     if max <= min {
         return Err(SimError::invalid(
             f("max_wavelength_m"),
@@ -227,8 +228,9 @@ impl Harmonics {
                 // a e^{iφ}, as `Complex64::from_polar(a, φ)` forms it.
                 let zv = Complex64::new(a_v * cos_v[h], a_v * sin_v[h]);
                 let zc = Complex64::new(a_c_b * cos_c[h], a_c_b * sin_c[h]);
-                left.push(zv + zc);
-                right.push(zv - zc);
+                // Times 1.0 when the quality is as given: exact, the same bits.
+                left.push((zv + zc) * settings.quality);
+                right.push((zv - zc) * settings.quality);
             }
         }
         Ok(Self {

@@ -253,6 +253,77 @@ fn time_and_frequency_solvers_agree_on_straight_track() {
 }
 
 #[test]
+fn w_scales_as_the_track_quality_to_the_power_three_tenths_on_a_linear_model() {
+    // Straight track: every acceleration is linear in the irregularity, so
+    // a quality q scales each spectral amplitude by q, Σ a³ B/f by q³ and
+    // W = 0.896 (Σ a³ B/f)^0.1 by q^0.3 (Sperling's exponent), in every
+    // solver and body model. Powers of two scale every operation exactly;
+    // 1.7 only to rounding.
+    for (model, solver) in [
+        (ModelKind::Rigid, SolverKind::Freq),
+        (ModelKind::Flexible, SolverKind::Freq),
+        (ModelKind::Rigid, SolverKind::Time),
+        (ModelKind::Rigid, SolverKind::Hybrid),
+    ] {
+        let mut case = SimulationCase::default();
+        case.settings.model = model;
+        case.settings.solver = solver;
+        let base = run(&case);
+        for q in [0.5, 2.0, 4.0, 1.7] {
+            case.settings.track.quality = q;
+            let rougher = run(&case);
+            for (a, b) in [
+                (rougher.figures.w, base.figures.w),
+                (rougher.figures.w_front, base.figures.w_front),
+                (rougher.figures.w_centre, base.figures.w_centre),
+            ] {
+                let expected = b * q.powf(0.3);
+                assert!(
+                    ((a - expected) / expected).abs() < 1e-12,
+                    "{model:?} {solver:?} q {q}: {a} against {expected}"
+                );
+            }
+            // Travels and r.m.s. accelerations scale as q itself.
+            let rms = rougher.figures.rms_front_m_s2 / base.figures.rms_front_m_s2;
+            assert!(
+                (rms / q - 1.0).abs() < 1e-12,
+                "{model:?} {solver:?} q {q}: {rms}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_track_of_the_quality_as_given_is_the_track_before_the_factor_existed() {
+    // The factor multiplies by 1.0 exactly, and a quality of 1 is not
+    // written, so journals and jobs keep their bytes.
+    let case = SimulationCase::default();
+    assert_eq!(case.settings.track.quality, 1.0);
+    let json = serde_json::to_string(&case.settings.track).expect("JSON");
+    assert!(!json.contains("quality"), "{json}");
+    let mut rough = case.settings.track.clone();
+    rough.quality = 1.5;
+    let json = serde_json::to_string(&rough).expect("JSON");
+    assert!(json.contains("\"quality\":1.5"), "{json}");
+    let back: TrackSettings = serde_json::from_str(&json).expect("parses");
+    assert_eq!(back, rough);
+    let b = VehicleParams::default().contact_semi_spacing_m;
+    let given = track::Harmonics::new(&case.settings.track, b).expect("track");
+    let doubled = track::Harmonics::new(
+        &TrackSettings {
+            quality: 2.0,
+            ..case.settings.track.clone()
+        },
+        b,
+    )
+    .expect("track");
+    assert_eq!(doubled.left.len(), given.left.len());
+    for (d, g) in doubled.left.iter().zip(&given.left) {
+        assert_eq!(*d, *g * 2.0);
+    }
+}
+
+#[test]
 fn the_time_solver_converges_on_the_frequency_solver_at_fourth_order() {
     // The first-order hold would lose sinc²(ωh/2) ≈ 1 − (ωh)²/12 of each
     // harmonic (1.3e-5 rigid, 2.3e-5 flexible in W at 1 ms); the run
@@ -485,7 +556,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
-    fn bad_values_name_their_field(value in bad_value(), which in 0usize..10) {
+    fn bad_values_name_their_field(value in bad_value(), which in 0usize..11) {
         let mut case = SimulationCase::default();
         let field = match which {
             0 => { case.vehicle.car_body_mass_t = value; "vehicle.car_body_mass_t" }
@@ -497,6 +568,7 @@ proptest! {
             6 => { case.settings.sample_rate_hz = value; "settings.sample_rate_hz" }
             7 => { case.settings.time_step_s = value; "settings.time_step_s" }
             8 => { case.condition.radius_m = Some(value); "condition.radius_m" }
+            9 => { case.settings.track.quality = value; "settings.track.quality" }
             _ => { case.vehicle.wheelbase_m = value; "vehicle.wheelbase_m" }
         };
         prop_assert_eq!(field_of(case.check()), Some(field.to_string()));

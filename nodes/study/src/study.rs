@@ -251,7 +251,8 @@ impl FactorLevels {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainingConfig {
-    /// Orthogonal array of the training design.
+    /// Orthogonal array of the training design: a catalogue name, or
+    /// [`AUTO_ARRAY`] for the smallest that fits the factors' levels.
     pub array: String,
     /// Which levels the training design uses.
     pub span: TrainingSpan,
@@ -287,9 +288,11 @@ impl Default for TrainingConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobustConfig {
-    /// Orthogonal array of the inner (control-factor) design.
+    /// Orthogonal array of the inner (control-factor) design: a catalogue
+    /// name, or [`AUTO_ARRAY`].
     pub inner_array: String,
-    /// Orthogonal array of the outer (noise-factor) design.
+    /// Orthogonal array of the outer (noise-factor) design: a catalogue
+    /// name, or [`AUTO_ARRAY`].
     pub outer_array: String,
     /// Signal-to-noise goal.
     pub goal: Goal,
@@ -891,11 +894,24 @@ impl StudyPlan {
             TrainingSpan::Table => t.levels.clone(),
             TrainingSpan::RobustBox => r.levels.spanning(),
         };
-        let training = Design::new(training_levels.surrogate_factors(), Some(&t.array))?;
+        let training = design_on(
+            "training.array",
+            &t.array,
+            training_levels.surrogate_factors(),
+        )?;
         let crossed = CrossedDesign::new(
-            Design::new(r.levels.control_factors(), Some(&r.inner_array))?
-                .with_centred_dummies()?,
-            Design::new(r.levels.noise_factors(), Some(&r.outer_array))?.with_centred_dummies()?,
+            design_on(
+                "robust.inner_array",
+                &r.inner_array,
+                r.levels.control_factors(),
+            )?
+            .with_centred_dummies()?,
+            design_on(
+                "robust.outer_array",
+                &r.outer_array,
+                r.levels.noise_factors(),
+            )?
+            .with_centred_dummies()?,
         )?;
 
         let holdout = if t.holdout_runs == 0 {
@@ -1326,6 +1342,41 @@ impl StudyPlan {
     pub fn constraints(&self) -> &Constraints {
         &self.constraints
     }
+}
+
+/// The value of an array field that asks for the smallest fitting array.
+pub const AUTO_ARRAY: &str = "auto";
+
+/// The design of `factors` on the array `array` names, the config's
+/// `field`: a catalogue array by name, or with [`AUTO_ARRAY`] the smallest
+/// strength-2 array of the catalogue with enough columns at the factors'
+/// level counts (a factor with fewer levels than its column takes a dummy
+/// level). When none fits, the error names the factors, their level counts
+/// and the largest arrays there are.
+fn design_on(field: &str, array: &str, factors: Vec<Factor>) -> Result<Design, StudyError> {
+    if array != AUTO_ARRAY {
+        return Ok(Design::new(factors, Some(array))?);
+    }
+    let described: Vec<String> = factors
+        .iter()
+        .map(|f| format!("{} ({} levels)", f.name, f.levels.len()))
+        .collect();
+    Design::new(factors, None).map_err(|error| match error {
+        DoeError::NoFittingArray { reason, .. } => {
+            let mut largest = railopt_doe::catalogue::list();
+            largest.sort_by_key(|entry| std::cmp::Reverse(entry.runs));
+            let largest: Vec<String> = largest.into_iter().take(4).map(|e| e.name).collect();
+            StudyError::InvalidField {
+                field: field.to_owned(),
+                reason: format!(
+                    "\"auto\" finds no catalogue array for {}: {reason}; the largest arrays are {}",
+                    described.join(", "),
+                    largest.join(", ")
+                ),
+            }
+        }
+        other => other.into(),
+    })
 }
 
 #[cfg(test)]
