@@ -792,6 +792,37 @@ mod track {
     }
 
     #[test]
+    fn a_quality_of_two_doubles_every_point_of_the_same_track() {
+        // Doubling is exact in binary floating point, and the phases (the
+        // track's shape) do not depend on the quality.
+        let args = [
+            "--length",
+            "500",
+            "--max-wavelength",
+            "200",
+            "--step",
+            "0.5",
+        ];
+        let (_, given) = track(&args);
+        let mut rough_args = args.to_vec();
+        rough_args.extend(["--quality", "2"]);
+        let (_, rough) = track(&rough_args);
+        assert_eq!(rough.rows.len(), given.rows.len());
+        for (r, g) in rough.rows.iter().zip(&given.rows) {
+            assert_eq!(r[0], g[0]);
+            assert_eq!(r[1], 2.0 * g[1]);
+            assert_eq!(r[2], 2.0 * g[2]);
+        }
+        assert_usage_error_or_refusal(&railopt(&["track", "--quality", "0"]), "quality");
+    }
+
+    /// A bad value is refused (as a usage error or a refusal), naming `what`.
+    fn assert_usage_error_or_refusal(out: &Output, what: &str) {
+        assert!(!out.status.success());
+        assert!(stderr_of(out).contains(what), "{}", stderr_of(out));
+    }
+
+    #[test]
     fn the_default_band_is_the_study_s() {
         // `railopt track` with no band flags draws the very profile of the
         // study's default track settings.
