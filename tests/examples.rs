@@ -12,7 +12,7 @@ use railopt_simulator::SimulationCase;
 use railopt_simulator::protocol::job_line;
 use serde_json::Value;
 
-use crate::process::{bin_dir, railopt};
+use crate::process::{bin_dir, study_to};
 
 fn examples_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples")
@@ -172,18 +172,7 @@ fn the_wrapper_example_gives_the_built_in_models_results() {
     let built_in_toml = scratch.path().join("built-in.toml");
     std::fs::write(&built_in_toml, built_in_config).expect("config written");
     let built_in_out = scratch.path().join("built-in");
-    let built_in = railopt()
-        .args(["study", "--out"])
-        .arg(&built_in_out)
-        .arg("--config")
-        .arg(&built_in_toml)
-        .output()
-        .expect("railopt study runs");
-    assert!(
-        built_in.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built_in.stderr)
-    );
+    study_to(&built_in_out, Some(&built_in_toml));
     let built_in = journal(&built_in_out);
     assert_eq!(
         wrapped.keys().collect::<Vec<_>>(),

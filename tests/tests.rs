@@ -6,6 +6,7 @@
 
 mod architecture;
 mod browser;
+mod closed_form;
 mod cluster;
 mod common;
 mod decoders;
