@@ -32,8 +32,9 @@ use crate::wire::{
 /// with a message that names both. v2: a case carries `CaseWire/v2` (the
 /// record length, the wheel-load band, the ride statistic, the air spring);
 /// v3: `CaseWire/v3` (the hybrid solver's code); v4: `CaseWire/v4` (the
-/// anti-roll bar); v5: `CaseWire/v5` (the track's quality factor).
-pub const CLUSTER_SCHEMA: u32 = 5;
+/// anti-roll bar); v5: `CaseWire/v5` (the track's quality factor); v6: up
+/// to 32 outputs a result beside W (`RunOutputs/v3`).
+pub const CLUSTER_SCHEMA: u32 = 6;
 /// Largest encoded message either side accepts (checked before decoding).
 pub const MAX_CLUSTER_MESSAGE_BYTES: usize = 1 << 20;
 /// Most jobs in one batch and most results in one pull: keeps a message

@@ -231,7 +231,7 @@ pub mod status {
 
 /// Most named outputs a run may report beside `w` (the built-in model
 /// reports eleven; an external model up to this many).
-pub const MAX_EXTRA_OUTPUTS: usize = 16;
+pub const MAX_EXTRA_OUTPUTS: usize = 32;
 /// Capacity of an output's name on the wire.
 pub const OUTPUT_NAME_CAPACITY: usize = 32;
 
@@ -240,7 +240,7 @@ pub const OUTPUT_NAME_CAPACITY: usize = 32;
 /// external model reports), the first `extra_count` entries of the arrays.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/RunOutputs/v2")]
+#[type_name("railopt/RunOutputs/v3")]
 pub struct RunOutputs {
     /// Ride index the study optimises.
     pub w: f64,
@@ -270,7 +270,7 @@ impl RunOutputs {
 /// planner once accepted.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/JobResult/v2")]
+#[type_name("railopt/JobResult/v3")]
 pub struct JobResult {
     /// The node that ran the job.
     pub worker_node_id: u128,

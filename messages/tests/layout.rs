@@ -306,20 +306,20 @@ const TABLE: &[Entry] = &[
         ],
     },
     Entry {
-        name: "railopt/RunOutputs/v2",
-        size: 912,
+        name: "railopt/RunOutputs/v3",
+        size: 1808,
         align: 8,
         fields: &[
             ("w", 0, 8),
             ("extra_count", 8, 4),
             ("reserved", 12, 4),
-            ("extra_names", 16, 768),
-            ("extra_values", 784, 128),
+            ("extra_names", 16, 1536),
+            ("extra_values", 1552, 256),
         ],
     },
     Entry {
-        name: "railopt/JobResult/v2",
-        size: 2000,
+        name: "railopt/JobResult/v3",
+        size: 2896,
         align: 16,
         fields: &[
             ("worker_node_id", 0, 16),
@@ -327,8 +327,8 @@ const TABLE: &[Entry] = &[
             ("elapsed_ns", 24, 8),
             ("status", 32, 4),
             ("reserved", 36, 4),
-            ("outputs", 40, 912),
-            ("message", 952, 1040),
+            ("outputs", 40, 1808),
+            ("message", 1848, 1040),
         ],
     },
     Entry {

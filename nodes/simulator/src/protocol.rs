@@ -24,8 +24,10 @@ use crate::{
 
 /// The protocol's name and version, the first field of every job.
 pub const PROTOCOL: &str = "railopt-job/1";
-/// Most outputs a result may carry beside `job_id` and `w`.
-pub const MAX_EXTRA_OUTPUTS: usize = 16;
+/// Most outputs a result may carry beside `job_id` and `w`: 32, room for
+/// a study's own responses and limits (lateral and vertical indices,
+/// EN 12299 comfort, Y/Q, wheel unloading, travels, accelerations …).
+pub const MAX_EXTRA_OUTPUTS: usize = 32;
 /// Longest output name (bytes).
 pub const MAX_OUTPUT_NAME_BYTES: usize = 32;
 /// Longest per-job timeout a config may set (one week).
@@ -571,11 +573,20 @@ mod tests {
                 "{text}: {error} lacks {expected}"
             );
         }
-        let many: Vec<String> = (0..=MAX_EXTRA_OUTPUTS)
-            .map(|k| format!("\"o{k}\": 1"))
-            .collect();
-        let text = format!("{{\"job_id\": 4, \"w\": 1, {}}}", many.join(", "));
-        assert!(parse_result(&text, 4).is_err_and(|e| e.to_string().contains("at most")));
+        let outputs = |count: usize| -> String {
+            let many: Vec<String> = (0..count).map(|k| format!("\"o{k}\": {k}.5")).collect();
+            format!("{{\"job_id\": 4, \"w\": 1, {}}}", many.join(", "))
+        };
+        assert!(
+            parse_result(&outputs(MAX_EXTRA_OUTPUTS + 1), 4)
+                .is_err_and(|e| e.to_string().contains("at most"))
+        );
+        // 32 outputs beside W are kept, every one by name.
+        assert_eq!(MAX_EXTRA_OUTPUTS, 32);
+        let kept = parse_result(&outputs(32), 4).expect("32 outputs beside w");
+        for k in 0..32 {
+            assert_eq!(kept.get(&format!("o{k}")), Some(k as f64 + 0.5));
+        }
     }
 
     #[test]
