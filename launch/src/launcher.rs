@@ -336,11 +336,14 @@ pub fn run_study(spec: &StudySpec) -> anyhow::Result<StudyOutcome> {
     }
     let commands = node_commands(spec, &study_id, &config_path)?;
     // The launcher's own node lives in `supervise`, so its ports are gone
-    // before the sweep.
-    let supervised = supervise(spec, &study_id, commands);
+    // before the sweep. A supervision that never got going sweeps nothing:
+    // a node started outside the launcher may already hold the id.
+    let supervised = supervise(spec, &study_id, commands)?;
     // Killed nodes leave files behind; nobody of this study runs any more.
-    msg::sweep_study_files(&study_id)?;
+    // The study's own end says more than a failed sweep.
+    let swept = msg::sweep_study_files(&study_id);
     let Supervised { last, workers_lost } = supervised?;
+    swept?;
     Ok(StudyOutcome {
         study_id,
         done: last.done,
@@ -446,12 +449,14 @@ struct Supervised {
 }
 
 /// Starts `commands` and follows them and the study's status until every
-/// node exited; on a failure or a signal the rest are stopped.
+/// node exited; on a failure or a signal the rest are stopped. The outer
+/// error: supervision never got going (the launcher's node, or a node that
+/// would not start); the inner result: how the study ended.
 fn supervise(
     spec: &StudySpec,
     study_id: &str,
     commands: Vec<(Role, String, Command)>,
-) -> anyhow::Result<Supervised> {
+) -> anyhow::Result<anyhow::Result<Supervised>> {
     // The launcher's own node: status subscriber, for progress and the end.
     let config = msg::domain_config(study_id)?;
     let node = NodeBuilder::new()
@@ -531,10 +536,10 @@ fn supervise(
     if result.is_err() {
         stop_all(&mut procs);
     }
-    result.map(|()| Supervised {
+    Ok(result.map(|()| Supervised {
         last: watch.last,
         workers_lost: watch.workers_lost,
-    })
+    }))
 }
 
 /// What the launcher knows of a running study between two wake-ups.

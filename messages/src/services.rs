@@ -255,8 +255,8 @@ impl<S: Service, T: Debug + ZeroCopySend + Copy + 'static> Outbox<S, T> {
         Ok(receivers)
     }
 
-    /// Sends a copy of `value`, written straight into the loaned sample
-    /// (a large payload, built on the heap, never crosses the stack), and
+    /// Sends a copy of `value` through a loaned sample, for a payload too
+    /// large to pass by value (the caller keeps it on the heap), and
     /// announces it; the number of subscribers that received it.
     pub fn post_large(&self, value: &T) -> Result<usize, MessageError> {
         let receivers = self

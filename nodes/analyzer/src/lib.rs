@@ -175,16 +175,21 @@ where
     let completions = msg::outbox(&node, &msg::COMPLETE_TOPIC)?;
 
     let complete = |ok: bool, message: &str| -> Result<(), AnalyzerError> {
-        let receivers = completions.post(Completion {
-            ok: u32::from(ok),
-            reserved: 0,
-            message: wire_text(message),
-        })?;
+        let receivers = completions
+            .publisher
+            .send_copy(Completion {
+                ok: u32::from(ok),
+                reserved: 0,
+                message: wire_text(message),
+            })
+            .map_err(fail(msg::COMPLETE, "publishing"))?;
+        // Nobody to wake: say so rather than announce to no one.
         if receivers == 0 {
             return Err(AnalyzerError::StudyFailed(
                 "no planner received the completion".into(),
             ));
         }
+        completions.announce()?;
         Ok(())
     };
 
