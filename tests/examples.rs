@@ -153,6 +153,9 @@ fn the_python_model_example_runs_every_job_on_its_model() {
 fn the_wrapper_example_gives_the_built_in_models_results() {
     let (scratch, _) = run_example("wrapper", &[]);
     let wrapped = journal(&scratch.path().join("wrapper-study"));
+    // The README's figure: the default study without the truth check's 256
+    // runs and the Monte Carlo stage's 1000.
+    assert_eq!(wrapped.len(), 1499 - 256 - 1000);
     // The same study on the built-in model: the example's config without
     // its [simulator] table.
     let config = std::fs::read_to_string(examples_dir().join("wrapper/study.toml"))
@@ -233,5 +236,7 @@ fn the_watch_example_follows_the_default_study_to_its_end() {
     let (done, rest) = last.split_once(" jobs, ").expect("`done/total jobs, …`");
     let (done, total) = done.split_once('/').expect("done/total");
     assert_eq!(done, total, "{last}");
+    // The README's last line: the default study's 1499 jobs.
+    assert_eq!(total, "1499", "{last}");
     assert!(rest.ends_with("finished"), "{last}");
 }
