@@ -7,10 +7,9 @@ use std::path::Path;
 
 use railopt_simulator::{RunCondition, Suspension};
 use railopt_study::study::StudyConfig;
-use serde_json::Value;
 
 use crate::common::reduced_config;
-use crate::process::study_to;
+use crate::process::{results_json, study_to};
 
 /// The model's W, the formula of `closed_form.py`.
 fn closed_form_w(s: &Suspension, c: &RunCondition) -> f64 {
@@ -104,9 +103,7 @@ fn a_closed_form_with_a_known_robust_optimum_is_found_by_the_study() {
     std::fs::write(&config_path, &text).expect("config written");
     let out = dir.path().join("study");
     study_to(&out, Some(&config_path));
-    let results: Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
-            .expect("JSON");
+    let results = results_json(&out);
     let candidate = |name: &str| -> Suspension {
         let found = results["robust"]["decision"]["candidates"]
             .as_array()

@@ -12,7 +12,7 @@ use railopt_simulator::SimulationCase;
 use railopt_simulator::protocol::job_line;
 use serde_json::Value;
 
-use crate::process::{bin_dir, study_to};
+use crate::process::{self, bin_dir, results_json, study_to};
 
 fn examples_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples")
@@ -84,14 +84,13 @@ fn run_example(name: &str, extra_path: &[PathBuf]) -> (tempfile::TempDir, Output
     (scratch, output)
 }
 
-/// Every journaled run of the study in `out`: its job id, its inputs and
-/// its outputs, by job id.
+/// Every journaled run of the study in `out`: its inputs and its outputs,
+/// by job id.
 fn journal(out: &Path) -> BTreeMap<u64, (Value, Value)> {
-    let text = std::fs::read_to_string(out.join("runs.jsonl")).expect("runs.jsonl");
-    text.lines()
-        .map(|line| {
-            let run: Value = serde_json::from_str(line).expect("a JSON line");
-            let id = run["job_id"].as_u64().expect("a job id");
+    process::journal(out)
+        .into_iter()
+        .map(|(id, line)| {
+            let run: Value = serde_json::from_str(&line).expect("a JSON line");
             (id, (run["inputs"].clone(), run["outputs"].clone()))
         })
         .collect()
@@ -186,12 +185,7 @@ fn the_wrapper_example_gives_the_built_in_models_results() {
         let through_wrapper = &wrapped[id].1;
         assert_eq!(through_wrapper["w"], outputs["w"], "job {id}");
     }
-    let decision = |out: &Path| -> Value {
-        let results: Value =
-            serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
-                .expect("JSON");
-        results["robust"]["decision"].clone()
-    };
+    let decision = |out: &Path| results_json(out)["robust"]["decision"].clone();
     assert_eq!(
         decision(&scratch.path().join("wrapper-study")),
         decision(&built_in_out)
@@ -208,9 +202,7 @@ fn the_montecarlo_example_runs_twenty_thousand_monte_carlo_jobs() {
         .filter(|line| line.contains(r#""stage":"monte-carlo""#))
         .count();
     assert_eq!(montecarlo, 20_000);
-    let results: Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
-            .expect("JSON");
+    let results = results_json(&out);
     let sets = results["montecarlo"]["sets"]
         .as_array()
         .expect("the Monte Carlo sets");

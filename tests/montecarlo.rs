@@ -8,7 +8,7 @@ use railopt_analysis::montecarlo::{MonteCarloResults, set_statistics};
 use railopt_study::study::StudyConfig;
 
 use crate::common::reduced_config;
-use crate::process::study_to;
+use crate::process::{results_json, study_to};
 
 /// One Monte Carlo line of `runs.jsonl`.
 struct Line {
@@ -71,9 +71,7 @@ fn the_monte_carlo_statistics_follow_from_the_journal_alone() {
     let seeds: std::collections::BTreeSet<u64> = initial.iter().map(|line| line.seed).collect();
     assert_eq!(seeds.len(), runs, "a new track per run");
 
-    let results: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).expect("results"))
-            .expect("results.json parses");
+    let results = results_json(&out);
     let reported: MonteCarloResults =
         serde_json::from_value(results["montecarlo"].clone()).expect("the Monte Carlo results");
     let mc = &config.montecarlo;

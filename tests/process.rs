@@ -494,12 +494,17 @@ pub(crate) fn wait_for_nodes<'a>(nodes: impl IntoIterator<Item = (&'a str, Child
     }
 }
 
+/// `results.json` of a finished study in `out`.
+pub(crate) fn results_json(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
+        .expect("JSON")
+}
+
 /// The simulations a finished study in `out` counts in its results.
 pub(crate) fn simulations(out: &Path) -> u64 {
-    let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
-            .expect("JSON");
-    results["simulations"].as_u64().expect("simulations")
+    results_json(out)["simulations"]
+        .as_u64()
+        .expect("simulations")
 }
 
 /// `railopt clean --study` after a node set started without the launcher:
