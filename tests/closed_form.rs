@@ -5,21 +5,21 @@
 
 use std::path::Path;
 
-use railopt_simulator::{RunCondition, Suspension};
 use railopt_study::study::StudyConfig;
 
 use crate::common::reduced_config;
 use crate::process::{results_json, study_to};
 
-/// The model's W, the formula of `closed_form.py`.
-fn closed_form_w(s: &Suspension, c: &RunCondition) -> f64 {
-    let curve = c.radius_m.map_or(0.0, |r| (9000.0 - r) / 3000.0);
-    let noise =
-        1.0 + 0.5 * ((c.speed_kmh - 180.0) / 120.0).powi(2) + 0.4 * c.load.fraction() + 0.3 * curve;
-    let bowls = ((s.kpz_kn_per_m - 1100.0) / 600.0).powi(2)
-        + ((s.cpz_kns_per_m - 22.5) / 10.0).powi(2)
-        + ((s.ksz_kn_per_m - 138.6) / 62.0).powi(2)
-        + ((s.csz_kns_per_m - 46.0) / 18.0).powi(2);
+/// The model's W, the formula of `closed_form.py`, at control values
+/// `[kpz, cpz, ksz, csz]` and noise values `[speed, load share, radius]`.
+fn closed_form_w(s: &[f64], c: &[f64]) -> f64 {
+    let (speed, load, radius) = (c[0], c[1], c[2]);
+    let curve = (9000.0 - radius) / 3000.0;
+    let noise = 1.0 + 0.5 * ((speed - 180.0) / 120.0).powi(2) + 0.4 * load + 0.3 * curve;
+    let bowls = ((s[0] - 1100.0) / 600.0).powi(2)
+        + ((s[1] - 22.5) / 10.0).powi(2)
+        + ((s[2] - 138.6) / 62.0).powi(2)
+        + ((s[3] - 46.0) / 18.0).powi(2);
     noise * bowls.exp()
 }
 
@@ -56,7 +56,7 @@ fn a_closed_form_with_a_known_robust_optimum_is_found_by_the_study() {
     let outer = plan.outer_conditions();
     let sn: Vec<f64> = (0..crossed.inner.run_count())
         .map(|run| {
-            let s = plan.inner_suspension(run);
+            let s = plan.inner_control(run);
             let mean_square = outer
                 .iter()
                 .map(|c| closed_form_w(&s, c).powi(2))
@@ -84,19 +84,11 @@ fn a_closed_form_with_a_known_robust_optimum_is_found_by_the_study() {
                 .expect("levels")
         })
         .collect();
-    let main_effects = plan.suspension_at_levels(&best_levels).expect("levels");
+    let main_effects = plan.control_at_levels(&best_levels).expect("levels");
     // The S/N is a constant minus a sum of one term a factor and the inner
     // array balances every pair of columns, so the main effects are exact:
     // the direct optimum is the bowls' bottoms, all levels of the design.
-    assert_eq!(
-        (
-            main_effects.kpz_kn_per_m,
-            main_effects.cpz_kns_per_m,
-            main_effects.ksz_kn_per_m,
-            main_effects.csz_kns_per_m
-        ),
-        (1100.0, 22.5, 138.6, 46.0)
-    );
+    assert_eq!(main_effects, [1100.0, 22.5, 138.6, 46.0]);
 
     let dir = tempfile::tempdir().expect("temp dir");
     let config_path = dir.path().join("closed-form.toml");
@@ -104,14 +96,18 @@ fn a_closed_form_with_a_known_robust_optimum_is_found_by_the_study() {
     let out = dir.path().join("study");
     study_to(&out, Some(&config_path));
     let results = results_json(&out);
-    let candidate = |name: &str| -> Suspension {
+    let candidate = |name: &str| -> Vec<f64> {
         let found = results["robust"]["decision"]["candidates"]
             .as_array()
             .expect("candidates")
             .iter()
             .find(|c| c["name"] == name)
             .unwrap_or_else(|| panic!("a {name} candidate in {results}"));
-        serde_json::from_value(found["suspension"].clone()).expect("a suspension")
+        // The control values by name, taken in the study's order.
+        railopt_study::factors::PAPER_CONTROL
+            .iter()
+            .map(|name| found["suspension"][name].as_f64().expect("a number"))
+            .collect()
     };
     // The robust optimum, the Taguchi answer: exactly the direct one.
     assert_eq!(candidate("main-effects"), main_effects);
@@ -120,7 +116,7 @@ fn a_closed_form_with_a_known_robust_optimum_is_found_by_the_study() {
     // pick must be one of the three best of the sixteen on the formula.
     let picked = candidate("best-run");
     let picked_run = (0..sn.len())
-        .find(|&run| plan.inner_suspension(run) == picked)
+        .find(|&run| plan.inner_control(run) == picked)
         .expect("the best run is an inner run");
     let better = sn.iter().filter(|&&x| x > sn[picked_run]).count();
     assert!(

@@ -164,6 +164,7 @@ fn valid_journal() -> String {
             let planned = PlannedJob {
                 id: job.id,
                 stage: serde_json::to_value(job.stage).expect("stage"),
+                factors: plan.point_values(&job.point),
                 case: job.case.clone(),
             };
             let result = railopt_messages::JobResult {

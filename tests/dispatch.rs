@@ -106,10 +106,9 @@ fn consumer(
             decided = true;
             let empty = msg::CandidateWire {
                 name: Default::default(),
-                kpz_kn_per_m: 0.0,
-                cpz_kns_per_m: 0.0,
-                ksz_kn_per_m: 0.0,
-                csz_kns_per_m: 0.0,
+                len: 0,
+                reserved: 0,
+                control: [0.0; msg::CONTROL_CAPACITY],
             };
             decision_pub
                 .send_copy(DecisionWire {

@@ -10,6 +10,7 @@ mod closed_form;
 mod cluster;
 mod common;
 mod decoders;
+mod default_outputs;
 mod dispatch;
 mod examples;
 mod external;

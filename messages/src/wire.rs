@@ -16,6 +16,10 @@ pub const NAME_CAPACITY: usize = 32;
 /// limit (`railopt_study::study::MAX_CANDIDATES`, checked at compile time
 /// where the two meet).
 pub const DECISION_CAPACITY: usize = 4;
+/// Room for control-factor values in a [`CandidateWire`]: at least the
+/// study's own limit (`railopt_study::factors::MAX_CONTROL_FACTORS`,
+/// checked at compile time where the two meet).
+pub const CONTROL_CAPACITY: usize = 16;
 /// Capacity of an encoded surrogate model: room for 512 centres in
 /// 8 dimensions with their metrics (about 150 KiB of JSON).
 pub const MAX_MODEL_BYTES: usize = 256 * 1024;
@@ -292,25 +296,25 @@ pub struct JobResult {
 /// One candidate suspension of a decision.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/CandidateWire/v1")]
+#[type_name("railopt/CandidateWire/v2")]
 pub struct CandidateWire {
     /// Name (`initial`, `taguchi`, `continuous`, …).
     pub name: StaticString<NAME_CAPACITY>,
-    /// Primary stiffness (kN/m).
-    pub kpz_kn_per_m: f64,
-    /// Primary damping (kN·s/m).
-    pub cpz_kns_per_m: f64,
-    /// Secondary stiffness (kN/m).
-    pub ksz_kn_per_m: f64,
-    /// Secondary damping (kN·s/m).
-    pub csz_kns_per_m: f64,
+    /// Number of valid entries in `control`: the study's control factors.
+    pub len: u32,
+    /// Padding made explicit.
+    pub reserved: u32,
+    /// The control factors' values in the study's order (v1 held the
+    /// paper's four suspension parameters as fields); entries at and after
+    /// `len` are zero.
+    pub control: [f64; CONTROL_CAPACITY],
 }
 
 /// The robust-design decision: the candidate suspensions that phase two
 /// validates on the simulator.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/DecisionWire/v1")]
+#[type_name("railopt/DecisionWire/v2")]
 pub struct DecisionWire {
     /// Number of valid entries in `candidates`.
     pub len: u32,

@@ -58,6 +58,7 @@ fn main() {
                 PlannedJob {
                     id: i as u64,
                     stage: serde_json::Value::Null,
+                    factors: Default::default(),
                     case,
                 }
             })

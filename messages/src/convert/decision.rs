@@ -4,14 +4,16 @@
 //! broadcast.
 
 use crate::{
-    CandidateWire, DECISION_CAPACITY, DecisionWire, MessageError, study_stage, text_of, wire_text,
+    CONTROL_CAPACITY, CandidateWire, DECISION_CAPACITY, DecisionWire, MessageError, study_stage,
+    text_of, wire_text,
 };
-use railopt_simulator::Suspension;
 
+use railopt_study::factors::MAX_CONTROL_FACTORS;
 use railopt_study::study::{Candidate, Decision, MAX_CANDIDATES, ParamSet, Stage};
 
 // Every decision the study may make must fit the wire.
 const _: () = assert!(MAX_CANDIDATES <= DECISION_CAPACITY);
+const _: () = assert!(MAX_CONTROL_FACTORS <= CONTROL_CAPACITY);
 
 /// The wire form of a decision; more candidates than the wire holds is an
 /// error, never a cut.
@@ -27,10 +29,9 @@ pub fn encode_decision(decision: &Decision) -> Result<DecisionWire, MessageError
     }
     let empty = CandidateWire {
         name: Default::default(),
-        kpz_kn_per_m: 0.0,
-        cpz_kns_per_m: 0.0,
-        ksz_kn_per_m: 0.0,
-        csz_kns_per_m: 0.0,
+        len: 0,
+        reserved: 0,
+        control: [0.0; CONTROL_CAPACITY],
     };
     let mut wire = DecisionWire {
         len: decision.candidates.len() as u32,
@@ -38,14 +39,18 @@ pub fn encode_decision(decision: &Decision) -> Result<DecisionWire, MessageError
         candidates: [empty; DECISION_CAPACITY],
     };
     for (slot, c) in wire.candidates.iter_mut().zip(&decision.candidates) {
-        let [kpz, cpz, ksz, csz] = c.suspension.values();
-        *slot = CandidateWire {
-            name: wire_text(&c.name),
-            kpz_kn_per_m: kpz,
-            cpz_kns_per_m: cpz,
-            ksz_kn_per_m: ksz,
-            csz_kns_per_m: csz,
-        };
+        if c.control.len() > CONTROL_CAPACITY {
+            return Err(MessageError::Capacity {
+                field: "decision.candidates.control",
+                reason: format!(
+                    "{} control values, at most {CONTROL_CAPACITY}",
+                    c.control.len()
+                ),
+            });
+        }
+        slot.name = wire_text(&c.name);
+        slot.len = c.control.len() as u32;
+        slot.control[..c.control.len()].copy_from_slice(&c.control);
     }
     Ok(wire)
 }
@@ -60,20 +65,24 @@ pub fn decode_decision(wire: &DecisionWire) -> Result<Decision, MessageError> {
             reason: format!("{len} candidates, the wire holds {DECISION_CAPACITY}"),
         });
     }
-    Ok(Decision {
-        candidates: wire.candidates[..len]
-            .iter()
-            .map(|c| Candidate {
+    let candidates = wire.candidates[..len]
+        .iter()
+        .map(|c| {
+            let values = usize::try_from(c.len).unwrap_or(usize::MAX);
+            let control = c
+                .control
+                .get(..values)
+                .ok_or_else(|| MessageError::Capacity {
+                    field: "decision.candidates.len",
+                    reason: format!("{values} control values, the wire holds {CONTROL_CAPACITY}"),
+                })?;
+            Ok(Candidate {
                 name: text_of(&c.name),
-                suspension: Suspension::from_values([
-                    c.kpz_kn_per_m,
-                    c.cpz_kns_per_m,
-                    c.ksz_kn_per_m,
-                    c.csz_kns_per_m,
-                ]),
+                control: control.to_vec(),
             })
-            .collect(),
-    })
+        })
+        .collect::<Result<_, MessageError>>()?;
+    Ok(Decision { candidates })
 }
 
 /// The [`study_stage`] code of a job's stage: the validation runs of the
@@ -102,7 +111,7 @@ mod tests {
     fn a_decision_round_trips_and_an_oversized_one_is_refused() {
         let candidate = |name: &str, k: f64| Candidate {
             name: name.to_owned(),
-            suspension: Suspension::from_values([700.0 + k, 17.5 + k, 107.8 + k, 28.0 + k]),
+            control: vec![700.0 + k, 17.5 + k, 107.8 + k, 28.0 + k],
         };
         let decision = Decision {
             candidates: vec![candidate("best-run", 0.0), candidate("main-effects", 0.5)],
@@ -118,6 +127,24 @@ mod tests {
         let mut corrupt = wire;
         corrupt.len = DECISION_CAPACITY as u32 + 1;
         assert!(decode_decision(&corrupt).is_err());
+        let mut corrupt = wire;
+        corrupt.candidates[1].len = CONTROL_CAPACITY as u32 + 1;
+        assert!(decode_decision(&corrupt).is_err());
+        let full = Decision {
+            candidates: vec![Candidate {
+                name: "sixteen".into(),
+                control: (0..CONTROL_CAPACITY).map(|k| k as f64 + 0.25).collect(),
+            }],
+        };
+        let wire = encode_decision(&full).expect("fits");
+        assert_eq!(decode_decision(&wire).expect("decodes"), full);
+        let over = Decision {
+            candidates: vec![Candidate {
+                name: "seventeen".into(),
+                control: vec![1.0; CONTROL_CAPACITY + 1],
+            }],
+        };
+        assert!(encode_decision(&over).is_err());
     }
 
     /// The stage codes of a plan's jobs in id order, runs of one code
@@ -140,7 +167,7 @@ mod tests {
         );
         let candidate = |run: usize| Candidate {
             name: format!("run-{run}"),
-            suspension: plan.inner_suspension(run),
+            control: plan.inner_control(run),
         };
         let decision = Decision {
             candidates: vec![candidate(0), candidate(1)],

@@ -143,6 +143,7 @@ mod tests {
             names: vec!["a".into(), "b".into()],
             options: FitOptions::paper(),
             outputs: vec!["secondary_travel_max_mm".into()],
+            response: "w".into(),
         };
         let back = decode_task(&encode_task(&task).expect("fits the wire")).expect("decodes");
         assert_eq!(back, task);

@@ -17,8 +17,8 @@
 //! feasible on the surrogate is likely feasible on the simulator, which
 //! then confirms each candidate against the limit itself.
 
-use railopt_simulator::Suspension;
 use railopt_study::constraints::Constraints;
+use railopt_study::factors::FactorValues;
 use railopt_surrogate::{RbfModel, Surrogates};
 use serde::{Deserialize, Serialize};
 
@@ -205,8 +205,10 @@ pub fn is_active(limit: &DesignLimit, worst: f64) -> bool {
 pub struct RefusedChoice {
     /// The candidate's name.
     pub candidate: String,
-    /// The suspension the unconstrained rule would have chosen.
-    pub suspension: Suspension,
+    /// The design the unconstrained rule would have chosen, by control
+    /// factor (`suspension` in the file).
+    #[serde(rename = "suspension")]
+    pub control: FactorValues,
     /// Its S/N on the surrogate.
     pub sn: f64,
     /// The limits its worst case breaks on the surrogate.

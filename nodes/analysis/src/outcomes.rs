@@ -1,8 +1,9 @@
 //! The job outcomes an analysis reads, by job id.
 //!
-//! Of a Monte Carlo run the analysis reads only W, and a long stage has
-//! tens of thousands of them. So the stage's runs sit in a table over
-//! their ids, contiguous by construction: a W and a state byte a run
+//! Of a Monte Carlo run the analysis reads only the response (the study's
+//! objective, W by default), and a long stage has tens of thousands of
+//! them. So the stage's runs sit in a table over their ids, contiguous by
+//! construction: a response and a state byte a run
 //! (9 bytes), instead of an entry of an ordered map with the run's whole
 //! outputs (about 150 bytes). Every other outcome, and a Monte Carlo
 //! run's error, is kept whole in a map.
@@ -20,6 +21,8 @@ pub struct Outcomes {
     by_id: BTreeMap<u64, JobOutcome>,
     /// The Monte Carlo stage's table.
     montecarlo: Table,
+    /// The output the response is; `None` for W.
+    response: Option<String>,
 }
 
 /// W by job id over one range of ids.
@@ -54,6 +57,7 @@ impl From<BTreeMap<u64, JobOutcome>> for Outcomes {
         Self {
             by_id,
             montecarlo: Table::default(),
+            response: None,
         }
     }
 }
@@ -62,6 +66,23 @@ impl Outcomes {
     /// No outcome yet.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// These outcomes with `output` as the response (W unless a study's
+    /// objective names another output). Set before any Monte Carlo run is
+    /// held: the table keeps the response alone.
+    #[must_use]
+    pub fn with_response(mut self, output: &str) -> Self {
+        self.response = (output != "w").then(|| output.to_owned());
+        self
+    }
+
+    fn response_of(&self, outputs: &ModelOutputs) -> f64 {
+        match &self.response {
+            None => outputs.w,
+            // A result without it was refused before it came here.
+            Some(name) => outputs.get(name).unwrap_or(f64::NAN),
+        }
     }
 
     /// Keeps the jobs of `ids` (the Monte Carlo stage) in the table from
@@ -102,18 +123,18 @@ impl Outcomes {
             self.by_id.insert(id, outcome);
             return true;
         };
-        let table = &mut self.montecarlo;
-        if table.state[index] != State::Absent {
+        if self.montecarlo.state[index] != State::Absent {
             return false;
         }
-        table.held += 1;
+        self.montecarlo.held += 1;
         match outcome {
             Ok(outputs) => {
-                table.w[index] = outputs.w;
-                table.state[index] = State::Run;
+                let value = self.response_of(&outputs);
+                self.montecarlo.w[index] = value;
+                self.montecarlo.state[index] = State::Run;
             }
             Err(message) => {
-                table.state[index] = State::Failed;
+                self.montecarlo.state[index] = State::Failed;
                 self.by_id.insert(id, Err(message));
             }
         }
@@ -129,22 +150,27 @@ impl Outcomes {
     }
 
     /// The whole outcome of job `id`, for a job outside the Monte Carlo
-    /// table (of whose runs only W is kept: see [`Outcomes::w`]) or one of
+    /// table (of whose runs only the response is kept: see
+    /// [`Outcomes::response`]) or one of
     /// its failed runs.
     pub fn get(&self, id: u64) -> Option<&JobOutcome> {
         self.by_id.get(&id)
     }
 
-    /// W of job `id`, or its error.
-    pub fn w(&self, id: u64) -> Option<Result<f64, &str>> {
+    /// The response of job `id` (W unless [`Outcomes::with_response`]
+    /// named another output), or its error.
+    pub fn response(&self, id: u64) -> Option<Result<f64, &str>> {
         if let Some(index) = self.montecarlo.index(id)
             && self.montecarlo.state[index] == State::Run
         {
             return Some(Ok(self.montecarlo.w[index]));
         }
-        self.by_id
-            .get(&id)
-            .map(|outcome| outcome.as_ref().map(|o| o.w).map_err(String::as_str))
+        self.by_id.get(&id).map(|outcome| {
+            outcome
+                .as_ref()
+                .map(|o| self.response_of(o))
+                .map_err(String::as_str)
+        })
     }
 
     /// The outcomes outside the table (and its failed runs), by id.
@@ -231,11 +257,11 @@ mod tests {
         assert!(!outcomes.insert(15, run(9.0)));
         assert!(!outcomes.insert(16, run(9.0)));
         assert!(!outcomes.insert(3, run(9.0)));
-        assert_eq!(outcomes.w(12), Some(Ok(1.2)));
-        assert_eq!(outcomes.w(15), Some(Ok(1.5)));
-        assert_eq!(outcomes.w(16), Some(Err("diverged")));
-        assert_eq!(outcomes.w(3), Some(Ok(0.3)));
-        assert_eq!(outcomes.w(11), None);
+        assert_eq!(outcomes.response(12), Some(Ok(1.2)));
+        assert_eq!(outcomes.response(15), Some(Ok(1.5)));
+        assert_eq!(outcomes.response(16), Some(Err("diverged")));
+        assert_eq!(outcomes.response(3), Some(Ok(0.3)));
+        assert_eq!(outcomes.response(11), None);
         assert!(outcomes.contains(12) && outcomes.contains(16) && !outcomes.contains(11));
         // Only W of a Monte Carlo run is kept; other jobs keep everything.
         assert_eq!(outcomes.get(12), None);

@@ -14,10 +14,10 @@
 use std::collections::BTreeMap;
 
 use railopt_doe::design::Design;
-use railopt_simulator::{ModelOutputs, RunCondition, Suspension};
+use railopt_simulator::ModelOutputs;
+use railopt_study::factors::{FactorName, FactorValues};
 use railopt_study::study::{
-    Candidate, Decision, MAX_CANDIDATES, ParamSet, PhaseTwo, SURROGATE_FACTORS, Stage, StudyPlan,
-    SweepVariable,
+    Candidate, Decision, MAX_CANDIDATES, ParamSet, PhaseTwo, Stage, StudyPlan,
 };
 use railopt_surrogate::{OutputSurrogate, RbfModel, Surrogates};
 use serde::{Deserialize, Serialize};
@@ -86,8 +86,10 @@ pub struct CandidateInfo {
     pub name: String,
     /// How it was chosen, and what the limits made of it.
     pub origin: Origin,
-    /// The suspension.
-    pub suspension: Suspension,
+    /// The control factors' values by name (`suspension` in the file, the
+    /// paper's control factors being the suspension's).
+    #[serde(rename = "suspension")]
+    pub control: FactorValues,
     /// S/N predicted for it, by the model `predicted_by` names: the
     /// additive main-effects model for the main-effects optimum, the
     /// surrogate over the outer array for the others.
@@ -166,8 +168,9 @@ pub enum LevelChoice {
 /// The continuous robust optimum on the surrogate.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContinuousOptimum {
-    /// Best suspension found.
-    pub suspension: Suspension,
+    /// The best control values found, by name (`suspension` in the file).
+    #[serde(rename = "suspension")]
+    pub control: FactorValues,
     /// S/N over the outer array, on the surrogate.
     pub sn: f64,
     /// Mean W over the outer array, on the surrogate.
@@ -209,34 +212,32 @@ pub struct RobustOutcome {
     pub phase_two: PhaseTwo,
 }
 
+/// The surrogate's prediction for the control values `control` at each of
+/// the noise values `conditions`, with the dimensions it extrapolated in.
 fn surrogate_w(
     plan: &StudyPlan,
     model: &RbfModel,
-    suspension: Suspension,
-    conditions: &[RunCondition],
+    control: &[f64],
+    conditions: &[Vec<f64>],
 ) -> Result<Vec<(f64, Vec<usize>)>, AnalysisError> {
     conditions
         .iter()
-        .map(|condition| {
-            let point = plan.surrogate_point(&plan.case(suspension, *condition));
-            let prediction = model.predict(&point)?;
+        .map(|noise| {
+            let prediction = model.predict(&plan.point(control, noise))?;
             Ok((prediction.value, prediction.outside_dims))
         })
         .collect()
 }
 
-fn same_suspension(a: &Suspension, b: &Suspension) -> bool {
+fn same_control(a: &[f64], b: &[f64]) -> bool {
     let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
-    close(a.kpz_kn_per_m, b.kpz_kn_per_m)
-        && close(a.cpz_kns_per_m, b.cpz_kns_per_m)
-        && close(a.ksz_kn_per_m, b.ksz_kn_per_m)
-        && close(a.csz_kns_per_m, b.csz_kns_per_m)
+    a.len() == b.len() && a.iter().zip(b).all(|(&x, &y)| close(x, y))
 }
 
 fn push_candidate(candidates: &mut Vec<CandidateInfo>, info: CandidateInfo) {
     if let Some(existing) = candidates
         .iter_mut()
-        .find(|existing| same_suspension(&existing.suspension, &info.suspension))
+        .find(|existing| same_control(&existing.control.numbers(), &info.control.numbers()))
     {
         existing.same_as.push(info.name);
     } else if candidates.len() < MAX_CANDIDATES {
@@ -273,14 +274,14 @@ fn level_combinations(levels: &[usize]) -> Vec<Vec<usize>> {
     all
 }
 
-/// The additive model's best level combination whose suspension keeps
+/// The additive model's best level combination whose design keeps
 /// every limit on the surrogate: the combinations in order of predicted
 /// S/N, the first feasible one. `None` when none is.
 fn feasible_main_effects(
     search: &Search<'_>,
     inner: &InnerArray,
     analysis: &TaguchiAnalysis,
-) -> Result<Option<(Optimum, Suspension)>, AnalysisError> {
+) -> Result<Option<(Optimum, Vec<f64>)>, AnalysisError> {
     let mut ranked: Vec<Optimum> = level_combinations(&inner.levels)
         .iter()
         .map(|levels| predict_at(inner, &analysis.sn_table, &analysis.mean_table, levels))
@@ -288,14 +289,14 @@ fn feasible_main_effects(
     // Stable: equal predictions keep the lexicographic order.
     ranked.sort_by(|a, b| b.predicted_sn.total_cmp(&a.predicted_sn));
     for optimum in ranked {
-        let suspension = search
+        let control = search
             .plan
-            .suspension_at_levels(&optimum.levels)
+            .control_at_levels(&optimum.levels)
             .map_err(|error| AnalysisError::Study {
                 reason: error.to_string(),
             })?;
-        if search.feasible(&search.worst(suspension)?) {
-            return Ok(Some((optimum, suspension)));
+        if search.feasible(&search.worst(&control)?) {
+            return Ok(Some((optimum, control)));
         }
     }
     Ok(None)
@@ -342,7 +343,7 @@ fn crossed_shortfall(
             None => return Err(AnalysisError::MissingResult { job: id }),
         };
         if let Some(simulated) = simulated {
-            let predicted = model.predict(&plan.surrogate_point(&job.case))?.value;
+            let predicted = model.predict(&job.point)?.value;
             let entry = worst
                 .entry(inner)
                 .or_insert((f64::NEG_INFINITY, f64::NEG_INFINITY));
@@ -369,8 +370,8 @@ pub fn decide(
     let inner = inner_array(&crossed.inner);
     let analysis = analyze(
         &inner,
-        &on_surrogate.w,
-        plan.config.robust.goal,
+        &sn_inputs(plan, &on_surrogate.w),
+        plan.objective().sn_goal(),
         plan.config.robust.pool_below_percent,
     )?;
     let noise_anova = noise_anova(&inner_array(&crossed.outer), &on_surrogate.outer_means)?;
@@ -378,7 +379,7 @@ pub fn decide(
     let search = Search {
         plan,
         surrogates,
-        goal: plan.config.robust.goal,
+        goal: plan.objective().sn_goal(),
         outer: plan.outer_conditions(),
         limits: limits_with_margins(plan, surrogates, results)?,
     };
@@ -389,7 +390,7 @@ pub fn decide(
         Some(free) if !search.limits.is_empty() => {
             let start = screen
                 .any_feasible()
-                .then_some(best_run.candidate.suspension);
+                .then(|| best_run.candidate.control.numbers());
             constrained_candidate(&search, free, start)?
         }
         free => ContinuousProposal::unlimited(free),
@@ -411,7 +412,7 @@ pub fn decide(
             .iter()
             .map(|info| Candidate {
                 name: info.name.clone(),
-                suspension: info.suspension,
+                control: info.control.numbers(),
             })
             .collect(),
     };
@@ -452,10 +453,11 @@ fn crossed_on_surrogate(
 ) -> Result<CrossedSurrogate, AnalysisError> {
     let outer = plan.outer_conditions();
     let mut w = Vec::new();
-    let mut outside = vec![false; SURROGATE_FACTORS.len()];
+    let names = plan.factors().short_names();
+    let mut outside = vec![false; names.len()];
     let mut extrapolated_points = 0;
     for run in 0..plan.crossed_design().inner.runs().len() {
-        let row = surrogate_w(plan, model, plan.inner_suspension(run), &outer)?;
+        let row = surrogate_w(plan, model, &plan.inner_control(run), &outer)?;
         for (_, dims) in &row {
             if !dims.is_empty() {
                 extrapolated_points += 1;
@@ -474,11 +476,11 @@ fn crossed_on_surrogate(
     Ok(CrossedSurrogate {
         w,
         extrapolated_points,
-        extrapolated_factors: SURROGATE_FACTORS
-            .iter()
+        extrapolated_factors: names
+            .into_iter()
             .zip(&outside)
             .filter(|(_, flag)| **flag)
-            .map(|(name, _)| (*name).to_owned())
+            .map(|(name, _)| name)
             .collect(),
         outer_means,
     })
@@ -509,7 +511,7 @@ struct Search<'a> {
     plan: &'a StudyPlan,
     surrogates: &'a Surrogates,
     goal: Goal,
-    outer: Vec<RunCondition>,
+    outer: Vec<Vec<f64>>,
     limits: Vec<DesignLimit>,
 }
 
@@ -570,7 +572,7 @@ impl ContinuousProposal {
                     .as_ref()
                     .map(|binding| binding.active_limits.clone()),
             },
-            suspension: found.suspension,
+            control: found.control.clone(),
             predicted_sn: found.sn,
             predicted_by: SnSource::Surrogate,
             surrogate_sn: found.sn,
@@ -582,14 +584,14 @@ impl ContinuousProposal {
 }
 
 impl Search<'_> {
-    /// Worst case of each limit's surrogate at `suspension` over the outer
+    /// Worst case of each limit's surrogate at `control` over the outer
     /// array.
-    fn worst(&self, suspension: Suspension) -> Result<Vec<f64>, AnalysisError> {
+    fn worst(&self, control: &[f64]) -> Result<Vec<f64>, AnalysisError> {
         self.limits
             .iter()
             .map(|limit| {
                 let model = surrogate_of(self.surrogates, &limit.output)?;
-                Ok(surrogate_w(self.plan, model, suspension, &self.outer)?
+                Ok(surrogate_w(self.plan, model, control, &self.outer)?
                     .into_iter()
                     .map(|(value, _)| value)
                     .fold(f64::NEG_INFINITY, f64::max))
@@ -601,28 +603,22 @@ impl Search<'_> {
         surrogate_feasible(&self.limits, worst)
     }
 
-    /// The S/N of `suspension` on W's surrogate over the outer array.
-    fn sn(&self, suspension: Suspension) -> f64 {
+    /// The S/N of `control` on W's surrogate over the outer array.
+    fn sn(&self, control: &[f64]) -> f64 {
         surrogate_sn(
             self.plan,
             &self.surrogates.w,
             self.goal,
             &self.outer,
-            suspension,
+            control,
         )
     }
 
     /// `candidate`'s own choice, refused for the limits `worst` breaks.
-    fn refusal(
-        &self,
-        candidate: &str,
-        suspension: Suspension,
-        sn: f64,
-        worst: &[f64],
-    ) -> RefusedChoice {
+    fn refusal(&self, candidate: &str, control: &[f64], sn: f64, worst: &[f64]) -> RefusedChoice {
         RefusedChoice {
             candidate: candidate.to_owned(),
-            suspension,
+            control: self.plan.control_values(control),
             sn,
             breaks: broken_limits(&self.limits, worst),
         }
@@ -630,7 +626,7 @@ impl Search<'_> {
 
     fn screen_inner_runs(&self) -> Result<InnerScreen, AnalysisError> {
         let worst: Vec<Vec<f64>> = (0..self.plan.crossed_design().inner.runs().len())
-            .map(|run| self.worst(self.plan.inner_suspension(run)))
+            .map(|run| self.worst(&self.plan.inner_control(run)))
             .collect::<Result<_, _>>()?;
         let feasible = worst.iter().map(|worst| self.feasible(worst)).collect();
         Ok(InnerScreen { worst, feasible })
@@ -649,7 +645,7 @@ impl Search<'_> {
         }
         let candidate_worst = candidates
             .iter()
-            .map(|info| self.worst(info.suspension))
+            .map(|info| self.worst(&info.control.numbers()))
             .collect::<Result<_, _>>()?;
         Ok(Some(LimitsOutcome {
             limits: self.limits,
@@ -703,15 +699,15 @@ fn best_run_candidate(
     } else {
         RunPool::Feasible { feasible, runs }
     };
-    let suspension = search.plan.inner_suspension(best);
+    let control = search.plan.inner_control(best);
     Proposal {
         candidate: CandidateInfo {
             name: "best-run".to_owned(),
             origin: Origin::BestRun { run: best, among },
-            suspension,
+            control: search.plan.control_values(&control),
             predicted_sn: analysis.runs[best].sn,
             predicted_by: SnSource::Surrogate,
-            surrogate_sn: search.sn(suspension),
+            surrogate_sn: search.sn(&control),
             predicted_mean: analysis.runs[best].mean,
             levels: inner.runs().get(best).cloned(),
             same_as: Vec::new(),
@@ -719,7 +715,7 @@ fn best_run_candidate(
         refused: (best != unconstrained).then(|| {
             search.refusal(
                 "best-run",
-                search.plan.inner_suspension(unconstrained),
+                &search.plan.inner_control(unconstrained),
                 analysis.runs[unconstrained].sn,
                 &screen.worst[unconstrained],
             )
@@ -737,20 +733,18 @@ fn main_effects_candidate(
 ) -> Result<Proposal, AnalysisError> {
     let plan = search.plan;
     let optimum = &analysis.main_effects_optimum;
-    let unconstrained = plan
-        .suspension_at_levels(&optimum.levels)
-        .map_err(|error| AnalysisError::Study {
-            reason: error.to_string(),
-        })?;
-    let worst = search.worst(unconstrained)?;
-    let (optimum, suspension, levels, refused) = if search.feasible(&worst) {
+    let unconstrained =
+        plan.control_at_levels(&optimum.levels)
+            .map_err(|error| AnalysisError::Study {
+                reason: error.to_string(),
+            })?;
+    let worst = search.worst(&unconstrained)?;
+    let (optimum, control, levels, refused) = if search.feasible(&worst) {
         (optimum.clone(), unconstrained, LevelChoice::Kept, None)
     } else {
-        let refused = search.refusal("main-effects", unconstrained, optimum.predicted_sn, &worst);
+        let refused = search.refusal("main-effects", &unconstrained, optimum.predicted_sn, &worst);
         match feasible_main_effects(search, inner, analysis)? {
-            Some((feasible, suspension)) => {
-                (feasible, suspension, LevelChoice::Feasible, Some(refused))
-            }
+            Some((feasible, control)) => (feasible, control, LevelChoice::Feasible, Some(refused)),
             None => (
                 optimum.clone(),
                 unconstrained,
@@ -763,10 +757,10 @@ fn main_effects_candidate(
         candidate: CandidateInfo {
             name: "main-effects".to_owned(),
             origin: Origin::MainEffects { levels },
-            suspension,
+            control: plan.control_values(&control),
             predicted_sn: optimum.predicted_sn,
             predicted_by: SnSource::MainEffects,
-            surrogate_sn: search.sn(suspension),
+            surrogate_sn: search.sn(&control),
             predicted_mean: optimum.predicted_mean,
             levels: Some(optimum.levels.clone()),
             same_as: Vec::new(),
@@ -796,13 +790,13 @@ fn continuous_candidate(search: &Search<'_>) -> Result<Option<ContinuousOptimum>
 fn constrained_candidate(
     search: &Search<'_>,
     free: ContinuousOptimum,
-    feasible_start: Option<Suspension>,
+    feasible_start: Option<Vec<f64>>,
 ) -> Result<ContinuousProposal, AnalysisError> {
-    let free_worst = search.worst(free.suspension)?;
+    let free_worst = search.worst(&free.control.numbers())?;
     let (optimum, worst, refused) = if search.feasible(&free_worst) {
         (Some(free.clone()), free_worst, None)
     } else {
-        let refused = search.refusal("continuous", free.suspension, free.sn, &free_worst);
+        let refused = search.refusal("continuous", &free.control.numbers(), free.sn, &free_worst);
         let limited = constrained_optimum(
             search.plan,
             search.surrogates,
@@ -812,7 +806,7 @@ fn constrained_candidate(
             feasible_start,
         )?;
         let worst = match &limited {
-            Some(found) => search.worst(found.suspension)?,
+            Some(found) => search.worst(&found.control.numbers())?,
             None => Vec::new(),
         };
         (limited, worst, Some(refused))
@@ -837,15 +831,7 @@ fn binding_of(
     worst: &[f64],
 ) -> Binding {
     let bounds = plan.robust_box();
-    let values = |s: &Suspension| {
-        [
-            s.kpz_kn_per_m,
-            s.cpz_kns_per_m,
-            s.ksz_kn_per_m,
-            s.csz_kns_per_m,
-        ]
-    };
-    let (at, unconstrained) = (values(&found.suspension), values(&free.suspension));
+    let (at, unconstrained) = (found.control.numbers(), free.control.numbers());
     Binding {
         active_limits: limits
             .iter()
@@ -853,12 +839,14 @@ fn binding_of(
             .filter(|(limit, value)| is_active(limit, **value))
             .map(|(limit, _)| limit.output.clone())
             .collect(),
-        factors: SURROGATE_FACTORS
+        factors: plan
+            .factors()
+            .control()
             .iter()
             .zip(bounds)
             .zip(at.iter().zip(unconstrained))
-            .map(|((name, range), (&value, free_value))| FactorPosition {
-                factor: (*name).to_owned(),
+            .map(|((factor, range), (&value, free_value))| FactorPosition {
+                factor: factor.short.to_string(),
                 value,
                 position: box_position(value, range),
                 unconstrained: free_value,
@@ -870,20 +858,29 @@ fn binding_of(
     }
 }
 
-/// The S/N of `suspension` over the outer array on the surrogate; NaN when
+/// The values a crossed design's S/N is computed from, per inner run: the
+/// objective's, or their deviations from its target.
+fn sn_inputs(plan: &StudyPlan, values: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    values
+        .iter()
+        .map(|row| plan.objective().sn_values(row))
+        .collect()
+}
+
+/// The S/N of `control` over the outer array on the surrogate; NaN when
 /// it cannot be computed (the search walks away from it).
 fn surrogate_sn(
     plan: &StudyPlan,
     model: &RbfModel,
     goal: Goal,
-    outer: &[RunCondition],
-    suspension: Suspension,
+    outer: &[Vec<f64>],
+    control: &[f64],
 ) -> f64 {
-    surrogate_w(plan, model, suspension, outer)
+    surrogate_w(plan, model, control, outer)
         .ok()
         .and_then(|row| {
             let w: Vec<f64> = row.into_iter().map(|(w, _)| w).collect();
-            sn_ratio(goal, &w).ok()
+            sn_ratio(goal, &plan.objective().sn_values(&w)).ok()
         })
         .unwrap_or(f64::NAN)
 }
@@ -892,10 +889,11 @@ fn surrogate_sn(
 /// a seeded maximin Latin hypercube.
 fn search_starts(plan: &StudyPlan) -> Result<Vec<Vec<f64>>, AnalysisError> {
     let settings = &plan.config.continuous;
-    let mut starts = vec![vec![0.5; 4]];
+    let dims = plan.factors().control().len();
+    let mut starts = vec![vec![0.5; dims]];
     if settings.starts > 1 {
         starts.extend(
-            railopt_doe::lhs::maximin_lhs(settings.starts - 1, 4, settings.seed, 32).map_err(
+            railopt_doe::lhs::maximin_lhs(settings.starts - 1, dims, settings.seed, 32).map_err(
                 |error| AnalysisError::Study {
                     reason: error.to_string(),
                 },
@@ -909,18 +907,17 @@ fn optimum_at(
     plan: &StudyPlan,
     model: &RbfModel,
     goal: Goal,
-    outer: &[RunCondition],
+    outer: &[Vec<f64>],
     x: &[f64],
     evaluations: usize,
 ) -> Result<ContinuousOptimum, AnalysisError> {
-    let suspension = Suspension::from_slice(x);
-    let w: Vec<f64> = surrogate_w(plan, model, suspension, outer)?
+    let w: Vec<f64> = surrogate_w(plan, model, x, outer)?
         .into_iter()
         .map(|(w, _)| w)
         .collect();
     Ok(ContinuousOptimum {
-        suspension,
-        sn: sn_ratio(goal, &w)?,
+        control: plan.control_values(x),
+        sn: sn_ratio(goal, &plan.objective().sn_values(&w))?,
         mean: w.iter().sum::<f64>() / w.len() as f64,
         evaluations,
     })
@@ -930,19 +927,25 @@ fn continuous_optimum(
     plan: &StudyPlan,
     model: &RbfModel,
     goal: Goal,
-    outer: &[RunCondition],
+    outer: &[Vec<f64>],
 ) -> Result<Option<ContinuousOptimum>, AnalysisError> {
-    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let bounds = control_box(plan);
     let search = SearchSettings {
         starts: search_starts(plan)?,
         iterations: 300,
         tolerance: 1e-10,
     };
-    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, Suspension::from_slice(x));
+    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, x);
     let Some(found) = maximize(&bounds, &search, objective) else {
         return Ok(None);
     };
     optimum_at(plan, model, goal, outer, &found.x, found.evaluations).map(Some)
+}
+
+/// The robust-design box of the control factors: the continuous search's.
+fn control_box(plan: &StudyPlan) -> Vec<(f64, f64)> {
+    let controls = plan.factors().control().len();
+    plan.robust_box().into_iter().take(controls).collect()
 }
 
 /// The continuous optimum under the limits: S/N maximised subject to each
@@ -955,21 +958,16 @@ fn constrained_optimum(
     surrogates: &Surrogates,
     limits: &[DesignLimit],
     goal: Goal,
-    outer: &[RunCondition],
-    feasible_start: Option<Suspension>,
+    outer: &[Vec<f64>],
+    feasible_start: Option<Vec<f64>>,
 ) -> Result<Option<ContinuousOptimum>, AnalysisError> {
     let model = &surrogates.w;
-    let bounds: Vec<(f64, f64)> = plan.robust_box().into_iter().take(4).collect();
+    let bounds = control_box(plan);
     let mut starts = Vec::new();
     if let Some(start) = feasible_start {
-        let x = [
-            start.kpz_kn_per_m,
-            start.cpz_kns_per_m,
-            start.ksz_kn_per_m,
-            start.csz_kns_per_m,
-        ];
         starts.push(
-            x.iter()
+            start
+                .iter()
                 .zip(&bounds)
                 .map(|(v, (lo, hi))| (v - lo) / (hi - lo))
                 .collect(),
@@ -985,14 +983,13 @@ fn constrained_optimum(
         iterations: 2000,
         tolerance: 1e-10,
     };
-    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, Suspension::from_slice(x));
+    let objective = |x: &[f64]| surrogate_sn(plan, model, goal, outer, x);
     let constraints = |x: &[f64]| -> Vec<f64> {
-        let suspension = Suspension::from_slice(x);
         limits
             .iter()
             .zip(&models)
             .flat_map(|(limit, model)| {
-                match surrogate_w(plan, model, suspension, outer) {
+                match surrogate_w(plan, model, x, outer) {
                     Ok(row) => row
                         .into_iter()
                         .map(|(value, _)| (limit.surrogate_bound() - value) / limit.max)
@@ -1014,7 +1011,7 @@ fn constrained_optimum(
 pub struct Sample {
     /// Job id.
     pub job: u64,
-    /// Surrogate inputs (see [`SURROGATE_FACTORS`]).
+    /// Surrogate inputs: every factor's value, control factors first.
     pub inputs: Vec<f64>,
     /// Outputs of the run: `w` and whatever further outputs the model gave.
     pub ride: ModelOutputs,
@@ -1045,8 +1042,8 @@ pub struct TruthCheck {
 /// W of each parameter set at a list of running conditions.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ConditionSet {
-    /// The running conditions.
-    pub conditions: Vec<RunCondition>,
+    /// The running conditions: the noise factors' values by name.
+    pub conditions: Vec<FactorValues>,
     /// W of the initial suspension.
     pub initial: Vec<f64>,
     /// W of each candidate, in decision order.
@@ -1058,9 +1055,9 @@ pub struct ConditionSet {
 /// A one-at-a-time noise sweep.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sweep {
-    /// Swept variable.
-    pub variable: SweepVariable,
-    /// Swept values (km/h, load share, or m).
+    /// The swept noise factor's short name.
+    pub variable: FactorName,
+    /// Swept values (a load as its share).
     pub values: Vec<f64>,
     /// W of the initial suspension.
     pub initial: Vec<f64>,
@@ -1150,7 +1147,7 @@ struct Lookup<'a> {
 
 impl Lookup<'_> {
     fn w(&mut self, job: u64, stage: Stage) -> Result<f64, AnalysisError> {
-        match self.results.w(job) {
+        match self.results.response(job) {
             Some(Ok(w)) => Ok(w),
             Some(Err(reason)) => {
                 self.failures.push(FailedJob {
@@ -1173,8 +1170,7 @@ pub fn fit_surrogates(
 ) -> Result<Surrogates, railopt_surrogate::FitError> {
     plan.fit_task().run(|id, output| {
         results.get(id).map(|outcome| match outcome {
-            Ok(outputs) if output == railopt_surrogate::W_OUTPUT => Ok(Some(outputs.w)),
-            Ok(outputs) => Ok(outputs.get(output)),
+            Ok(outputs) => Ok(outputs.value(output)),
             Err(message) => Err(message.clone()),
         })
     })
@@ -1194,7 +1190,7 @@ pub fn samples(
             match results.get(id) {
                 Some(Ok(ride)) => Ok(Sample {
                     job: id,
-                    inputs: plan.surrogate_point(&job.case),
+                    inputs: job.point.clone(),
                     ride: ride.clone(),
                 }),
                 Some(Err(reason)) => Err(AnalysisError::FailedJob {
@@ -1235,26 +1231,26 @@ pub fn assemble(
         comparisons: Vec::new(),
     };
     let mut validation = blank(outer_runs);
-    validation.conditions = plan.outer_conditions();
+    validation.conditions = plan
+        .outer_conditions()
+        .iter()
+        .map(|noise| plan.noise_values(noise))
+        .collect();
     let extra_n = plan.extra_conditions().len();
     let mut extra = blank(extra_n);
-    extra.conditions = plan.extra_conditions().to_vec();
-    let mut sweeps: Vec<Sweep> = SweepVariable::ALL
+    extra.conditions = plan
+        .extra_conditions()
         .iter()
-        .map(|&variable| {
-            let conditions = plan.sweep_conditions(variable);
-            let values = conditions
-                .iter()
-                .map(|c| match variable {
-                    SweepVariable::Speed => c.speed_kmh,
-                    SweepVariable::Radius => c.radius_m.unwrap_or(f64::INFINITY),
-                    SweepVariable::Load => c.load.fraction(),
-                })
-                .collect::<Vec<f64>>();
-            let n = values.len();
+        .map(|noise| plan.noise_values(noise))
+        .collect();
+    let mut sweeps: Vec<Sweep> = plan
+        .sweeps()
+        .iter()
+        .map(|sweep| {
+            let n = sweep.values.len();
             Sweep {
-                variable,
-                values,
+                variable: sweep.variable,
+                values: sweep.values.clone(),
                 initial: vec![f64::NAN; n],
                 candidates: vec![vec![f64::NAN; n]; candidates],
             }
@@ -1331,7 +1327,7 @@ pub fn assemble(
         limit_surrogates: surrogates.outputs.clone(),
         limits_confirmed,
         extrapolation: Extrapolation {
-            factors: SURROGATE_FACTORS.iter().map(|&s| s.to_owned()).collect(),
+            factors: plan.factors().short_names(),
             training_box: plan.training_box(),
             robust_box: plan.robust_box(),
             points_outside: robust.extrapolated_points,
@@ -1451,8 +1447,8 @@ fn truth_check(
     let inner = inner_array(&plan.crossed_design().inner);
     let analysis = analyze(
         &inner,
-        &simulated,
-        plan.config.robust.goal,
+        &sn_inputs(plan, &simulated),
+        plan.objective().sn_goal(),
         plan.config.robust.pool_below_percent,
     )?;
     let pairs: Vec<(f64, f64)> = robust

@@ -54,6 +54,11 @@ pub trait StudyAnalysis {
     fn montecarlo_ids(&self) -> Option<std::ops::Range<u64>> {
         None
     }
+    /// The output the analysis reads as its response: W unless the
+    /// study's objective names another.
+    fn response(&self) -> String {
+        "w".to_owned()
+    }
     /// Everything arrived: write the report.
     fn finish(&mut self, surrogates: &Surrogates, results: &Outcomes) -> Result<(), String>;
 }
@@ -73,6 +78,10 @@ pub struct StudyReport<'a> {
 }
 
 impl StudyAnalysis for StudyReport<'_> {
+    fn response(&self) -> String {
+        self.plan.objective().output.clone()
+    }
+
     fn phase_one_ids(&self) -> Vec<u64> {
         self.plan.phase_one().iter().map(|job| job.id).collect()
     }
@@ -196,7 +205,7 @@ where
     // The jobs the report needs outside the Monte Carlo table (all of
     // whose jobs it needs).
     let mut wanted: BTreeSet<u64> = analysis.phase_one_ids().into_iter().collect();
-    let mut results = Outcomes::new();
+    let mut results = Outcomes::new().with_response(&analysis.response());
     // How many of `wanted` are in `results`: counted as they come, since
     // looking them all up at every wake-up grows with the square of a
     // study's size.

@@ -937,6 +937,7 @@ impl<'p, R> Planner<'p, R> {
             let job = PlannedJob {
                 id,
                 stage: serde_json::Value::Null,
+                factors: Default::default(),
                 case,
             };
             self.book.planned += 1;
@@ -1138,10 +1139,9 @@ mod tests {
     fn decision() -> DecisionWire {
         let empty = msg::CandidateWire {
             name: Default::default(),
-            kpz_kn_per_m: 0.0,
-            cpz_kns_per_m: 0.0,
-            ksz_kn_per_m: 0.0,
-            csz_kns_per_m: 0.0,
+            len: 0,
+            reserved: 0,
+            control: [0.0; msg::CONTROL_CAPACITY],
         };
         DecisionWire {
             len: 0,

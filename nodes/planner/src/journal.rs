@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use railopt_messages::convert::case::{decode_outputs, encode_outputs};
 use railopt_messages::{JobResult, status, text_of, wire_text};
 use railopt_simulator::{ModelOutputs, SimulationCase};
+use railopt_study::factors::FactorValues;
 use serde::{Deserialize, Serialize};
 
 use super::{PlannedJob, PlannerError};
@@ -33,6 +34,11 @@ pub struct JournalRecord {
     pub stage: serde_json::Value,
     /// Track seed (also inside `inputs`; repeated for readers of the file).
     pub seed: u64,
+    /// Every factor of the study by name with its value for this job (a
+    /// load by its name), in the study's order: what the run varied, for
+    /// readers of the file. Left out of a line without factors.
+    #[serde(default, skip_serializing_if = "FactorValues::is_empty")]
+    pub factors: FactorValues,
     /// The complete simulation inputs.
     pub inputs: SimulationCase,
     /// `ok`, `invalid-input` or `failed`.
@@ -72,6 +78,7 @@ impl JournalRecord {
             job_id: job.id,
             stage: job.stage.clone(),
             seed: job.case.settings.track.seed,
+            factors: job.factors.clone(),
             inputs: job.case.clone(),
             status: status_name(result.status).into(),
             message: text_of(&result.message),
@@ -439,6 +446,7 @@ mod tests {
         let job = PlannedJob {
             id,
             stage: serde_json::Value::Null,
+            factors: FactorValues::default(),
             case: SimulationCase::default(),
         };
         JournalRecord::new(
@@ -488,6 +496,7 @@ mod tests {
         let job = PlannedJob {
             id: 42,
             stage: serde_json::json!({"stage": "training", "run": 3}),
+            factors: FactorValues::default(),
             case: SimulationCase::default(),
         };
         let result = JobResult {
@@ -542,6 +551,7 @@ mod tests {
         let job = PlannedJob {
             id: 1,
             stage: serde_json::Value::Null,
+            factors: FactorValues::default(),
             case: SimulationCase::default(),
         };
         let mut result = JournalRecord::new(
@@ -569,6 +579,7 @@ mod tests {
             let job = PlannedJob {
                 id,
                 stage: serde_json::Value::Null,
+                factors: FactorValues::default(),
                 case: SimulationCase::default(),
             };
             let mut result = unit_result();

@@ -34,6 +34,7 @@ use iceoryx2::prelude::SynchronousMultiplexing;
 use iceoryx2::service::Service;
 use railopt_messages::{self as msg, DecisionWire, JobResult, MessageError};
 use railopt_simulator::SimulationCase;
+use railopt_study::factors::FactorValues;
 
 pub mod cli;
 #[cfg(feature = "cluster")]
@@ -53,6 +54,9 @@ pub struct PlannedJob {
     pub id: u64,
     /// What the job is for (journaled as is).
     pub stage: serde_json::Value,
+    /// Every factor's value by name (journaled as is; empty for jobs that
+    /// come without a study's factors).
+    pub factors: FactorValues,
     /// The simulation.
     pub case: SimulationCase,
 }
@@ -125,7 +129,8 @@ pub trait JobPlan {
 /// all, and then the study stops with the missing output named.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ResultRule {
-    /// Outputs beside W that every result must report (the limits' outputs).
+    /// Outputs beside W that every result must report (the objective's and
+    /// the limits').
     pub outputs: Vec<String>,
     /// Attempts a job gets (at least 1).
     pub attempts: u32,
@@ -141,7 +146,7 @@ impl ResultRule {
             .iter()
             .find_map(|name| match outputs.get(name) {
                 None => Some(format!(
-                    "it lacks the output `{name}`, which the study's [constraints] limit"
+                    "it lacks the output `{name}`, which the study's objective.output or constraints.limits name"
                 )),
                 Some(value) if !value.is_finite() => {
                     Some(format!("its output `{name}` is {value}"))
@@ -307,10 +312,11 @@ where
     node::run_linked::<S, _>(config, plan, options, &mut NoLink)
 }
 
-fn planned(job: railopt_study::study::Job) -> PlannedJob {
+fn planned(plan: &railopt_study::study::StudyPlan, job: railopt_study::study::Job) -> PlannedJob {
     PlannedJob {
         id: job.id,
         stage: serde_json::to_value(job.stage).unwrap_or(serde_json::Value::Null),
+        factors: plan.point_values(&job.point),
         case: job.case,
     }
 }
@@ -319,7 +325,7 @@ impl JobPlan for railopt_study::study::StudyPlan {
     fn phase_one(&self) -> Vec<PlannedJob> {
         railopt_study::study::StudyPlan::phase_one(self)
             .into_iter()
-            .map(planned)
+            .map(|job| planned(self, job))
             .collect()
     }
     fn fit_task(&self) -> Option<railopt_surrogate::FitTask> {
@@ -341,11 +347,15 @@ impl JobPlan for railopt_study::study::StudyPlan {
                 railopt_messages::convert::decision::stage_code(&stage)
             });
         Ok(PhaseJobs {
-            listed: two.validation.into_iter().map(planned).collect(),
+            listed: two
+                .validation
+                .into_iter()
+                .map(|job| planned(self, job))
+                .collect(),
             generated: (!ids.is_empty()).then(|| GeneratedJobs {
                 ids,
                 stage_code,
-                make: Box::new(move |id| montecarlo.job(self, id).map(planned)),
+                make: Box::new(move |id| montecarlo.job(self, id).map(|job| planned(self, job))),
             }),
         })
     }
@@ -354,7 +364,11 @@ impl JobPlan for railopt_study::study::StudyPlan {
     }
     fn result_rule(&self) -> Option<ResultRule> {
         Some(ResultRule {
-            outputs: self.constraints().outputs(),
+            outputs: self
+                .required_outputs()
+                .into_iter()
+                .filter(|output| output != "w")
+                .collect(),
             attempts: self.config.simulator.retries.saturating_add(1),
         })
     }
@@ -387,6 +401,7 @@ impl PlannedJob {
                 PlannedJob {
                     id,
                     stage: serde_json::json!({"n": id}),
+                    factors: FactorValues::default(),
                     case,
                 }
             })

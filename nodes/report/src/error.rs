@@ -44,4 +44,19 @@ pub enum ReportError {
     /// A simulation run by the report itself (Fig. 8) failed.
     #[error("simulation: {0}")]
     Simulation(#[from] SimError),
+    /// A design of the results is no point of the study (a corrupt
+    /// result).
+    #[error("report: {reason}")]
+    Study {
+        /// What the study model said.
+        reason: String,
+    },
+}
+
+impl From<railopt_study::study::StudyError> for ReportError {
+    fn from(error: railopt_study::study::StudyError) -> Self {
+        Self::Study {
+            reason: error.to_string(),
+        }
+    }
 }

@@ -6,28 +6,81 @@
 
 use railopt_analysis::study::{ConditionSet, LevelChoice, Origin, RunPool, StudyResults};
 use railopt_analysis::taguchi::ResponseTable;
-use railopt_simulator::{RunCondition, Suspension};
+use railopt_study::factors::{FactorValue, FactorValues, StudyFactor, unit_and_short_name};
 
 use crate::ReportError;
 
-/// The four suspension parameters with their units, as the conclusions and
-/// the candidate table print them.
-pub(super) fn fmt_suspension(s: &Suspension) -> String {
-    format!(
-        "Kpz {:.1} kN/m, Cpz {:.2} kN·s/m, Ksz {:.1} kN/m, Csz {:.2} kN·s/m",
-        s.kpz_kn_per_m, s.cpz_kns_per_m, s.ksz_kn_per_m, s.csz_kns_per_m
-    )
+/// A number to about four significant figures, for a factor without a
+/// format of its own.
+pub(super) fn fmt_number(value: f64) -> String {
+    if value == 0.0 || !value.is_finite() {
+        return format!("{value}");
+    }
+    let magnitude = value.abs().log10().floor();
+    // At most 6 decimals; never negative ones.
+    let decimals = (3.0 - magnitude).clamp(0.0, 6.0) as usize;
+    format!("{value:.decimals$}")
 }
 
-/// A running condition in words.
-pub(super) fn fmt_condition(c: &RunCondition) -> String {
-    format!(
-        "{:.0} km/h, {} load, R {}",
-        c.speed_kmh,
-        c.load.name(),
-        c.radius_m
-            .map_or_else(|| "straight".to_owned(), |r| format!("{r:.0} m"))
-    )
+/// A factor's value in a sentence or a table cell: stiffness to 0.1 kN/m,
+/// damping to 0.01 kN·s/m (the paper's precision), any other number to
+/// four significant figures, a load by its name.
+fn fmt_value(value: FactorValue, unit: &str) -> String {
+    match value {
+        FactorValue::Load(load) => load.name().to_owned(),
+        FactorValue::Number(v) => match unit {
+            "kN/m" => format!("{v:.1}"),
+            "kN·s/m" => format!("{v:.2}"),
+            _ => fmt_number(v),
+        },
+    }
+}
+
+/// Capitalised, as a parameter's symbol reads in a sentence (`Kpz`).
+fn symbol(short: &str) -> String {
+    let mut chars = short.chars();
+    chars.next().map_or_else(String::new, |first| {
+        first.to_uppercase().chain(chars).collect()
+    })
+}
+
+/// A design's control values with their units, as the conclusions and the
+/// candidate table print them: "Kpz 1000.0 kN/m, Cpz 25.00 kN·s/m, …".
+pub(super) fn fmt_control(values: &FactorValues) -> String {
+    values
+        .0
+        .iter()
+        .map(|(name, value)| {
+            let (unit, short) = unit_and_short_name(name);
+            match value {
+                FactorValue::Load(load) => format!("{} load", load.name()),
+                _ if unit.is_empty() => format!("{} {}", symbol(short), fmt_value(*value, unit)),
+                _ => format!("{} {} {unit}", symbol(short), fmt_value(*value, unit)),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A running condition in words: "260 km/h, full load, R 8000 m".
+pub(super) fn fmt_condition(noise: &FactorValues) -> String {
+    noise
+        .0
+        .iter()
+        .map(|(name, value)| match (name.as_str(), value) {
+            ("speed_kmh", FactorValue::Number(v)) => format!("{v:.0} km/h"),
+            ("radius_m", FactorValue::Number(v)) if v.is_finite() => format!("R {v:.0} m"),
+            ("radius_m", _) => "straight track".to_owned(),
+            (_, FactorValue::Load(load)) => format!("{} load", load.name()),
+            _ => {
+                let (unit, short) = unit_and_short_name(name);
+                format!("{short} {} {unit}", fmt_value(*value, unit))
+                    .trim_end()
+                    .to_owned()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// How a candidate was chosen, in words: its origin in the candidates
@@ -209,26 +262,38 @@ pub(super) fn anova_rows(anova: &railopt_analysis::Anova) -> (Vec<String>, Vec<V
     (header, rows)
 }
 
-/// W of every parameter set at each condition of a set.
+/// W of every parameter set at each condition of a set: a column per
+/// noise factor, then one per set.
 pub(super) fn condition_rows(
     set: &ConditionSet,
+    noise: &[StudyFactor],
     names: &[String],
 ) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut header = strings(&["condition", "speed km/h", "load", "radius m"]);
+    let mut header = strings(&["condition"]);
+    header.extend(noise.iter().map(|f| {
+        if f.is_load() {
+            f.short.to_string()
+        } else {
+            format!("{} {}", f.short, f.unit).trim_end().to_owned()
+        }
+    }));
     header.extend(names.iter().map(|n| format!("W {n}")));
     let rows = set
         .conditions
         .iter()
         .enumerate()
         .map(|(k, c)| {
-            let mut row = vec![
-                format!("S{}", k + 1),
-                format!("{:.1}", c.speed_kmh),
-                c.load.name().to_owned(),
-                c.radius_m
-                    .map_or("straight".to_owned(), |r| format!("{r:.0}")),
-                f3(set.initial[k]),
-            ];
+            let mut row = vec![format!("S{}", k + 1)];
+            row.extend(
+                c.0.iter()
+                    .map(|(name, value)| match (name.as_str(), value) {
+                        ("speed_kmh", FactorValue::Number(v)) => format!("{v:.1}"),
+                        ("radius_m", FactorValue::Number(v)) if v.is_finite() => format!("{v:.0}"),
+                        ("radius_m", _) => "straight".to_owned(),
+                        _ => fmt_value(*value, unit_and_short_name(name).0),
+                    }),
+            );
+            row.push(f3(set.initial[k]));
             row.extend(set.candidates.iter().map(|w| f3(w[k])));
             row
         })

@@ -10,7 +10,7 @@
 
 use railopt_analysis::study::StudyResults;
 use railopt_simulator::ride::{self, Direction, b_weighting};
-use railopt_simulator::{History, RunCondition, Simulator};
+use railopt_simulator::{History, Simulator};
 use railopt_study::study::StudyPlan;
 
 use super::format::{fmt_condition, strings};
@@ -28,14 +28,9 @@ pub struct NamedHistory {
     pub history: History,
 }
 
-/// The sweep base condition, where the histories are recorded.
-pub(super) fn base_condition(plan: &StudyPlan) -> RunCondition {
-    let s = &plan.config.sweeps;
-    RunCondition {
-        speed_kmh: s.base_speed_kmh,
-        load: s.base_load,
-        radius_m: Some(s.base_radius_m),
-    }
+/// The sweep base condition, where the histories are recorded, in words.
+pub(super) fn base_condition(plan: &StudyPlan) -> String {
+    fmt_condition(&plan.noise_values(plan.sweep_base()))
 }
 
 /// Simulates the histories of Fig. 8: the initial suspension and the first
@@ -49,14 +44,15 @@ pub fn histories(
         // histories beside an external model's W would compare two models.
         return Ok(Vec::new());
     }
-    let condition = base_condition(plan);
-    let mut sets = vec![("initial".to_owned(), plan.config.initial)];
+    let mut sets = vec![("initial".to_owned(), plan.initial_control().to_vec())];
     if let Some(first) = results.robust.candidates.first() {
-        sets.push((first.name.clone(), first.suspension));
+        sets.push((first.name.clone(), first.control.numbers()));
     }
     sets.into_iter()
-        .map(|(name, suspension)| {
-            let checked = plan.case(suspension, condition).check()?;
+        .map(|(name, control)| {
+            let checked = plan
+                .case_at(&plan.point(&control, plan.sweep_base()))?
+                .check()?;
             let (_, history) = checked.run_with_history()?;
             Ok(NamedHistory { name, history })
         })
@@ -106,7 +102,7 @@ pub(super) fn floor_acceleration(inputs: Inputs<'_>) -> Result<Section, ReportEr
         }
         return Ok(section);
     }
-    let base = fmt_condition(&base_condition(inputs.plan));
+    let base = base_condition(inputs.plan);
     section.heading(
         3,
         format!("Floor acceleration at {base} (the paper's Fig. 8)"),

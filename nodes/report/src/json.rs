@@ -1,6 +1,8 @@
 //! `results.json`: the results as their own types serialize them, except
 //! that each candidate's origin is in the report's words, not the record
-//! the analysis keeps, so that the file and `report.md` say the same.
+//! the analysis keeps, so that the file and `report.md` say the same, and
+//! that the decision's candidates name their control values (the decision
+//! itself, as it travels, holds them in the study's order only).
 //!
 //! The report's tests hold the file to the results' own serialization, so
 //! a field added to the results and left out here fails them.
@@ -14,8 +16,8 @@ use railopt_analysis::study::{
     Sample, SnSource, StudyResults, Sweep, TruthCheck,
 };
 use railopt_analysis::{Anova, TaguchiAnalysis};
-use railopt_simulator::{ModelOutputs, Suspension};
-use railopt_study::study::Decision;
+use railopt_simulator::ModelOutputs;
+use railopt_study::factors::FactorValues;
 use railopt_surrogate::{OutputSurrogate, RbfModel};
 use serde::Serialize;
 
@@ -54,7 +56,21 @@ struct Robust<'a> {
     continuous: &'a Option<ContinuousOptimum>,
     limits: &'a Option<LimitsOutcome>,
     candidates: Vec<Candidate<'a>>,
-    decision: &'a Decision,
+    decision: DecisionView<'a>,
+}
+
+/// The [`Decision`](railopt_study::study::Decision) with its candidates'
+/// control values by name.
+#[derive(Serialize)]
+struct DecisionView<'a> {
+    candidates: Vec<DecidedCandidate<'a>>,
+}
+
+/// One candidate of the decision: its name and control values.
+#[derive(Serialize)]
+struct DecidedCandidate<'a> {
+    name: &'a String,
+    suspension: &'a FactorValues,
 }
 
 /// [`CandidateInfo`] as `results.json` has it: its origin in words.
@@ -62,7 +78,7 @@ struct Robust<'a> {
 struct Candidate<'a> {
     name: &'a String,
     origin: String,
-    suspension: &'a Suspension,
+    suspension: &'a FactorValues,
     predicted_sn: &'a f64,
     predicted_by: &'a SnSource,
     surrogate_sn: &'a f64,
@@ -76,7 +92,7 @@ impl<'a> Candidate<'a> {
         Self {
             name: &info.name,
             origin: fmt_origin(&info.origin),
-            suspension: &info.suspension,
+            suspension: &info.control,
             predicted_sn: &info.predicted_sn,
             predicted_by: &info.predicted_by,
             surrogate_sn: &info.surrogate_sn,
@@ -101,7 +117,17 @@ impl<'a> Robust<'a> {
             continuous: &robust.continuous,
             limits: &robust.limits,
             candidates: robust.candidates.iter().map(Candidate::new).collect(),
-            decision: &robust.decision,
+            // The decision's candidates are the outcome's, in order.
+            decision: DecisionView {
+                candidates: robust
+                    .candidates
+                    .iter()
+                    .map(|c| DecidedCandidate {
+                        name: &c.name,
+                        suspension: &c.control,
+                    })
+                    .collect(),
+            },
         }
     }
 }

@@ -6,7 +6,7 @@
 
 use railopt_analysis::feasibility::{Binding, BoxPosition, LimitsOutcome};
 
-use super::format::{f3, fmt_suspension, output_label, output_name, strings, worst_case_axis};
+use super::format::{f3, fmt_control, output_label, output_name, strings, worst_case_axis};
 use super::{Inputs, Section, Span};
 use crate::ReportError;
 use crate::plot::{self, Chart, Marker, Series};
@@ -155,7 +155,7 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, ReportError> {
             Span::strong(&refused.candidate),
             Span::text(format!(
                 ": the unconstrained choice {} (S/N {:.3} dB) breaks {} on the surrogate, so it is not a candidate.",
-                fmt_suspension(&refused.suspension),
+                fmt_control(&refused.control),
                 refused.sn,
                 refused.breaks.join(", ")
             )),

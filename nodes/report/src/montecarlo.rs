@@ -4,7 +4,8 @@
 //! the initial suspension, and whether Taguchi's ranking holds.
 
 use railopt_analysis::montecarlo::{ECDF_MAX_STEPS, Interval, MonteCarloResults, ecdf_steps};
-use railopt_study::montecarlo::{Distribution, TrackSamples};
+use railopt_study::montecarlo::{Distribution, LoadWeights, NoiseDistribution, TrackSamples};
+use railopt_study::study::StudyPlan;
 
 use super::format::{f3, strings};
 use super::{Inputs, Section};
@@ -34,6 +35,50 @@ fn distribution(d: &Distribution, unit: &str) -> String {
     }
 }
 
+fn load_weights(weights: &LoadWeights) -> String {
+    format!(
+        "load no/half/full with weights {}/{}/{}",
+        weights.no, weights.half, weights.full
+    )
+}
+
+/// Each noise factor's distribution in words, in study order (the paper's
+/// form in its own words: speed, load, radius).
+fn distributions(plan: &StudyPlan) -> String {
+    let config = &plan.config.montecarlo;
+    if config.noise.is_empty() && plan.config.factors.has_paper_noise() {
+        return format!(
+            "speed {}, {}, radius {}",
+            distribution(&config.speed_kmh, "km/h"),
+            load_weights(&config.load),
+            distribution(&config.radius_m, "m"),
+        );
+    }
+    let robust = plan.robust_box();
+    let noise_box = &robust[plan.factors().control().len()..];
+    plan.factors()
+        .noise()
+        .iter()
+        .zip(noise_box)
+        .map(|(factor, (lo, hi))| match config.noise.get(&factor.name) {
+            Some(NoiseDistribution::Loads(weights)) => load_weights(weights),
+            Some(NoiseDistribution::Numbers(d)) => {
+                format!("{} {}", factor.short, distribution(d, factor.unit))
+            }
+            None if factor.is_load() => {
+                format!("{} over its robust levels, equally likely", factor.short)
+            }
+            None => format!(
+                "{} {} (its robust levels' range)",
+                factor.short,
+                distribution(&Distribution::Range { min: *lo, max: *hi }, factor.unit)
+            ),
+        })
+        .map(|words| words.trim_end().to_owned())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn ranking_sentence(mc: &MonteCarloResults) -> String {
     let order = |names: &[String]| names.join(" > ");
     let verdict = |holds: bool| if holds { "holds" } else { "does not hold" };
@@ -57,13 +102,9 @@ pub(super) fn montecarlo(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let runs = mc.sets.first().map_or(0, |set| set.runs);
     md.heading(2, "9. Monte Carlo: robustness measured directly");
     md.paragraph(format!(
-        "Every parameter set ran at the same {} sampled running conditions (common random numbers): speed {}, load no/half/full with weights {}/{}/{}, radius {}, {}. Intervals are {:.0} %: the mean's by percentile bootstrap ({} resamples), the 95th percentile's by order statistics, P(W > {}) by Wilson's score interval.",
+        "Every parameter set ran at the same {} sampled running conditions (common random numbers): {}, {}. Intervals are {:.0} %: the mean's by percentile bootstrap ({} resamples), the 95th percentile's by order statistics, P(W > {}) by Wilson's score interval.",
         runs,
-        distribution(&config.speed_kmh, "km/h"),
-        config.load.no,
-        config.load.half,
-        config.load.full,
-        distribution(&config.radius_m, "m"),
+        distributions(inputs.plan),
         match config.track {
             TrackSamples::PerRun => "each on a new realisation of the track spectrum",
             TrackSamples::Fixed => "all on the study's one track",

@@ -7,14 +7,16 @@ use railopt_analysis::study::{ConditionSet, Sample, StudyResults};
 use railopt_analysis::taguchi::ResponseTable;
 use railopt_simulator::modes::{Motion, vehicle_modes};
 use railopt_simulator::{AirSpring, Load, Simulator, SolverKind};
-use railopt_study::study::{SURROGATE_FACTORS, SweepVariable};
 
 use super::format::{
-    anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_condition, fmt_origin,
-    fmt_suspension, output_label, response_rows, set_names, strings,
+    anova_rows, comparison_header, comparison_rows, condition_rows, f3, fmt_control, fmt_origin,
+    output_label, response_rows, set_names, strings,
 };
 use super::history::base_condition;
 use super::{Inputs, PAPER_MEAN_IMPROVEMENT_PERCENT, PAPER_RANGE_REDUCTION_PERCENT, Section, Span};
+use railopt_study::factors::PAPER_CONTROL;
+use railopt_study::study::StudyPlan;
+
 use crate::ReportError;
 use crate::plot::{self, Chart, Series};
 
@@ -33,7 +35,7 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, ReportError> {
             format!("Robust choice ({}):", chosen.name),
             format!(
                 " {}. Origin: {}.",
-                fmt_suspension(&chosen.suspension),
+                fmt_control(&chosen.control),
                 fmt_origin(&chosen.origin)
             ),
         ));
@@ -42,7 +44,7 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, ReportError> {
             format!(
                 " at the {} outer-array conditions against the initial suspension ({}): mean W {} → {} ({:+.2} % improvement; the paper reports {PAPER_MEAN_IMPROVEMENT_PERCENT} %), range of W {} → {} ({:+.1} % reduction; the paper reports {PAPER_RANGE_REDUCTION_PERCENT} %).",
                 results.validation.conditions.len(),
-                fmt_suspension(&plan.config.initial),
+                fmt_control(&plan.control_values(plan.initial_control())),
                 f3(cmp.mean_before),
                 f3(cmp.mean_after),
                 cmp.mean_improvement_percent,
@@ -63,7 +65,7 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, ReportError> {
             Span::strong(&candidate.name),
             Span::text(format!(
                 " ({}): mean W {:+.2} %, range {:+.1} % against the initial suspension.",
-                fmt_suspension(&candidate.suspension),
+                fmt_control(&candidate.control),
                 cmp.mean_improvement_percent,
                 cmp.range_reduction_percent
             )),
@@ -88,22 +90,19 @@ pub(super) fn conclusions(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     }
     if let Some(chosen) = chosen {
         let bounds = plan.robust_box();
-        let s = &chosen.suspension;
-        let at_bound: Vec<&str> = [
-            s.kpz_kn_per_m,
-            s.cpz_kns_per_m,
-            s.ksz_kn_per_m,
-            s.csz_kns_per_m,
-        ]
-        .iter()
-        .zip(&bounds)
-        .zip(SURROGATE_FACTORS)
-        .filter(|((value, (lo, hi)), _)| {
-            let tol = 1e-6 * (hi - lo).abs();
-            (**value - lo).abs() <= tol || (**value - hi).abs() <= tol
-        })
-        .map(|(_, name)| name)
-        .collect();
+        let names = plan.factors().short_names();
+        let at_bound: Vec<&str> = chosen
+            .control
+            .numbers()
+            .iter()
+            .zip(&bounds)
+            .zip(&names)
+            .filter(|((value, (lo, hi)), _)| {
+                let tol = 1e-6 * (hi - lo).abs();
+                (**value - lo).abs() <= tol || (**value - hi).abs() <= tol
+            })
+            .map(|(_, name)| name.as_str())
+            .collect();
         if !at_bound.is_empty() {
             md.item(lead(
                 "The chosen parameters sit on the edge of the design box",
@@ -381,7 +380,7 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, ReportError> {
                 "training design".into(),
                 format!(
                     "{} ({} runs) + {} hold-out points",
-                    plan.training_design().array_name(),
+                    plan.training_design_name(),
                     results.training.len(),
                     results.holdout.len()
                 ),
@@ -400,9 +399,35 @@ pub(super) fn what_was_run(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     Ok(md)
 }
 
-fn sample_header() -> Vec<String> {
+/// What the training table's columns are in: the load's share and the
+/// radius' metres, as the paper's table has them, and the unit of every
+/// further factor that has one (the paper's suspension parameters and
+/// speed are in the units its tables use).
+fn units_sentence(plan: &StudyPlan) -> String {
+    let mut parts = Vec::new();
+    for factor in plan.factors().all() {
+        match factor.name.as_str() {
+            "load" => {
+                parts.push("Load is the share of the passenger capacity (0, 0.5, 1)".to_owned())
+            }
+            "radius_m" => parts.push("radius in m".to_owned()),
+            name if PAPER_CONTROL.contains(&name)
+                || name == "speed_kmh"
+                || factor.unit.is_empty() => {}
+            _ => parts.push(format!("{} in {}", factor.short, factor.unit)),
+        }
+    }
+    if parts.is_empty() {
+        return "Every factor in the unit of its name.".to_owned();
+    }
+    let mut sentence = parts.join("; ");
+    sentence.push('.');
+    sentence
+}
+
+fn sample_header(plan: &StudyPlan) -> Vec<String> {
     let mut header = strings(&["run"]);
-    header.extend(SURROGATE_FACTORS.iter().map(|&s| s.to_owned()));
+    header.extend(plan.factors().short_names());
     header.extend(strings(&["w", "w_front", "w_rear"]));
     header
 }
@@ -427,9 +452,9 @@ fn sample_rows(samples: &[Sample]) -> Vec<Vec<String>> {
 pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let results = inputs.results;
     let mut md = Section::default();
-    let header = sample_header();
+    let header = sample_header(inputs.plan);
     md.heading(2, "2. Training samples (the paper's Table 3)");
-    md.paragraph("Load is the share of the passenger capacity (0, 0.5, 1); radius in m.");
+    md.paragraph(units_sentence(inputs.plan));
     md.table_and_csv("training.csv", &header, &sample_rows(&results.training))?;
     md.csv("holdout.csv", &header, &sample_rows(&results.holdout))?;
     Ok(md)
@@ -668,14 +693,25 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, ReportError> {
         return Ok(md);
     }
     let config = &plan.config;
-    let mut suspensions = vec![("initial".to_owned(), config.initial)];
-    suspensions.extend(
+    // Each set's own vehicle and suspension: a control factor may be a
+    // vehicle parameter.
+    let mut sets = vec![("initial".to_owned(), plan.initial_control().to_vec())];
+    sets.extend(
         results
             .robust
             .candidates
             .iter()
-            .map(|c| (c.name.clone(), c.suspension)),
+            .map(|c| (c.name.clone(), c.control.numbers())),
     );
+    let suspensions = sets
+        .into_iter()
+        .map(|(name, control)| {
+            Ok((
+                name,
+                plan.case_at(&plan.point(&control, plan.sweep_base()))?,
+            ))
+        })
+        .collect::<Result<Vec<_>, ReportError>>()?;
     // The CSV keeps a column per figure; the report's table puts a set's
     // three figures in one cell, so that four sets fit a printed page.
     let mut csv_header = strings(&["mode", "load"]);
@@ -691,7 +727,9 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     for load in [Load::No, Load::Full] {
         let per_suspension = suspensions
             .iter()
-            .map(|(_, s)| vehicle_modes(&config.vehicle, s, load, config.settings.model))
+            .map(|(_, case)| {
+                vehicle_modes(&case.vehicle, &case.suspension, load, config.settings.model)
+            })
             .collect::<Result<Vec<_>, _>>()?;
         for motion in Motion::ALL {
             if per_suspension
@@ -749,7 +787,7 @@ pub(super) fn candidates(inputs: Inputs<'_>) -> Result<Section, ReportError> {
         .map(|c| {
             vec![
                 c.name.clone(),
-                fmt_suspension(&c.suspension),
+                fmt_control(&c.control),
                 f3(c.predicted_sn),
                 c.predicted_by.label().to_owned(),
                 f3(c.surrogate_sn),
@@ -903,7 +941,11 @@ fn condition_set_tables(
     inputs: Inputs<'_>,
     csv: &str,
 ) -> Result<(), ReportError> {
-    let (header, rows) = condition_rows(set, &set_names(inputs.results));
+    let (header, rows) = condition_rows(
+        set,
+        inputs.plan.factors().noise(),
+        &set_names(inputs.results),
+    );
     md.table_and_csv(csv, &header, &rows)?;
     md.table(&comparison_header(), &comparison_rows(set, inputs.results));
     Ok(())
@@ -966,16 +1008,19 @@ pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, ReportError> {
         2,
         format!(
             "8. Noise sweeps around {} (the paper's Fig. 9)",
-            fmt_condition(&base_condition(plan))
+            base_condition(plan)
         ),
     );
     let mut rows = Vec::new();
     for sweep in &results.sweeps {
-        let (label, unit, file) = match sweep.variable {
-            SweepVariable::Speed => ("speed", "km/h", "fig9_speed.svg"),
-            SweepVariable::Radius => ("radius", "m", "fig9_radius.svg"),
-            SweepVariable::Load => ("load", "share of capacity", "fig9_load.svg"),
-        };
+        let label = sweep.variable.as_str();
+        let unit = plan
+            .factors()
+            .noise()
+            .iter()
+            .find(|f| f.short == sweep.variable)
+            .map_or("", |f| f.unit);
+        let file = format!("fig9_{label}.svg");
         if sweep.values.is_empty() {
             continue;
         }
@@ -988,7 +1033,7 @@ pub(super) fn sweeps(inputs: Inputs<'_>) -> Result<Section, ReportError> {
             series.push(Series::new(name.clone(), sweep.values.clone(), w.clone()));
         }
         md.figure(
-            file,
+            &file,
             &format!("{label} sweep"),
             plot::line_chart(
                 &Chart::new(
@@ -1035,7 +1080,10 @@ pub(super) fn footer(inputs: Inputs<'_>) -> Result<Section, ReportError> {
         .into_iter()
         .map(|n| {
             if n == "initial" {
-                format!("initial = {}", fmt_suspension(&inputs.plan.config.initial))
+                format!(
+                    "initial = {}",
+                    fmt_control(&inputs.plan.control_values(inputs.plan.initial_control()))
+                )
             } else {
                 n
             }

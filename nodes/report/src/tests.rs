@@ -10,9 +10,10 @@ use railopt_analysis::outcomes::Outcomes;
 use railopt_analysis::study::{FailedJob, Sample, StudyResults, assemble, decide, fit_surrogates};
 use railopt_simulator::{History, Window};
 use railopt_simulator::{ModelOutputs, RunFigures};
-use railopt_study::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan, SweepVariable};
+use railopt_study::factors::FactorValue;
+use railopt_study::study::{Job, ParamSet, Stage, StudyConfig, StudyPlan};
 
-use super::format::{fmt_origin, fmt_suspension, output_label, worst_case_axis};
+use super::format::{fmt_control, fmt_origin, output_label, worst_case_axis};
 use super::history::{floor_acceleration, spectra};
 use super::limits::limits;
 use super::montecarlo::montecarlo;
@@ -49,6 +50,29 @@ fn fake_w(x: &[f64]) -> f64 {
         + 1e4 / x[6]
 }
 
+/// The surrogate input of a built-in case of the paper's factors, read off
+/// the case itself: `[kpz, cpz, ksz, csz, speed, load share, radius]`.
+fn point_of(case: &railopt_simulator::SimulationCase) -> Vec<f64> {
+    let c = &case.condition;
+    let mut point = case.suspension.values().to_vec();
+    point.extend([
+        c.speed_kmh,
+        c.load.fraction(),
+        c.radius_m.unwrap_or(f64::INFINITY),
+    ]);
+    point
+}
+
+/// [`point_of`] the plan's case of `control` at `noise`.
+fn case_point(plan: &StudyPlan, control: &[f64], noise: &[f64]) -> Vec<f64> {
+    point_of(&plan.case_at(&plan.point(control, noise)).expect("a case"))
+}
+
+/// The initial design in the report's words.
+fn initial_words(plan: &StudyPlan) -> String {
+    fmt_control(&plan.control_values(plan.initial_control()))
+}
+
 /// The air springs' worst travel (mm): larger for soft air springs and
 /// at speed, so the default 50 mm limit refuses the soft corner.
 fn fake_secondary_travel(x: &[f64]) -> f64 {
@@ -57,7 +81,13 @@ fn fake_secondary_travel(x: &[f64]) -> f64 {
 
 fn run(plan: &StudyPlan, jobs: &[Job], outcomes: &mut Outcomes) {
     for job in jobs {
-        let x = plan.surrogate_point(&job.case);
+        let x = point_of(&job.case);
+        // The plan's point of a job is the one its case holds.
+        assert_eq!(x, job.point, "job {}", job.id);
+        assert_eq!(
+            plan.case_at(&job.point).ok().map(|c| point_of(&c)),
+            Some(x.clone())
+        );
         let w = fake_w(&x);
         let ride = RunFigures {
             secondary_travel_max_mm: fake_secondary_travel(&x),
@@ -379,11 +409,11 @@ fn conclusions_state_the_fixtures_comparisons() {
     // The percentages are those of the validation W themselves.
     let improvement = 100.0 * (1.0 - mean(&validation.candidates[0]) / mean(&validation.initial));
     assert_printed(number_before(checked, " % improvement"), improvement, 2);
-    assert!(checked.contains(&fmt_suspension(&f.plan.config.initial)));
+    assert!(checked.contains(&initial_words(&f.plan)));
 
     let choice = line_with(&md, "**Robust choice");
     assert!(choice.contains(&format!("({})", candidates[0].name)));
-    assert!(choice.contains(&fmt_suspension(&candidates[0].suspension)));
+    assert!(choice.contains(&fmt_control(&candidates[0].control)));
 
     for (candidate, cmp) in candidates.iter().zip(&validation.comparisons).skip(1) {
         let line = line_with(&md, &format!("Candidate **{}**", candidate.name));
@@ -419,13 +449,7 @@ fn conclusions_state_the_fixtures_comparisons() {
     }
 
     // The edge-of-box warning names exactly the parameters on a bound.
-    let s = &candidates[0].suspension;
-    let values = [
-        s.kpz_kn_per_m,
-        s.cpz_kns_per_m,
-        s.ksz_kn_per_m,
-        s.csz_kns_per_m,
-    ];
+    let values = candidates[0].control.numbers();
     let on_edge: Vec<&str> = ["kpz", "cpz", "ksz", "csz"]
         .into_iter()
         .zip(values.iter().zip(f.plan.robust_box()))
@@ -786,8 +810,8 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
     // array of each set, recomputed from the formula at the conditions.
     let confirmed = &all[2];
     let outer = f.plan.outer_conditions();
-    let mut sets = vec![f.plan.config.initial];
-    sets.extend(robust.candidates.iter().map(|c| c.suspension));
+    let mut sets = vec![f.plan.initial_control().to_vec()];
+    sets.extend(robust.candidates.iter().map(|c| c.control.numbers()));
     let travel_label = output_label("secondary_travel_max_mm");
     let travel_rows: Vec<&Vec<String>> = confirmed
         .rows
@@ -796,10 +820,10 @@ fn the_limits_section_refuses_the_soft_corner_and_confirms_the_candidates_on_the
         .collect();
     assert_eq!(travel_rows.len(), sets.len());
     assert_eq!(confirmed.rows.len(), sets.len() * outcome.limits.len());
-    for (row, suspension) in travel_rows.into_iter().zip(sets) {
+    for (row, control) in travel_rows.into_iter().zip(sets) {
         let worst = outer
             .iter()
-            .map(|c| fake_secondary_travel(&f.plan.surrogate_point(&f.plan.case(suspension, *c))))
+            .map(|c| fake_secondary_travel(&case_point(&f.plan, &control, c)))
             .fold(f64::NEG_INFINITY, f64::max);
         assert_cell(&row[confirmed.column("simulator worst")], worst, 3);
     }
@@ -950,7 +974,7 @@ fn candidates_table_has_one_row_per_candidate() {
     assert_eq!(table.rows.len(), robust.candidates.len());
     for (row, c) in table.rows.iter().zip(&robust.candidates) {
         assert_eq!(row[0], c.name);
-        assert_eq!(row[1], fmt_suspension(&c.suspension));
+        assert_eq!(row[1], fmt_control(&c.control));
         assert_cell(&row[table.column("predicted S/N")], c.predicted_sn, 3);
         assert_cell(&row[table.column("predicted mean W")], c.predicted_mean, 3);
     }
@@ -1015,10 +1039,9 @@ fn truth_check_tables_are_the_simulated_w() {
     let f = fixture();
     let crossed = f.plan.crossed_design();
     let outer = f.plan.outer_conditions();
-    let first = f.plan.case(f.plan.inner_suspension(0), outer[0]);
     assert_eq!(
         truth.simulated_w[0][0],
-        fake_w(&f.plan.surrogate_point(&first))
+        fake_w(&case_point(&f.plan, &f.plan.inner_control(0), &outer[0]))
     );
     assert_eq!(crossed.outer.runs().len(), outer.len());
     assert_figures(&s, &[]);
@@ -1081,8 +1104,12 @@ fn check_condition_set(s: &Section, csv: &str, set: &railopt_analysis::study::Co
     let mut printed = vec![Vec::new(); names.len()];
     for (k, (row, condition)) in per_condition.rows.iter().zip(&set.conditions).enumerate() {
         assert_eq!(row[0], format!("S{}", k + 1));
-        assert_cell(&row[1], condition.speed_kmh, 1);
-        assert_eq!(row[2], condition.load.name());
+        let speed = condition.get("speed_kmh").expect("a speed").number();
+        assert_cell(&row[1], speed, 1);
+        let Some(FactorValue::Load(load)) = condition.get("load") else {
+            panic!("a load in {condition:?}")
+        };
+        assert_eq!(row[2], load.name());
         for (p, &column) in printed.iter_mut().zip(&columns) {
             p.push(num(&row[column]));
         }
@@ -1114,10 +1141,13 @@ fn validation_tables_agree_with_the_comparisons() {
     let results = &fixture().results;
     let s = section(validation, results);
     check_condition_set(&s, "validation.csv", &results.validation);
-    assert_eq!(
-        results.validation.conditions,
-        fixture().plan.outer_conditions()
-    );
+    let plan = &fixture().plan;
+    let outer: Vec<_> = plan
+        .outer_conditions()
+        .iter()
+        .map(|noise| plan.noise_values(noise))
+        .collect();
+    assert_eq!(results.validation.conditions, outer);
     assert_figures(&s, &["fig7_validation.svg"]);
 }
 
@@ -1165,7 +1195,7 @@ fn sweeps_table_covers_every_swept_value() {
     // A sweep without values has no figure and no rows.
     let mut fewer = results.clone();
     for sweep in &mut fewer.sweeps {
-        if sweep.variable == SweepVariable::Load {
+        if sweep.variable.as_str() == "load" {
             sweep.values.clear();
         }
     }
@@ -1174,7 +1204,7 @@ fn sweeps_table_covers_every_swept_value() {
     let load = results
         .sweeps
         .iter()
-        .find(|s| s.variable == SweepVariable::Load)
+        .find(|s| s.variable.as_str() == "load")
         .expect("a load sweep");
     assert_eq!(only_table(&s).rows.len(), total - load.values.len());
 }
@@ -1321,15 +1351,9 @@ fn footer_names_every_parameter_set() {
         .trim_end()
         .trim_end_matches('.');
     let sets: Vec<&str> = sets.split("; ").collect();
-    assert_eq!(
-        sets[0],
-        format!("initial = {}", fmt_suspension(&f.plan.config.initial))
-    );
+    assert_eq!(sets[0], format!("initial = {}", initial_words(&f.plan)));
     assert_eq!(sets[1..], set_names(&f.results)[1..]);
-    assert_eq!(
-        number_after(sets[0], "Kpz "),
-        f.plan.config.initial.kpz_kn_per_m
-    );
+    assert_eq!(number_after(sets[0], "Kpz "), f.plan.initial_control()[0]);
 }
 
 #[test]
@@ -1404,7 +1428,10 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     let json: serde_json::Value =
         serde_json::from_slice(&json.contents).expect("results.json parses");
     let mut expected = serde_json::to_value(&f.results).expect("the results serialize");
-    let back: StudyResults = serde_json::from_value(expected.clone()).expect("they read back");
+    // Read back from the text: a JSON value keeps no key order, and a
+    // design's values by name keep the study's.
+    let text = serde_json::to_string(&f.results).expect("the results serialize");
+    let back: StudyResults = serde_json::from_str(&text).expect("they read back");
     let mut unplanned = f.results.clone();
     unplanned.robust.phase_two = Default::default();
     assert_eq!(back, unplanned);
@@ -1414,6 +1441,21 @@ fn the_report_is_its_sections_in_order_with_every_linked_file() {
     for (candidate, info) in candidates.iter_mut().zip(&f.results.robust.candidates) {
         candidate["origin"] = fmt_origin(&info.origin).into();
     }
+    // The decision's candidates name their control values.
+    let decided: Vec<serde_json::Value> = f
+        .results
+        .robust
+        .decision
+        .candidates
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "name": c.name,
+                "suspension": f.plan.control_values(&c.control),
+            })
+        })
+        .collect();
+    expected["robust"]["decision"] = serde_json::json!({ "candidates": decided });
     assert_eq!(json, expected);
     let back = |field: &str| json[field].clone();
     let runs: BTreeMap<u64, ModelOutputs> = serde_json::from_value(back("runs")).expect("runs");
@@ -1479,10 +1521,10 @@ fn the_monte_carlo_table_is_the_statistics_of_the_stages_runs() {
                 ParamSet::Initial => "initial".to_owned(),
                 ParamSet::Candidate(k) => f.results.robust.decision.candidates[k].name.clone(),
             };
-            by_set
-                .entry(name)
-                .or_default()
-                .push((sample, f.outcomes.w(job.id).expect("held").expect("a run")));
+            by_set.entry(name).or_default().push((
+                sample,
+                f.outcomes.response(job.id).expect("held").expect("a run"),
+            ));
         }
     }
     let limit = f.plan.config.montecarlo.limit_w;

@@ -8,8 +8,21 @@
 use railopt_analysis::outcomes::Outcomes;
 use railopt_analysis::study::{SnSource, assemble, decide, fit_surrogates};
 use railopt_report::{histories, render};
-use railopt_simulator::Suspension;
+use railopt_simulator::SimulationCase;
 use railopt_study::study::{Job, ParamSet, Stage, StudyConfig};
+
+/// The surrogate input of a built-in case of the paper's factors, read off
+/// the case itself: `[kpz, cpz, ksz, csz, speed, load share, radius]`.
+fn point_of(case: &SimulationCase) -> Vec<f64> {
+    let c = &case.condition;
+    let mut point = case.suspension.values().to_vec();
+    point.extend([
+        c.speed_kmh,
+        c.load.fraction(),
+        c.radius_m.unwrap_or(f64::INFINITY),
+    ]);
+    point
+}
 
 /// A small study: a short section and few extra points, so the whole
 /// pipeline runs in seconds in the test profile.
@@ -67,23 +80,26 @@ fn reduced_study_end_to_end() {
         .filter(|&run| limits.inner_feasible[run])
         .max_by(|&a, &b| sn[a].total_cmp(&sn[b]).then(b.cmp(&a)))
         .unwrap();
-    assert_eq!(robust.candidates[0].suspension, plan.inner_suspension(best));
+    assert_eq!(
+        robust.candidates[0].control.numbers(),
+        plan.inner_control(best)
+    );
     // Every candidate says where its predicted S/N comes from, and carries
     // the surrogate's S/N at its point, computed here independently from
     // the W model over the outer conditions.
-    let surrogate_sn_at = |suspension: Suspension| {
+    let surrogate_sn_at = |control: Vec<f64>| {
         let w: Vec<f64> = plan
             .outer_conditions()
             .iter()
-            .map(|condition| {
-                let x = plan.surrogate_point(&plan.case(suspension, *condition));
+            .map(|noise| {
+                let x = point_of(&plan.case_at(&plan.point(&control, noise)).unwrap());
                 model.predict(&x).unwrap().value
             })
             .collect();
         railopt_analysis::sn_ratio(plan.config.robust.goal, &w).unwrap()
     };
     for c in &robust.candidates {
-        let expected = surrogate_sn_at(c.suspension);
+        let expected = surrogate_sn_at(c.control.numbers());
         assert!(
             (c.surrogate_sn - expected).abs() < 1e-9,
             "{}: {} against {expected}",
@@ -157,8 +173,9 @@ fn reduced_study_end_to_end() {
     let mut count = 0.0;
     for (inner, row) in truth.simulated_w.iter().enumerate() {
         for (outer, simulated) in row.iter().enumerate() {
-            let case = plan.case(plan.inner_suspension(inner), plan.outer_conditions()[outer]);
-            let predicted = model.predict(&plan.surrogate_point(&case)).unwrap().value;
+            let point = plan.point(&plan.inner_control(inner), &plan.outer_conditions()[outer]);
+            let case = plan.case_at(&point).unwrap();
+            let predicted = model.predict(&point_of(&case)).unwrap().value;
             sse += (predicted - simulated).powi(2);
             count += 1.0;
         }
@@ -261,11 +278,11 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
     assert!(free_limits.inner_feasible.iter().all(|&f| f));
     let travel = surrogates.output("secondary_travel_max_mm").unwrap();
     let outer = loose.outer_conditions();
-    let worst_of = |s: Suspension| {
+    let worst_of = |s: Vec<f64>| {
         outer
             .iter()
             .map(|c| {
-                let point = loose.surrogate_point(&loose.case(s, *c));
+                let point = point_of(&loose.case_at(&loose.point(&s, c)).unwrap());
                 travel.predict(&point).unwrap().value
             })
             .fold(f64::NEG_INFINITY, f64::max)
@@ -274,7 +291,7 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
     for (run, row) in free_limits.inner_worst.iter().enumerate() {
         assert_eq!(
             row[0].to_bits(),
-            worst_of(loose.inner_suspension(run)).to_bits()
+            worst_of(loose.inner_control(run)).to_bits()
         );
     }
 
@@ -284,7 +301,7 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
     let mut worst: Vec<f64> = free_limits.inner_worst.iter().map(|row| row[0]).collect();
     worst.sort_by(f64::total_cmp);
     let free_best = &free.candidates[0];
-    let best_worst = worst_of(free_best.suspension);
+    let best_worst = worst_of(free_best.control.numbers());
     assert!(
         worst[0] < best_worst,
         "an inner run travels less than the unconstrained best run"
@@ -343,7 +360,10 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
             candidate.name,
             row[0]
         );
-        assert_eq!(row[0].to_bits(), worst_of(candidate.suspension).to_bits());
+        assert_eq!(
+            row[0].to_bits(),
+            worst_of(candidate.control.numbers()).to_bits()
+        );
     }
     assert!(limited.candidates[0].predicted_sn <= free_best.predicted_sn);
     let refused = limits
@@ -352,7 +372,7 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
         .find(|r| r.candidate == "best-run")
         .expect("the unconstrained best run breaks the limit");
     assert_eq!(refused.breaks, vec!["secondary_travel_max_mm".to_owned()]);
-    assert_eq!(refused.suspension, free_best.suspension);
+    assert_eq!(refused.control, free_best.control);
     // The continuous optimum presses on the limit it was held to.
     let (free_cont, cont) = (
         free.continuous.as_ref().unwrap(),
@@ -364,7 +384,7 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
         binding.active_limits,
         vec!["secondary_travel_max_mm".to_owned()]
     );
-    assert!(worst_of(cont.suspension) >= bound - 1e-3 * max_mm);
+    assert!(worst_of(cont.control.numbers()) >= bound - 1e-3 * max_mm);
 
     // The simulator's worst case per set over the validation conditions,
     // recomputed from the runs themselves.
@@ -389,5 +409,48 @@ fn a_tight_travel_limit_moves_every_candidate_onto_feasible_ground_and_the_simul
     for (row, worst) in confirmed.worst.iter().enumerate() {
         assert_eq!(worst[0].to_bits(), maxima[row].to_bits());
         assert_eq!(confirmed.feasible[row], worst[0] <= max_mm);
+    }
+}
+
+#[test]
+fn another_objective_is_the_response_fitted_and_judged() {
+    // The car body's centre W, nominal-the-best about 2.0: the surrogate
+    // the decision reads is that output's, and each inner run's S/N is
+    // −10 log₁₀ of its mean squared deviation from the target.
+    let text = format!(
+        "{REDUCED}\n[objective]\noutput = \"w_centre\"\ngoal = \"nominal\"\ntarget = 2.0\n"
+    );
+    let plan = StudyConfig::from_toml(&text).unwrap().check().unwrap();
+    assert_eq!(plan.required_outputs()[0], "w_centre");
+    let mut results = Outcomes::new().with_response("w_centre");
+    let training: Vec<Job> = plan
+        .phase_one()
+        .into_iter()
+        .filter(|job| !matches!(job.stage, Stage::Validation { .. } | Stage::Sweep { .. }))
+        .collect();
+    run(&training, &mut results);
+    let surrogates = fit_surrogates(&plan, &results).unwrap();
+    for id in plan.fit_job_ids() {
+        let Some(Ok(outputs)) = results.get(id) else {
+            panic!("job {id} ran")
+        };
+        let centre = outputs.get("w_centre").unwrap();
+        assert_eq!(results.response(id), Some(Ok(centre)));
+        let job = plan.job(id).unwrap();
+        let predicted = surrogates.w.predict(&job.point).unwrap().value;
+        assert!(
+            (predicted - centre).abs() < 1e-6 * centre,
+            "the response's surrogate interpolates w_centre: {predicted} against {centre}"
+        );
+    }
+    let robust = decide(&plan, &surrogates, &results).unwrap();
+    for (row, run) in robust.surrogate_w.iter().zip(&robust.analysis.runs) {
+        let msd = row.iter().map(|w| (w - 2.0).powi(2)).sum::<f64>() / row.len() as f64;
+        let expected = -10.0 * msd.log10();
+        assert!(
+            (run.sn - expected).abs() < 1e-9,
+            "{} against {expected}",
+            run.sn
+        );
     }
 }

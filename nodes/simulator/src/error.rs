@@ -18,6 +18,14 @@ pub enum SimError {
         /// Why it is rejected.
         reason: &'static str,
     },
+    /// A name that is not a parameter of the built-in model.
+    #[error("the built-in model has no parameter `{name}`; it has {known}")]
+    UnknownParameter {
+        /// The name asked for.
+        name: String,
+        /// Every name it has, comma-separated.
+        known: String,
+    },
     /// The car body's weight above the air springs rolls it over faster
     /// than the suspension holds it: the roll stiffness of the secondary
     /// and primary suspensions in series does not exceed `m g h`.

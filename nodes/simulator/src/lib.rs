@@ -7,6 +7,8 @@
 //! irregularities, judged by the Sperling index of GB 5599.
 //!
 //! * [`params`]: inputs as a config writes them (data-sheet units);
+//! * [`parameters`]: the numeric inputs by name, the names a study's
+//!   factors take on the built-in model;
 //! * [`vehicle`]: validation, SI conversion, M, C, K and the rail inputs;
 //! * [`track`]: German spectra and their periodic realisation;
 //! * [`curve`]: tangent–transition–curve geometry with cant;
@@ -32,6 +34,7 @@ mod kept;
 mod lanes;
 pub mod limits;
 pub mod modes;
+pub mod parameters;
 pub mod params;
 pub mod protocol;
 pub mod ride;

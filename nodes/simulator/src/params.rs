@@ -215,6 +215,19 @@ impl Load {
         }
     }
 
+    /// The load nearest to a share of the capacity: the simulator knows
+    /// three loads, so a share between them (from a hypercube or a Monte
+    /// Carlo draw) is taken to the closest.
+    pub fn nearest(share: f64) -> Self {
+        if share < 0.25 {
+            Load::No
+        } else if share < 0.75 {
+            Load::Half
+        } else {
+            Load::Full
+        }
+    }
+
     /// The name used on command lines and in configs.
     pub fn name(self) -> &'static str {
         match self {

@@ -49,15 +49,42 @@ pub struct ModelOutputs {
     pub extra: BTreeMap<String, f64>,
 }
 
+/// Every output of the built-in model, `w` first (what a study may name
+/// as its objective or a limit on that model).
+pub const BUILTIN_OUTPUTS: [&str; 12] = [
+    "w",
+    "w_window_min",
+    "w_window_max",
+    "secondary_travel_max_mm",
+    "primary_travel_max_mm",
+    "wheel_unloading_max",
+    "w_front",
+    "w_rear",
+    "w_centre",
+    "rms_front_m_s2",
+    "rms_centre_m_s2",
+    "rms_rear_m_s2",
+];
+
 impl ModelOutputs {
     /// A further output by name.
     pub fn get(&self, name: &str) -> Option<f64> {
         self.extra.get(name).copied()
     }
+
+    /// Any output by name, `w` included.
+    pub fn value(&self, name: &str) -> Option<f64> {
+        if name == "w" {
+            Some(self.w)
+        } else {
+            self.get(name)
+        }
+    }
 }
 
 impl From<RunFigures> for ModelOutputs {
     fn from(f: RunFigures) -> Self {
+        // In the order of [`BUILTIN_OUTPUTS`] (a test holds them alike).
         let extra = [
             ("w_window_min", f.w_window_min),
             ("w_window_max", f.w_window_max),
@@ -465,6 +492,21 @@ pub fn describe_inputs(case: &SimulationCase) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_built_in_outputs_are_those_a_run_reports() {
+        let outputs = ModelOutputs::from(crate::RunFigures::default());
+        let mut names: Vec<&str> = std::iter::once("w")
+            .chain(outputs.extra.keys().map(String::as_str))
+            .collect();
+        let mut listed = BUILTIN_OUTPUTS.to_vec();
+        names.sort_unstable();
+        listed.sort_unstable();
+        assert_eq!(names, listed);
+        assert_eq!(outputs.value("w"), Some(outputs.w));
+        assert_eq!(outputs.value("w_front"), outputs.get("w_front"));
+        assert_eq!(outputs.value("wy"), None);
+    }
 
     fn curved_case() -> SimulationCase {
         let mut case = SimulationCase {

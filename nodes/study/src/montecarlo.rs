@@ -9,12 +9,15 @@
 //! sample's conditions and track seed are part of its job's inputs, so the
 //! journal alone holds everything the statistics need.
 
-use railopt_simulator::{Load, RunCondition};
+use std::collections::BTreeMap;
+
+use railopt_simulator::Load;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::study::{StudyError, invalid};
+use crate::factors::{FactorSpace, Levels, StudyFactor};
+use crate::study::{FactorLevels, StudyError, invalid, names_of};
 
 /// A distribution of one running condition: a uniform range, or a weighted
 /// list of values (a line's operating profile).
@@ -49,6 +52,17 @@ pub struct LoadWeights {
     pub full: f64,
 }
 
+/// The distribution of one noise factor in the general form: load weights
+/// for the load, a range or a weighted list for any other.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum NoiseDistribution {
+    /// Relative weights of the three loads.
+    Loads(LoadWeights),
+    /// A range or a weighted list of numbers.
+    Numbers(Distribution),
+}
+
 /// Where each run's track comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -61,6 +75,12 @@ pub enum TrackSamples {
 }
 
 /// `[montecarlo]`: the stage's size, its distributions and its limit.
+///
+/// The distributions come in two forms: the paper's fields (`speed_kmh`,
+/// `load`, `radius_m`), for a study whose noise factors are the paper's,
+/// and `noise`, a distribution per noise factor. A noise factor `noise`
+/// leaves out, in a study of other noise factors, is uniform over its
+/// robust levels' range (a load: its robust levels, equally likely).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MonteCarloConfig {
@@ -76,6 +96,9 @@ pub struct MonteCarloConfig {
     pub load: LoadWeights,
     /// Curve radius (m).
     pub radius_m: Distribution,
+    /// The general form: a distribution per noise factor.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub noise: BTreeMap<String, NoiseDistribution>,
     /// Track of each sample.
     pub track: TrackSamples,
     /// The W above which a run counts as exceeding: `P(W > limit)`.
@@ -103,6 +126,7 @@ impl Default for MonteCarloConfig {
                 min: 6000.0,
                 max: 9000.0,
             },
+            noise: BTreeMap::new(),
             track: TrackSamples::PerRun,
             limit_w: 2.5,
             bootstrap_resamples: 2000,
@@ -111,10 +135,10 @@ impl Default for MonteCarloConfig {
 }
 
 /// One sampled running condition and its track.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MonteCarloSample {
-    /// Speed, load and radius.
-    pub condition: RunCondition,
+    /// Every noise factor's value, in study order (a load as its share).
+    pub noise: Vec<f64>,
     /// Seed of the sample's track realisation.
     pub track_seed: u64,
 }
@@ -125,6 +149,8 @@ enum Sampler {
     Range(f64, f64),
     Weighted(Vec<f64>, Weights),
 }
+
+const LOADS: [Load; 3] = [Load::No, Load::Half, Load::Full];
 
 /// Checked relative weights, as their running sums.
 #[derive(Clone, Debug)]
@@ -207,11 +233,134 @@ fn positive_sampler(field: &str, distribution: &Distribution) -> Result<Sampler,
     Ok(sampler)
 }
 
+fn any_sampler(field: &str, distribution: &Distribution) -> Result<Sampler, StudyError> {
+    match distribution {
+        Distribution::Range { min, max } => {
+            if !(min.is_finite() && max.is_finite() && min <= max) {
+                return Err(invalid(field, "needs finite min <= max"));
+            }
+            Ok(Sampler::Range(*min, *max))
+        }
+        Distribution::Weighted { values, weights } => {
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(invalid(field, "values must be finite"));
+            }
+            weighted(field, values, weights)
+        }
+    }
+}
+
+fn load_sampler(field: &str, weights: &LoadWeights) -> Result<Sampler, StudyError> {
+    let shares = LOADS.map(Load::fraction).to_vec();
+    Ok(Sampler::Weighted(
+        shares,
+        Weights::check(field, &[weights.no, weights.half, weights.full])?,
+    ))
+}
+
+/// The sampler of a noise factor the general form leaves out: uniform
+/// over its robust levels' range, a load's robust levels equally likely.
+fn derived_sampler(factor: &StudyFactor, robust: &FactorLevels) -> Result<Sampler, StudyError> {
+    let field = format!("robust.levels.{}", factor.name);
+    match robust.get(&factor.name) {
+        Some(Levels::Loads(loads)) => {
+            let weight = |load: Load| f64::from(u8::from(loads.contains(&load)));
+            load_sampler(
+                &field,
+                &LoadWeights {
+                    no: weight(Load::No),
+                    half: weight(Load::Half),
+                    full: weight(Load::Full),
+                },
+            )
+        }
+        Some(levels) => {
+            let (min, max) = levels.bounds();
+            any_sampler(&field, &Distribution::Range { min, max })
+        }
+        None => Err(invalid(&field, "a factor of the study needs levels")),
+    }
+}
+
 impl MonteCarloConfig {
+    /// Whether the paper's distribution fields are as they come by default.
+    fn paper_fields_untouched(&self) -> bool {
+        let default = Self::default();
+        self.speed_kmh == default.speed_kmh
+            && self.load == default.load
+            && self.radius_m == default.radius_m
+    }
+
+    /// One sampler per noise factor, in study order.
+    fn samplers(
+        &self,
+        space: &FactorSpace,
+        robust: &FactorLevels,
+        paper_noise: bool,
+    ) -> Result<Vec<Sampler>, StudyError> {
+        let noise = space.noise();
+        if self.noise.is_empty() && paper_noise {
+            return noise
+                .iter()
+                .map(|factor| match factor.name.as_str() {
+                    "speed_kmh" => positive_sampler("montecarlo.speed_kmh", &self.speed_kmh),
+                    "radius_m" => positive_sampler("montecarlo.radius_m", &self.radius_m),
+                    _ => load_sampler("montecarlo.load", &self.load),
+                })
+                .collect();
+        }
+        if !self.paper_fields_untouched() {
+            return Err(invalid(
+                "montecarlo",
+                if self.noise.is_empty() {
+                    "the fields speed_kmh, load and radius_m are the paper's noise factors; this study's take montecarlo.noise"
+                } else {
+                    "write either the paper's fields (speed_kmh, load, radius_m) or noise, not both"
+                },
+            ));
+        }
+        if let Some(name) = self
+            .noise
+            .keys()
+            .find(|name| !noise.iter().any(|f| &f.name == *name))
+        {
+            return Err(invalid(
+                &format!("montecarlo.noise.{name}"),
+                format!("not a noise factor; they are {}", names_of(noise)),
+            ));
+        }
+        noise
+            .iter()
+            .map(|factor| {
+                let field = format!("montecarlo.noise.{}", factor.name);
+                match (self.noise.get(&factor.name), factor.is_load()) {
+                    (None, _) => derived_sampler(factor, robust),
+                    (Some(NoiseDistribution::Loads(weights)), true) => {
+                        load_sampler(&field, weights)
+                    }
+                    (Some(NoiseDistribution::Numbers(d)), false) => any_sampler(&field, d),
+                    (Some(_), true) => Err(invalid(
+                        &field,
+                        "a load's distribution is { no = …, half = …, full = … }",
+                    )),
+                    (Some(_), false) => Err(invalid(
+                        &field,
+                        "needs { min = …, max = … } or { values = […], weights = […] }",
+                    )),
+                }
+            })
+            .collect()
+    }
+
     /// Validates the section and draws its samples; `fixed_track_seed` is
     /// the study's track seed (used when `track = "fixed"`). An empty list
     /// when the stage is off.
-    pub fn samples(&self, fixed_track_seed: u64) -> Result<Vec<MonteCarloSample>, StudyError> {
+    pub fn samples(
+        &self,
+        fixed_track_seed: u64,
+        space: &FactorSpace,
+        robust: &FactorLevels,
+    ) -> Result<Vec<MonteCarloSample>, StudyError> {
         if !self.enabled {
             return Ok(Vec::new());
         }
@@ -227,28 +376,30 @@ impl MonteCarloConfig {
                 "needs at least 100 resamples",
             ));
         }
-        let speed = positive_sampler("montecarlo.speed_kmh", &self.speed_kmh)?;
-        let radius = positive_sampler("montecarlo.radius_m", &self.radius_m)?;
-        let loads = [Load::No, Load::Half, Load::Full];
-        let load = Weights::check(
-            "montecarlo.load",
-            &[self.load.no, self.load.half, self.load.full],
-        )?;
+        let paper_noise = self.noise.is_empty() && has_paper_noise(space);
+        let samplers = self.samplers(space, robust, paper_noise)?;
+        // The paper's form draws speed, load and radius in that order
+        // whatever the order of the noise factors, as it always has.
+        let draw_order: Vec<usize> = if paper_noise {
+            ["speed_kmh", "load", "radius_m"]
+                .iter()
+                .filter_map(|name| space.noise().iter().position(|f| f.name == *name))
+                .collect()
+        } else {
+            (0..samplers.len()).collect()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         Ok((0..self.runs)
             .map(|_| {
                 // Each sample takes its draws in one fixed order, so a
                 // sample depends only on the seed and its index.
-                let speed_kmh = speed.draw(&mut rng);
-                let load = loads[load.draw(&mut rng)];
-                let radius_m = radius.draw(&mut rng);
+                let mut noise = vec![0.0; samplers.len()];
+                for &k in &draw_order {
+                    noise[k] = samplers[k].draw(&mut rng);
+                }
                 let drawn_seed = rng.next_u64();
                 MonteCarloSample {
-                    condition: RunCondition {
-                        speed_kmh,
-                        load,
-                        radius_m: Some(radius_m),
-                    },
+                    noise,
                     track_seed: match self.track {
                         TrackSamples::PerRun => drawn_seed,
                         TrackSamples::Fixed => fixed_track_seed,
@@ -259,21 +410,37 @@ impl MonteCarloConfig {
     }
 }
 
+fn has_paper_noise(space: &FactorSpace) -> bool {
+    let mut names: Vec<&str> = space.noise().iter().map(|f| f.name.as_str()).collect();
+    names.sort_unstable();
+    names == ["load", "radius_m", "speed_kmh"]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::factors::FactorsConfig;
+    use crate::study::RobustConfig;
+
+    fn paper() -> FactorSpace {
+        FactorSpace::check(&FactorsConfig::default(), |_| Ok(())).expect("valid")
+    }
+
+    fn draw(config: &MonteCarloConfig, seed: u64) -> Result<Vec<MonteCarloSample>, StudyError> {
+        config.samples(seed, &paper(), &RobustConfig::default().levels)
+    }
 
     #[test]
     fn the_same_seed_draws_the_same_samples_and_another_seed_others() {
         let config = MonteCarloConfig::default();
-        let a = config.samples(1).expect("valid");
+        let a = draw(&config, 1).expect("valid");
         assert_eq!(a.len(), config.runs);
-        assert_eq!(a, config.samples(1).expect("valid"));
+        assert_eq!(a, draw(&config, 1).expect("valid"));
         let other = MonteCarloConfig {
             seed: config.seed + 1,
             ..config.clone()
         };
-        assert_ne!(a, other.samples(1).expect("valid"));
+        assert_ne!(a, draw(&other, 1).expect("valid"));
         let seeds: std::collections::BTreeSet<u64> = a.iter().map(|s| s.track_seed).collect();
         assert_eq!(seeds.len(), a.len(), "a new track per run");
         let fixed = MonteCarloConfig {
@@ -281,8 +448,7 @@ mod tests {
             ..config
         };
         assert!(
-            fixed
-                .samples(9)
+            draw(&fixed, 9)
                 .expect("valid")
                 .iter()
                 .all(|s| s.track_seed == 9)
@@ -304,21 +470,18 @@ mod tests {
             },
             ..MonteCarloConfig::default()
         };
-        let samples = config.samples(1).expect("valid");
+        let samples = draw(&config, 1).expect("valid");
         let n = samples.len() as f64;
         let share = |keep: &dyn Fn(&MonteCarloSample) -> bool| {
             samples.iter().filter(|s| keep(s)).count() as f64 / n
         };
         // Binomial standard error at n = 20 000 is below 0.0035; 5 of them.
         let near = |got: f64, want: f64| (got - want).abs() < 0.0175;
-        assert!(near(share(&|s| s.condition.speed_kmh == 300.0), 0.5));
-        assert!(near(share(&|s| s.condition.speed_kmh == 250.0), 0.25));
-        assert!(near(share(&|s| s.condition.load == Load::Full), 0.25));
-        assert_eq!(share(&|s| s.condition.load == Load::No), 0.0);
-        let radii: Vec<f64> = samples
-            .iter()
-            .filter_map(|s| s.condition.radius_m)
-            .collect();
+        assert!(near(share(&|s| s.noise[0] == 300.0), 0.5));
+        assert!(near(share(&|s| s.noise[0] == 250.0), 0.25));
+        assert!(near(share(&|s| s.noise[1] == 1.0), 0.25));
+        assert_eq!(share(&|s| s.noise[1] == 0.0), 0.0);
+        let radii: Vec<f64> = samples.iter().map(|s| s.noise[2]).collect();
         assert!(radii.iter().all(|r| (6000.0..=9000.0).contains(r)));
         let mean = radii.iter().sum::<f64>() / n;
         // Uniform on [6000, 9000]: mean 7500, standard error 866/√n ≈ 6.1.
@@ -328,7 +491,7 @@ mod tests {
     #[test]
     fn bad_distributions_are_refused_with_their_field() {
         let refused = |config: MonteCarloConfig, field: &str| {
-            let error = config.samples(1).expect_err("refused").to_string();
+            let error = draw(&config, 1).expect_err("refused").to_string();
             assert!(error.contains(field), "{error}");
         };
         let base = MonteCarloConfig::default();
@@ -389,9 +552,9 @@ mod tests {
              radius_m = { min = 7000.0, max = 7000.0 }\nload = { no = 1.0, half = 0.0, full = 0.0 }\n",
         )
         .expect("parses");
-        let samples = config.samples(1).expect("valid");
-        assert!(samples.iter().all(|s| s.condition.radius_m == Some(7000.0)
-            && s.condition.load == Load::No
-            && [250.0, 300.0].contains(&s.condition.speed_kmh)));
+        let samples = draw(&config, 1).expect("valid");
+        assert!(samples.iter().all(|s| s.noise[2] == 7000.0
+            && s.noise[1] == 0.0
+            && [250.0, 300.0].contains(&s.noise[0])));
     }
 }

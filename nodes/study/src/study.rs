@@ -16,6 +16,9 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
+use std::collections::BTreeMap;
+
+use railopt_simulator::parameters::Parameter;
 use railopt_simulator::{
     Load, RunCondition, SimSettings, SimulationCase, Simulator, SimulatorConfig, SolverKind,
     Suspension, VehicleParams,
@@ -24,8 +27,13 @@ use railopt_surrogate::{FitOptions, FitTask};
 use serde::{Deserialize, Serialize};
 
 use crate::constraints::{Constraints, ConstraintsConfig};
+use crate::factors::{
+    FactorName, FactorSpace, FactorValue, FactorValues, FactorsConfig, Levels, PAPER_CONTROL,
+    PAPER_OUTER_COLUMNS, StudyFactor,
+};
 use crate::goal::Goal;
 use crate::montecarlo::{MonteCarloConfig, MonteCarloSample};
+use crate::objective::{Objective, ObjectiveConfig};
 use railopt_doe::DoeError;
 use railopt_doe::design::{CrossedDesign, Design, Factor, Level};
 
@@ -35,12 +43,6 @@ const DEFAULT_TOML: &str = include_str!("../default-study.toml");
 /// Most candidates a decision may name (best run, main-effects optimum,
 /// continuous optimum, and one spare).
 pub const MAX_CANDIDATES: usize = 4;
-
-/// Names of the surrogate's input dimensions, in order.
-pub const SURROGATE_FACTORS: [&str; 7] = ["kpz", "cpz", "ksz", "csz", "speed", "load", "radius"];
-
-/// The surrogate dimension of the load (its share of the capacity).
-const LOAD_DIM: usize = 5;
 
 /// Why a study config was rejected.
 #[derive(Debug, thiserror::Error)]
@@ -125,132 +127,212 @@ pub enum TrainingSpan {
     RobustBox,
 }
 
-/// Levels of the study's seven factors: the four control factors (the
-/// suspension) and the three noise factors (running conditions). The
-/// training design and the robust design each have one; every check,
-/// design, box and suspension of a study is derived from these lists.
+/// Levels of every factor by name: the training design and the robust
+/// design each have one. Every check, design, box and point of a study is
+/// derived from these lists and the study's [`FactorSpace`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FactorLevels {
-    /// Primary stiffness levels (kN/m).
-    pub kpz_kn_per_m: Vec<f64>,
-    /// Primary damping levels (kN·s/m).
-    pub cpz_kns_per_m: Vec<f64>,
-    /// Secondary stiffness levels (kN/m).
-    pub ksz_kn_per_m: Vec<f64>,
-    /// Secondary damping levels (kN·s/m).
-    pub csz_kns_per_m: Vec<f64>,
-    /// Speed levels (km/h).
-    pub speed_kmh: Vec<f64>,
-    /// Load levels.
-    pub load: Vec<Load>,
-    /// Curve-radius levels (m).
-    pub radius_m: Vec<f64>,
-}
+#[serde(transparent)]
+pub struct FactorLevels(pub BTreeMap<String, Levels>);
 
 impl FactorLevels {
-    /// The numeric lists in surrogate order but without load, with their
-    /// field names, units and surrogate dimension.
-    fn numeric(&self) -> [(&'static str, &'static str, &'static str, usize, &[f64]); 6] {
-        [
-            ("kpz_kn_per_m", "kpz", "kN/m", 0, &self.kpz_kn_per_m),
-            ("cpz_kns_per_m", "cpz", "kN·s/m", 1, &self.cpz_kns_per_m),
-            ("ksz_kn_per_m", "ksz", "kN/m", 2, &self.ksz_kn_per_m),
-            ("csz_kns_per_m", "csz", "kN·s/m", 3, &self.csz_kns_per_m),
-            ("speed_kmh", "speed", "km/h", 4, &self.speed_kmh),
-            ("radius_m", "radius", "m", 6, &self.radius_m),
-        ]
+    fn from_pairs(pairs: [(&str, Levels); 7]) -> Self {
+        Self(
+            pairs
+                .into_iter()
+                .map(|(name, levels)| (name.to_owned(), levels))
+                .collect(),
+        )
     }
 
-    /// Checks every list; `section` is the config path (`training.levels`).
-    fn check(&self, section: &str) -> Result<(), StudyError> {
-        for (field, _, _, _, levels) in self.numeric() {
-            check_levels(&format!("{section}.{field}"), levels, true)?;
+    /// The levels of factor `name`.
+    pub fn get(&self, name: &str) -> Option<&Levels> {
+        self.0.get(name)
+    }
+
+    /// Checks that every factor of `space` has a valid list; `section` is
+    /// the config path (`training.levels`). A list for a name that is no
+    /// factor is refused, unless the section is the paper's (`paper`),
+    /// which a config that names its own factors need not clear.
+    fn check(&self, section: &str, space: &FactorSpace, paper: bool) -> Result<(), StudyError> {
+        for factor in space.all() {
+            let field = format!("{section}.{}", factor.name);
+            let levels = self
+                .get(&factor.name)
+                .ok_or_else(|| invalid(&field, "a factor of the study needs levels"))?;
+            levels.check(&field, factor)?;
         }
-        check_loads(&format!("{section}.load"), &self.load)
-    }
-
-    /// Factor `dim` of the surrogate order (see [`SURROGATE_FACTORS`]).
-    fn factor(&self, dim: usize) -> Factor {
-        if dim == LOAD_DIM {
-            return load_factor(&self.load);
+        if !paper && let Some(extra) = self.0.keys().find(|name| space.position(name).is_none()) {
+            return Err(invalid(
+                &format!("{section}.{extra}"),
+                format!(
+                    "`{extra}` is not a factor of the study; its factors are {}",
+                    names_of(space.all())
+                ),
+            ));
         }
-        self.numeric()
-            .into_iter()
-            .find(|entry| entry.3 == dim)
-            .map(|(_, name, unit, _, levels)| numeric_factor(name, unit, levels))
-            .unwrap_or_else(|| numeric_factor("?", "", &[]))
+        Ok(())
     }
 
-    /// The seven factors in surrogate order: the training design's columns.
-    pub fn surrogate_factors(&self) -> Vec<Factor> {
-        (0..SURROGATE_FACTORS.len())
-            .map(|dim| self.factor(dim))
+    /// The design-of-experiments factor of `factor` (its short name, unit
+    /// and levels; loads labelled by name).
+    fn design_factor(&self, factor: &StudyFactor) -> Factor {
+        let levels = match self.get(&factor.name) {
+            Some(Levels::Loads(loads)) => loads
+                .iter()
+                .map(|load| Level {
+                    value: load.fraction(),
+                    label: Some(load.name().to_owned()),
+                })
+                .collect(),
+            Some(Levels::Numbers(values)) => values
+                .iter()
+                .map(|&value| Level { value, label: None })
+                .collect(),
+            None => Vec::new(),
+        };
+        Factor {
+            name: factor.short.to_string(),
+            unit: factor.unit.to_owned(),
+            levels,
+        }
+    }
+
+    /// The design factors of `factors`, in order: a design's columns.
+    pub fn design_factors(&self, factors: &[StudyFactor]) -> Vec<Factor> {
+        factors.iter().map(|f| self.design_factor(f)).collect()
+    }
+
+    /// `(lowest, highest)` level of each of `factors` (a load as its share).
+    pub fn bounds(&self, factors: &[StudyFactor]) -> Vec<(f64, f64)> {
+        factors
+            .iter()
+            .map(|f| {
+                self.get(&f.name)
+                    .map_or((f64::NAN, f64::NAN), Levels::bounds)
+            })
             .collect()
-    }
-
-    /// The control factors (Kpz, Cpz, Ksz, Csz): the inner array's columns.
-    pub fn control_factors(&self) -> Vec<Factor> {
-        (0..4).map(|dim| self.factor(dim)).collect()
-    }
-
-    /// The noise factors (load, speed, radius): the outer array's columns.
-    pub fn noise_factors(&self) -> Vec<Factor> {
-        [LOAD_DIM, 4, 6]
-            .into_iter()
-            .map(|dim| self.factor(dim))
-            .collect()
-    }
-
-    /// `(lowest, highest)` level per surrogate dimension (load as its share).
-    pub fn bounds(&self) -> Vec<(f64, f64)> {
-        let mut bounds: Vec<(f64, f64)> = self
-            .numeric()
-            .into_iter()
-            .map(|(_, _, _, _, levels)| min_max(levels))
-            .collect();
-        bounds.insert(LOAD_DIM, load_box(&self.load));
-        bounds
-    }
-
-    /// The suspension at 0-based levels of the four control factors.
-    pub fn suspension_at(&self, levels: &[usize]) -> Option<Suspension> {
-        let lists = [
-            &self.kpz_kn_per_m,
-            &self.cpz_kns_per_m,
-            &self.ksz_kn_per_m,
-            &self.csz_kns_per_m,
-        ];
-        let mut values = [0.0; 4];
-        for ((slot, list), level) in values.iter_mut().zip(lists).zip(levels) {
-            *slot = *list.get(*level)?;
-        }
-        (levels.len() == 4).then(|| Suspension::from_values(values))
     }
 
     /// Three levels per numeric factor (lowest, middle, highest) spanning
     /// these, and the same loads: a training design that covers this box.
     fn spanning(&self) -> Self {
-        let span = |levels: &[f64]| {
-            let (lo, hi) = min_max(levels);
-            vec![lo, 0.5 * (lo + hi), hi]
-        };
-        Self {
-            kpz_kn_per_m: span(&self.kpz_kn_per_m),
-            cpz_kns_per_m: span(&self.cpz_kns_per_m),
-            ksz_kn_per_m: span(&self.ksz_kn_per_m),
-            csz_kns_per_m: span(&self.csz_kns_per_m),
-            speed_kmh: span(&self.speed_kmh),
-            load: self.load.clone(),
-            radius_m: span(&self.radius_m),
+        Self(
+            self.0
+                .iter()
+                .map(|(name, levels)| {
+                    let spanned = match levels {
+                        Levels::Numbers(_) => {
+                            let (lo, hi) = levels.bounds();
+                            Levels::Numbers(vec![lo, 0.5 * (lo + hi), hi])
+                        }
+                        Levels::Loads(loads) => Levels::Loads(loads.clone()),
+                    };
+                    (name.clone(), spanned)
+                })
+                .collect(),
+        )
+    }
+
+    /// The middle of factor `factor`'s levels: the middle of its range, or
+    /// for a load the middle of its listed levels.
+    fn middle(&self, factor: &StudyFactor) -> f64 {
+        match self.get(&factor.name) {
+            Some(Levels::Loads(loads)) => loads
+                .get(loads.len() / 2)
+                .map_or(f64::NAN, |load| load.fraction()),
+            Some(levels) => {
+                let (lo, hi) = levels.bounds();
+                0.5 * (lo + hi)
+            }
+            None => f64::NAN,
         }
     }
+}
+
+/// The names of `factors`, comma-separated, for messages.
+pub(crate) fn names_of(factors: &[StudyFactor]) -> String {
+    factors
+        .iter()
+        .map(|f| f.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn numbers(values: &[f64]) -> Levels {
+    Levels::Numbers(values.to_vec())
+}
+
+fn loads(values: &[Load]) -> Levels {
+    Levels::Loads(values.to_vec())
+}
+
+/// `[condition]`: the built-in model's running condition where it is not a
+/// factor of the study.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConditionConfig {
+    /// Running speed (km/h).
+    pub speed_kmh: f64,
+    /// Passenger load.
+    pub load: Load,
+    /// Curve radius (m); left out, straight track.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f64>,
+}
+
+impl Default for ConditionConfig {
+    fn default() -> Self {
+        Self {
+            speed_kmh: 260.0,
+            load: Load::Full,
+            radius_m: None,
+        }
+    }
+}
+
+/// What kind of design trains the surrogate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrainingDesign {
+    /// An orthogonal array of the factors' levels (the paper's L27).
+    #[default]
+    Array,
+    /// A maximin Latin hypercube of `runs` points over the training box:
+    /// for many factors, where an array of their levels grows large.
+    Lhs,
+}
+
+fn is_default<T: Default + PartialEq>(value: &T) -> bool {
+    *value == T::default()
+}
+
+/// The seed of a training hypercube unless the config gives one.
+const TRAINING_LHS_SEED: u64 = 13;
+
+fn training_lhs_seed() -> u64 {
+    TRAINING_LHS_SEED
+}
+
+fn is_training_lhs_seed(seed: &u64) -> bool {
+    *seed == TRAINING_LHS_SEED
 }
 
 /// Stage 1: the simulations the surrogate is fitted to, and its hold-out set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainingConfig {
+    /// An orthogonal array (`array`) or a Latin hypercube of `runs` points.
+    #[serde(skip_serializing_if = "is_default")]
+    pub design: TrainingDesign,
+    /// Points of a hypercube design.
+    #[serde(skip_serializing_if = "is_default")]
+    pub runs: usize,
+    /// Seed of a hypercube design.
+    #[serde(
+        default = "training_lhs_seed",
+        skip_serializing_if = "is_training_lhs_seed"
+    )]
+    pub seed: u64,
     /// Orthogonal array of the training design: a catalogue name, or
     /// [`AUTO_ARRAY`] for the smallest that fits the factors' levels.
     pub array: String,
@@ -267,19 +349,22 @@ pub struct TrainingConfig {
 impl Default for TrainingConfig {
     fn default() -> Self {
         Self {
+            design: TrainingDesign::Array,
+            runs: 0,
+            seed: TRAINING_LHS_SEED,
             array: "L27".to_owned(),
             span: TrainingSpan::Table,
             holdout_runs: 20,
             holdout_seed: 7,
-            levels: FactorLevels {
-                kpz_kn_per_m: vec![800.0, 1000.0, 1200.0],
-                cpz_kns_per_m: vec![20.0, 25.0, 30.0],
-                ksz_kn_per_m: vec![123.2, 154.0, 184.8],
-                csz_kns_per_m: vec![32.0, 40.0, 48.0],
-                speed_kmh: vec![200.0, 250.0, 300.0],
-                load: vec![Load::No, Load::Half, Load::Full],
-                radius_m: vec![6000.0, 7000.0, 8000.0],
-            },
+            levels: FactorLevels::from_pairs([
+                ("kpz_kn_per_m", numbers(&[800.0, 1000.0, 1200.0])),
+                ("cpz_kns_per_m", numbers(&[20.0, 25.0, 30.0])),
+                ("ksz_kn_per_m", numbers(&[123.2, 154.0, 184.8])),
+                ("csz_kns_per_m", numbers(&[32.0, 40.0, 48.0])),
+                ("speed_kmh", numbers(&[200.0, 250.0, 300.0])),
+                ("load", loads(&[Load::No, Load::Half, Load::Full])),
+                ("radius_m", numbers(&[6000.0, 7000.0, 8000.0])),
+            ]),
         }
     }
 }
@@ -303,6 +388,12 @@ pub struct RobustConfig {
     pub truth_check: bool,
     /// The factor levels (Table 4: ±30 %).
     pub levels: FactorLevels,
+    /// Which noise factor fills which column of the outer array, in column
+    /// order. Left out: the noise factors in the order of `[factors]`,
+    /// except for the paper's three, which take its Table 4's order (load,
+    /// speed, radius).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outer_columns: Option<Vec<String>>,
 }
 
 impl Default for RobustConfig {
@@ -313,15 +404,16 @@ impl Default for RobustConfig {
             goal: Goal::Smaller,
             pool_below_percent: 5.0,
             truth_check: true,
-            levels: FactorLevels {
-                kpz_kn_per_m: vec![700.0, 900.0, 1100.0, 1300.0],
-                cpz_kns_per_m: vec![17.5, 22.5, 27.5, 32.5],
-                ksz_kn_per_m: vec![107.8, 138.6, 169.4, 200.2],
-                csz_kns_per_m: vec![28.0, 34.0, 46.0, 52.0],
-                speed_kmh: vec![180.0, 220.0, 260.0, 300.0],
-                load: vec![Load::No, Load::Half, Load::Full],
-                radius_m: vec![6000.0, 7000.0, 8000.0, 9000.0],
-            },
+            levels: FactorLevels::from_pairs([
+                ("kpz_kn_per_m", numbers(&[700.0, 900.0, 1100.0, 1300.0])),
+                ("cpz_kns_per_m", numbers(&[17.5, 22.5, 27.5, 32.5])),
+                ("ksz_kn_per_m", numbers(&[107.8, 138.6, 169.4, 200.2])),
+                ("csz_kns_per_m", numbers(&[28.0, 34.0, 46.0, 52.0])),
+                ("speed_kmh", numbers(&[180.0, 220.0, 260.0, 300.0])),
+                ("load", loads(&[Load::No, Load::Half, Load::Full])),
+                ("radius_m", numbers(&[6000.0, 7000.0, 8000.0, 9000.0])),
+            ]),
+            outer_columns: None,
         }
     }
 }
@@ -347,6 +439,14 @@ impl Default for ValidationConfig {
 }
 
 /// Stage 7: one-at-a-time noise sweeps around a base condition.
+///
+/// Two forms: the paper's fields (`base_speed_kmh`, `speed_kmh`, …), for a
+/// study whose noise factors are the paper's three, and the general one,
+/// `base` (a value per noise factor; left out, the middle of its robust
+/// levels) and `levels` (the values of each noise factor to sweep, run in
+/// the order of `[factors]`). A study of other noise factors that writes
+/// neither sweeps every noise factor over seven values across its robust
+/// levels (a load over its levels) around the middle of them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SweepConfig {
@@ -362,6 +462,12 @@ pub struct SweepConfig {
     pub radius_m: Vec<f64>,
     /// Loads of the load sweep.
     pub load: Vec<Load>,
+    /// The general form's base condition, by noise factor.
+    #[serde(skip_serializing_if = "FactorValues::is_empty")]
+    pub base: FactorValues,
+    /// The general form's sweeps, by noise factor.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub levels: BTreeMap<String, Levels>,
 }
 
 impl Default for SweepConfig {
@@ -373,8 +479,34 @@ impl Default for SweepConfig {
             speed_kmh: vec![180.0, 200.0, 220.0, 240.0, 260.0, 280.0, 300.0],
             radius_m: vec![6000.0, 6500.0, 7000.0, 7500.0, 8000.0, 8500.0, 9000.0],
             load: vec![Load::No, Load::Half, Load::Full],
+            base: FactorValues::default(),
+            levels: BTreeMap::new(),
         }
     }
+}
+
+impl SweepConfig {
+    /// Whether the paper's fields are as they come by default.
+    fn paper_fields_untouched(&self) -> bool {
+        let default = Self::default();
+        Self {
+            base: FactorValues::default(),
+            levels: BTreeMap::new(),
+            ..self.clone()
+        } == default
+    }
+}
+
+/// One checked noise sweep: the factor it varies (its position among the
+/// noise factors) and the values, in sweep order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NoiseSweep {
+    /// The swept factor's short name.
+    pub variable: FactorName,
+    /// Its position among the noise factors.
+    pub noise_index: usize,
+    /// The values, as coordinates.
+    pub values: Vec<f64>,
 }
 
 /// Stage 8: the continuous robust optimum on the surrogate.
@@ -399,18 +531,45 @@ impl Default for ContinuousConfig {
     }
 }
 
+/// `[initial]`: the design the study starts from, by name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct InitialDesign(pub BTreeMap<String, f64>);
+
+impl Default for InitialDesign {
+    fn default() -> Self {
+        let paper = Suspension::default();
+        Self(
+            PAPER_CONTROL
+                .into_iter()
+                .zip(paper.values())
+                .map(|(name, value)| (name.to_owned(), value))
+                .collect(),
+        )
+    }
+}
+
 /// A whole study as written in its TOML config.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StudyConfig {
     /// Name.
     pub study: StudyInfo,
+    /// The control and noise factors, by name.
+    pub factors: FactorsConfig,
+    /// The response optimised and its goal.
+    pub objective: ObjectiveConfig,
     /// The vehicle.
     pub vehicle: VehicleParams,
     /// Solver, track, curve and ride-index settings shared by every run.
     pub settings: SimSettings,
-    /// The suspension the study starts from (Table 1).
-    pub initial: Suspension,
+    /// The design the study starts from, by control factor (Table 1). On
+    /// the built-in model it may also set suspension parameters that are
+    /// not factors; a control factor it leaves out starts from the
+    /// vehicle's value.
+    pub initial: InitialDesign,
+    /// The built-in model's running condition where it is not a factor.
+    pub condition: ConditionConfig,
     /// Training design and hold-out set.
     pub training: TrainingConfig,
     /// Crossed robust design.
@@ -477,23 +636,6 @@ pub enum ParamSet {
     Candidate(usize),
 }
 
-/// Which noise factor a sweep varies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SweepVariable {
-    /// Running speed.
-    Speed,
-    /// Curve radius.
-    Radius,
-    /// Passenger load.
-    Load,
-}
-
-impl SweepVariable {
-    /// All variables, in report order.
-    pub const ALL: [SweepVariable; 3] = [Self::Speed, Self::Radius, Self::Load];
-}
-
 impl std::fmt::Display for ParamSet {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -530,14 +672,7 @@ impl std::fmt::Display for Stage {
                 set,
                 variable,
                 index,
-            } => {
-                let name = match variable {
-                    SweepVariable::Speed => "speed",
-                    SweepVariable::Radius => "radius",
-                    SweepVariable::Load => "load",
-                };
-                write!(f, "{name} sweep, point {} of {set}", index + 1)
-            }
+            } => write!(f, "{variable} sweep, point {} of {set}", index + 1),
         }
     }
 }
@@ -588,8 +723,8 @@ pub enum Stage {
     Sweep {
         /// Parameter set.
         set: ParamSet,
-        /// Swept variable.
-        variable: SweepVariable,
+        /// The swept noise factor's short name.
+        variable: FactorName,
         /// Point of the sweep (0-based).
         index: usize,
     },
@@ -602,7 +737,11 @@ pub struct Job {
     pub id: u64,
     /// What the job is for.
     pub stage: Stage,
-    /// The complete simulation request.
+    /// Every factor's value, control factors first (see [`FactorSpace`]):
+    /// the surrogate's input.
+    pub point: Vec<f64>,
+    /// The complete simulation request: the study's base case with the
+    /// factors written in.
     pub case: SimulationCase,
 }
 
@@ -611,8 +750,8 @@ pub struct Job {
 pub struct Candidate {
     /// Short name, e.g. "best-run" or "main-effects".
     pub name: String,
-    /// The suspension.
-    pub suspension: Suspension,
+    /// The control factors' values, in study order.
+    pub control: Vec<f64>,
 }
 
 /// The robust-design decision: the candidates phase two validates.
@@ -639,7 +778,7 @@ pub struct PhaseTwo {
 pub struct MonteCarloJobs {
     first_id: u64,
     samples: usize,
-    sets: Vec<(ParamSet, Suspension)>,
+    sets: Vec<(ParamSet, Vec<f64>)>,
 }
 
 impl MonteCarloJobs {
@@ -659,7 +798,7 @@ impl MonteCarloJobs {
     }
 
     /// The parameter set and sample of job `id`.
-    fn locate(&self, id: u64) -> Option<(&(ParamSet, Suspension), usize)> {
+    fn locate(&self, id: u64) -> Option<(&(ParamSet, Vec<f64>), usize)> {
         let index = usize::try_from(id.checked_sub(self.first_id)?).ok()?;
         if index >= self.len() {
             return None;
@@ -669,17 +808,19 @@ impl MonteCarloJobs {
 
     /// What job `id` is for, without making its case.
     pub fn stage(&self, id: u64) -> Option<Stage> {
-        let (&(set, _), sample) = self.locate(id)?;
-        Some(Stage::MonteCarlo { set, sample })
+        let ((set, _), sample) = self.locate(id)?;
+        Some(Stage::MonteCarlo { set: *set, sample })
     }
 
     /// Job `id` of the stage, made now.
     pub fn job(&self, plan: &StudyPlan, id: u64) -> Option<Job> {
-        let (&(set, suspension), sample) = self.locate(id)?;
+        let ((set, control), sample) = self.locate(id)?;
+        let (point, case) = plan.montecarlo_case(control, sample)?;
         Some(Job {
             id,
-            stage: Stage::MonteCarlo { set, sample },
-            case: plan.montecarlo_case(suspension, sample)?,
+            stage: Stage::MonteCarlo { set: *set, sample },
+            point,
+            case,
         })
     }
 }
@@ -726,16 +867,33 @@ pub struct StudyPlan {
     pub config: StudyConfig,
     /// The checked `[simulator]` section.
     pub simulator: Simulator,
+    space: FactorSpace,
+    parameters: Vec<Parameter>,
+    base: SimulationCase,
+    initial: Vec<f64>,
     training_levels: FactorLevels,
-    training: Design,
+    training: Option<Design>,
+    training_points: Vec<Vec<f64>>,
     holdout: Vec<Vec<f64>>,
     crossed: CrossedDesign,
-    extra_conditions: Vec<RunCondition>,
+    outer_columns: Vec<usize>,
+    extra_conditions: Vec<Vec<f64>>,
+    sweep_base: Vec<f64>,
+    sweeps: Vec<NoiseSweep>,
     montecarlo: Vec<MonteCarloSample>,
     constraints: Constraints,
+    objective: Objective,
     phase_one: Vec<Job>,
 }
 
+fn check_positive(field: &str, value: f64) -> Result<(), StudyError> {
+    if !(value.is_finite() && value > 0.0) {
+        return Err(invalid(field, format!("{value} must be positive")));
+    }
+    Ok(())
+}
+
+/// Checks a list of numbers: finite, distinct, and positive when asked.
 fn check_levels(field: &str, levels: &[f64], positive: bool) -> Result<(), StudyError> {
     if levels.is_empty() {
         return Err(invalid(field, "needs at least one level"));
@@ -755,83 +913,59 @@ fn check_levels(field: &str, levels: &[f64], positive: bool) -> Result<(), Study
     Ok(())
 }
 
-fn check_loads(field: &str, loads: &[Load]) -> Result<(), StudyError> {
-    if loads.is_empty() {
-        return Err(invalid(field, "needs at least one level"));
-    }
-    let distinct: BTreeSet<&str> = loads.iter().map(|load| load.name()).collect();
-    if distinct.len() != loads.len() {
-        return Err(invalid(field, "levels must be distinct"));
-    }
-    Ok(())
-}
-
-fn numeric_factor(name: &str, unit: &str, levels: &[f64]) -> Factor {
-    Factor {
-        name: name.to_owned(),
-        unit: unit.to_owned(),
-        levels: levels
-            .iter()
-            .map(|&value| Level { value, label: None })
-            .collect(),
+/// `point` with every load coordinate taken to the nearest load the
+/// simulator knows, so the surrogate sees the load that was simulated.
+fn snap_loads(factors: &[StudyFactor], point: &mut [f64]) {
+    for (factor, value) in factors.iter().zip(point.iter_mut()) {
+        if factor.is_load() {
+            *value = Load::nearest(*value).fraction();
+        }
     }
 }
 
-fn load_factor(levels: &[Load]) -> Factor {
-    Factor {
-        name: "load".to_owned(),
-        unit: "share of capacity".to_owned(),
-        levels: levels
-            .iter()
-            .map(|load| Level {
-                value: load.fraction(),
-                label: Some(load.name().to_owned()),
-            })
-            .collect(),
-    }
-}
-
-fn load_from_share(share: f64) -> Load {
-    // Load levels are categorical in the simulator; a continuous share (from
-    // a hypercube) maps to the nearest of the three.
-    if share < 0.25 {
-        Load::No
-    } else if share < 0.75 {
-        Load::Half
-    } else {
-        Load::Full
-    }
-}
-
-fn min_max(levels: &[f64]) -> (f64, f64) {
-    levels
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &value| {
-            (lo.min(value), hi.max(value))
-        })
-}
-
-fn load_box(levels: &[Load]) -> (f64, f64) {
-    let shares: Vec<f64> = levels.iter().map(|load| load.fraction()).collect();
-    min_max(&shares)
+/// Unit-cube coordinates mapped onto `bounds`.
+fn in_box(unit: &[f64], bounds: &[(f64, f64)]) -> Vec<f64> {
+    unit.iter()
+        .zip(bounds)
+        .map(|(u, (lo, hi))| lo + u * (hi - lo))
+        .collect()
 }
 
 impl StudyPlan {
     fn new(config: StudyConfig) -> Result<Self, StudyError> {
         let t = &config.training;
         let r = &config.robust;
-        t.levels.check("training.levels")?;
-        r.levels.check("robust.levels")?;
+        let simulator = config.simulator.check()?;
+        let space = FactorSpace::check(&config.factors, |name| {
+            railopt_simulator::parameters::parameter(name)
+                .map(|_| ())
+                .map_err(|error| match simulator {
+                    Simulator::Builtin => error.to_string(),
+                    Simulator::External(_) => format!(
+                        "the job protocol railopt-job/1 carries the built-in model's inputs only, and {error}"
+                    ),
+                })
+        })?;
+        let parameters = space
+            .all()
+            .iter()
+            .map(|f| railopt_simulator::parameters::parameter(&f.name))
+            .collect::<Result<Vec<_>, _>>()?;
+        let paper_factors = config.factors == FactorsConfig::default();
+        t.levels.check(
+            "training.levels",
+            &space,
+            t.levels == TrainingConfig::default().levels,
+        )?;
+        r.levels.check(
+            "robust.levels",
+            &space,
+            r.levels == RobustConfig::default().levels,
+        )?;
         if !(r.pool_below_percent.is_finite() && (0.0..100.0).contains(&r.pool_below_percent)) {
             return Err(invalid(
                 "robust.pool_below_percent",
                 "must be a share in [0, 100)",
-            ));
-        }
-        if config.settings.solver == SolverKind::Freq {
-            return Err(invalid(
-                "settings.solver",
-                "the frequency-domain solver handles straight track only, and every run of a study is in a curve; use \"hybrid\" or \"time\"",
             ));
         }
         if t.holdout_runs == 1 {
@@ -852,64 +986,89 @@ impl StudyPlan {
             },
             other => invalid("surrogate", other.to_string()),
         })?;
-        check_levels(
-            "sweeps.base_speed_kmh",
-            &[config.sweeps.base_speed_kmh],
-            true,
-        )?;
-        check_levels("sweeps.base_radius_m", &[config.sweeps.base_radius_m], true)?;
-        if !config.sweeps.speed_kmh.is_empty() {
-            check_levels("sweeps.speed_kmh", &config.sweeps.speed_kmh, true)?;
-        }
-        if !config.sweeps.radius_m.is_empty() {
-            check_levels("sweeps.radius_m", &config.sweeps.radius_m, true)?;
-        }
         if config.continuous.enabled && config.continuous.starts == 0 {
             return Err(invalid(
                 "continuous.starts",
                 "needs at least one starting point",
             ));
         }
+        let builtin = matches!(simulator, Simulator::Builtin);
+        let constraints = config.constraints.check(builtin)?;
+        let objective = config.objective.check(
+            r.goal,
+            builtin.then_some(&railopt_simulator::protocol::BUILTIN_OUTPUTS[..]),
+        )?;
 
-        let simulator = config.simulator.check()?;
-        let constraints = config
-            .constraints
-            .check(matches!(simulator, Simulator::Builtin))?;
-
-        // One full check of a representative case catches bad vehicle or
-        // settings values before anything runs; every job reuses them.
-        let probe = SimulationCase {
-            vehicle: config.vehicle.clone(),
-            suspension: config.initial,
-            condition: RunCondition {
-                speed_kmh: config.sweeps.base_speed_kmh,
-                load: config.sweeps.base_load,
-                radius_m: Some(config.sweeps.base_radius_m),
-            },
-            settings: config.settings.clone(),
-        };
-        probe.check()?;
+        let base = base_case(&config)?;
+        let initial = initial_design(&config, &space, &parameters, &base)?;
+        let in_curve = space.position("radius_m").is_some() || config.condition.radius_m.is_some();
+        if config.settings.solver == SolverKind::Freq && in_curve {
+            return Err(invalid(
+                "settings.solver",
+                "the frequency-domain solver handles straight track only, and this study runs in curves; use \"hybrid\" or \"time\"",
+            ));
+        }
+        let (sweep_base, sweeps) = resolve_sweeps(&config, &space)?;
 
         let training_levels = match t.span {
             TrainingSpan::Table => t.levels.clone(),
             TrainingSpan::RobustBox => r.levels.spanning(),
         };
-        let training = design_on(
-            "training.array",
-            &t.array,
-            training_levels.surrogate_factors(),
-        )?;
+        let (training, training_points) = match t.design {
+            TrainingDesign::Array => {
+                let design = design_on(
+                    "training.array",
+                    &t.array,
+                    training_levels.design_factors(space.all()),
+                )?;
+                let points = (0..design.runs().len())
+                    .map(|run| design.values(run))
+                    .collect();
+                (Some(design), points)
+            }
+            TrainingDesign::Lhs => {
+                // An RBF with its linear tail needs more points than
+                // factors; two more leave something to fit.
+                if t.runs < space.len() + 2 {
+                    return Err(invalid(
+                        "training.runs",
+                        format!(
+                            "a hypercube of {} points for {} factors; it needs at least {}",
+                            t.runs,
+                            space.len(),
+                            space.len() + 2
+                        ),
+                    ));
+                }
+                let bounds = training_levels.bounds(space.all());
+                let points = railopt_doe::lhs::maximin_lhs(t.runs, space.len(), t.seed, 64)?
+                    .iter()
+                    .map(|unit| {
+                        let mut point = in_box(unit, &bounds);
+                        snap_loads(space.all(), &mut point);
+                        point
+                    })
+                    .collect();
+                (None, points)
+            }
+        };
+        let outer_columns =
+            outer_columns(r, &space, paper_factors || config.factors.has_paper_noise())?;
+        let outer_factors: Vec<StudyFactor> = outer_columns
+            .iter()
+            .map(|&k| space.noise()[k].clone())
+            .collect();
         let crossed = CrossedDesign::new(
             design_on(
                 "robust.inner_array",
                 &r.inner_array,
-                r.levels.control_factors(),
+                r.levels.design_factors(space.control()),
             )?
             .with_centred_dummies()?,
             design_on(
                 "robust.outer_array",
                 &r.outer_array,
-                r.levels.noise_factors(),
+                r.levels.design_factors(&outer_factors),
             )?
             .with_centred_dummies()?,
         )?;
@@ -917,93 +1076,151 @@ impl StudyPlan {
         let holdout = if t.holdout_runs == 0 {
             Vec::new()
         } else {
-            railopt_doe::lhs::maximin_lhs(
-                t.holdout_runs,
-                SURROGATE_FACTORS.len(),
-                t.holdout_seed,
-                64,
-            )?
+            railopt_doe::lhs::maximin_lhs(t.holdout_runs, space.len(), t.holdout_seed, 64)?
         };
         let extra_conditions = if config.validation.extra_conditions == 0 {
             Vec::new()
         } else {
             let unit = railopt_doe::lhs::maximin_lhs(
                 config.validation.extra_conditions,
-                3,
+                space.noise().len(),
                 config.validation.extra_seed,
                 64,
             )?;
-            let bounds = r.levels.bounds();
-            let at = |dim: usize, u: f64| bounds[dim].0 + u * (bounds[dim].1 - bounds[dim].0);
+            let bounds = r.levels.bounds(space.noise());
             unit.iter()
-                .map(|u| RunCondition {
-                    speed_kmh: at(4, u[0]),
-                    load: load_from_share(at(LOAD_DIM, u[1])),
-                    radius_m: Some(at(6, u[2])),
+                .map(|u| {
+                    let mut noise = in_box(u, &bounds);
+                    snap_loads(space.noise(), &mut noise);
+                    noise
                 })
                 .collect()
         };
 
-        let montecarlo = config.montecarlo.samples(config.settings.track.seed)?;
+        let montecarlo =
+            config
+                .montecarlo
+                .samples(config.settings.track.seed, &space, &r.levels)?;
 
         let mut plan = Self {
             config,
             simulator,
+            space,
+            parameters,
+            base,
+            initial,
             training_levels,
             training,
+            training_points,
             holdout,
             crossed,
+            outer_columns,
             extra_conditions,
+            sweep_base,
+            sweeps,
             montecarlo,
             constraints,
+            objective,
             phase_one: Vec::new(),
         };
-        plan.phase_one = plan.build_phase_one();
+        plan.check_every_level()?;
+        plan.phase_one = plan.build_phase_one()?;
         Ok(plan)
     }
 
-    /// The simulation of `suspension` at `condition` with the study's
-    /// vehicle and settings.
-    pub fn case(&self, suspension: Suspension, condition: RunCondition) -> SimulationCase {
-        SimulationCase {
-            vehicle: self.config.vehicle.clone(),
-            suspension,
-            condition,
-            settings: self.config.settings.clone(),
+    /// One full check of the initial design at the sweeps' base condition,
+    /// and of every level of every factor written into it, catches a bad
+    /// vehicle, setting or level before anything runs.
+    fn check_every_level(&self) -> Result<(), StudyError> {
+        let probe = [self.initial.clone(), self.sweep_base.clone()].concat();
+        self.case_at(&probe)?.check()?;
+        for (section, levels) in [
+            ("training.levels", &self.training_levels),
+            ("robust.levels", &self.config.robust.levels),
+        ] {
+            for (k, factor) in self.space.all().iter().enumerate() {
+                for value in levels
+                    .get(&factor.name)
+                    .map(Levels::numbers)
+                    .unwrap_or_default()
+                {
+                    let mut point = probe.clone();
+                    point[k] = value;
+                    let field = format!("{section}.{}", factor.name);
+                    self.case_at(&point)
+                        .and_then(|case| case.check().map_err(StudyError::from))
+                        .map_err(|error| invalid(&field, format!("level {value}: {error}")))?;
+                }
+            }
         }
+        Ok(())
     }
 
-    /// The suspension and condition of a surrogate point
-    /// `[kpz, cpz, ksz, csz, speed, load share, radius]`.
-    pub fn point_case(&self, point: &[f64]) -> (Suspension, RunCondition) {
-        let get = |k: usize| point.get(k).copied().unwrap_or(f64::NAN);
-        (
-            Suspension::from_slice(point),
-            RunCondition {
-                speed_kmh: get(4),
-                load: load_from_share(get(LOAD_DIM)),
-                radius_m: Some(get(6)),
-            },
+    /// The study's factors.
+    pub fn factors(&self) -> &FactorSpace {
+        &self.space
+    }
+
+    /// The simulation at `point` (every factor's value, control factors
+    /// first): the base case with each factor written in.
+    pub fn case_at(&self, point: &[f64]) -> Result<SimulationCase, StudyError> {
+        if point.len() != self.parameters.len() {
+            return Err(StudyError::Decision {
+                reason: format!(
+                    "a point of this study has {} values, not {}",
+                    self.parameters.len(),
+                    point.len()
+                ),
+            });
+        }
+        let mut case = self.base.clone();
+        for (parameter, &value) in self.parameters.iter().zip(point) {
+            parameter.set(&mut case, value)?;
+        }
+        Ok(case)
+    }
+
+    /// The point of `control` values at `noise` values.
+    pub fn point(&self, control: &[f64], noise: &[f64]) -> Vec<f64> {
+        [control, noise].concat()
+    }
+
+    /// The initial design's control values.
+    pub fn initial_control(&self) -> &[f64] {
+        &self.initial
+    }
+
+    /// Control values by name, the form results write.
+    pub fn control_values(&self, control: &[f64]) -> FactorValues {
+        FactorSpace::named(self.space.control(), control)
+    }
+
+    /// Noise values by name, the form results write.
+    pub fn noise_values(&self, noise: &[f64]) -> FactorValues {
+        FactorSpace::named(self.space.noise(), noise)
+    }
+
+    /// Every factor's value by name: a journal line's `factors`.
+    pub fn point_values(&self, point: &[f64]) -> FactorValues {
+        FactorSpace::named(self.space.all(), point)
+    }
+
+    /// The training design's orthogonal array; `None` for a hypercube.
+    pub fn training_design(&self) -> Option<&Design> {
+        self.training.as_ref()
+    }
+
+    /// The training design as a report names it.
+    pub fn training_design_name(&self) -> String {
+        self.training.as_ref().map_or_else(
+            || "maximin Latin hypercube".to_owned(),
+            |design| design.array_name().to_owned(),
         )
     }
 
-    /// The surrogate input of a simulation:
-    /// `[kpz, cpz, ksz, csz, speed, load share, radius]` (see
-    /// [`SURROGATE_FACTORS`]).
-    pub fn surrogate_point(&self, case: &SimulationCase) -> Vec<f64> {
-        let c = &case.condition;
-        let mut point = case.suspension.values().to_vec();
-        point.extend([
-            c.speed_kmh,
-            c.load.fraction(),
-            c.radius_m.unwrap_or(f64::INFINITY),
-        ]);
-        point
-    }
-
-    /// The training design.
-    pub fn training_design(&self) -> &Design {
-        &self.training
+    /// The training points, in run order.
+    pub fn training_points(&self) -> &[Vec<f64>] {
+        &self.training_points
     }
 
     /// The crossed robust design.
@@ -1011,60 +1228,64 @@ impl StudyPlan {
         &self.crossed
     }
 
-    /// The box the surrogate is trained on, per surrogate dimension: the
-    /// extreme levels of the training design.
+    /// The box the surrogate is trained on, per factor: the extreme levels
+    /// of the training design.
     pub fn training_box(&self) -> Vec<(f64, f64)> {
-        self.training_levels.bounds()
+        self.training_levels.bounds(self.space.all())
     }
 
-    /// The box of the robust design, per surrogate dimension.
+    /// The box of the robust design, per factor.
     pub fn robust_box(&self) -> Vec<(f64, f64)> {
-        self.config.robust.levels.bounds()
+        self.config.robust.levels.bounds(self.space.all())
     }
 
-    /// The suspension of inner run `run` of the crossed design.
-    pub fn inner_suspension(&self, run: usize) -> Suspension {
-        Suspension::from_slice(&self.crossed.inner.values(run))
+    /// The control values of inner run `run` of the crossed design.
+    pub fn inner_control(&self, run: usize) -> Vec<f64> {
+        self.crossed.inner.values(run)
     }
 
-    /// The suspension at 0-based levels of the four control factors of the
+    /// The control values at 0-based levels of the control factors of the
     /// crossed design (which need not be a run of the inner array).
-    pub fn suspension_at_levels(&self, levels: &[usize]) -> Result<Suspension, StudyError> {
-        self.config
-            .robust
-            .levels
-            .suspension_at(levels)
-            .ok_or_else(|| StudyError::Decision {
-                reason: format!(
-                    "control-factor levels {levels:?} are not levels of the robust design"
-                ),
-            })
-    }
-
-    /// The running conditions of the outer array, in run order (S1..S16 of
-    /// the paper's Table 7).
-    pub fn outer_conditions(&self) -> Vec<RunCondition> {
-        let loads = &self.config.robust.levels.load;
-        (0..self.crossed.outer.runs().len())
-            .map(|run| {
-                let codes = &self.crossed.outer.runs()[run];
-                let values = self.crossed.outer.values(run);
-                let load = codes
-                    .first()
-                    .and_then(|&code| loads.get(code))
-                    .copied()
-                    .unwrap_or(Load::No);
-                RunCondition {
-                    speed_kmh: values.get(1).copied().unwrap_or(f64::NAN),
-                    load,
-                    radius_m: Some(values.get(2).copied().unwrap_or(f64::NAN)),
-                }
+    pub fn control_at_levels(&self, levels: &[usize]) -> Result<Vec<f64>, StudyError> {
+        let refuse = || StudyError::Decision {
+            reason: format!("control-factor levels {levels:?} are not levels of the robust design"),
+        };
+        if levels.len() != self.space.control().len() {
+            return Err(refuse());
+        }
+        self.space
+            .control()
+            .iter()
+            .zip(levels)
+            .map(|(factor, &level)| {
+                self.config
+                    .robust
+                    .levels
+                    .get(&factor.name)
+                    .and_then(|list| list.numbers().get(level).copied())
+                    .ok_or_else(refuse)
             })
             .collect()
     }
 
-    /// The second validation set.
-    pub fn extra_conditions(&self) -> &[RunCondition] {
+    /// The noise values of the outer array's runs, in run order (S1..S16
+    /// of the paper's Table 7), in the order of the noise factors.
+    pub fn outer_conditions(&self) -> Vec<Vec<f64>> {
+        let width = self.space.noise().len();
+        (0..self.crossed.outer.runs().len())
+            .map(|run| {
+                let columns = self.crossed.outer.values(run);
+                let mut noise = vec![f64::NAN; width];
+                for (&k, value) in self.outer_columns.iter().zip(columns) {
+                    noise[k] = value;
+                }
+                noise
+            })
+            .collect()
+    }
+
+    /// The second validation set's noise values.
+    pub fn extra_conditions(&self) -> &[Vec<f64>] {
         &self.extra_conditions
     }
 
@@ -1074,126 +1295,102 @@ impl StudyPlan {
         self.holdout
             .iter()
             .map(|unit| {
-                let mut point: Vec<f64> = unit
-                    .iter()
-                    .zip(&bounds)
-                    .map(|(u, (lo, hi))| lo + u * (hi - lo))
-                    .collect();
-                // The simulator knows three loads; snap the share so the
-                // surrogate sees the load that was simulated.
-                if let Some(share) = point.get_mut(5) {
-                    *share = load_from_share(*share).fraction();
-                }
+                let mut point = in_box(unit, &bounds);
+                snap_loads(self.space.all(), &mut point);
                 point
             })
             .collect()
     }
 
-    /// The running conditions of a noise sweep, in sweep order.
-    pub fn sweep_conditions(&self, variable: SweepVariable) -> Vec<RunCondition> {
-        let s = &self.config.sweeps;
-        let base = RunCondition {
-            speed_kmh: s.base_speed_kmh,
-            load: s.base_load,
-            radius_m: Some(s.base_radius_m),
-        };
-        match variable {
-            SweepVariable::Speed => s
-                .speed_kmh
-                .iter()
-                .map(|&speed_kmh| RunCondition { speed_kmh, ..base })
-                .collect(),
-            SweepVariable::Radius => s
-                .radius_m
-                .iter()
-                .map(|&radius| RunCondition {
-                    radius_m: Some(radius),
-                    ..base
-                })
-                .collect(),
-            SweepVariable::Load => s
-                .load
-                .iter()
-                .map(|&load| RunCondition { load, ..base })
-                .collect(),
-        }
+    /// The noise sweeps, in run order.
+    pub fn sweeps(&self) -> &[NoiseSweep] {
+        &self.sweeps
     }
 
-    fn build_phase_one(&self) -> Vec<Job> {
-        let mut jobs = Vec::new();
-        let mut push = |stage: Stage, case: SimulationCase| {
-            let id = jobs.len() as u64;
-            jobs.push(Job { id, stage, case });
-        };
-        for run in 0..self.training.runs().len() {
-            let point = self.training.values(run);
-            let (suspension, condition) = self.point_case(&point);
-            // The design's load value is the share; take the labelled level.
-            let condition = RunCondition {
-                load: self.training_load(run).unwrap_or(condition.load),
-                ..condition
-            };
-            push(Stage::Training { run }, self.case(suspension, condition));
+    /// The sweeps' base condition.
+    pub fn sweep_base(&self) -> &[f64] {
+        &self.sweep_base
+    }
+
+    /// The noise values of sweep `sweep`, in sweep order.
+    pub fn sweep_conditions(&self, sweep: &NoiseSweep) -> Vec<Vec<f64>> {
+        sweep
+            .values
+            .iter()
+            .map(|&value| {
+                let mut noise = self.sweep_base.clone();
+                noise[sweep.noise_index] = value;
+                noise
+            })
+            .collect()
+    }
+
+    fn make_job(&self, id: u64, stage: Stage, point: Vec<f64>) -> Result<Job, StudyError> {
+        let case = self.case_at(&point)?;
+        Ok(Job {
+            id,
+            stage,
+            point,
+            case,
+        })
+    }
+
+    fn build_phase_one(&self) -> Result<Vec<Job>, StudyError> {
+        let mut points = Vec::new();
+        for (run, point) in self.training_points.iter().enumerate() {
+            points.push((Stage::Training { run }, point.clone()));
         }
-        for (run, point) in self.holdout_points().iter().enumerate() {
-            let (suspension, condition) = self.point_case(point);
-            push(Stage::Holdout { run }, self.case(suspension, condition));
+        for (run, point) in self.holdout_points().into_iter().enumerate() {
+            points.push((Stage::Holdout { run }, point));
         }
         let outer = self.outer_conditions();
         if self.config.robust.truth_check {
             for inner in 0..self.crossed.inner.runs().len() {
-                let suspension = self.inner_suspension(inner);
-                for (k, condition) in outer.iter().enumerate() {
-                    push(
+                let control = self.inner_control(inner);
+                for (k, noise) in outer.iter().enumerate() {
+                    points.push((
                         Stage::Truth { inner, outer: k },
-                        self.case(suspension, *condition),
-                    );
+                        self.point(&control, noise),
+                    ));
                 }
             }
         }
-        for job in self.validation_jobs(ParamSet::Initial, self.config.initial) {
-            push(job.0, job.1);
-        }
-        jobs
+        points.extend(self.validation_points(ParamSet::Initial, &self.initial));
+        points
+            .into_iter()
+            .enumerate()
+            .map(|(id, (stage, point))| self.make_job(id as u64, stage, point))
+            .collect()
     }
 
-    fn training_load(&self, run: usize) -> Option<Load> {
-        let code = *self.training.runs().get(run)?.get(LOAD_DIM)?;
-        self.training_levels.load.get(code).copied()
-    }
-
-    fn validation_jobs(
-        &self,
-        set: ParamSet,
-        suspension: Suspension,
-    ) -> Vec<(Stage, SimulationCase)> {
-        let mut jobs = Vec::new();
-        for (condition, run) in self.outer_conditions().into_iter().enumerate() {
-            jobs.push((
+    fn validation_points(&self, set: ParamSet, control: &[f64]) -> Vec<(Stage, Vec<f64>)> {
+        let mut points = Vec::new();
+        for (condition, noise) in self.outer_conditions().iter().enumerate() {
+            points.push((
                 Stage::Validation { set, condition },
-                self.case(suspension, run),
+                self.point(control, noise),
             ));
         }
-        for (condition, run) in self.extra_conditions.iter().enumerate() {
-            jobs.push((Stage::Extra { set, condition }, self.case(suspension, *run)));
+        for (condition, noise) in self.extra_conditions.iter().enumerate() {
+            points.push((Stage::Extra { set, condition }, self.point(control, noise)));
         }
-        for variable in SweepVariable::ALL {
-            for (index, run) in self.sweep_conditions(variable).into_iter().enumerate() {
-                jobs.push((
+        for sweep in &self.sweeps {
+            for (index, noise) in self.sweep_conditions(sweep).iter().enumerate() {
+                points.push((
                     Stage::Sweep {
                         set,
-                        variable,
+                        variable: sweep.variable,
                         index,
                     },
-                    self.case(suspension, run),
+                    self.point(control, noise),
                 ));
             }
         }
-        jobs
+        points
     }
 
     /// Jobs that need nothing but the config: training, hold-out, truth
-    /// check and the initial suspension's validation runs.
+    /// check and the initial design's validation runs.
     pub fn phase_one(&self) -> Vec<Job> {
         self.phase_one.clone()
     }
@@ -1212,32 +1409,35 @@ impl StudyPlan {
         let mut validation = Vec::new();
         let mut id = self.phase_one.len() as u64;
         for (k, candidate) in decision.candidates.iter().enumerate() {
-            let s = candidate.suspension;
-            for value in s.values() {
-                if !(value.is_finite() && value > 0.0) {
-                    return Err(StudyError::Decision {
-                        reason: format!(
-                            "candidate `{}` has a non-positive or non-finite parameter",
-                            candidate.name
-                        ),
-                    });
-                }
+            let control = &candidate.control;
+            let refuse = |reason: String| StudyError::Decision {
+                reason: format!("candidate `{}`: {reason}", candidate.name),
+            };
+            if control.len() != self.space.control().len() {
+                return Err(refuse(format!(
+                    "{} control values for {} control factors",
+                    control.len(),
+                    self.space.control().len()
+                )));
             }
-            for (stage, case) in self.validation_jobs(ParamSet::Candidate(k), s) {
-                validation.push(Job { id, stage, case });
+            self.case_at(&[control.as_slice(), &self.sweep_base].concat())
+                .and_then(|case| case.check().map_err(StudyError::from))
+                .map_err(|error| refuse(error.to_string()))?;
+            for (stage, point) in self.validation_points(ParamSet::Candidate(k), control) {
+                validation.push(self.make_job(id, stage, point)?);
                 id += 1;
             }
         }
         // The Monte Carlo stage comes last and holds every set, the initial
-        // suspension too: all sets then run while the same workers are busy,
+        // design too: all sets then run while the same workers are busy,
         // and the stage's progress is one stretch.
-        let sets = std::iter::once((ParamSet::Initial, self.config.initial))
+        let sets = std::iter::once((ParamSet::Initial, self.initial.clone()))
             .chain(
                 decision
                     .candidates
                     .iter()
                     .enumerate()
-                    .map(|(k, candidate)| (ParamSet::Candidate(k), candidate.suspension)),
+                    .map(|(k, candidate)| (ParamSet::Candidate(k), candidate.control.clone())),
             )
             .collect();
         Ok(PhaseTwo {
@@ -1255,18 +1455,24 @@ impl StudyPlan {
         &self.montecarlo
     }
 
-    /// `suspension` at Monte Carlo sample `sample`, on the sample's track.
-    fn montecarlo_case(&self, suspension: Suspension, sample: usize) -> Option<SimulationCase> {
+    /// `control` at Monte Carlo sample `sample`, on the sample's track.
+    fn montecarlo_case(
+        &self,
+        control: &[f64],
+        sample: usize,
+    ) -> Option<(Vec<f64>, SimulationCase)> {
         let drawn = self.montecarlo.get(sample)?;
-        let mut case = self.case(suspension, drawn.condition);
+        let point = self.point(control, &drawn.noise);
+        let mut case = self.case_at(&point).ok()?;
         case.settings.track.seed = drawn.track_seed;
-        Some(case)
+        Some((point, case))
     }
 
     /// Number of phase-two jobs per candidate.
     pub fn jobs_per_candidate(&self) -> usize {
-        self.validation_jobs(ParamSet::Initial, self.config.initial)
-            .len()
+        self.outer_conditions().len()
+            + self.extra_conditions.len()
+            + self.sweeps.iter().map(|s| s.values.len()).sum::<usize>()
     }
 
     /// Candidates a decision names unless some coincide: the best inner
@@ -1284,7 +1490,7 @@ impl StudyPlan {
 
     /// Phase two's jobs for a decision of `candidates` candidates: their
     /// validation runs, and the Monte Carlo stage for them and the initial
-    /// suspension.
+    /// design.
     pub fn phase_two_jobs(&self, candidates: usize) -> usize {
         candidates * self.jobs_per_candidate() + (candidates + 1) * self.montecarlo.len()
     }
@@ -1319,20 +1525,15 @@ impl StudyPlan {
     pub fn fit_task(&self) -> FitTask {
         let points = |ids: Vec<u64>| -> Vec<(u64, Vec<f64>)> {
             ids.into_iter()
-                .filter_map(|id| {
-                    self.job(id)
-                        .map(|job| (id, self.surrogate_point(&job.case)))
-                })
+                .filter_map(|id| self.job(id).map(|job| (id, job.point.clone())))
                 .collect()
         };
         FitTask {
             fit: points(self.fit_job_ids()),
             holdout: points(self.holdout_job_ids()),
             bounds: self.training_box(),
-            names: SURROGATE_FACTORS
-                .iter()
-                .map(|name| (*name).to_owned())
-                .collect(),
+            names: self.space.short_names(),
+            response: self.objective.output.clone(),
             outputs: self.constraints.outputs(),
             options: self.config.surrogate.clone(),
         }
@@ -1342,6 +1543,236 @@ impl StudyPlan {
     pub fn constraints(&self) -> &Constraints {
         &self.constraints
     }
+
+    /// The checked objective: the response optimised and its goal.
+    pub fn objective(&self) -> &Objective {
+        &self.objective
+    }
+
+    /// Every output a result must report: the objective's and the limits'.
+    pub fn required_outputs(&self) -> Vec<String> {
+        let mut outputs = vec![self.objective.output.clone()];
+        for output in self.constraints.outputs() {
+            if !outputs.contains(&output) {
+                outputs.push(output);
+            }
+        }
+        outputs
+    }
+}
+
+/// The built-in model's case the factors are written into: the vehicle,
+/// the suspension of `[initial]`, the condition of `[condition]` and the
+/// settings.
+fn base_case(config: &StudyConfig) -> Result<SimulationCase, StudyError> {
+    let c = &config.condition;
+    check_positive("condition.speed_kmh", c.speed_kmh)?;
+    if let Some(radius) = c.radius_m {
+        check_positive("condition.radius_m", radius)?;
+    }
+    let mut case = SimulationCase {
+        vehicle: config.vehicle.clone(),
+        suspension: Suspension::default(),
+        condition: RunCondition {
+            speed_kmh: c.speed_kmh,
+            load: c.load,
+            radius_m: c.radius_m,
+        },
+        settings: config.settings.clone(),
+    };
+    for (name, &value) in &config.initial.0 {
+        if PAPER_CONTROL.contains(&name.as_str()) {
+            railopt_simulator::parameters::parameter(name)?.set(&mut case, value)?;
+        }
+    }
+    Ok(case)
+}
+
+/// The initial design's control values: `[initial]`'s, and on the built-in
+/// model the base case's value of a control factor it leaves out.
+fn initial_design(
+    config: &StudyConfig,
+    space: &FactorSpace,
+    parameters: &[Parameter],
+    base: &SimulationCase,
+) -> Result<Vec<f64>, StudyError> {
+    let builtin = matches!(config.simulator.check()?, Simulator::Builtin);
+    for name in config.initial.0.keys() {
+        let known = space.control().iter().any(|f| &f.name == name)
+            || (builtin && PAPER_CONTROL.contains(&name.as_str()));
+        if !known {
+            return Err(invalid(
+                &format!("initial.{name}"),
+                format!(
+                    "`{name}` is not a control factor of the study; they are {}",
+                    names_of(space.control())
+                ),
+            ));
+        }
+    }
+    space
+        .control()
+        .iter()
+        .zip(parameters)
+        .map(|(factor, parameter)| {
+            let field = format!("initial.{}", factor.name);
+            match config.initial.0.get(&factor.name) {
+                Some(&value) if value.is_finite() => Ok(value),
+                Some(&value) => Err(invalid(&field, format!("{value} is not finite"))),
+                None if builtin => Ok(parameter.get(base)),
+                None => Err(invalid(
+                    &field,
+                    "every control factor needs its initial value",
+                )),
+            }
+        })
+        .collect()
+}
+
+/// The outer array's columns as positions among the noise factors.
+fn outer_columns(
+    robust: &RobustConfig,
+    space: &FactorSpace,
+    paper_noise: bool,
+) -> Result<Vec<usize>, StudyError> {
+    let field = "robust.outer_columns";
+    let names: Vec<String> = match &robust.outer_columns {
+        Some(names) => names.clone(),
+        None if paper_noise => PAPER_OUTER_COLUMNS.map(str::to_owned).to_vec(),
+        None => space.noise().iter().map(|f| f.name.clone()).collect(),
+    };
+    let mut columns = Vec::new();
+    for name in &names {
+        let k = space
+            .noise()
+            .iter()
+            .position(|f| &f.name == name)
+            .ok_or_else(|| {
+                invalid(
+                    field,
+                    format!(
+                        "`{name}` is not a noise factor; they are {}",
+                        names_of(space.noise())
+                    ),
+                )
+            })?;
+        if columns.contains(&k) {
+            return Err(invalid(field, format!("`{name}` is listed twice")));
+        }
+        columns.push(k);
+    }
+    if columns.len() != space.noise().len() {
+        return Err(invalid(field, "must list every noise factor once"));
+    }
+    Ok(columns)
+}
+
+/// The sweeps' base condition and the sweeps (see [`SweepConfig`]).
+fn resolve_sweeps(
+    config: &StudyConfig,
+    space: &FactorSpace,
+) -> Result<(Vec<f64>, Vec<NoiseSweep>), StudyError> {
+    let s = &config.sweeps;
+    let robust = &config.robust.levels;
+    let noise = space.noise();
+    let general = !s.base.0.is_empty() || !s.levels.is_empty();
+    let noise_index = |name: &str| noise.iter().position(|f| f.name == name);
+    if general || !config.factors.has_paper_noise() {
+        if !s.paper_fields_untouched() {
+            return Err(invalid(
+                "sweeps",
+                if general {
+                    "write either the paper's fields (base_speed_kmh, speed_kmh, …) or base and levels, not both"
+                } else {
+                    "the fields base_speed_kmh, speed_kmh, radius_m and load sweep the paper's noise factors; this study's are swept by sweeps.base and sweeps.levels"
+                },
+            ));
+        }
+        let mut base: Vec<f64> = noise.iter().map(|f| robust.middle(f)).collect();
+        for (name, value) in &s.base.0 {
+            let k = noise_index(name).ok_or_else(|| {
+                invalid(
+                    &format!("sweeps.base.{name}"),
+                    format!("not a noise factor; they are {}", names_of(noise)),
+                )
+            })?;
+            if noise[k].is_load() != matches!(value, FactorValue::Load(_)) {
+                return Err(invalid(
+                    &format!("sweeps.base.{name}"),
+                    "a load is \"no\", \"half\" or \"full\", any other factor a number",
+                ));
+            }
+            base[k] = value.number();
+        }
+        if let Some(name) = s.levels.keys().find(|name| noise_index(name).is_none()) {
+            return Err(invalid(
+                &format!("sweeps.levels.{name}"),
+                format!("not a noise factor; they are {}", names_of(noise)),
+            ));
+        }
+        let mut sweeps = Vec::new();
+        for (k, factor) in noise.iter().enumerate() {
+            let values = if general {
+                match s.levels.get(&factor.name) {
+                    Some(levels) => {
+                        levels.check(&format!("sweeps.levels.{}", factor.name), factor)?;
+                        levels.numbers()
+                    }
+                    None => continue,
+                }
+            } else {
+                match robust.get(&factor.name) {
+                    Some(Levels::Loads(loads)) => loads.iter().map(|l| l.fraction()).collect(),
+                    Some(levels) => {
+                        let (lo, hi) = levels.bounds();
+                        (0..7)
+                            .map(|i| lo + (hi - lo) * f64::from(i) / 6.0)
+                            .collect()
+                    }
+                    None => continue,
+                }
+            };
+            sweeps.push(NoiseSweep {
+                variable: factor.short,
+                noise_index: k,
+                values,
+            });
+        }
+        return Ok((base, sweeps));
+    }
+    // The paper's form, in its order: speed, radius, load.
+    check_positive("sweeps.base_speed_kmh", s.base_speed_kmh)?;
+    check_positive("sweeps.base_radius_m", s.base_radius_m)?;
+    if !s.speed_kmh.is_empty() {
+        check_levels("sweeps.speed_kmh", &s.speed_kmh, true)?;
+    }
+    if !s.radius_m.is_empty() {
+        check_levels("sweeps.radius_m", &s.radius_m, true)?;
+    }
+    let mut base = vec![f64::NAN; noise.len()];
+    let mut sweeps = Vec::new();
+    let lists: [(&str, f64, Vec<f64>); 3] = [
+        ("speed_kmh", s.base_speed_kmh, s.speed_kmh.clone()),
+        ("radius_m", s.base_radius_m, s.radius_m.clone()),
+        (
+            "load",
+            s.base_load.fraction(),
+            s.load.iter().map(|l| l.fraction()).collect(),
+        ),
+    ];
+    for (name, base_value, values) in lists {
+        let k = noise_index(name)
+            .ok_or_else(|| invalid("sweeps", format!("no noise factor `{name}`")))?;
+        base[k] = base_value;
+        if !values.is_empty() {
+            sweeps.push(NoiseSweep {
+                variable: noise[k].short,
+                noise_index: k,
+                values,
+            });
+        }
+    }
+    Ok((base, sweeps))
 }
 
 /// The value of an array field that asks for the smallest fitting array.
@@ -1355,7 +1786,10 @@ pub const AUTO_ARRAY: &str = "auto";
 /// and the largest arrays there are.
 fn design_on(field: &str, array: &str, factors: Vec<Factor>) -> Result<Design, StudyError> {
     if array != AUTO_ARRAY {
-        return Ok(Design::new(factors, Some(array))?);
+        // Name the field: a level list that does not fit the array is the
+        // config's mistake, not the catalogue's.
+        return Design::new(factors, Some(array))
+            .map_err(|error| invalid(field, format!("\"{array}\": {error}")));
     }
     let described: Vec<String> = factors
         .iter()
@@ -1445,7 +1879,7 @@ mod tests {
         let candidates: Vec<Candidate> = (0..2)
             .map(|k| Candidate {
                 name: format!("c{k}"),
-                suspension: plan.inner_suspension(k),
+                control: plan.inner_control(k),
             })
             .collect();
         let two = plan
@@ -1458,14 +1892,18 @@ mod tests {
         let mut seen = std::collections::BTreeMap::new();
         for job in &jobs {
             if let Stage::MonteCarlo { set, sample } = job.stage {
-                let drawn = samples[sample];
-                assert_eq!(job.case.condition, drawn.condition);
+                let drawn = &samples[sample];
+                assert_eq!(job.point[4..], drawn.noise[..]);
+                assert_eq!(job.case.condition.speed_kmh, drawn.noise[0]);
+                assert_eq!(job.case.condition.load.fraction(), drawn.noise[1]);
+                assert_eq!(job.case.condition.radius_m, Some(drawn.noise[2]));
                 assert_eq!(job.case.settings.track.seed, drawn.track_seed);
-                let suspension = match set {
-                    ParamSet::Initial => plan.config.initial,
-                    ParamSet::Candidate(k) => plan.inner_suspension(k),
+                let control = match set {
+                    ParamSet::Initial => plan.initial_control().to_vec(),
+                    ParamSet::Candidate(k) => plan.inner_control(k),
                 };
-                assert_eq!(job.case.suspension, suspension);
+                assert_eq!(job.case.suspension.values()[..], control[..]);
+                assert_eq!(job.point[..4], control[..]);
                 *seen.entry(set).or_insert(0) += 1;
             }
         }
@@ -1480,11 +1918,11 @@ mod tests {
             candidates: vec![
                 Candidate {
                     name: "a".into(),
-                    suspension: plan.inner_suspension(0),
+                    control: plan.inner_control(0),
                 },
                 Candidate {
                     name: "b".into(),
-                    suspension: plan.inner_suspension(1),
+                    control: plan.inner_control(1),
                 },
             ],
         };
@@ -1542,10 +1980,9 @@ mod tests {
         let outer = plan.outer_conditions();
         assert_eq!(outer.len(), 16);
         let mut pairs = std::collections::BTreeMap::new();
-        for c in &outer {
-            *pairs
-                .entry((c.load.name(), c.radius_m.unwrap().to_bits()))
-                .or_insert(0) += 1;
+        for noise in &outer {
+            let (load, radius) = (noise[1], noise[2]);
+            *pairs.entry((load.to_bits(), radius.to_bits())).or_insert(0) += 1;
         }
         // Load has a dummy level: the repeated level pairs twice as often
         // with each radius as the others.
@@ -1594,21 +2031,30 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         type Edit = fn(&mut StudyConfig);
+        fn set(levels: &mut FactorLevels, name: &str, to: Levels) {
+            levels.0.insert(name.to_owned(), to);
+        }
         let cases: [(Edit, &str); 9] = [
             (
-                |c| c.training.levels.kpz_kn_per_m[1] = -1.0,
+                |c| {
+                    set(
+                        &mut c.training.levels,
+                        "kpz_kn_per_m",
+                        numbers(&[800.0, -1.0, 1200.0]),
+                    )
+                },
                 "training.levels.kpz_kn_per_m",
             ),
             (
-                |c| c.robust.levels.speed_kmh.clear(),
+                |c| set(&mut c.robust.levels, "speed_kmh", numbers(&[])),
                 "robust.levels.speed_kmh",
             ),
             (
-                |c| c.robust.levels.radius_m[1] = 6000.0,
+                |c| set(&mut c.robust.levels, "radius_m", numbers(&[6000.0, 6000.0])),
                 "robust.levels.radius_m",
             ),
             (
-                |c| c.robust.levels.load = vec![Load::No, Load::No],
+                |c| set(&mut c.robust.levels, "load", loads(&[Load::No, Load::No])),
                 "robust.levels.load",
             ),
             (|c| c.settings.solver = SolverKind::Freq, "settings.solver"),

@@ -14,7 +14,7 @@ fn default_plan() -> StudyPlan {
 
 #[test]
 fn values_follow_the_level_tables() {
-    let d = default_plan().training_design().clone();
+    let d = default_plan().training_design().expect("an array").clone();
     assert_eq!(d.array_name(), "L27(3^13)");
     assert_eq!(d.run_count(), 27);
     // Run 1 is all level 1; run 27 of L27 columns 1–7 is 3 3 2 1 3 2 1.
@@ -51,15 +51,30 @@ fn crossed_design_has_256_combinations_and_a_half_load_dummy() {
 
 #[test]
 fn automatic_selection_for_the_paper_noise_factors_is_l16_4_5() {
-    let d =
-        Design::new(StudyConfig::default().robust.levels.noise_factors(), None).expect("design");
+    let d = Design::new(
+        StudyConfig::default()
+            .check()
+            .expect("valid")
+            .crossed_design()
+            .outer
+            .factors()
+            .to_vec(),
+        None,
+    )
+    .expect("design");
     assert_eq!(d.array_name(), "L16(4^5)");
     assert_eq!(d.level_counts(0), vec![8, 4, 4]);
 }
 
 #[test]
 fn scaling_covers_the_factor_box() {
-    let f = StudyConfig::default().robust.levels.control_factors();
+    let f = StudyConfig::default()
+        .check()
+        .expect("valid")
+        .crossed_design()
+        .inner
+        .factors()
+        .to_vec();
     let pts = scale_to_factors(&maximin_lhs(40, 4, 1, 3).expect("lhs"), &f).expect("scale");
     for p in &pts {
         assert!((700.0..1300.0).contains(&p[0]));
@@ -105,7 +120,7 @@ fn auto_arrays_are_the_smallest_of_the_catalogue_that_hold_the_levels() {
         .expect("auto arrays for the paper's levels");
     // Seven 3-level factors: L18 has seven 3-level columns (and a 2-level
     // one), so it wins over L27; the paper chose L27.
-    let training = plan.training_design();
+    let training = plan.training_design().expect("an array");
     assert_eq!(training.array_name(), "L18(2^1 3^7)");
     assert_eq!(training.run_count(), 18);
     // Independently: no catalogue array with fewer runs than L18 has seven

@@ -49,7 +49,7 @@ fn table3_is_l27_columns_1_to_7() {
         .collect();
     assert_eq!(ours, printed);
     // And the training design reproduces it factor by factor.
-    let d = default_plan().training_design().clone();
+    let d = default_plan().training_design().expect("an array").clone();
     let runs: Vec<Vec<usize>> = d
         .runs()
         .iter()
@@ -126,7 +126,13 @@ fn printed_outer_array_is_not_orthogonal_in_load_vs_radius_ours_is() {
 fn table4_levels_are_the_defaults() {
     let t = tables();
     let control = &t["table4_robust_levels"]["control"];
-    let f = StudyConfig::default().robust.levels.control_factors();
+    let f = StudyConfig::default()
+        .check()
+        .expect("valid")
+        .crossed_design()
+        .inner
+        .factors()
+        .to_vec();
     for (factor, key) in f.iter().zip([
         "kpz_kN_per_m",
         "cpz_kN_s_per_m",
@@ -143,7 +149,13 @@ fn table4_levels_are_the_defaults() {
         assert_eq!(ours, printed, "{}", factor.name);
     }
     let noise = &t["table4_robust_levels"]["noise"];
-    let n = StudyConfig::default().robust.levels.noise_factors();
+    let n = StudyConfig::default()
+        .check()
+        .expect("valid")
+        .crossed_design()
+        .outer
+        .factors()
+        .to_vec();
     let km: Vec<f64> = noise["curve_radius_km"]
         .as_array()
         .expect("radius")
@@ -172,7 +184,13 @@ fn table2_levels_are_the_training_defaults() {
     let printed = t["table2_training_levels"]["levels"]
         .as_array()
         .expect("levels");
-    let f = StudyConfig::default().training.levels.surrogate_factors();
+    let f = StudyConfig::default()
+        .check()
+        .expect("valid")
+        .training_design()
+        .expect("an array")
+        .factors()
+        .to_vec();
     assert_eq!(f.len(), printed.len());
     for (factor, lv) in f.iter().zip(printed) {
         for (level, p) in factor.levels.iter().zip(lv.as_array().expect("row")) {

@@ -126,7 +126,7 @@ pub enum FitError {
     /// A training or hold-out run did not report an output the task fits
     /// (a constrained output that the model does not give).
     #[error(
-        "job {job_id} did not report the output `{output}`, which the study's [constraints] limit; the model must report it, or its limit be removed"
+        "job {job_id} did not report the output `{output}`, which the study's [objective] or [constraints] name; the model must report it, or the study name another"
     )]
     MissingOutput {
         /// The job.

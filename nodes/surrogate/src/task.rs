@@ -26,6 +26,15 @@ pub struct FitTask {
     /// Outputs beside W that get a surrogate each, fitted like W's.
     #[serde(default)]
     pub outputs: Vec<String>,
+    /// The response the study optimises, whose surrogate is
+    /// [`Surrogates::w`]: the ride index ([`W_OUTPUT`]) unless the study
+    /// names another output.
+    #[serde(default = "w_output")]
+    pub response: String,
+}
+
+fn w_output() -> String {
+    W_OUTPUT.to_owned()
 }
 
 /// The name under which [`FitTask::run`] asks for a job's ride index.
@@ -40,10 +49,11 @@ pub struct OutputSurrogate {
     pub model: RbfModel,
 }
 
-/// Every surrogate of a study: W's, and one per constrained output.
+/// Every surrogate of a study: the response's (W's unless the study names
+/// another objective), and one per constrained output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Surrogates {
-    /// The ride index.
+    /// The response the study optimises (the ride index W by default).
     pub w: RbfModel,
     /// The outputs beside W, in task order.
     pub outputs: Vec<OutputSurrogate>,
@@ -108,7 +118,7 @@ impl FitTask {
             Ok(model.with_holdout(holdout))
         };
         Ok(Surrogates {
-            w: fit_output(W_OUTPUT)?,
+            w: fit_output(&self.response)?,
             outputs: self
                 .outputs
                 .iter()
@@ -137,6 +147,7 @@ mod tests {
             names: vec!["a".into(), "b".into()],
             options: FitOptions::default(),
             outputs: vec!["travel".into()],
+            response: W_OUTPUT.into(),
         }
     }
 

@@ -12,6 +12,7 @@ pub fn default_cases(n: u64) -> FixedPlan {
             .map(|id| PlannedJob {
                 id,
                 stage: serde_json::Value::Null,
+                factors: Default::default(),
                 case: Default::default(),
             })
             .collect(),
