@@ -499,3 +499,58 @@ fn a_worker_killed_while_its_model_runs_leaves_no_orphan() {
     let _ = launcher.wait();
     assert_nothing_left(&started);
 }
+
+#[test]
+fn a_model_of_its_own_factors_is_asked_about_them_by_name_through_the_second_protocol() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/own_factors.py");
+    let levels = "kpx_kn_per_m = [8000.0, 10000.0, 12000.0]\nyaw_damper_kns_per_m = [150.0, 250.0, 350.0]\nconicity = [0.1, 0.2, 0.3]\nspeed_kmh = [250.0, 300.0, 350.0]\n";
+    let config = format!(
+        "[factors]\ncontrol = [\"kpx_kn_per_m\", \"yaw_damper_kns_per_m\"]\nnoise = [\"conicity\", \"speed_kmh\"]\n\
+         [objective]\noutput = \"wy\"\n\
+         [simulator]\nkind = \"external\"\ncommand = [\"python3\", {}]\nprotocol = \"railopt-job/2\"\nretries = 0\n\
+         [initial]\nkpx_kn_per_m = 10000.0\nyaw_damper_kns_per_m = 250.0\n\
+         [training]\narray = \"auto\"\nholdout_runs = 4\n[training.levels]\n{levels}\
+         [robust]\ninner_array = \"auto\"\nouter_array = \"auto\"\ntruth_check = false\n[robust.levels]\n{levels}\
+         [validation]\nextra_conditions = 2\n[montecarlo]\nruns = 6\n[continuous]\nstarts = 2\n",
+        toml::Value::String(model.display().to_string())
+    );
+    let path = dir.path().join("own.toml");
+    std::fs::write(&path, config).expect("config written");
+    let out = dir.path().join("study");
+    assert_success(&run_study(Some(&path), &out));
+    let lines = journal_values(&out);
+    assert!(lines.len() > 40, "{} runs", lines.len());
+    for (id, line) in &lines {
+        let factors = &line["factors"];
+        let value = |name: &str| factors[name].as_f64().expect("a factor's value");
+        // The model saw these very values by name: its wy is their formula.
+        let kpx = value("kpx_kn_per_m") / 10000.0;
+        let yaw = value("yaw_damper_kns_per_m") / 250.0;
+        let speed = value("speed_kmh") / 300.0;
+        let expected = (1.0 + value("conicity") * speed * speed)
+            * ((kpx - 1.1).powi(2) + (yaw - 0.9).powi(2)).exp();
+        let outputs = &line["outputs"];
+        let wy = outputs["wy"].as_f64().expect("wy");
+        assert!(
+            (wy - expected).abs() <= 1e-12 * expected,
+            "job {id}: {wy} against {expected}"
+        );
+        assert_eq!(outputs["protocol_version"], 2.0, "job {id}");
+        assert!(
+            outputs.get("w").is_none(),
+            "job {id} reported no w: {outputs}"
+        );
+    }
+    // The study decided on wy and says so in its results.
+    let results = crate::process::results_json(&out);
+    let candidates = results["robust"]["decision"]["candidates"]
+        .as_array()
+        .expect("candidates");
+    assert!(!candidates.is_empty());
+    for candidate in candidates {
+        let values = &candidate["suspension"];
+        assert!(values["kpx_kn_per_m"].is_number() && values["yaw_damper_kns_per_m"].is_number());
+    }
+    assert_eq!(results["extrapolation"]["factors"][2], "conicity");
+}

@@ -24,8 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::MessageError;
 use crate::wire::{
-    CaseWire, JobResult, MAX_COMMAND_BYTES, MAX_EXTRA_OUTPUTS, RunOutputs, SimulatorWire, text_of,
-    wire_text,
+    CaseWire, JobResult, MAX_COMMAND_BYTES, MAX_EXTRA_OUTPUTS, MAX_FACTOR_NAME_BYTES, RunOutputs,
+    SimulatorWire, text_of, wire_text,
 };
 
 /// Version of the cluster messages; a peer speaking another is refused
@@ -33,8 +33,10 @@ use crate::wire::{
 /// record length, the wheel-load band, the ride statistic, the air spring);
 /// v3: `CaseWire/v3` (the hybrid solver's code); v4: `CaseWire/v4` (the
 /// anti-roll bar); v5: `CaseWire/v5` (the track's quality factor); v6: up
-/// to 32 outputs a result beside W (`RunOutputs/v3`).
-pub const CLUSTER_SCHEMA: u32 = 6;
+/// to 32 outputs a result beside W (`RunOutputs/v3`); v7: a case carries
+/// its factor values (`CaseWire/v6`), the simulator the job protocol and
+/// the factor names (`SimulatorWire/v2`).
+pub const CLUSTER_SCHEMA: u32 = 7;
 /// Largest encoded message either side accepts (checked before decoding).
 pub const MAX_CLUSTER_MESSAGE_BYTES: usize = 1 << 20;
 /// Most jobs in one batch and most results in one pull: keeps a message
@@ -273,18 +275,25 @@ pub struct RemoteSimulator {
     pub retries: u32,
     /// The command's argv as JSON text.
     pub command: String,
+    /// One of [`crate::job_protocol`].
+    pub protocol: u32,
+    /// The study's factor names as JSON text.
+    pub factors: String,
 }
 
 impl RemoteSimulator {
     /// The network form of the study's simulator.
     pub fn from_wire(wire: &SimulatorWire) -> Self {
         let len = (wire.command_len as usize).min(MAX_COMMAND_BYTES);
+        let factors = (wire.factors_len as usize).min(MAX_FACTOR_NAME_BYTES);
         Self {
             kind: wire.kind,
             mode: wire.mode,
             timeout_ms: wire.timeout_ms,
             retries: wire.retries,
             command: String::from_utf8_lossy(&wire.command[..len]).into_owned(),
+            protocol: wire.protocol,
+            factors: String::from_utf8_lossy(&wire.factors[..factors]).into_owned(),
         }
     }
 
@@ -297,6 +306,13 @@ impl RemoteSimulator {
                 command.len()
             )));
         }
+        let factors = self.factors.as_bytes();
+        if factors.len() > MAX_FACTOR_NAME_BYTES {
+            return Err(malformed(format!(
+                "factor names of {} bytes; at most {MAX_FACTOR_NAME_BYTES}",
+                factors.len()
+            )));
+        }
         let mut wire = SimulatorWire {
             kind: self.kind,
             mode: self.mode,
@@ -304,8 +320,12 @@ impl RemoteSimulator {
             retries: self.retries,
             command_len: command.len() as u32,
             command: [0; MAX_COMMAND_BYTES],
+            protocol: self.protocol,
+            factors_len: factors.len() as u32,
+            factors: [0; MAX_FACTOR_NAME_BYTES],
         };
         wire.command[..command.len()].copy_from_slice(command);
+        wire.factors[..factors.len()].copy_from_slice(factors);
         Ok(wire)
     }
 }
@@ -435,14 +455,21 @@ mod tests {
             timeout_ms: 600_000,
             retries: 2,
             command: r#"["python3","/m/model.py"]"#.into(),
+            protocol: 2,
+            factors: r#"["kpx_kn_per_m","conicity"]"#.into(),
         };
         let wire = remote.to_wire().expect("fits");
         assert_eq!(RemoteSimulator::from_wire(&wire), remote);
         let huge = RemoteSimulator {
             command: "x".repeat(MAX_COMMAND_BYTES + 1),
-            ..remote
+            ..remote.clone()
         };
         assert!(huge.to_wire().is_err());
+        let many = RemoteSimulator {
+            factors: "x".repeat(MAX_FACTOR_NAME_BYTES + 1),
+            ..remote
+        };
+        assert!(many.to_wire().is_err());
     }
 
     #[test]

@@ -78,7 +78,7 @@ pub mod reply_kind {
 /// The planner's answer to one [`WorkRequest`]: one job or "shutdown".
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/WorkReply/v4")]
+#[type_name("railopt/WorkReply/v5")]
 pub struct WorkReply {
     /// One of [`reply_kind`].
     pub kind: u32,
@@ -140,7 +140,7 @@ pub mod codes {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize,
 )]
 #[repr(C)]
-#[type_name("railopt/CaseWire/v5")]
+#[type_name("railopt/CaseWire/v6")]
 #[allow(missing_docs)] // field names mirror `SimulationCase` one to one
 pub struct CaseWire {
     // vehicle
@@ -220,7 +220,18 @@ pub struct CaseWire {
     pub ride_statistic: u32,
     /// [`codes`] `AIR_SPRING_*`.
     pub air_spring: u32,
+    /// Valid entries of `factors` (v6 appended them).
+    pub factor_count: u32,
+    /// Every factor's value for this job, in the study's order (a load as
+    /// its share): what a `railopt-job/2` job states by name, the names
+    /// coming once per study with the [`SimulatorWire`].
+    pub factors: [f64; MAX_FACTOR_VALUES],
 }
+
+/// Room for a job's factor values in a [`CaseWire`]: at least the study's
+/// control and noise factors together (`railopt_study::factors`, checked
+/// at compile time where the two meet).
+pub const MAX_FACTOR_VALUES: usize = 32;
 
 /// Outcome codes of a [`JobResult`].
 pub mod status {
@@ -368,6 +379,17 @@ pub struct FitTaskWire {
 
 /// Capacity of an external model's command (its argv as a JSON array).
 pub const MAX_COMMAND_BYTES: usize = 8 * 1024;
+/// Capacity of a study's factor names in a [`SimulatorWire`] (a JSON
+/// array: 32 names of up to 60 bytes).
+pub const MAX_FACTOR_NAME_BYTES: usize = 2 * 1024;
+
+/// Job protocols an external model speaks.
+pub mod job_protocol {
+    /// `railopt-job/1`.
+    pub const V1: u32 = 1;
+    /// `railopt-job/2`.
+    pub const V2: u32 = 2;
+}
 
 /// Kinds of simulator a study runs ([`SimulatorWire::kind`]).
 pub mod simulator_kind {
@@ -391,7 +413,7 @@ pub mod simulator_mode {
 /// timeout and retries.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("railopt/SimulatorWire/v1")]
+#[type_name("railopt/SimulatorWire/v2")]
 pub struct SimulatorWire {
     /// One of [`simulator_kind`].
     pub kind: u32,
@@ -405,6 +427,13 @@ pub struct SimulatorWire {
     pub command_len: u32,
     /// The command's argv as a JSON array of strings (UTF-8).
     pub command: [u8; MAX_COMMAND_BYTES],
+    /// One of [`job_protocol`] (v2 appended it and the factor names).
+    pub protocol: u32,
+    /// Valid bytes in `factors`.
+    pub factors_len: u32,
+    /// The study's factor names in study order, a JSON array of strings:
+    /// what the values of a [`CaseWire`]'s `factors` are called.
+    pub factors: [u8; MAX_FACTOR_NAME_BYTES],
 }
 
 /// The analyzer's "report written" signal to the planner.

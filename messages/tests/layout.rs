@@ -138,6 +138,8 @@ fn wire_types() -> Vec<Layout> {
             unbalanced_roll_moment,
             ride_statistic,
             air_spring,
+            factor_count,
+            factors,
         }),
         layout!(RunOutputs {
             w,
@@ -184,6 +186,9 @@ fn wire_types() -> Vec<Layout> {
             retries,
             command_len,
             command,
+            protocol,
+            factors_len,
+            factors,
         }),
         layout!(Completion {
             ok,
@@ -230,19 +235,19 @@ const TABLE: &[Entry] = &[
         ],
     },
     Entry {
-        name: "railopt/WorkReply/v4",
-        size: 432,
+        name: "railopt/WorkReply/v5",
+        size: 688,
         align: 8,
         fields: &[
             ("kind", 0, 4),
             ("stage", 4, 4),
             ("job_id", 8, 8),
-            ("case", 16, 416),
+            ("case", 16, 672),
         ],
     },
     Entry {
-        name: "railopt/CaseWire/v5",
-        size: 416,
+        name: "railopt/CaseWire/v6",
+        size: 672,
         align: 8,
         fields: &[
             ("car_body_mass_t", 0, 8),
@@ -302,6 +307,8 @@ const TABLE: &[Entry] = &[
             ("unbalanced_roll_moment", 400, 4),
             ("ride_statistic", 404, 4),
             ("air_spring", 408, 4),
+            ("factor_count", 412, 4),
+            ("factors", 416, 256),
         ],
     },
     Entry {
@@ -390,8 +397,8 @@ const TABLE: &[Entry] = &[
         ],
     },
     Entry {
-        name: "railopt/SimulatorWire/v1",
-        size: 8216,
+        name: "railopt/SimulatorWire/v2",
+        size: 10272,
         align: 8,
         fields: &[
             ("kind", 0, 4),
@@ -400,6 +407,9 @@ const TABLE: &[Entry] = &[
             ("retries", 16, 4),
             ("command_len", 20, 4),
             ("command", 24, 8192),
+            ("protocol", 8216, 4),
+            ("factors_len", 8220, 4),
+            ("factors", 8224, 2048),
         ],
     },
 ];

@@ -8,13 +8,15 @@
 //! field added to the case is added here once.
 
 use crate::{
-    CaseWire, MAX_COMMAND_BYTES, MAX_EXTRA_OUTPUTS, OUTPUT_NAME_CAPACITY, RunOutputs,
-    SimulatorWire, codes, simulator_kind, simulator_mode,
+    CaseWire, MAX_COMMAND_BYTES, MAX_EXTRA_OUTPUTS, MAX_FACTOR_NAME_BYTES, MAX_FACTOR_VALUES,
+    MessageError, OUTPUT_NAME_CAPACITY, RunOutputs, SimulatorWire, codes, job_protocol,
+    simulator_kind, simulator_mode,
 };
 use iceoryx2_bb_container::string::{StaticString, String as _};
+use railopt_study::factors::{MAX_CONTROL_FACTORS, MAX_NOISE_FACTORS};
 
 use railopt_simulator::protocol::{
-    self, ModelMode, ModelOutputs, Simulator, SimulatorConfig, SimulatorKind,
+    self, JobProtocol, ModelMode, ModelOutputs, Simulator, SimulatorConfig, SimulatorKind,
 };
 use railopt_simulator::{
     AirSpring, CurveSettings, Load, ModelKind, RideMethod, RideSettings, RideStatistic,
@@ -115,7 +117,45 @@ pub fn encode_case(case: &SimulationCase) -> CaseWire {
             AirSpring::ConstantStiffness => codes::AIR_SPRING_CONSTANT_STIFFNESS,
             AirSpring::ConstantFrequency => codes::AIR_SPRING_CONSTANT_FREQUENCY,
         },
+        factor_count: 0,
+        factors: [0.0; MAX_FACTOR_VALUES],
     }
+}
+
+// Every point a study may have fits a case's factor values.
+const _: () = assert!(MAX_CONTROL_FACTORS + MAX_NOISE_FACTORS <= MAX_FACTOR_VALUES);
+
+/// A job's wire form: its case and every factor's value, in the study's
+/// order. More values than the wire holds is an error, never a cut.
+pub fn encode_job_case(case: &SimulationCase, factors: &[f64]) -> Result<CaseWire, MessageError> {
+    if factors.len() > MAX_FACTOR_VALUES {
+        return Err(MessageError::Capacity {
+            field: "case.factors",
+            reason: format!(
+                "{} factor values, at most {MAX_FACTOR_VALUES}",
+                factors.len()
+            ),
+        });
+    }
+    let mut wire = encode_case(case);
+    wire.factor_count = factors.len() as u32;
+    wire.factors[..factors.len()].copy_from_slice(factors);
+    Ok(wire)
+}
+
+/// A job's factor values from its wire form; a count beyond the wire's
+/// room (a corrupt or foreign peer) is an error.
+pub fn decode_factors(wire: &CaseWire) -> Result<Vec<f64>, SimError> {
+    wire.factors
+        .get(..wire.factor_count as usize)
+        .map(<[f64]>::to_vec)
+        .ok_or_else(|| {
+            SimError::invalid(
+                "case.factor_count",
+                f64::from(wire.factor_count),
+                "beyond the wire's room",
+            )
+        })
 }
 
 fn code<T>(field: &'static str, value: u32, options: &[(u32, T)]) -> Result<T, SimError>
@@ -359,8 +399,30 @@ pub fn encode_simulator(simulator: &Simulator) -> Result<SimulatorWire, SimError
         retries: 0,
         command_len: 0,
         command: [0; MAX_COMMAND_BYTES],
+        protocol: job_protocol::V1,
+        factors_len: 0,
+        factors: [0; MAX_FACTOR_NAME_BYTES],
     };
     if let Simulator::External(spec) = simulator {
+        let factors = serde_json::to_vec(&spec.factors).map_err(|e| SimError::Simulator {
+            field: "factors",
+            reason: e.to_string(),
+        })?;
+        if factors.len() > MAX_FACTOR_NAME_BYTES {
+            return Err(SimError::Simulator {
+                field: "factors",
+                reason: format!(
+                    "the factor names take {} bytes; at most {MAX_FACTOR_NAME_BYTES} are allowed",
+                    factors.len()
+                ),
+            });
+        }
+        wire.protocol = match spec.protocol {
+            JobProtocol::V1 => job_protocol::V1,
+            JobProtocol::V2 => job_protocol::V2,
+        };
+        wire.factors_len = factors.len() as u32;
+        wire.factors[..factors.len()].copy_from_slice(&factors);
         let command = serde_json::to_vec(&spec.command).map_err(|e| SimError::Simulator {
             field: "command",
             reason: e.to_string(),
@@ -422,14 +484,41 @@ pub fn decode_simulator(wire: &SimulatorWire) -> Result<Simulator, SimError> {
         field: "command",
         reason: format!("unreadable on the wire: {e}"),
     })?;
-    SimulatorConfig {
+    let protocol = code(
+        "simulator.protocol",
+        wire.protocol,
+        &[
+            (job_protocol::V1, JobProtocol::V1),
+            (job_protocol::V2, JobProtocol::V2),
+        ],
+    )?;
+    let names = wire
+        .factors
+        .get(..wire.factors_len as usize)
+        .ok_or_else(|| {
+            SimError::invalid(
+                "simulator.factors_len",
+                f64::from(wire.factors_len),
+                "beyond the wire's room",
+            )
+        })?;
+    let factors: Vec<String> = serde_json::from_slice(names).map_err(|e| SimError::Simulator {
+        field: "factors",
+        reason: format!("unreadable on the wire: {e}"),
+    })?;
+    let simulator = SimulatorConfig {
         kind,
         command,
         mode,
         timeout_s: wire.timeout_ms as f64 / 1000.0,
         retries: wire.retries,
+        protocol,
     }
-    .check()
+    .check()?;
+    Ok(match simulator {
+        Simulator::External(spec) => Simulator::External(spec.with_factors(factors)),
+        builtin => builtin,
+    })
 }
 
 #[cfg(test)]
@@ -572,9 +661,18 @@ mod tests {
             mode: ModelMode::PerJob,
             timeout_s: 12.5,
             retries: 3,
+            protocol: JobProtocol::V2,
         }
         .check()
         .expect("valid");
+        let Simulator::External(spec) = external else {
+            panic!("an external model")
+        };
+        let external = Simulator::External(spec.with_factors(vec![
+            "kpx_kn_per_m".into(),
+            "conicity".into(),
+            "load".into(),
+        ]));
         for simulator in [Simulator::Builtin, external] {
             let back = decode_simulator(&encode_simulator(&simulator).expect("fits"));
             assert_eq!(back.expect("decodes"), simulator);
@@ -582,6 +680,29 @@ mod tests {
         let mut wire = encode_simulator(&Simulator::Builtin).expect("fits");
         wire.kind = 9;
         assert!(decode_simulator(&wire).is_err());
+    }
+
+    #[test]
+    fn a_jobs_factor_values_round_trip_and_too_many_are_refused() {
+        let values: Vec<f64> = (0..MAX_FACTOR_VALUES)
+            .map(|k| k as f64 * 0.5 + 0.125)
+            .collect();
+        let wire = encode_job_case(&SimulationCase::default(), &values).expect("fits");
+        assert_eq!(decode_factors(&wire).expect("decodes"), values);
+        assert_eq!(
+            decode_case(&wire).expect("decodes"),
+            SimulationCase::default()
+        );
+        let over = vec![1.0; MAX_FACTOR_VALUES + 1];
+        assert!(encode_job_case(&SimulationCase::default(), &over).is_err());
+        let mut corrupt = wire;
+        corrupt.factor_count = MAX_FACTOR_VALUES as u32 + 1;
+        assert!(decode_factors(&corrupt).is_err());
+        assert!(
+            decode_factors(&encode_case(&SimulationCase::default()))
+                .expect("none")
+                .is_empty()
+        );
     }
 
     #[test]

@@ -12,7 +12,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet, VecDeque};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use railopt_messages::convert::case::{decode_outputs, encode_case};
+use railopt_messages::convert::case::{decode_outputs, encode_case, encode_job_case};
 use railopt_messages::{
     self as msg, CaseWire, Completion, DecisionWire, JobResult, StudyStatus, WorkReply,
     WorkRequest, reply_kind, status, study_stage, study_state, text_of, wire_text,
@@ -287,7 +287,7 @@ impl<'p> Book<'p> {
                 continue;
             };
             let stage = generated.jobs.stage_code;
-            let wire = encode_case(&job.case);
+            let wire = wire_of(&job);
             self.open.insert(id, OpenJob { job, wire, stage });
             return Some(id);
         }
@@ -552,7 +552,7 @@ impl<'p, R> Planner<'p, R> {
         self.book.planned += listed.len() as u64;
         for job in listed {
             let stage = self.plan.stage_code(&job);
-            let wire = encode_case(&job.case);
+            let wire = wire_of(&job);
             self.book.add_wired(job, wire, stage);
         }
         if let Some(generated) = generated {
@@ -593,7 +593,10 @@ impl<'p, R> Planner<'p, R> {
                 name(&self.command)
             )));
         }
-        if record.inputs != job.case {
+        // A journal from before factors had names has none to compare; an
+        // external model's own factors are in them alone, not in the case.
+        let other_factors = !record.factors.is_empty() && record.factors != job.factors;
+        if record.inputs != job.case || other_factors {
             return Err(self.journal_error(format!(
                 "job {} in the journal has other inputs than the study config plans; \
                      resume only with the config that started the study",
@@ -1022,6 +1025,16 @@ impl<'p, R> Planner<'p, R> {
             ..self.summary
         }
     }
+}
+
+/// A job's wire form: its case and its factor values. A job's factors
+/// come from a study plan, whose points fit the wire by construction
+/// (`railopt_messages::convert::case` asserts at compile time that a
+/// study's control and noise factors together fit a case), so the case
+/// alone is sent only for jobs without factors.
+fn wire_of(job: &PlannedJob) -> CaseWire {
+    let values = job.factors.numbers();
+    encode_job_case(&job.case, &values).unwrap_or_else(|_| encode_case(&job.case))
 }
 
 #[cfg(test)]
@@ -1755,6 +1768,7 @@ mod tests {
     fn a_result_lacking_a_needed_output_is_a_failed_attempt_retried_then_fatal() {
         let mut plan = CountingPlan::new(0..2, 0..0);
         plan.rule = Some(ResultRule {
+            needs_w: true,
             outputs: vec!["travel_mm".into()],
             attempts: 2,
         });
@@ -1808,6 +1822,7 @@ mod tests {
     fn a_complete_retry_is_accepted_and_clears_the_failed_attempts() {
         let mut plan = CountingPlan::new(0..1, 0..0);
         plan.rule = Some(ResultRule {
+            needs_w: true,
             outputs: Vec::new(),
             attempts: 2,
         });

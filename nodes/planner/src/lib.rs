@@ -123,8 +123,8 @@ pub trait JobPlan {
     }
 }
 
-/// What makes a result complete: a finite W and every output in
-/// `outputs`, finite. A result from the lease holder that lacks one is a
+/// What makes a result complete: a finite W where the study needs it, and
+/// every output in `outputs`, finite. A result from the lease holder that lacks one is a
 /// failed attempt of its job: the job runs again, up to `attempts` times in
 /// all, and then the study stops with the missing output named.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -134,13 +134,21 @@ pub struct ResultRule {
     pub outputs: Vec<String>,
     /// Attempts a job gets (at least 1).
     pub attempts: u32,
+    /// Whether W is needed (it is the objective or a limit's output; a
+    /// `railopt-job/2` model need not report it otherwise).
+    pub needs_w: bool,
 }
 
 impl ResultRule {
     /// What `outputs` lacks, in words; `None` when it is complete.
     pub fn lacking(&self, outputs: &railopt_simulator::ModelOutputs) -> Option<String> {
-        if !outputs.w.is_finite() {
-            return Some(format!("its W is {}", outputs.w));
+        if self.needs_w && !outputs.w.is_finite() {
+            return Some(if outputs.w.is_nan() {
+                "it lacks `w`, which the study's objective.output or constraints.limits name"
+                    .to_owned()
+            } else {
+                format!("its W is {}", outputs.w)
+            });
         }
         self.outputs
             .iter()
@@ -363,9 +371,10 @@ impl JobPlan for railopt_study::study::StudyPlan {
         railopt_study::study::StudyPlan::planned_phase_two_jobs(self)
     }
     fn result_rule(&self) -> Option<ResultRule> {
+        let required = self.required_outputs();
         Some(ResultRule {
-            outputs: self
-                .required_outputs()
+            needs_w: required.iter().any(|output| output == "w"),
+            outputs: required
                 .into_iter()
                 .filter(|output| output != "w")
                 .collect(),

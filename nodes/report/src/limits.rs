@@ -125,7 +125,8 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, ReportError> {
         outcome.inner_feasible.len()
     ));
     let crossed = plan.crossed_design();
-    let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
+    let mut header = strings(&["run"]);
+    header.extend(plan.factors().control().iter().map(|f| f.short.to_string()));
     header.extend(
         outcome
             .limits

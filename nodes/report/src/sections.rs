@@ -425,14 +425,25 @@ fn units_sentence(plan: &StudyPlan) -> String {
     sentence
 }
 
+/// The outputs a sample table shows: W at the car's three points, or the
+/// objective when it is another output.
+fn sample_outputs(plan: &StudyPlan) -> Vec<String> {
+    if plan.objective().is_w() {
+        strings(&["w", "w_front", "w_rear"])
+    } else {
+        vec![plan.objective().output.clone()]
+    }
+}
+
 fn sample_header(plan: &StudyPlan) -> Vec<String> {
     let mut header = strings(&["run"]);
     header.extend(plan.factors().short_names());
-    header.extend(strings(&["w", "w_front", "w_rear"]));
+    header.extend(sample_outputs(plan));
     header
 }
 
-fn sample_rows(samples: &[Sample]) -> Vec<Vec<String>> {
+fn sample_rows(plan: &StudyPlan, samples: &[Sample]) -> Vec<Vec<String>> {
+    let outputs = sample_outputs(plan);
     samples
         .iter()
         .enumerate()
@@ -440,8 +451,11 @@ fn sample_rows(samples: &[Sample]) -> Vec<Vec<String>> {
             let mut row = vec![(k + 1).to_string()];
             row.extend(s.inputs.iter().map(|v| format!("{v}")));
             // An external model may not report the bogie points.
-            let optional = |name: &str| s.ride.get(name).map_or_else(|| "–".to_owned(), f3);
-            row.extend([f3(s.ride.w), optional("w_front"), optional("w_rear")]);
+            row.extend(
+                outputs
+                    .iter()
+                    .map(|name| s.ride.value(name).map_or_else(|| "–".to_owned(), f3)),
+            );
             row
         })
         .collect()
@@ -455,8 +469,13 @@ pub(super) fn training_samples(inputs: Inputs<'_>) -> Result<Section, ReportErro
     let header = sample_header(inputs.plan);
     md.heading(2, "2. Training samples (the paper's Table 3)");
     md.paragraph(units_sentence(inputs.plan));
-    md.table_and_csv("training.csv", &header, &sample_rows(&results.training))?;
-    md.csv("holdout.csv", &header, &sample_rows(&results.holdout))?;
+    let plan = inputs.plan;
+    md.table_and_csv(
+        "training.csv",
+        &header,
+        &sample_rows(plan, &results.training),
+    )?;
+    md.csv("holdout.csv", &header, &sample_rows(plan, &results.holdout))?;
     Ok(md)
 }
 
@@ -554,7 +573,8 @@ pub(super) fn crossed_surrogate(inputs: Inputs<'_>) -> Result<Section, ReportErr
     md.paragraph(format!(
         "Outer conditions S1…S{outer} are listed in section 7."
     ));
-    let mut header = strings(&["run", "kpz", "cpz", "ksz", "csz"]);
+    let mut header = strings(&["run"]);
+    header.extend(plan.factors().control().iter().map(|f| f.short.to_string()));
     header.extend((1..=outer).map(|k| format!("S{k}")));
     header.extend(strings(&["mean", "S/N"]));
     let rows: Vec<Vec<String>> = (0..crossed.inner.runs().len())

@@ -1,12 +1,15 @@
-//! The job protocol `railopt-job/1`, by which a study drives any vehicle
-//! model, and the `[simulator]` section that chooses the model.
+//! The job protocols `railopt-job/1` and `railopt-job/2`, by which a study
+//! drives any vehicle model, and the `[simulator]` section that chooses the
+//! model.
 //!
-//! A job is one JSON object: the protocol name, the job id, the suspension,
-//! the running condition, and the `[vehicle]` and `[settings]` fields as the
-//! study config writes them (track seed included). A result is one JSON
-//! object: the job id, `w` (required, finite) and any further finite
-//! numeric outputs. The full rules, with the failure handling around them,
-//! are in `docs/job-protocol.md`.
+//! A job is one JSON object: the protocol name, the job id, what the run
+//! varies and the `[vehicle]` and `[settings]` fields as the study config
+//! writes them (track seed included). Version 1 states the suspension and
+//! the running condition; version 2 states every factor of the study by
+//! name, whatever the names. A result is one JSON object: the job id and
+//! finite numeric outputs, `w` among them (required in version 1, in
+//! version 2 only where the study needs it). The full rules, with the
+//! failure handling around them, are in `docs/job-protocol.md`.
 //!
 //! This module is text in, values out: building and reading the messages,
 //! checking the `[simulator]` section. Running a model's processes is the
@@ -22,8 +25,33 @@ use crate::{
     VehicleParams,
 };
 
-/// The protocol's name and version, the first field of every job.
+/// The first protocol's name and version, the first field of its jobs.
 pub const PROTOCOL: &str = "railopt-job/1";
+/// The second protocol's: jobs state the study's factors by name.
+pub const PROTOCOL_V2: &str = "railopt-job/2";
+
+/// Which job protocol an external model speaks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum JobProtocol {
+    /// `railopt-job/1`: the suspension and the running condition; every
+    /// result carries `w`.
+    #[default]
+    #[serde(rename = "railopt-job/1")]
+    V1,
+    /// `railopt-job/2`: every factor by name; `w` only where it is needed.
+    #[serde(rename = "railopt-job/2")]
+    V2,
+}
+
+impl JobProtocol {
+    /// The protocol's name, as jobs and configs write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::V1 => PROTOCOL,
+            Self::V2 => PROTOCOL_V2,
+        }
+    }
+}
 /// Most outputs a result may carry beside `job_id` and `w`: 32, room for
 /// a study's own responses and limits (lateral and vertical indices,
 /// EN 12299 comfort, Y/Q, wheel unloading, travels, accelerations …).
@@ -35,14 +63,16 @@ pub const MAX_TIMEOUT_S: f64 = 7.0 * 24.0 * 3600.0;
 /// Most further attempts a config may ask for after a failed one.
 pub const MAX_RETRIES: u32 = 10;
 
-/// The outputs of one run, whatever model made it: the ride index `w` the
-/// study optimises, and named further outputs (the built-in model's
-/// `w_front`, `w_rear`, `w_centre`, window spread, r.m.s. accelerations,
-/// spring travels and wheel unloading; an external
-/// model's own). In JSON the further outputs sit beside `w`.
+/// The outputs of one run, whatever model made it: the ride index `w`, and
+/// named further outputs (the built-in model's `w_front`, `w_rear`,
+/// `w_centre`, window spread, r.m.s. accelerations, spring travels and
+/// wheel unloading; an external model's own). In JSON the further outputs
+/// sit beside `w`. A `railopt-job/2` model that reports no `w` leaves it
+/// NaN, and it is left out of the JSON.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ModelOutputs {
-    /// The ride index the study optimises.
+    /// The ride index (NaN when the model did not report it).
+    #[serde(default = "absent", skip_serializing_if = "is_absent")]
     pub w: f64,
     /// Further outputs by name.
     #[serde(flatten)]
@@ -72,14 +102,23 @@ impl ModelOutputs {
         self.extra.get(name).copied()
     }
 
-    /// Any output by name, `w` included.
+    /// Any output by name, `w` included (when reported).
     pub fn value(&self, name: &str) -> Option<f64> {
         if name == "w" {
-            Some(self.w)
+            (!is_absent(&self.w)).then_some(self.w)
         } else {
             self.get(name)
         }
     }
+}
+
+/// The `w` of a result that reports none.
+fn absent() -> f64 {
+    f64::NAN
+}
+
+fn is_absent(w: &f64) -> bool {
+    w.is_nan()
 }
 
 impl From<RunFigures> for ModelOutputs {
@@ -155,6 +194,13 @@ pub struct SimulatorConfig {
     pub timeout_s: f64,
     /// Further attempts after a failed one; then the study stops.
     pub retries: u32,
+    /// The job protocol an external model speaks.
+    #[serde(skip_serializing_if = "is_first_protocol")]
+    pub protocol: JobProtocol,
+}
+
+fn is_first_protocol(protocol: &JobProtocol) -> bool {
+    *protocol == JobProtocol::V1
 }
 
 impl Default for SimulatorConfig {
@@ -165,6 +211,7 @@ impl Default for SimulatorConfig {
             mode: ModelMode::Persistent,
             timeout_s: 600.0,
             retries: 1,
+            protocol: JobProtocol::V1,
         }
     }
 }
@@ -189,9 +236,21 @@ pub struct ExternalModelSpec {
     pub timeout: Duration,
     /// Further attempts after a failed one.
     pub retries: u32,
+    /// The job protocol it speaks.
+    pub protocol: JobProtocol,
+    /// The study's factor names, in study order: what a `railopt-job/2`
+    /// job's `factors` are called (empty for `railopt-job/1`).
+    pub factors: Vec<String>,
 }
 
 impl ExternalModelSpec {
+    /// The spec with the study's factor names.
+    #[must_use]
+    pub fn with_factors(mut self, factors: Vec<String>) -> Self {
+        self.factors = factors;
+        self
+    }
+
     /// Longest a job can take through all its attempts.
     pub fn longest_job(&self) -> Duration {
         self.timeout * (self.retries + 1)
@@ -277,6 +336,8 @@ impl SimulatorConfig {
                     mode: self.mode,
                     timeout: Duration::from_secs_f64(self.timeout_s),
                     retries: self.retries,
+                    protocol: self.protocol,
+                    factors: Vec::new(),
                 }))
             }
         }
@@ -330,10 +391,142 @@ pub fn job_line(job_id: u64, case: &SimulationCase) -> Result<String, SimError> 
     serde_json::to_string(&message).map_err(|e| protocol_error(format!("encoding a job: {e}")))
 }
 
-/// Reads a job: its id and its case (not yet checked).
+/// One factor's value as a `railopt-job/2` job states it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum FactorEntry<'a> {
+    Number(f64),
+    Name(&'a str),
+}
+
+/// A `railopt-job/2` job's `factors`: every factor by name in the study's
+/// order, a load by its level name and again as `load_fraction`.
+struct FactorMap<'a>(Vec<(&'a str, FactorEntry<'a>)>);
+
+impl Serialize for FactorMap<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = serializer.serialize_map(Some(self.0.len()))?;
+        for (name, value) in &self.0 {
+            match value {
+                FactorEntry::Number(v) => map.serialize_entry(name, v)?,
+                FactorEntry::Name(level) => map.serialize_entry(name, level)?,
+            }
+        }
+        map.end()
+    }
+}
+
+/// The `railopt-job/2` job `job_id`: `factors` (names and values, the
+/// study's order; the load as its share) and `case`'s vehicle and settings,
+/// as one line of JSON (no newline).
+pub fn job_line_v2(
+    job_id: u64,
+    factors: &[(&str, f64)],
+    case: &SimulationCase,
+) -> Result<String, SimError> {
+    #[derive(Serialize)]
+    struct JobMessageV2<'a> {
+        protocol: &'static str,
+        job_id: u64,
+        factors: FactorMap<'a>,
+        vehicle: &'a VehicleParams,
+        settings: &'a SimSettings,
+    }
+    let mut entries = Vec::with_capacity(factors.len() + 1);
+    for &(name, value) in factors {
+        if !value.is_finite() {
+            return Err(protocol_error(format!(
+                "factor `{name}` = {value} is not finite"
+            )));
+        }
+        if name == crate::parameters::LOAD {
+            entries.push((name, FactorEntry::Name(Load::nearest(value).name())));
+            entries.push(("load_fraction", FactorEntry::Number(value)));
+        } else {
+            entries.push((name, FactorEntry::Number(value)));
+        }
+    }
+    let message = JobMessageV2 {
+        protocol: PROTOCOL_V2,
+        job_id,
+        factors: FactorMap(entries),
+        vehicle: &case.vehicle,
+        settings: &case.settings,
+    };
+    serde_json::to_string(&message).map_err(|e| protocol_error(format!("encoding a job: {e}")))
+}
+
+/// A `railopt-job/2` job as read.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JobMessageV2In {
+    protocol: String,
+    job_id: u64,
+    factors: BTreeMap<String, serde_json::Value>,
+    vehicle: VehicleParams,
+    settings: SimSettings,
+}
+
+/// The built-in model's case of a `railopt-job/2` job: its vehicle and
+/// settings with every factor written in by name (a suspension parameter
+/// or running condition that is no factor keeps the built-in default). A
+/// factor the built-in model lacks is an error naming the names it has.
+fn job_v2_case(message: JobMessageV2In) -> Result<(u64, SimulationCase), SimError> {
+    let mut case = SimulationCase {
+        vehicle: message.vehicle,
+        settings: message.settings,
+        ..SimulationCase::default()
+    };
+    let load_fraction = message.factors.get("load_fraction").map(|v| v.as_f64());
+    for (name, value) in &message.factors {
+        if name == "load_fraction" {
+            continue;
+        }
+        let number = if name == crate::parameters::LOAD {
+            let level: Load = value
+                .as_str()
+                .ok_or_else(|| {
+                    protocol_error(format!("factor `load` = {value} is not a load level"))
+                })?
+                .parse()
+                .map_err(protocol_error)?;
+            if load_fraction.is_some_and(|f| f != Some(level.fraction())) {
+                return Err(protocol_error(format!(
+                    "factors.load_fraction does not match load \"{}\" ({})",
+                    level.name(),
+                    level.fraction()
+                )));
+            }
+            level.fraction()
+        } else {
+            value.as_f64().ok_or_else(|| {
+                protocol_error(format!("factor `{name}` = {value} is not a number"))
+            })?
+        };
+        crate::parameters::parameter(name)?.set(&mut case, number)?;
+    }
+    Ok((message.job_id, case))
+}
+
+/// Reads a job of either protocol: its id and its case (not yet checked).
 pub fn parse_job(text: &str) -> Result<(u64, SimulationCase), SimError> {
-    let message: JobMessage =
+    let value: serde_json::Value =
         serde_json::from_str(text).map_err(|e| protocol_error(format!("not a job: {e}")))?;
+    job_of_value(value)
+}
+
+/// A job of either protocol, told apart by its `protocol` field.
+fn job_of_value(value: serde_json::Value) -> Result<(u64, SimulationCase), SimError> {
+    if value.get("protocol").and_then(serde_json::Value::as_str) == Some(PROTOCOL_V2) {
+        let message: JobMessageV2In = serde_json::from_value(value)
+            .map_err(|e| protocol_error(format!("not a {PROTOCOL_V2} job: {e}")))?;
+        if message.protocol != PROTOCOL_V2 {
+            return Err(protocol_error("protocol changed while reading"));
+        }
+        return job_v2_case(message);
+    }
+    let message: JobMessage =
+        serde_json::from_value(value).map_err(|e| protocol_error(format!("not a job: {e}")))?;
     job_case(message)
 }
 
@@ -345,9 +538,9 @@ pub fn serve_jobs(
     mut serve: impl FnMut(u64, SimulationCase) -> Result<(), SimError>,
 ) -> Result<usize, SimError> {
     let mut served = 0;
-    for message in serde_json::Deserializer::from_reader(input).into_iter::<JobMessage>() {
-        let message = message.map_err(|e| protocol_error(format!("not a job: {e}")))?;
-        let (id, case) = job_case(message)?;
+    for value in serde_json::Deserializer::from_reader(input).into_iter::<serde_json::Value>() {
+        let value = value.map_err(|e| protocol_error(format!("not a job: {e}")))?;
+        let (id, case) = job_of_value(value)?;
         serve(id, case)?;
         served += 1;
     }
@@ -406,6 +599,17 @@ fn valid_output_name(name: &str) -> bool {
 /// Reads the result a model gave for job `expected_job`: one JSON object
 /// with that `job_id`, a finite `w` and only finite numbers beside them.
 pub fn parse_result(text: &str, expected_job: u64) -> Result<ModelOutputs, SimError> {
+    parse_result_of(JobProtocol::V1, text, expected_job)
+}
+
+/// Reads a result of `protocol`: in `railopt-job/1` `w` is required, in
+/// `railopt-job/2` it is an output like any other (the study says which it
+/// needs).
+pub fn parse_result_of(
+    protocol: JobProtocol,
+    text: &str,
+    expected_job: u64,
+) -> Result<ModelOutputs, SimError> {
     let shown: String = text.trim().chars().take(120).collect();
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
         // JSON has no NaN or infinity; many languages print them anyway.
@@ -446,12 +650,11 @@ pub fn parse_result(text: &str, expected_job: u64) -> Result<ModelOutputs, SimEr
             ))),
         }
     };
-    let w = number(
-        "w",
-        fields
-            .get("w")
-            .ok_or_else(|| protocol_error("the result has no `w`"))?,
-    )?;
+    let w = match (fields.get("w"), protocol) {
+        (Some(w), _) => number("w", w)?,
+        (None, JobProtocol::V1) => return Err(protocol_error("the result has no `w`")),
+        (None, JobProtocol::V2) => absent(),
+    };
     let mut extra = BTreeMap::new();
     for (name, value) in fields.iter().filter(|(k, _)| *k != "job_id" && *k != "w") {
         if !valid_output_name(name) {
@@ -492,6 +695,76 @@ pub fn describe_inputs(case: &SimulationCase) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_second_protocol_job_states_every_factor_by_name() {
+        let mut case = SimulationCase::default();
+        case.vehicle.car_body_mass_t = 34.0;
+        let factors = [
+            ("kpz_kn_per_m", 900.0),
+            ("load", 0.5),
+            ("speed_kmh", 320.0),
+            ("track_quality", 1.5),
+        ];
+        let line = job_line_v2(7, &factors, &case).expect("encodes");
+        let value: serde_json::Value = serde_json::from_str(&line).expect("JSON");
+        assert_eq!(value["protocol"], PROTOCOL_V2);
+        assert_eq!(value["factors"]["load"], "half");
+        assert_eq!(value["factors"]["load_fraction"], 0.5);
+        assert_eq!(value["vehicle"]["car_body_mass_t"], 34.0);
+        // In the order given, the load's share right after its level.
+        let at = |key: &str| line.find(&format!("\"{key}\"")).expect("a key");
+        assert!(at("kpz_kn_per_m") < at("load") && at("load_fraction") < at("speed_kmh"));
+        // The built-in model serves it: every factor written into the case.
+        let (id, read) = parse_job(&line).expect("parses");
+        assert_eq!(id, 7);
+        assert_eq!(read.suspension.kpz_kn_per_m, 900.0);
+        assert_eq!(read.condition.load, Load::Half);
+        assert_eq!(read.condition.speed_kmh, 320.0);
+        assert_eq!(read.settings.track.quality, 1.5);
+        assert_eq!(read.vehicle.car_body_mass_t, 34.0);
+        // A name the built-in model lacks, and a share that contradicts the
+        // level, are refused with what was wrong.
+        let own = job_line_v2(8, &[("conicity", 0.2)], &case).expect("encodes");
+        let error = parse_job(&own).expect_err("not built in").to_string();
+        assert!(
+            error.contains("conicity") && error.contains("kpz_kn_per_m"),
+            "{error}"
+        );
+        let lying = line.replace("\"load_fraction\":0.5", "\"load_fraction\":1.0");
+        let error = parse_job(&lying).expect_err("contradicts").to_string();
+        assert!(error.contains("load_fraction"), "{error}");
+        assert!(job_line_v2(9, &[("x", f64::NAN)], &case).is_err());
+    }
+
+    #[test]
+    fn a_second_protocol_result_may_leave_out_w() {
+        let text = r#"{"job_id": 3, "wy": 1.9, "critical_speed_kmh": 455.0}"#;
+        let outputs = parse_result_of(JobProtocol::V2, text, 3).expect("valid in version 2");
+        assert!(outputs.w.is_nan());
+        assert_eq!(outputs.value("w"), None);
+        assert_eq!(outputs.value("wy"), Some(1.9));
+        let error = parse_result(text, 3)
+            .expect_err("version 1 needs w")
+            .to_string();
+        assert!(error.contains("`w`"), "{error}");
+        // Without W the result's JSON has none either, and reads back so.
+        let json = serde_json::to_string(&outputs).expect("serialises");
+        assert!(!json.contains("\"w\""), "{json}");
+        let back: ModelOutputs = serde_json::from_str(&json).expect("reads back");
+        assert!(back.w.is_nan() && back.extra == outputs.extra);
+        // 32 outputs, W left out, fit; 33 do not.
+        let many: Vec<String> = (0..=MAX_EXTRA_OUTPUTS)
+            .map(|k| format!("\"o{k}\": 1.0"))
+            .collect();
+        let over = format!("{{\"job_id\": 3, {}}}", many.join(", "));
+        assert!(parse_result_of(JobProtocol::V2, &over, 3).is_err());
+        let fit = format!(
+            "{{\"job_id\": 3, {}}}",
+            many[..MAX_EXTRA_OUTPUTS].join(", ")
+        );
+        assert!(parse_result_of(JobProtocol::V2, &fit, 3).is_ok());
+    }
 
     #[test]
     fn the_built_in_outputs_are_those_a_run_reports() {
@@ -640,6 +913,7 @@ mod tests {
             mode: ModelMode::PerJob,
             timeout_s: 2.5,
             retries: 2,
+            protocol: JobProtocol::V2,
         };
         let Ok(Simulator::External(spec)) = external.check() else {
             panic!("valid external section refused");

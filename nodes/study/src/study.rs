@@ -19,6 +19,7 @@ use std::path::Path;
 use std::collections::BTreeMap;
 
 use railopt_simulator::parameters::Parameter;
+use railopt_simulator::protocol::JobProtocol;
 use railopt_simulator::{
     Load, RunCondition, SimSettings, SimulationCase, Simulator, SimulatorConfig, SolverKind,
     Suspension, VehicleParams,
@@ -868,7 +869,7 @@ pub struct StudyPlan {
     /// The checked `[simulator]` section.
     pub simulator: Simulator,
     space: FactorSpace,
-    parameters: Vec<Parameter>,
+    parameters: Vec<Option<Parameter>>,
     base: SimulationCase,
     initial: Vec<f64>,
     training_levels: FactorLevels,
@@ -935,22 +936,30 @@ impl StudyPlan {
     fn new(config: StudyConfig) -> Result<Self, StudyError> {
         let t = &config.training;
         let r = &config.robust;
-        let simulator = config.simulator.check()?;
+        let mut simulator = config.simulator.check()?;
         let space = FactorSpace::check(&config.factors, |name| {
-            railopt_simulator::parameters::parameter(name)
-                .map(|_| ())
-                .map_err(|error| match simulator {
-                    Simulator::Builtin => error.to_string(),
-                    Simulator::External(_) => format!(
-                        "the job protocol railopt-job/1 carries the built-in model's inputs only, and {error}"
-                    ),
-                })
+            let known = railopt_simulator::parameters::parameter(name).map(|_| ());
+            match &simulator {
+                Simulator::Builtin => known.map_err(|error| error.to_string()),
+                // Version 2 states every factor by name: any name goes.
+                Simulator::External(spec) if spec.protocol == JobProtocol::V2 => Ok(()),
+                Simulator::External(_) => known.map_err(|error| {
+                    format!(
+                        "the job protocol railopt-job/1 carries the built-in model's inputs only (set [simulator] protocol = \"railopt-job/2\" for a model of its own factors), and {error}"
+                    )
+                }),
+            }
         })?;
-        let parameters = space
+        // A factor of an external model's own is written into no case: its
+        // value travels with the job alone.
+        let parameters: Vec<Option<Parameter>> = space
             .all()
             .iter()
-            .map(|f| railopt_simulator::parameters::parameter(&f.name))
-            .collect::<Result<Vec<_>, _>>()?;
+            .map(|f| railopt_simulator::parameters::find(&f.name))
+            .collect();
+        if let Simulator::External(spec) = &mut simulator {
+            spec.factors = space.all().iter().map(|f| f.name.clone()).collect();
+        }
         let paper_factors = config.factors == FactorsConfig::default();
         t.levels.check(
             "training.levels",
@@ -1175,7 +1184,9 @@ impl StudyPlan {
         }
         let mut case = self.base.clone();
         for (parameter, &value) in self.parameters.iter().zip(point) {
-            parameter.set(&mut case, value)?;
+            if let Some(parameter) = parameter {
+                parameter.set(&mut case, value)?;
+            }
         }
         Ok(case)
     }
@@ -1593,7 +1604,7 @@ fn base_case(config: &StudyConfig) -> Result<SimulationCase, StudyError> {
 fn initial_design(
     config: &StudyConfig,
     space: &FactorSpace,
-    parameters: &[Parameter],
+    parameters: &[Option<Parameter>],
     base: &SimulationCase,
 ) -> Result<Vec<f64>, StudyError> {
     let builtin = matches!(config.simulator.check()?, Simulator::Builtin);
@@ -1619,7 +1630,9 @@ fn initial_design(
             match config.initial.0.get(&factor.name) {
                 Some(&value) if value.is_finite() => Ok(value),
                 Some(&value) => Err(invalid(&field, format!("{value} is not finite"))),
-                None if builtin => Ok(parameter.get(base)),
+                None if builtin => parameter
+                    .map(|parameter| parameter.get(base))
+                    .ok_or_else(|| invalid(&field, "every control factor needs its initial value")),
                 None => Err(invalid(
                     &field,
                     "every control factor needs its initial value",

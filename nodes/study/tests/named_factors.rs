@@ -473,3 +473,81 @@ fn a_hypercube_trains_the_surrogate_where_an_array_would_grow_large() {
         &["training.runs", "at least 11"],
     );
 }
+
+/// An external model of factors of its own: two control and two noise
+/// factors, two levels each.
+fn own_model(protocol: &str) -> String {
+    format!(
+        r#"
+[factors]
+control = ["kpx_kn_per_m", "yaw_damper_kns_per_m"]
+noise = ["conicity", "speed_kmh"]
+[simulator]
+kind = "external"
+command = ["model"]
+protocol = "{protocol}"
+[initial]
+kpx_kn_per_m = 10000.0
+yaw_damper_kns_per_m = 250.0
+[training]
+array = "auto"
+holdout_runs = 0
+[training.levels]
+kpx_kn_per_m = [8000.0, 12000.0]
+yaw_damper_kns_per_m = [200.0, 300.0]
+conicity = [0.1, 0.3]
+speed_kmh = [250.0, 350.0]
+[robust]
+inner_array = "auto"
+outer_array = "auto"
+[robust.levels]
+kpx_kn_per_m = [8000.0, 12000.0]
+yaw_damper_kns_per_m = [200.0, 300.0]
+conicity = [0.1, 0.3]
+speed_kmh = [250.0, 350.0]
+[validation]
+extra_conditions = 0
+[montecarlo]
+enabled = false
+[continuous]
+enabled = false
+"#
+    )
+}
+
+#[test]
+fn a_model_of_its_own_factors_needs_the_second_protocol() {
+    refuses(
+        &own_model("railopt-job/1"),
+        &["factors.control", "kpx_kn_per_m", "railopt-job/2"],
+    );
+    let plan = plan_of(&own_model("railopt-job/2")).expect("valid");
+    let railopt_simulator::Simulator::External(spec) = &plan.simulator else {
+        panic!("an external model")
+    };
+    assert_eq!(
+        spec.factors,
+        [
+            "kpx_kn_per_m",
+            "yaw_damper_kns_per_m",
+            "conicity",
+            "speed_kmh"
+        ]
+    );
+    // The speed is a parameter of the built-in case too; the model's own
+    // factors travel in the job's point alone.
+    for job in plan.phase_one() {
+        assert_eq!(job.case.condition.speed_kmh, job.point[3]);
+        assert_eq!(
+            job.case.suspension,
+            railopt_simulator::Suspension::default()
+        );
+    }
+    let sweeps: Vec<&str> = plan.sweeps().iter().map(|s| s.variable.as_str()).collect();
+    assert_eq!(sweeps, ["conicity", "speed"]);
+    // Without an initial value a model's own control factor has none.
+    refuses(
+        &own_model("railopt-job/2").replace("yaw_damper_kns_per_m = 250.0\n", ""),
+        &["initial.yaw_damper_kns_per_m"],
+    );
+}

@@ -22,8 +22,8 @@ use railopt_messages::{CaseWire, status};
 use rustix::process::{Pid, Signal, kill_process_group};
 
 use crate::{JobOutcome, JobRunner};
-use railopt_messages::convert::case::{decode_case, encode_outputs};
-use railopt_simulator::protocol::{self, ExternalModelSpec, ModelMode, ModelOutputs};
+use railopt_messages::convert::case::{decode_case, decode_factors, encode_outputs};
+use railopt_simulator::protocol::{self, ExternalModelSpec, JobProtocol, ModelMode, ModelOutputs};
 
 /// How often a model's guard checks that its worker is alive.
 pub const GUARD_POLL: &str = "0.2";
@@ -86,7 +86,7 @@ struct ModelProcess {
 }
 
 impl ModelProcess {
-    fn start(command: &[String]) -> Result<Self, String> {
+    fn start(command: &[String], protocol: JobProtocol) -> Result<Self, String> {
         let script = GUARD_SCRIPT.replace("GUARD_POLL", GUARD_POLL);
         let mut child = {
             use std::os::unix::process::CommandExt;
@@ -96,7 +96,7 @@ impl ModelProcess {
                 .arg("railopt-model-guard")
                 .arg(std::process::id().to_string())
                 .args(command)
-                .env("RAILOPT_JOB_PROTOCOL", protocol::PROTOCOL)
+                .env("RAILOPT_JOB_PROTOCOL", protocol.name())
                 .stdin(Stdio::piped())
                 .stdout(Stdio::piped())
                 .stderr(Stdio::piped())
@@ -258,9 +258,10 @@ impl ExternalModel {
         &mut self,
         job_id: u64,
         case: &railopt_simulator::SimulationCase,
+        factors: &[f64],
         stop: &dyn Fn() -> bool,
     ) -> Result<ModelOutputs, Option<String>> {
-        let job = protocol::job_line(job_id, case).map_err(|e| Some(e.to_string()))?;
+        let job = self.job_line(job_id, case, factors).map_err(Some)?;
         let attempts = self.spec.retries + 1;
         let mut failures = Vec::new();
         let mut last_tail = Vec::new();
@@ -297,6 +298,36 @@ impl ExternalModel {
         Err(Some(message))
     }
 
+    /// Job `job_id` in the model's protocol: `railopt-job/1` states the
+    /// case, `railopt-job/2` every factor of the study by name.
+    fn job_line(
+        &self,
+        job_id: u64,
+        case: &railopt_simulator::SimulationCase,
+        factors: &[f64],
+    ) -> Result<String, String> {
+        match self.spec.protocol {
+            JobProtocol::V1 => protocol::job_line(job_id, case).map_err(|e| e.to_string()),
+            JobProtocol::V2 => {
+                if factors.len() != self.spec.factors.len() {
+                    return Err(format!(
+                        "the job has {} factor values for the study's {} factors",
+                        factors.len(),
+                        self.spec.factors.len()
+                    ));
+                }
+                let named: Vec<(&str, f64)> = self
+                    .spec
+                    .factors
+                    .iter()
+                    .map(String::as_str)
+                    .zip(factors.iter().copied())
+                    .collect();
+                protocol::job_line_v2(job_id, &named, case).map_err(|e| e.to_string())
+            }
+        }
+    }
+
     fn timed_out(&self) -> String {
         format!(
             "no result within the timeout of {} s; the model's process group was killed",
@@ -315,7 +346,7 @@ impl ExternalModel {
             self.process.take().map(ModelProcess::kill);
         }
         if self.process.is_none() {
-            let started = ModelProcess::start(&self.spec.command)
+            let started = ModelProcess::start(&self.spec.command, self.spec.protocol)
                 .map_err(|reason| Attempt::Failed(reason, Vec::new()))?;
             self.process = Some(started);
         }
@@ -327,9 +358,9 @@ impl ExternalModel {
             Err(reason) => Err(Waited::Broken(reason)),
         };
         let failure = match outcome {
-            Ok(line) => match protocol::parse_result(&line, job_id) {
+            Ok(line) => match protocol::parse_result_of(self.spec.protocol, &line, job_id) {
                 Ok(outputs) => return Ok(outputs),
-                Err(error) => format!("its answer breaks {}: {error}", protocol::PROTOCOL),
+                Err(error) => format!("its answer breaks {}: {error}", self.spec.protocol.name()),
             },
             Err(Waited::Stopped) => {
                 self.process.take().map(ModelProcess::kill);
@@ -357,7 +388,7 @@ impl ExternalModel {
         job: &str,
         stop: &dyn Fn() -> bool,
     ) -> Result<ModelOutputs, Attempt> {
-        let mut process = ModelProcess::start(&self.spec.command)
+        let mut process = ModelProcess::start(&self.spec.command, self.spec.protocol)
             .map_err(|reason| Attempt::Failed(reason, Vec::new()))?;
         let deadline = Instant::now() + self.spec.timeout;
         if let Err(reason) = process.send(job) {
@@ -398,14 +429,18 @@ impl ExternalModel {
                         Ok(_) if text.trim().is_empty() => {
                             break "the model exited without a result".into();
                         }
-                        Ok(_) => match protocol::parse_result(&text, job_id) {
+                        Ok(_) => match protocol::parse_result_of(self.spec.protocol, &text, job_id)
+                        {
                             Ok(outputs) => {
                                 // Whatever it left running goes with it.
                                 process.kill();
                                 return Ok(outputs);
                             }
                             Err(error) => {
-                                break format!("its answer breaks {}: {error}", protocol::PROTOCOL);
+                                break format!(
+                                    "its answer breaks {}: {error}",
+                                    self.spec.protocol.name()
+                                );
                             }
                         },
                     }
@@ -479,8 +514,9 @@ fn await_exit(
 
 impl JobRunner for ExternalModel {
     fn run(&mut self, job_id: u64, case: &CaseWire, stop: &dyn Fn() -> bool) -> JobOutcome {
+        let factors = decode_factors(case).map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
         let case = decode_case(case).map_err(|e| (status::INVALID_INPUT, e.to_string()))?;
-        match self.run_job(job_id, &case, stop) {
+        match self.run_job(job_id, &case, &factors, stop) {
             Ok(outputs) => encode_outputs(&outputs).map_err(|e| (status::FAILED, e.to_string())),
             Err(Some(message)) => Err((status::FAILED, message)),
             Err(None) => Err((status::FAILED, "the worker was stopped".into())),
