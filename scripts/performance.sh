@@ -23,6 +23,7 @@ for bench in freq_rigid time_rigid curve_hybrid_rigid freq_rigid_new_track; do
 done
 cargo bench -p railopt-tests --bench job_stream | tee "$logs/job_stream.txt"
 cargo bench -p railopt-tests --bench node_set | tee "$logs/node_set.txt"
+cargo bench -p railopt-tests --bench ten_factors | tee "$logs/ten_factors.txt"
 
 machine="$(nproc) cores ($(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1)), $(awk '/^MemTotal/ { printf "%.0f GiB", $2 / 1048576 }' /proc/meminfo)"
 python3 scripts/performance_table.py "$logs" "$(date -u +%F)" "$machine" docs/performance.md

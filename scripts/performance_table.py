@@ -87,6 +87,15 @@ def rows(logs):
             "≤ 50 µs",
             float(steady[1]) <= 50.0,
         )
+    ten = text(logs, "ten_factors.txt")
+    median = match(r"ten-factor study: median ([\d.]+) s \(rounds ([\d.]+)–([\d.]+) s\)", ten, "ten-factor median")
+    yield (
+        "fit, decision and report of a study of 10 factors with 100 training points (in process)",
+        "`ten_factors`",
+        f"**{median[1]} s**, rounds {median[2]}–{median[3]} s",
+        "< 1 s",
+        float(median[1]) < 1.0,
+    )
     scaling = match(r"scaling: 1 -> 2 workers ([\d.]+)x", nodes, "scaling")
     yield (
         "time-domain simulations, 1 → 2 workers (median wall times)",

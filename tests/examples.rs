@@ -96,10 +96,33 @@ fn journal(out: &Path) -> BTreeMap<u64, (Value, Value)> {
         .collect()
 }
 
+/// What `python3 model` answers to `jobs` (one a line), a result a line.
+fn model_answers(model: &Path, jobs: &str) -> Vec<Value> {
+    let mut child = Command::new("python3")
+        .arg(model)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("python3 model.py starts");
+    std::io::Write::write_all(&mut child.stdin.take().expect("stdin"), jobs.as_bytes())
+        .expect("jobs written");
+    let answer = child.wait_with_output().expect("the model answers");
+    String::from_utf8_lossy(&answer.stdout)
+        .lines()
+        .map(|line| serde_json::from_str(line).expect("a result line"))
+        .collect()
+}
+
 #[test]
 fn every_example_has_a_readme_that_says_how_to_run_it_and_a_test_here() {
     // The examples this file runs; a new folder needs a test of its own.
-    let tested = ["montecarlo-20k", "python-model", "watch-study", "wrapper"];
+    let tested = [
+        "lateral-model",
+        "montecarlo-20k",
+        "python-model",
+        "watch-study",
+        "wrapper",
+    ];
     assert_eq!(example_names(), tested);
     for name in tested {
         let block = run_block(name);
@@ -108,6 +131,74 @@ fn every_example_has_a_readme_that_says_how_to_run_it_and_a_test_here() {
             "{name}: {block}"
         );
     }
+}
+
+#[test]
+fn the_lateral_model_example_keeps_the_critical_speed_on_the_model() {
+    let (scratch, _) = run_example("lateral-model", &[]);
+    let out = scratch.path().join("lateral-study");
+    let lines: Vec<(u64, Value)> = process::journal(&out)
+        .into_iter()
+        .map(|(id, line)| (id, serde_json::from_str(&line).expect("a JSON line")))
+        .collect();
+    assert!(lines.len() > 500, "{} runs", lines.len());
+    // Every tenth job again, straight through the model, stated by name as
+    // the study stated it: the journal's outputs are the model's.
+    let mut jobs = String::new();
+    let mut expected = Vec::new();
+    for (id, line) in lines.iter().step_by(10) {
+        let job = serde_json::json!({
+            "protocol": "railopt-job/2",
+            "job_id": id,
+            "factors": line["factors"],
+            "vehicle": line["inputs"]["vehicle"],
+            "settings": line["inputs"]["settings"],
+        });
+        jobs.push_str(&job.to_string());
+        jobs.push('\n');
+        expected.push((*id, line["outputs"].clone()));
+    }
+    let results = model_answers(&examples_dir().join("lateral-model/model.py"), &jobs);
+    assert_eq!(results.len(), expected.len());
+    for (result, (id, outputs)) in results.iter().zip(&expected) {
+        for output in ["wy", "critical_speed_kmh"] {
+            assert_eq!(
+                result[output].as_f64(),
+                outputs[output].as_f64(),
+                "job {id} {output}"
+            );
+        }
+    }
+    // Each candidate's runs at the outer-array conditions, from the
+    // journal: the lowest critical speed is at or above the limit; the
+    // initial design's is not.
+    let mut lowest: BTreeMap<String, f64> = BTreeMap::new();
+    for (_, line) in &lines {
+        let stage = &line["stage"];
+        if stage["stage"] != "validation" {
+            continue;
+        }
+        let set = stage["set"].to_string();
+        let speed = line["outputs"]["critical_speed_kmh"]
+            .as_f64()
+            .expect("a speed");
+        let entry = lowest.entry(set).or_insert(f64::INFINITY);
+        *entry = entry.min(speed);
+    }
+    let results = process::results_json(&out);
+    let candidates = results["robust"]["decision"]["candidates"]
+        .as_array()
+        .expect("candidates")
+        .len();
+    assert_eq!(lowest.len(), candidates + 1, "{lowest:?}");
+    for (set, speed) in &lowest {
+        if set.contains("initial") {
+            assert!(*speed < 420.0, "the initial design hunts: {speed}");
+        } else {
+            assert!(*speed >= 420.0, "{set}: {speed} km/h");
+        }
+    }
+    assert_eq!(results["robust"]["limits"]["limits"][0]["lower"], true);
 }
 
 #[test]
@@ -128,19 +219,7 @@ fn the_python_model_example_runs_every_job_on_its_model() {
         jobs.push('\n');
         expected.push((*id, outputs["w"].as_f64().expect("a W")));
     }
-    let mut child = Command::new("python3")
-        .arg(&model)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("python3 model.py starts");
-    std::io::Write::write_all(&mut child.stdin.take().expect("stdin"), jobs.as_bytes())
-        .expect("jobs written");
-    let answer = child.wait_with_output().expect("the model answers");
-    let results: Vec<Value> = String::from_utf8_lossy(&answer.stdout)
-        .lines()
-        .map(|line| serde_json::from_str(line).expect("a result line"))
-        .collect();
+    let results = model_answers(&model, &jobs);
     assert_eq!(results.len(), expected.len());
     for (result, (id, w)) in results.iter().zip(expected) {
         assert_eq!(result["job_id"].as_u64(), Some(id));

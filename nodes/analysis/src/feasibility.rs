@@ -43,14 +43,57 @@ pub struct DesignLimit {
     /// design, when the study simulates it.
     #[serde(default)]
     pub crossed_shortfall: Option<f64>,
-    /// The margin kept below the limit on the surrogate.
+    /// The margin kept inside the limit on the surrogate.
     pub margin: f64,
+    /// A lower limit: `max` is the smallest value allowed.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub lower: bool,
+}
+
+fn is_false(value: &bool) -> bool {
+    !*value
 }
 
 impl DesignLimit {
-    /// What the surrogate's worst case must not exceed.
+    /// What the surrogate's worst case must not pass: the limit less its
+    /// margin (plus it, for a lower limit).
     pub fn surrogate_bound(&self) -> f64 {
-        self.max - self.margin
+        if self.lower {
+            self.max + self.margin
+        } else {
+            self.max - self.margin
+        }
+    }
+
+    /// +1 for an upper limit, −1 for a lower one: a value times it grows
+    /// the nearer it comes to breaking the limit.
+    pub fn sign(&self) -> f64 {
+        if self.lower { -1.0 } else { 1.0 }
+    }
+
+    /// The worst of `values` for this limit: the largest, or for a lower
+    /// limit the smallest. A NaN among them makes the worst NaN: a missing
+    /// value cannot be confirmed.
+    pub fn worst_of(&self, values: impl IntoIterator<Item = f64>) -> f64 {
+        let sign = self.sign();
+        sign * values.into_iter().fold(f64::NEG_INFINITY, |a, b| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                a.max(sign * b)
+            }
+        })
+    }
+
+    /// How far `value` lies past `bound`, as a share of the limit: > 0
+    /// breaks it.
+    pub fn excess(&self, value: f64, bound: f64) -> f64 {
+        self.sign() * (value - bound) / self.max.abs()
+    }
+
+    /// The relation the limit holds its output to, as the report writes it.
+    pub fn relation(&self) -> &'static str {
+        if self.lower { "≥" } else { "≤" }
     }
 }
 
@@ -79,9 +122,10 @@ pub fn design_limits(
                 surrogate_error,
                 error_from_holdout,
                 crossed_shortfall: crossed,
-                margin: (constraints.margin_share * limit.max)
+                margin: (constraints.margin_share * limit.max.abs())
                     .max(surrogate_error)
                     .max(crossed.unwrap_or(0.0)),
+                lower: limit.lower,
             })
         })
         .collect()
@@ -106,7 +150,7 @@ pub fn excess(limits: &[DesignLimit], worst: &[f64], bound: impl Fn(&DesignLimit
     limits
         .iter()
         .zip(worst)
-        .map(|(limit, &value)| (value - bound(limit)) / limit.max)
+        .map(|(limit, &value)| limit.excess(value, bound(limit)))
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
@@ -197,7 +241,7 @@ impl Binding {
 /// Whether a limit presses on a design: its worst case within 0.1 % of the
 /// limit of the surrogate bound.
 pub fn is_active(limit: &DesignLimit, worst: f64) -> bool {
-    worst >= limit.surrogate_bound() - 1e-3 * limit.max
+    limit.excess(worst, limit.surrogate_bound()) >= -1e-3
 }
 
 /// A choice the limits refused, and what replaced it.
@@ -239,9 +283,17 @@ impl LimitsOutcome {
     pub fn closest_limit(&self) -> Option<usize> {
         (0..self.limits.len()).max_by(|&a, &b| {
             let share = |k: usize| {
+                let limit = &self.limits[k];
+                let bound = limit.surrogate_bound();
                 self.candidate_worst
                     .iter()
-                    .map(|worst| worst[k] / self.limits[k].surrogate_bound())
+                    .map(|worst| {
+                        if limit.lower {
+                            bound / worst[k]
+                        } else {
+                            worst[k] / bound
+                        }
+                    })
                     .fold(f64::NEG_INFINITY, f64::max)
             };
             share(a).total_cmp(&share(b))
@@ -270,20 +322,10 @@ impl LimitConfirmation {
         let worst: Vec<Vec<f64>> = values
             .iter()
             .map(|runs| {
-                (0..limits.len())
-                    .map(|k| {
-                        runs.iter()
-                            .map(|run| run[k])
-                            .fold(f64::NEG_INFINITY, |a, b| {
-                                // A missing value poisons the worst case: it
-                                // cannot be confirmed.
-                                if a.is_nan() || b.is_nan() {
-                                    f64::NAN
-                                } else {
-                                    a.max(b)
-                                }
-                            })
-                    })
+                limits
+                    .iter()
+                    .enumerate()
+                    .map(|(k, limit)| limit.worst_of(runs.iter().map(|run| run[k])))
                     .collect()
             })
             .collect();
@@ -311,6 +353,7 @@ mod tests {
 
     fn limit(max: f64, margin: f64) -> DesignLimit {
         DesignLimit {
+            lower: false,
             output: format!("out{max}"),
             max,
             source: String::new(),
@@ -361,6 +404,7 @@ mod tests {
             limits: ["rough", "smooth"]
                 .iter()
                 .map(|output| Limit {
+                    lower: false,
                     output: (*output).into(),
                     max: 12.0,
                     source: "test".into(),
@@ -390,6 +434,7 @@ mod tests {
 
         let missing = Constraints {
             limits: vec![Limit {
+                lower: false,
                 output: "absent".into(),
                 max: 1.0,
                 source: String::new(),

@@ -250,7 +250,7 @@ fn broken_limits(limits: &[DesignLimit], worst: &[f64]) -> Vec<String> {
     limits
         .iter()
         .zip(worst)
-        .filter(|(limit, value)| **value > limit.surrogate_bound())
+        .filter(|(limit, value)| limit.excess(**value, limit.surrogate_bound()) > 0.0)
         .map(|(limit, _)| limit.output.clone())
         .collect()
 }
@@ -325,10 +325,14 @@ fn crossed_shortfall(
     plan: &StudyPlan,
     surrogates: &Surrogates,
     results: &Outcomes,
-    output: &str,
+    limit: &railopt_study::constraints::Limit,
 ) -> Result<Option<f64>, AnalysisError> {
+    let output = limit.output.as_str();
     let model = surrogate_of(surrogates, output)?;
-    // Per inner run: (surrogate worst, simulated worst).
+    // On the limit's scale: values grow towards breaking it (a lower
+    // limit's are negated), so the worst is the largest.
+    let sign = if limit.lower { -1.0 } else { 1.0 };
+    // Per inner run: (surrogate worst, simulated worst), on that scale.
     let mut worst: BTreeMap<usize, (f64, f64)> = BTreeMap::new();
     for id in decision_inputs(plan) {
         let job = plan
@@ -343,11 +347,11 @@ fn crossed_shortfall(
             None => return Err(AnalysisError::MissingResult { job: id }),
         };
         if let Some(simulated) = simulated {
-            let predicted = model.predict(&job.point)?.value;
+            let predicted = sign * model.predict(&job.point)?.value;
             let entry = worst
                 .entry(inner)
                 .or_insert((f64::NEG_INFINITY, f64::NEG_INFINITY));
-            *entry = (entry.0.max(predicted), entry.1.max(simulated));
+            *entry = (entry.0.max(predicted), entry.1.max(sign * simulated));
         }
     }
     Ok(worst
@@ -497,7 +501,7 @@ fn limits_with_margins(
     for limit in &plan.constraints().limits {
         shortfalls.insert(
             limit.output.clone(),
-            crossed_shortfall(plan, surrogates, results, &limit.output)?,
+            crossed_shortfall(plan, surrogates, results, limit)?,
         );
     }
     design_limits(plan.constraints(), surrogates, |output| {
@@ -591,10 +595,14 @@ impl Search<'_> {
             .iter()
             .map(|limit| {
                 let model = surrogate_of(self.surrogates, &limit.output)?;
-                Ok(surrogate_w(self.plan, model, control, &self.outer)?
-                    .into_iter()
-                    .map(|(value, _)| value)
-                    .fold(f64::NEG_INFINITY, f64::max))
+                // On the limit's scale (see `DesignLimit::sign`), so the
+                // worst is the largest.
+                let sign = limit.sign();
+                Ok(sign
+                    * surrogate_w(self.plan, model, control, &self.outer)?
+                        .into_iter()
+                        .map(|(value, _)| sign * value)
+                        .fold(f64::NEG_INFINITY, f64::max))
             })
             .collect()
     }
@@ -992,7 +1000,7 @@ fn constrained_optimum(
                 match surrogate_w(plan, model, x, outer) {
                     Ok(row) => row
                         .into_iter()
-                        .map(|(value, _)| (limit.surrogate_bound() - value) / limit.max)
+                        .map(|(value, _)| -limit.excess(value, limit.surrogate_bound()))
                         .collect(),
                     // An unpredictable point is infeasible.
                     Err(_) => vec![f64::NAN; outer.len()],

@@ -116,7 +116,7 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     for l in &outcome.limits {
         md.item(vec![
             Span::code(&l.output),
-            Span::text(format!(" ≤ {}: {}.", f3(l.max), l.source)),
+            Span::text(format!(" {} {}: {}.", l.relation(), f3(l.max), l.source)),
         ]);
     }
     let feasible = outcome.inner_feasible.iter().filter(|&&f| f).count();
@@ -188,10 +188,10 @@ pub(super) fn limits(inputs: Inputs<'_>) -> Result<Section, ReportError> {
                 .and_then(|k| outcome.candidate_worst.get(k));
             for (k, limit) in outcome.limits.iter().enumerate() {
                 let on_surrogate = surrogate.map(|w| {
-                    w[k] <= limit.surrogate_bound()
-                        + railopt_analysis::feasibility::TOLERANCE * limit.max
+                    limit.excess(w[k], limit.surrogate_bound())
+                        <= railopt_analysis::feasibility::TOLERANCE
                 });
-                let on_simulator = c.worst[row][k] <= limit.max;
+                let on_simulator = limit.excess(c.worst[row][k], limit.max) <= 0.0;
                 rows.push(vec![
                     set.clone(),
                     output_label(&limit.output),

@@ -237,7 +237,7 @@ fn limits_conclusion(results: &StudyResults, limits: &LimitsOutcome) -> Vec<Span
     let names: Vec<String> = limits
         .limits
         .iter()
-        .map(|l| format!("{} ≤ {}", output_label(&l.output), f3(l.max)))
+        .map(|l| format!("{} {} {}", output_label(&l.output), l.relation(), f3(l.max)))
         .collect();
     let mut text = format!(
         " ({}): {feasible} of {} inner runs keep them on the surrogate with a margin",

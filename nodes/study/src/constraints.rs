@@ -63,10 +63,40 @@ pub struct ConstraintsConfig {
     /// as a share of the limit; the margin is never less than the largest
     /// hold-out error of that output's surrogate.
     pub margin_share: f64,
-    /// Upper bound per output. Left out: the defaults of the built-in model
-    /// ([`BUILTIN_LIMITS`]), none for an external model.
+    /// A bound per output: a number or `{ max = … }` for an upper limit,
+    /// `{ min = … }` for a lower one. Left out: the defaults of the
+    /// built-in model ([`BUILTIN_LIMITS`]), none for an external model.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub limits: Option<BTreeMap<String, f64>>,
+    pub limits: Option<BTreeMap<String, LimitSpec>>,
+}
+
+/// One limit as written: an upper bound as a plain number, or a table with
+/// one of `max` and `min`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum LimitSpec {
+    /// An upper bound.
+    Max(f64),
+    /// `{ max = … }` or `{ min = … }`.
+    Bounds(LimitBounds),
+}
+
+/// The long form of a limit.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitBounds {
+    /// The largest value allowed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    /// The smallest value allowed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+}
+
+impl From<f64> for LimitSpec {
+    fn from(max: f64) -> Self {
+        Self::Max(max)
+    }
 }
 
 impl Default for ConstraintsConfig {
@@ -84,10 +114,18 @@ impl Default for ConstraintsConfig {
 pub struct Limit {
     /// The output it bounds.
     pub output: String,
-    /// Its upper bound.
+    /// Its bound: the largest value allowed, or with `lower` the smallest
+    /// (called `max` in files, as before lower limits existed).
     pub max: f64,
     /// Where the value comes from: the default's source, or the study config.
     pub source: String,
+    /// A lower limit: the output must stay at or above the bound.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub lower: bool,
+}
+
+fn is_false(value: &bool) -> bool {
+    !*value
 }
 
 /// Checked constraints: the limits in output-name order and the margin share.
@@ -137,9 +175,14 @@ pub fn limits_in_force_toml(
     }
     text.push_str(", the built-in model's defaults, written out:\n[constraints.limits]\n");
     for limit in &checked.limits {
+        let bound = if limit.lower {
+            format!("{{ min = {:?} }}", limit.max)
+        } else {
+            format!("{:?}", limit.max)
+        };
         text.push_str(&format!(
-            "{} = {:?}   # {}\n",
-            limit.output, limit.max, limit.source
+            "{} = {bound}   # {}\n",
+            limit.output, limit.source
         ));
     }
     text
@@ -165,17 +208,34 @@ impl ConstraintsConfig {
             .iter()
             .map(|&(output, max, source)| (output, (max, source)))
             .collect();
-        let written: BTreeMap<String, f64> = match &self.limits {
+        let written: BTreeMap<String, LimitSpec> = match &self.limits {
             Some(limits) => limits.clone(),
             None if builtin => defaults
                 .iter()
-                .map(|(output, (max, _))| ((*output).to_owned(), *max))
+                .map(|(output, (max, _))| ((*output).to_owned(), LimitSpec::Max(*max)))
                 .collect(),
             None => BTreeMap::new(),
         };
         let mut limits = Vec::with_capacity(written.len());
-        for (output, max) in written {
+        for (output, spec) in written {
             let field = format!("constraints.limits.{output}");
+            let (max, lower) = match spec {
+                LimitSpec::Max(max)
+                | LimitSpec::Bounds(LimitBounds {
+                    max: Some(max),
+                    min: None,
+                }) => (max, false),
+                LimitSpec::Bounds(LimitBounds {
+                    max: None,
+                    min: Some(min),
+                }) => (min, true),
+                LimitSpec::Bounds(_) => {
+                    return Err(invalid(
+                        &field,
+                        "give one bound: a number or { max = … } for an upper limit, { min = … } for a lower one",
+                    ));
+                }
+            };
             if output == "w" {
                 return Err(invalid(
                     &field,
@@ -204,6 +264,7 @@ impl ConstraintsConfig {
                 output,
                 max,
                 source,
+                lower,
             });
         }
         Ok(Constraints {
@@ -245,7 +306,7 @@ mod tests {
         let mut config = ConstraintsConfig {
             limits: Some(BTreeMap::from([(
                 "secondary_travel_max_mm".to_owned(),
-                35.0,
+                35.0.into(),
             )])),
             ..ConstraintsConfig::default()
         };
@@ -257,17 +318,64 @@ mod tests {
             let error = config.check(builtin).expect_err("refused").to_string();
             assert!(error.contains(needle), "{error}");
         };
-        config.limits = Some(BTreeMap::from([("body_roll_deg".to_owned(), 3.0)]));
+        config.limits = Some(BTreeMap::from([("body_roll_deg".to_owned(), 3.0.into())]));
         refused(&config, true, "has no output `body_roll_deg`");
         // The same name is fine for an external model, which reports its own.
         assert_eq!(config.check(false).expect("valid").limits.len(), 1);
-        config.limits = Some(BTreeMap::from([("wheel_unloading_max".to_owned(), -0.1)]));
+        config.limits = Some(BTreeMap::from([(
+            "wheel_unloading_max".to_owned(),
+            (-0.1).into(),
+        )]));
         refused(&config, true, "must be a positive number");
-        config.limits = Some(BTreeMap::from([("w".to_owned(), 2.5)]));
+        config.limits = Some(BTreeMap::from([("w".to_owned(), 2.5.into())]));
         refused(&config, false, "limit_w");
         config.limits = None;
         config.margin_share = 1.0;
         refused(&config, true, "margin_share");
+    }
+
+    #[test]
+    fn a_limit_is_a_number_or_one_bound_of_either_kind() {
+        let config: ConstraintsConfig = toml::from_str(
+            "[limits]\ncritical_speed_kmh = { min = 420.0 }\ntravel_mm = { max = 40.0 }\nyq = 0.8\n",
+        )
+        .expect("parses");
+        let checked = config.check(false).expect("valid");
+        let by_name = |name: &str| {
+            checked
+                .limits
+                .iter()
+                .find(|l| l.output == name)
+                .expect("a limit")
+                .clone()
+        };
+        assert!(by_name("critical_speed_kmh").lower);
+        assert_eq!(by_name("critical_speed_kmh").max, 420.0);
+        assert!(!by_name("travel_mm").lower && !by_name("yq").lower);
+        // The limits in force, written out, read back the same.
+        let written = limits_in_force_toml(
+            &ConstraintsConfig {
+                limits: None,
+                ..config.clone()
+            },
+            &checked,
+            true,
+        );
+        assert!(
+            written.contains("critical_speed_kmh = { min = 420.0 }"),
+            "{written}"
+        );
+        for bad in [
+            "x = { min = 1.0, max = 2.0 }",
+            "x = {}",
+            "x = { least = 1.0 }",
+        ] {
+            let parsed = toml::from_str::<ConstraintsConfig>(&format!("[limits]\n{bad}\n"));
+            if let Ok(config) = parsed {
+                let error = config.check(false).expect_err("refused").to_string();
+                assert!(error.contains("constraints.limits.x"), "{error}");
+            }
+        }
     }
 
     #[test]
