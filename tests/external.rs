@@ -553,4 +553,12 @@ fn a_model_of_its_own_factors_is_asked_about_them_by_name_through_the_second_pro
         assert!(values["kpx_kn_per_m"].is_number() && values["yaw_damper_kns_per_m"].is_number());
     }
     assert_eq!(results["extrapolation"]["factors"][2], "conicity");
+    // The report speaks of this study's factors, not of the paper's.
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(report.contains("| kpx |"), "a column per control factor");
+    assert!(
+        !report.contains("Curve radius cannot change W"),
+        "no curve radius here"
+    );
+    assert!(!report.contains("Kpz"), "no paper suspension here");
 }

@@ -675,12 +675,22 @@ pub(super) fn noise_anova(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     let mut md = Section::default();
     let anova = &inputs.results.robust.noise_anova;
     md.heading(3, "Noise factors: ANOVA of the mean W per outer condition");
-    md.paragraph_spans(vec![
-        Span::strong("Curve radius cannot change W in this model."),
-        Span::text(
-            " In a linear vertical model the radius acts only through the cant: the transition's cant gradient is the cant rate over the design speed whatever the radius, and the circular curve is a static offset that the ride windows remove with their mean. What radius seems to explain is residual scatter, so it is pooled into the error below. The paper's own Table 3 shows no clear radius effect either: its radius means are not monotonic, and the residual scatter is as large as any main effect.",
-        ),
-    ]);
+    // What the built-in model makes of the curve radius; said only where
+    // it runs the study and the radius is one of its noise factors.
+    let radius_is_noise = inputs
+        .plan
+        .factors()
+        .noise()
+        .iter()
+        .any(|f| f.name == "radius_m");
+    if inputs.plan.simulator == Simulator::Builtin && radius_is_noise {
+        md.paragraph_spans(vec![
+            Span::strong("Curve radius cannot change W in this model."),
+            Span::text(
+                " In a linear vertical model the radius acts only through the cant: the transition's cant gradient is the cant rate over the design speed whatever the radius, and the circular curve is a static offset that the ride windows remove with their mean. What radius seems to explain is residual scatter, so it is pooled into the error below. The paper's own Table 3 shows no clear radius effect either: its radius means are not monotonic, and the residual scatter is as large as any main effect.",
+            ),
+        ]);
+    }
     let pooled = &anova.error.pooled_sources;
     if !pooled.is_empty() {
         let shares: Vec<String> = anova
