@@ -65,10 +65,10 @@ impl DesignLimit {
         }
     }
 
-    /// +1 for an upper limit, −1 for a lower one: a value times it grows
-    /// the nearer it comes to breaking the limit.
+    /// +1 for an upper limit, −1 for a lower one (see
+    /// [`railopt_study::constraints::limit_sign`]).
     pub fn sign(&self) -> f64 {
-        if self.lower { -1.0 } else { 1.0 }
+        railopt_study::constraints::limit_sign(self.lower)
     }
 
     /// The worst of `values` for this limit: the largest, or for a lower

@@ -78,11 +78,10 @@ impl Outcomes {
     }
 
     fn response_of(&self, outputs: &ModelOutputs) -> f64 {
-        match &self.response {
-            None => outputs.w,
-            // A result without it was refused before it came here.
-            Some(name) => outputs.get(name).unwrap_or(f64::NAN),
-        }
+        // A result without it was refused before it came here.
+        outputs
+            .value(self.response.as_deref().unwrap_or("w"))
+            .unwrap_or(f64::NAN)
     }
 
     /// Keeps the jobs of `ids` (the Monte Carlo stage) in the table from

@@ -331,7 +331,7 @@ fn crossed_shortfall(
     let model = surrogate_of(surrogates, output)?;
     // On the limit's scale: values grow towards breaking it (a lower
     // limit's are negated), so the worst is the largest.
-    let sign = if limit.lower { -1.0 } else { 1.0 };
+    let sign = limit.sign();
     // Per inner run: (surrogate worst, simulated worst), on that scale.
     let mut worst: BTreeMap<usize, (f64, f64)> = BTreeMap::new();
     for id in decision_inputs(plan) {

@@ -50,9 +50,7 @@ pub fn histories(
     }
     sets.into_iter()
         .map(|(name, control)| {
-            let checked = plan
-                .case_at(&plan.point(&control, plan.sweep_base()))?
-                .check()?;
+            let checked = plan.case_at_base(&control)?.check()?;
             let (_, history) = checked.run_with_history()?;
             Ok(NamedHistory { name, history })
         })

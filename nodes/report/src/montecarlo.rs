@@ -46,7 +46,7 @@ fn load_weights(weights: &LoadWeights) -> String {
 /// form in its own words: speed, load, radius).
 fn distributions(plan: &StudyPlan) -> String {
     let config = &plan.config.montecarlo;
-    if config.noise.is_empty() && plan.config.factors.has_paper_noise() {
+    if config.noise.is_empty() && plan.factors().has_paper_noise() {
         return format!(
             "speed {}, {}, radius {}",
             distribution(&config.speed_kmh, "km/h"),

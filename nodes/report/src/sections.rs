@@ -735,12 +735,7 @@ pub(super) fn modes(inputs: Inputs<'_>) -> Result<Section, ReportError> {
     );
     let suspensions = sets
         .into_iter()
-        .map(|(name, control)| {
-            Ok((
-                name,
-                plan.case_at(&plan.point(&control, plan.sweep_base()))?,
-            ))
-        })
+        .map(|(name, control)| Ok((name, plan.case_at_base(&control)?)))
         .collect::<Result<Vec<_>, ReportError>>()?;
     // The CSV keeps a column per figure; the report's table puts a set's
     // three figures in one cell, so that four sets fit a printed page.

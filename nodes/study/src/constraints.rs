@@ -128,6 +128,19 @@ fn is_false(value: &bool) -> bool {
     !*value
 }
 
+/// +1 for an upper limit, −1 for a lower one (`lower`): a value times it
+/// grows the nearer it comes to breaking the limit.
+pub fn limit_sign(lower: bool) -> f64 {
+    if lower { -1.0 } else { 1.0 }
+}
+
+impl Limit {
+    /// See [`limit_sign`].
+    pub fn sign(&self) -> f64 {
+        limit_sign(self.lower)
+    }
+}
+
 /// Checked constraints: the limits in output-name order and the margin share.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Constraints {

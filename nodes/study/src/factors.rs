@@ -99,14 +99,6 @@ impl Default for FactorsConfig {
     }
 }
 
-impl FactorsConfig {
-    /// Whether the noise factors are the paper's three, in any order.
-    pub fn has_paper_noise(&self) -> bool {
-        let mine: BTreeSet<&str> = self.noise.iter().map(String::as_str).collect();
-        mine == PAPER_NOISE.into_iter().collect()
-    }
-}
-
 /// Whether a factor is chosen by the design or met in service.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {
@@ -133,15 +125,6 @@ impl StudyFactor {
     /// Whether this is the passenger load (levels `no`, `half`, `full`).
     pub fn is_load(&self) -> bool {
         self.name == LOAD
-    }
-
-    /// How tables label it: the short name and the unit in brackets.
-    pub fn label(&self) -> String {
-        if self.unit.is_empty() {
-            self.short.to_string()
-        } else {
-            format!("{} ({})", self.short, self.unit)
-        }
     }
 }
 
@@ -223,6 +206,12 @@ impl FactorSpace {
     /// Every factor, control factors first.
     pub fn all(&self) -> &[StudyFactor] {
         &self.factors
+    }
+
+    /// Whether the noise factors are the paper's three, in any order.
+    pub fn has_paper_noise(&self) -> bool {
+        let mine: BTreeSet<&str> = self.noise().iter().map(|f| f.name.as_str()).collect();
+        mine == PAPER_NOISE.into_iter().collect()
     }
 
     /// The control factors.
@@ -402,6 +391,26 @@ impl<'de> Deserialize<'de> for FactorValues {
     }
 }
 
+/// Checks a list of numbers: finite, distinct, and positive when asked.
+pub(crate) fn check_levels(field: &str, levels: &[f64], positive: bool) -> Result<(), StudyError> {
+    if levels.is_empty() {
+        return Err(invalid(field, "needs at least one level"));
+    }
+    for &value in levels {
+        if !value.is_finite() {
+            return Err(invalid(field, format!("level {value} is not finite")));
+        }
+        if positive && value <= 0.0 {
+            return Err(invalid(field, format!("level {value} must be positive")));
+        }
+    }
+    let distinct: BTreeSet<u64> = levels.iter().map(|value| value.to_bits()).collect();
+    if distinct.len() != levels.len() {
+        return Err(invalid(field, "levels must be distinct"));
+    }
+    Ok(())
+}
+
 /// One factor's levels: numbers, or passenger loads.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -446,18 +455,7 @@ impl Levels {
     /// Checks the list for factor `factor`; `field` is its config path.
     pub fn check(&self, field: &str, factor: &StudyFactor) -> Result<(), StudyError> {
         match (self, factor.is_load()) {
-            (Self::Numbers(values), false) => {
-                if values.is_empty() {
-                    return Err(invalid(field, "needs at least one level"));
-                }
-                if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
-                    return Err(invalid(field, format!("level {bad} is not finite")));
-                }
-                let distinct: BTreeSet<u64> = values.iter().map(|v| v.to_bits()).collect();
-                if distinct.len() != values.len() {
-                    return Err(invalid(field, "levels must be distinct"));
-                }
-            }
+            (Self::Numbers(values), false) => check_levels(field, values, false)?,
             (Self::Loads(loads), true) => {
                 if loads.is_empty() {
                     return Err(invalid(field, "needs at least one level"));

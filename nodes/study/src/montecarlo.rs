@@ -376,7 +376,7 @@ impl MonteCarloConfig {
                 "needs at least 100 resamples",
             ));
         }
-        let paper_noise = self.noise.is_empty() && has_paper_noise(space);
+        let paper_noise = self.noise.is_empty() && space.has_paper_noise();
         let samplers = self.samplers(space, robust, paper_noise)?;
         // The paper's form draws speed, load and radius in that order
         // whatever the order of the noise factors, as it always has.
@@ -408,12 +408,6 @@ impl MonteCarloConfig {
             })
             .collect())
     }
-}
-
-fn has_paper_noise(space: &FactorSpace) -> bool {
-    let mut names: Vec<&str> = space.noise().iter().map(|f| f.name.as_str()).collect();
-    names.sort_unstable();
-    names == ["load", "radius_m", "speed_kmh"]
 }
 
 #[cfg(test)]

@@ -159,11 +159,6 @@ impl Objective {
             None => values.to_vec(),
         }
     }
-
-    /// How the report names the objective: `W`, or the output's name.
-    pub fn label(&self) -> &str {
-        if self.is_w() { "W" } else { &self.output }
-    }
 }
 
 #[cfg(test)]
@@ -181,7 +176,6 @@ mod tests {
         let objective = check("", Goal::Smaller).expect("valid");
         assert_eq!(objective, Objective::default());
         assert!(objective.is_w());
-        assert_eq!(objective.label(), "W");
         let legacy = check("", Goal::Larger).expect("valid");
         assert_eq!(legacy.goal, Goal::Larger);
     }

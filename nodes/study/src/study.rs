@@ -13,7 +13,6 @@
 //! two simulates the parameters the analysis chose, so it exists only once
 //! the [`Decision`] is known; its ids continue after phase one's.
 
-use std::collections::BTreeSet;
 use std::path::Path;
 
 use std::collections::BTreeMap;
@@ -30,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::constraints::{Constraints, ConstraintsConfig};
 use crate::factors::{
     FactorName, FactorSpace, FactorValue, FactorValues, FactorsConfig, Levels, PAPER_CONTROL,
-    PAPER_OUTER_COLUMNS, StudyFactor,
+    PAPER_OUTER_COLUMNS, StudyFactor, check_levels,
 };
 use crate::goal::Goal;
 use crate::montecarlo::{MonteCarloConfig, MonteCarloSample};
@@ -894,26 +893,6 @@ fn check_positive(field: &str, value: f64) -> Result<(), StudyError> {
     Ok(())
 }
 
-/// Checks a list of numbers: finite, distinct, and positive when asked.
-fn check_levels(field: &str, levels: &[f64], positive: bool) -> Result<(), StudyError> {
-    if levels.is_empty() {
-        return Err(invalid(field, "needs at least one level"));
-    }
-    for &value in levels {
-        if !value.is_finite() {
-            return Err(invalid(field, format!("level {value} is not finite")));
-        }
-        if positive && value <= 0.0 {
-            return Err(invalid(field, format!("level {value} must be positive")));
-        }
-    }
-    let distinct: BTreeSet<u64> = levels.iter().map(|value| value.to_bits()).collect();
-    if distinct.len() != levels.len() {
-        return Err(invalid(field, "levels must be distinct"));
-    }
-    Ok(())
-}
-
 /// `point` with every load coordinate taken to the nearest load the
 /// simulator knows, so the surrogate sees the load that was simulated.
 fn snap_loads(factors: &[StudyFactor], point: &mut [f64]) {
@@ -960,7 +939,6 @@ impl StudyPlan {
         if let Simulator::External(spec) = &mut simulator {
             spec.factors = space.all().iter().map(|f| f.name.clone()).collect();
         }
-        let paper_factors = config.factors == FactorsConfig::default();
         t.levels.check(
             "training.levels",
             &space,
@@ -1009,7 +987,7 @@ impl StudyPlan {
         )?;
 
         let base = base_case(&config)?;
-        let initial = initial_design(&config, &space, &parameters, &base)?;
+        let initial = initial_design(&config, builtin, &space, &parameters, &base)?;
         let in_curve = space.position("radius_m").is_some() || config.condition.radius_m.is_some();
         if config.settings.solver == SolverKind::Freq && in_curve {
             return Err(invalid(
@@ -1061,8 +1039,7 @@ impl StudyPlan {
                 (None, points)
             }
         };
-        let outer_columns =
-            outer_columns(r, &space, paper_factors || config.factors.has_paper_noise())?;
+        let outer_columns = outer_columns(r, &space)?;
         let outer_factors: Vec<StudyFactor> = outer_columns
             .iter()
             .map(|&k| space.noise()[k].clone())
@@ -1141,7 +1118,7 @@ impl StudyPlan {
     /// and of every level of every factor written into it, catches a bad
     /// vehicle, setting or level before anything runs.
     fn check_every_level(&self) -> Result<(), StudyError> {
-        let probe = [self.initial.clone(), self.sweep_base.clone()].concat();
+        let probe = self.point(&self.initial, &self.sweep_base);
         self.case_at(&probe)?.check()?;
         for (section, levels) in [
             ("training.levels", &self.training_levels),
@@ -1189,6 +1166,12 @@ impl StudyPlan {
             }
         }
         Ok(case)
+    }
+
+    /// The case of `control` values at the sweeps' base condition: where a
+    /// candidate is checked and the report's modes and histories look.
+    pub fn case_at_base(&self, control: &[f64]) -> Result<SimulationCase, StudyError> {
+        self.case_at(&self.point(control, &self.sweep_base))
     }
 
     /// The point of `control` values at `noise` values.
@@ -1431,7 +1414,7 @@ impl StudyPlan {
                     self.space.control().len()
                 )));
             }
-            self.case_at(&[control.as_slice(), &self.sweep_base].concat())
+            self.case_at_base(control)
                 .and_then(|case| case.check().map_err(StudyError::from))
                 .map_err(|error| refuse(error.to_string()))?;
             for (stage, point) in self.validation_points(ParamSet::Candidate(k), control) {
@@ -1603,11 +1586,11 @@ fn base_case(config: &StudyConfig) -> Result<SimulationCase, StudyError> {
 /// model the base case's value of a control factor it leaves out.
 fn initial_design(
     config: &StudyConfig,
+    builtin: bool,
     space: &FactorSpace,
     parameters: &[Option<Parameter>],
     base: &SimulationCase,
 ) -> Result<Vec<f64>, StudyError> {
-    let builtin = matches!(config.simulator.check()?, Simulator::Builtin);
     for name in config.initial.0.keys() {
         let known = space.control().iter().any(|f| &f.name == name)
             || (builtin && PAPER_CONTROL.contains(&name.as_str()));
@@ -1643,15 +1626,11 @@ fn initial_design(
 }
 
 /// The outer array's columns as positions among the noise factors.
-fn outer_columns(
-    robust: &RobustConfig,
-    space: &FactorSpace,
-    paper_noise: bool,
-) -> Result<Vec<usize>, StudyError> {
+fn outer_columns(robust: &RobustConfig, space: &FactorSpace) -> Result<Vec<usize>, StudyError> {
     let field = "robust.outer_columns";
     let names: Vec<String> = match &robust.outer_columns {
         Some(names) => names.clone(),
-        None if paper_noise => PAPER_OUTER_COLUMNS.map(str::to_owned).to_vec(),
+        None if space.has_paper_noise() => PAPER_OUTER_COLUMNS.map(str::to_owned).to_vec(),
         None => space.noise().iter().map(|f| f.name.clone()).collect(),
     };
     let mut columns = Vec::new();
@@ -1690,7 +1669,7 @@ fn resolve_sweeps(
     let noise = space.noise();
     let general = !s.base.0.is_empty() || !s.levels.is_empty();
     let noise_index = |name: &str| noise.iter().position(|f| f.name == name);
-    if general || !config.factors.has_paper_noise() {
+    if general || !space.has_paper_noise() {
         if !s.paper_fields_untouched() {
             return Err(invalid(
                 "sweeps",
@@ -1999,7 +1978,7 @@ mod tests {
         }
         // Load has a dummy level: the repeated level pairs twice as often
         // with each radius as the others.
-        let counts: BTreeSet<i32> = pairs.values().copied().collect();
+        let counts: std::collections::BTreeSet<i32> = pairs.values().copied().collect();
         assert_eq!(pairs.len(), 3 * 4);
         assert!(counts.len() <= 2, "{pairs:?}");
         for radius in [6000.0f64, 7000.0, 8000.0, 9000.0] {
